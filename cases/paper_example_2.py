@@ -1,0 +1,27 @@
+"""Paper, Example 2 (from Karsai et al. 2024, Example 17): a nonlinear pH system with
+state-dependent damping R(x) = diag((4||x||^2 + 1)^2 / 4, 0) and Q = diag(2, 1).
+
+The paper's claims: J_-(x) = [[1 + (4||x||^2+1)^2/4, -1/2], [1, 1]] and
+F(x) = h1/h2 (2 x1 + x2, 0) with h1 = 8||x||^2 + 2, h2 = 16||x||^4 + 8||x||^2 + 7,
+and turnpike behaviour w.r.t. M = {2 x1 + x2 = 0} (Fig. 2). The implicit midpoint rule
+of the paper is defined for linear systems only.
+"""
+import sympy as sp
+
+import phverify
+
+x1, x2 = sp.symbols("x1 x2")
+norm2 = x1**2 + x2**2
+
+system = phverify.PHSystem(
+    states=(x1, x2),
+    J=[[0, 1], [-1, 0]],
+    R=[[(4 * norm2 + 1) ** 2 / 4, 0], [0, 0]],
+    Q=[[2, 0], [0, 1]],
+    B=[[1], [0]],
+    name="paper Example 2: nonlinear damping",
+)
+
+problem = phverify.TransitionProblem(x0=(2, 1), xN=(1, 1), u_max=50, horizons=(10, 20, 40, 80, 160, 320, 640))
+
+step = 1

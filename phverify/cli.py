@@ -1,0 +1,113 @@
+"""Command line: ``phverify check PATH...`` and ``phverify bench``.
+
+Exit codes: 0 every finding matches the case's expectations, 1 some finding
+contradicts them, 2 a case could not be analysed (one-line message on stderr).
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from .errors import PHVerifyError
+from .properties import GROUPS
+from .schemes import SCHEMES
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="phverify", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    check = sub.add_parser("check", help="verify case files or folders of them")
+    check.add_argument("paths", nargs="+", metavar="PATH")
+    check.add_argument("--report-dir", default="reports", help="where reports go (default: reports)")
+    check.add_argument("--json", metavar="FILE", help="write the machine-readable result to FILE")
+    check.add_argument("--step", type=float, help="override the case's step size h")
+    check.add_argument("--scheme", action="append", choices=sorted(SCHEMES), help="restrict schemes (repeatable)")
+    check.add_argument("--seed", type=int, default=0, help="fixes all randomness (default 0)")
+    check.add_argument("--checks", help=f"comma-separated subset of {','.join(GROUPS)}")
+    check.add_argument("--quiet", action="store_true", help="no progress lines")
+    check.add_argument("--debug", action="store_true", help="show tracebacks")
+    bench = sub.add_parser("bench", help="run the benchmarks and print their timings")
+    bench.add_argument("--sizes", default="10,20,40", help="state dimensions of the chain benchmark")
+    return parser
+
+
+def parse_checks(text: str | None) -> tuple:
+    if not text:
+        return GROUPS
+    chosen = tuple(c.strip() for c in text.split(",") if c.strip())
+    unknown = [c for c in chosen if c not in GROUPS]
+    if unknown or not chosen:
+        raise PHVerifyError(f"--checks names unknown check {unknown[0] if unknown else '(none)'!r}",
+                            f"use a comma-separated subset of {','.join(GROUPS)}")
+    return chosen
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        if args.command == "bench":
+            from .bench import run_benchmarks
+            return run_benchmarks(args)
+        return run_check(args)
+    except PHVerifyError as err:
+        if getattr(args, "debug", False):
+            raise
+        print(f"phverify: error: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("phverify: interrupted; reports written so far are complete, none is half-written", file=sys.stderr)
+        return 130
+
+
+def run_check(args) -> int:
+    from .analysis import Options, analyse_case
+    from .case import find_cases, load_case
+    from .report import json_report, markdown
+    from .report.io import write_atomic
+
+    checks = parse_checks(args.checks)
+    paths = find_cases(args.paths)
+    schemes = tuple(dict.fromkeys(args.scheme)) if args.scheme else tuple(SCHEMES)
+    progress = None if args.quiet or not sys.stderr.isatty() else (
+        lambda line: print(f"  … {line}", file=sys.stderr, flush=True))
+    report_dir = Path(args.report_dir)
+    documents, worst = [], 0
+    for path in paths:
+        start = time.perf_counter()
+        try:
+            case = load_case(path)
+            options = Options(schemes=schemes, checks=checks, step=args.step, seed=args.seed,
+                              figure_dir=str(report_dir / path.stem), progress=progress)
+            result = analyse_case(case, options)
+        except PHVerifyError as err:
+            if args.debug:
+                raise
+            print(f"phverify: error: {err}", file=sys.stderr)
+            documents.append(json_report.error_json(path.stem, str(err)))
+            worst = max(worst, 2)
+            continue
+        write_atomic(report_dir / f"{result.name}.md", markdown.render(result, args.seed))
+        documents.append(json_report.case_json(result))
+        worst = max(worst, result.exit_code)
+        print(summary_line(result, time.perf_counter() - start))
+        for c in result.contradictions:
+            print(f"  contradiction: {c.scheme} {c.prop}: expected {c.expected}, found {c.found}")
+    if args.json:
+        write_atomic(args.json, json_report.dumps({"cases": documents}))
+    return worst
+
+
+def summary_line(result, seconds: float) -> str:
+    parts = []
+    for scheme, sr in result.schemes.items():
+        if sr.unsupported:
+            parts.append(f"{scheme}: n/a")
+            continue
+        parts.append(f"{scheme}: " + " ".join(f"{f.name}={f.status.value}" for f in sr.findings))
+    return f"{result.name}: exit {result.exit_code} ({seconds:.1f} s) | " + " | ".join(parts)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

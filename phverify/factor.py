@@ -1,0 +1,61 @@
+"""The dissipation factor G with G^T G = R (the paper's R^{1/2}).
+
+The dissipated energy uses R^{1/2} only through ||R^{1/2} v||^2 = v^T R v, and
+ker G = ker R, so any factor gives the same manifold M and the same costs
+(DESIGN.md). Which factor was used is recorded for the report.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import sympy as sp
+
+from .errors import UnsupportedError
+from .exact import is_rational_matrix
+from .model import PHSystem
+
+
+@dataclass(frozen=True)
+class DissipationFactor:
+    """G (r x n) with G^T G = R; ``rational_rows`` spans the same row space with rational
+    entries when R is constant (so kernels can be computed exactly)."""
+
+    G: sp.Matrix
+    description: str
+    rational_rows: sp.Matrix | None = None
+
+
+def dissipation_factor(system: PHSystem) -> DissipationFactor:
+    R = system.R
+    if system.R_sqrt is not None:
+        G = system.R_sqrt
+        rows = G if is_rational_matrix(G) else None
+        return DissipationFactor(G, "the case's own factor R_sqrt (validated: R_sqrt^T R_sqrt = R)", rows)
+    if is_rational_matrix(R):
+        D, L = pivoted_ldl(R)
+        G = sp.Matrix.vstack(*[sp.sqrt(d) * l.T for d, l in zip(D, L)]) if D else sp.zeros(0, R.cols)
+        rows = sp.Matrix.vstack(*[l.T for l in L]) if L else sp.zeros(0, R.cols)
+        return DissipationFactor(G, "G = D^{1/2} L^T from the exact pivoted LDL^T decomposition of R", rows)
+    if R.is_diagonal():
+        rows = [i for i in range(R.rows) if sp.simplify(R[i, i]) != 0]
+        G = sp.Matrix([[sp.sqrt(sp.factor(R[i, i])) if j == i else 0 for j in range(R.cols)] for i in rows])
+        G = G.applyfunc(sp.expand) if rows else sp.zeros(0, R.cols)
+        return DissipationFactor(G, "G = diag(sqrt(R_ii)) (R is diagonal; zero rows dropped)")
+    raise UnsupportedError("R(x) is neither constant nor diagonal, so phverify cannot factor it symbolically",
+                           "supply R_sqrt=G with G^T G = R in the PHSystem")
+
+
+def pivoted_ldl(R: sp.Matrix) -> tuple[list, list]:
+    """Exact R = sum_k d_k l_k l_k^T with d_k > 0 (symmetric pivoting; R rational PSD)."""
+    S = sp.Matrix(R)
+    D, L = [], []
+    for _ in range(S.rows):
+        k = max(range(S.rows), key=lambda i: S[i, i])
+        d = S[k, k]
+        if d <= 0:
+            break
+        l = S[:, k] / d
+        D.append(d)
+        L.append(l)
+        S = S - d * l * l.T
+    return D, L

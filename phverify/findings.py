@@ -1,0 +1,44 @@
+"""Findings: the typed result of every check, with how it was established.
+
+Status vocabulary (DESIGN.md): ``proved`` (symbolic identity or exact rational
+arithmetic), ``passed`` (numerical evidence, stated), ``failed`` (a reproducible
+counterexample), ``inconclusive`` (with the reason), ``skipped``, ``error``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import Enum
+from typing import Any
+
+
+class Status(str, Enum):
+    PROVED = "proved"
+    PASSED = "passed"
+    FAILED = "failed"
+    INCONCLUSIVE = "inconclusive"
+    SKIPPED = "skipped"
+    ERROR = "error"
+
+    @property
+    def holds(self) -> bool:
+        return self in (Status.PROVED, Status.PASSED)
+
+
+@dataclass
+class Finding:
+    """One property's verdict. ``details`` must be JSON-serialisable."""
+
+    name: str
+    status: Status
+    evidence: str
+    details: dict[str, Any] = field(default_factory=dict)
+    formulas: list[tuple[str, str]] = field(default_factory=list)  # (label, LaTeX)
+    notes: list[str] = field(default_factory=list)
+    figures: list[tuple[str, str]] = field(default_factory=list)  # (caption, path relative to report)
+
+    def to_json(self) -> dict[str, Any]:
+        return {"status": self.status.value, "evidence": self.evidence, **self.details}
+
+
+def skipped(name: str, reason: str) -> Finding:
+    return Finding(name, Status.SKIPPED, reason)

@@ -1,0 +1,253 @@
+"""Declarations: a continuous-time pH system and an energy-optimal transition problem.
+
+    x' = (J(x) - R(x)) grad H(x) + B u,   H(x) = 1/2 x^T Q x          (paper, eq. phODE)
+
+Construction coerces the user's data to exact sympy matrices and checks what can be
+checked without algebra (types, shapes, parameter values). The pH *structure*
+(J skew, R PSD, Q PD, ...) is decided in :mod:`phverify.validation`.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Mapping, Sequence
+
+import sympy as sp
+
+from .errors import DeclarationError, DimensionError, UnsupportedError
+from .exact import to_exact
+
+
+def _exact_entry(name: str, index: str, value: Any) -> sp.Expr:
+    try:
+        return to_exact(value)
+    except TypeError as err:
+        hint = "write it as a sympy expression of the states, e.g. x1**2 + 1"
+        raise DeclarationError(f"{name}{index} is {err}, not a number or sympy expression", hint) from None
+
+
+def _matrix(name: str, value: Any, rows: int, cols: int | None, allow_vector: bool = False) -> sp.Matrix:
+    """Coerce nested lists / sympy matrices to an exact rows x cols sympy Matrix.
+
+    cols=None accepts any number of columns. allow_vector accepts a flat sequence
+    of length ``rows`` as a single column (for B with one input).
+    """
+    if isinstance(value, (sp.MatrixBase,)):
+        entries = [[value[i, j] for j in range(value.cols)] for i in range(value.rows)]
+    elif isinstance(value, (list, tuple)) or hasattr(value, "tolist"):
+        entries = value.tolist() if hasattr(value, "tolist") else list(value)
+        if entries and all(not isinstance(r, (list, tuple)) for r in entries):
+            if not allow_vector:
+                raise DimensionError(
+                    f"{name} is a flat list of {len(entries)} entries, expected a {rows}x{rows} matrix",
+                    f"write {name} as a list of {rows} rows, e.g. [[a, b], [c, d]]")
+            entries = [[e] for e in entries]
+    else:
+        shape = f"{rows}x{cols}" if cols else f"{rows}xm"
+        fix = f"write {name} as a list of rows, e.g. [[1], [0]] for one input" if allow_vector \
+            else f"write {name} as a list of {rows} rows"
+        raise DimensionError(f"{name} is a {type(value).__name__}, expected a {shape} matrix", fix)
+    if len(entries) != rows:
+        raise DimensionError(f"{name} has {len(entries)} rows, expected {rows} (one per state)",
+                             f"give {name} exactly {rows} rows")
+    widths = {len(r) if isinstance(r, (list, tuple)) else -1 for r in entries}
+    if -1 in widths or len(widths) != 1:
+        raise DimensionError(f"{name} has rows of different lengths {sorted(w for w in widths if w >= 0)}",
+                             f"give every row of {name} the same number of entries")
+    width = widths.pop()
+    if cols is not None and width != cols:
+        raise DimensionError(f"{name} is {rows}x{width}, expected {rows}x{cols}",
+                             f"give {name} {cols} columns")
+    if width == 0:
+        raise DimensionError(f"{name} has no columns", f"give {name} at least one column")
+    return sp.Matrix([[_exact_entry(name, f"[{i},{j}]", e) for j, e in enumerate(r)]
+                      for i, r in enumerate(entries)])
+
+
+def _states(states: Any) -> tuple[sp.Symbol, ...]:
+    if isinstance(states, sp.Symbol):
+        states = [states]
+    if not isinstance(states, (list, tuple)) or not states:
+        raise DeclarationError("states must be a non-empty sequence of sympy symbols",
+                               "write states=sympy.symbols('x1 x2')")
+    bad = [s for s in states if not isinstance(s, sp.Symbol)]
+    if bad:
+        raise DeclarationError(f"states contains {bad[0]!r}, which is not a sympy symbol",
+                               "write states=sympy.symbols('x1 x2')")
+    names = [s.name for s in states]
+    if len(set(names)) != len(names):
+        raise DeclarationError(f"states has repeated names {names}", "give every state its own symbol")
+    return tuple(states)
+
+
+@dataclass(frozen=True)
+class PHSystem:
+    """A continuous-time pH system with quadratic Hamiltonian H(x) = 1/2 x^T Q x.
+
+    ``states`` are replaced internally by *real* symbols of the same names, so sympy
+    may use real-variable facts (x1**2 >= 0). ``params`` are substituted exactly.
+    ``R_sqrt`` (optional) is a factor G with G^T G = R used in F(x) = G Q J_-^{-1} x.
+    """
+
+    states: tuple
+    J: sp.Matrix
+    R: sp.Matrix
+    B: sp.Matrix
+    Q: sp.Matrix
+    name: str = "system"
+    R_sqrt: sp.Matrix | None = None
+    params: Mapping = field(default_factory=dict)
+
+    def __init__(self, states, J, R, B, Q=None, H=None, params=None, R_sqrt=None, name=None):
+        user_states = _states(states)
+        real_states = tuple(sp.Symbol(s.name, real=True) for s in user_states)
+        n = len(real_states)
+        values = self._param_values(params, user_states)
+        to_real = dict(zip(user_states, real_states))
+
+        def prepare(matrix: sp.Matrix) -> sp.Matrix:
+            return matrix.xreplace(values).xreplace(to_real)
+
+        if (Q is None) == (H is None):
+            raise DeclarationError("give exactly one of Q= (H = 1/2 x^T Q x) or H= (a scalar expression)",
+                                   "remove one of them" if Q is not None else "add Q=[[...]]")
+        if H is not None:
+            Q = self._quadratic_form(H, user_states, real_states, values)
+        object.__setattr__(self, "states", real_states)
+        object.__setattr__(self, "J", prepare(_matrix("J", J, n, n)))
+        object.__setattr__(self, "R", prepare(_matrix("R", R, n, n)))
+        object.__setattr__(self, "Q", prepare(_matrix("Q", Q, n, n)))
+        object.__setattr__(self, "B", prepare(_matrix("B", B, n, None, allow_vector=True)))
+        sqrt = None if R_sqrt is None else prepare(_factor_matrix(R_sqrt, n))
+        object.__setattr__(self, "R_sqrt", sqrt)
+        object.__setattr__(self, "params", dict(values))
+        object.__setattr__(self, "name", str(name) if name is not None else "system")
+
+    @staticmethod
+    def _param_values(params, user_states) -> dict:
+        if params is None:
+            return {}
+        if not isinstance(params, Mapping):
+            raise DeclarationError("params must be a dict {symbol: value}", "write params={k: 2, m: 1}")
+        values = {}
+        for symbol, value in params.items():
+            if not isinstance(symbol, sp.Symbol):
+                raise DeclarationError(f"params key {symbol!r} is not a sympy symbol",
+                                       "use the sympy symbols of the expressions as keys")
+            if symbol in user_states:
+                raise DeclarationError(f"{symbol} is both a state and a param", "rename one of them")
+            if value is None:
+                raise DeclarationError(f"param {symbol} has no value", f"give it one, e.g. params={{{symbol}: 1}}")
+            try:
+                exact = to_exact(value)
+            except TypeError as err:
+                raise DeclarationError(f"param {symbol} is {err}, not a number", "give a number") from None
+            if exact.free_symbols:
+                raise DeclarationError(f"param {symbol} = {exact} is not a number", "give a number")
+            values[symbol] = exact
+        return values
+
+    @staticmethod
+    def _quadratic_form(H, user_states, real_states, values) -> sp.Matrix:
+        """Q = Hessian of H, accepted only if H == 1/2 x^T Q x with Q constant."""
+        try:
+            H = to_exact(H)
+        except TypeError as err:
+            raise DeclarationError(f"H is {err}, not a sympy expression", "write H = x1**2/2 + ...") from None
+        H = H.xreplace(values).xreplace(dict(zip(user_states, real_states)))
+        x = sp.Matrix(real_states)
+        Q = sp.hessian(H, real_states)
+        if any(e.free_symbols & set(real_states) for e in Q) or sp.simplify(H - (x.T * Q * x)[0] / 2) != 0:
+            raise UnsupportedError(f"H = {H} is not a quadratic form 1/2 x^T Q x",
+                                   "phverify supports quadratic Hamiltonians only; give Q= or a quadratic H")
+        return Q
+
+    @property
+    def n(self) -> int:
+        return len(self.states)
+
+    @property
+    def m(self) -> int:
+        return self.B.cols
+
+    @property
+    def x(self) -> sp.Matrix:
+        return sp.Matrix(self.states)
+
+    @property
+    def is_linear(self) -> bool:
+        """J and R constant (the setting of the paper's Section 3)."""
+        xs = set(self.states)
+        return not any(e.free_symbols & xs for e in list(self.J) + list(self.R))
+
+    def hamiltonian(self, x: sp.Matrix | None = None) -> sp.Expr:
+        x = self.x if x is None else x
+        return (x.T * self.Q * x)[0, 0] / 2
+
+
+def _factor_matrix(value, n) -> sp.Matrix:
+    if isinstance(value, sp.MatrixBase):
+        rows = value.rows
+    elif isinstance(value, (list, tuple)):
+        rows = len(value)
+    else:
+        raise DimensionError("R_sqrt is not a matrix", "give R_sqrt as a list of rows with n columns")
+    return _matrix("R_sqrt", value, rows, n)
+
+
+@dataclass(frozen=True)
+class TransitionProblem:
+    """Energy-optimal transition x0 -> xN over a sweep of horizons (paper, DT-OCP).
+
+    ``u_max=None`` means no input bound; otherwise |u_i| <= u_max componentwise.
+    """
+
+    x0: tuple
+    xN: tuple
+    u_max: float | None = None
+    horizons: tuple = (10, 20, 40, 80)
+
+    def __init__(self, x0, xN, u_max=None, horizons=(10, 20, 40, 80)):
+        object.__setattr__(self, "x0", _vector("x0", x0))
+        object.__setattr__(self, "xN", _vector("xN", xN))
+        if u_max is not None:
+            if isinstance(u_max, bool) or not isinstance(u_max, (int, float)) or not u_max > 0:
+                raise DeclarationError(f"u_max = {u_max!r} must be a positive number",
+                                       "give u_max > 0, or u_max=None for no input bound")
+            u_max = float(u_max)
+        object.__setattr__(self, "u_max", u_max)
+        object.__setattr__(self, "horizons", _horizons(horizons))
+
+    def check_dimension(self, n: int) -> None:
+        for label, vec in (("x0", self.x0), ("xN", self.xN)):
+            if len(vec) != n:
+                raise DimensionError(f"problem.{label} has {len(vec)} entries, the system has {n} states",
+                                     f"give {label} exactly {n} entries")
+
+
+def _vector(name, value) -> tuple:
+    if isinstance(value, (str, bytes)) or not hasattr(value, "__len__"):
+        raise DeclarationError(f"{name} = {value!r} is not a sequence of numbers",
+                               f"write {name}=(1.0, 2.0, ...) with one number per state")
+    out = []
+    for i, v in enumerate(value):
+        if isinstance(v, bool) or not isinstance(v, (int, float, sp.Number)) and not hasattr(v, "__float__"):
+            raise DeclarationError(f"{name}[{i}] = {v!r} is not a number",
+                                   f"write {name} with plain numbers, e.g. (1.0, 2.0)")
+        try:
+            out.append(float(v))
+        except (TypeError, ValueError):
+            raise DeclarationError(f"{name}[{i}] = {v!r} is not a number", "use plain numbers") from None
+    return tuple(out)
+
+
+def _horizons(value) -> tuple:
+    if isinstance(value, int):
+        value = (value,)
+    if not isinstance(value, (list, tuple)) or not value:
+        raise DeclarationError(f"horizons = {value!r} is not a sequence of positive integers",
+                               "write horizons=(10, 20, 40)")
+    for N in value:
+        if isinstance(N, bool) or not isinstance(N, int) or N < 1:
+            raise DeclarationError(f"horizon {N!r} is not a positive integer",
+                                   "write horizons as positive integers, e.g. (10, 20, 40)")
+    return tuple(sorted(set(value)))

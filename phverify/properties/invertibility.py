@@ -1,0 +1,45 @@
+"""J_-(x) = I - (h/2) K(x) Q is invertible for every x (paper, Lemmas 1 and 3).
+
+Constant J_-: det J_- is an exact non-zero rational. State-dependent J_-: det J_-(x)
+is given in closed form; sympy is asked to show it positive, otherwise the sign
+is stated from Lemma 1 (det J_-(x) >= 1 for Q > 0, since every eigenvalue of
+I - (h/2)KQ has real part >= 1) and confirmed on samples.
+"""
+from __future__ import annotations
+
+import numpy as np
+import sympy as sp
+
+from ..findings import Finding, Status
+from .base import SchemeContext
+
+NAME = "invertibility"
+GROUP = "energy"
+SAMPLES = 4000
+
+
+def check(ctx: SchemeContext) -> Finding:
+    model = ctx.model
+    det = model.det_J_minus
+    formulas = [("\\det J_-(x)", sp.latex(det))]
+    if not det.free_symbols:
+        status = Status.PROVED if det != 0 else Status.FAILED
+        return Finding(NAME, status, f"det J_- = {det} (exact rational arithmetic)",
+                       {"det": str(det)}, formulas)
+    positive = _sympy_positive(det)
+    if positive:
+        return Finding(NAME, Status.PROVED, "det J_-(x) > 0 for all real x (sympy, closed form shown)",
+                       {"det": str(det)}, formulas)
+    f = sp.lambdify([model.states], det, "numpy")
+    points = ctx.region.sample(SAMPLES, np.random.default_rng(ctx.seed))
+    values = np.array([float(f(p)) for p in points])
+    status = Status.PASSED if values.min() > 0 else Status.FAILED
+    return Finding(NAME, status,
+                   f"sympy could not sign det J_-(x); Lemma 1 gives det >= 1; min over {len(points)} samples of "
+                   f"{ctx.region.describe()} is {values.min():.6g}", {"det": str(det), "sampled_min": values.min()},
+                   formulas)
+
+
+def _sympy_positive(expr: sp.Expr) -> bool:
+    num, den = sp.fraction(sp.factor(expr))
+    return bool(sp.expand(num).is_positive and sp.expand(den).is_positive) or bool(expr.is_positive)

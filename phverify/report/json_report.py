@@ -1,0 +1,45 @@
+"""The machine-readable result (DESIGN.md, "JSON")."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from ..analysis import CaseResult
+
+
+def case_json(result: CaseResult) -> dict:
+    schemes = {}
+    for scheme, sr in result.schemes.items():
+        if sr.unsupported:
+            schemes[scheme] = {"unsupported": sr.unsupported}
+            continue
+        schemes[scheme] = {f.name: f.to_json() for f in sr.findings}
+        schemes[scheme]["dissipation_factor"] = sr.model.factor.description
+    return {
+        "name": result.name,
+        "exit_code": result.exit_code,
+        "step": str(result.step),
+        "region": result.region.to_json() if result.region else None,
+        "structure": {f.name: f.to_json() for f in result.structure},
+        "schemes": schemes,
+        "contradictions": [vars(c) for c in result.contradictions],
+    }
+
+
+def error_json(name: str, message: str) -> dict:
+    return {"name": name, "exit_code": 2, "error": message, "schemes": {}}
+
+
+def _default(obj):
+    if isinstance(obj, (np.floating,)):
+        return float(obj)
+    if isinstance(obj, (np.integer,)):
+        return int(obj)
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    return str(obj)
+
+
+def dumps(document: dict) -> str:
+    return json.dumps(document, indent=2, default=_default, sort_keys=False) + "\n"

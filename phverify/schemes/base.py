@@ -1,0 +1,103 @@
+"""The discrete-time model type every scheme produces.
+
+A :class:`DiscreteModel` carries, as sympy objects in the states x and inputs u,
+the step map x_{k+1} = f(x_k, u_k), the passive output y_k, the stage cost
+l = h u^T y, the energy dissipated over one step, J_-(x), J_+(x) and the map
+F(x) whose zero set is the conservative manifold M. For constant J and R it also
+carries the exact rational matrices of these maps (:class:`LinearMaps`), which is
+what the exact proofs and the fast numerics use.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import sympy as sp
+
+from ..factor import DissipationFactor
+from ..model import PHSystem
+
+
+@dataclass(frozen=True)
+class LinearMaps:
+    """Exact matrices: x+ = A x + Bd u, y = Cy x + Dy u, dissipation = z^T W z with
+    z = (x, u), F(x) = Fx x, and ``normal`` (rational rows) with ker normal = M."""
+
+    A: sp.Matrix
+    Bd: sp.Matrix
+    Cy: sp.Matrix
+    Dy: sp.Matrix
+    W: sp.Matrix
+    Fx: sp.Matrix
+    normal: sp.Matrix | None
+
+
+@dataclass(frozen=True)
+class DiscreteModel:
+    scheme: str
+    system: PHSystem
+    step: sp.Rational
+    inputs: tuple
+    J_minus: sp.Matrix
+    J_plus: sp.Matrix
+    det_J_minus: sp.Expr
+    next_state: sp.Matrix
+    output: sp.Matrix
+    dissipation: sp.Expr
+    manifold_map: sp.Matrix
+    factor: DissipationFactor
+    linear: LinearMaps | None = None
+    equations: list = field(default_factory=list)  # (label, LaTeX) for the report
+
+    @property
+    def states(self) -> tuple:
+        return self.system.states
+
+    @property
+    def n(self) -> int:
+        return self.system.n
+
+    @property
+    def m(self) -> int:
+        return self.system.m
+
+    @property
+    def u(self) -> sp.Matrix:
+        return sp.Matrix(self.inputs)
+
+    @property
+    def stage_cost(self) -> sp.Expr:
+        """l(x, u) = h u^T y (the supplied energy over one step)."""
+        return self.step * (self.u.T * self.output)[0, 0]
+
+    def hamiltonian(self, x: sp.Matrix | None = None) -> sp.Expr:
+        return self.system.hamiltonian(x)
+
+
+def input_symbols(m: int) -> tuple:
+    return tuple(sp.Symbol(f"u{i + 1}" if m > 1 else "u", real=True) for i in range(m))
+
+
+def exact_step(step) -> sp.Rational:
+    """The step size h as an exact positive rational."""
+    from ..errors import DeclarationError
+    from ..exact import to_exact
+    try:
+        h = to_exact(step)
+    except TypeError as err:
+        raise DeclarationError(f"step is {err}, not a number", "give step=1 or --step 0.1") from None
+    if not (h.is_Rational and h > 0):
+        raise DeclarationError(f"step h = {step!r} must be a positive number", "give step=1 or --step 0.1")
+    return h
+
+
+def j_minus_plus(system: PHSystem, h: sp.Rational) -> tuple[sp.Matrix, sp.Matrix]:
+    """J_-(x) = I - (h/2) K(x) Q and J_+(x) = I + (h/2) K(x) Q with K = J - R."""
+    KQ = (system.J - system.R) * system.Q
+    eye = sp.eye(system.n)
+    return eye - h / 2 * KQ, eye + h / 2 * KQ
+
+
+def latex_matrix(M: sp.Matrix, limit: int = 8) -> str:
+    if M.rows > limit or M.cols > limit:
+        return rf"\text{{({M.rows}\times{M.cols} matrix, not shown)}}"
+    return sp.latex(M)

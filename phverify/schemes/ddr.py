@@ -1,0 +1,78 @@
+"""Difference-and-differential representation, explicit form for quadratic H
+(paper, Proposition ``DDR_quadratic_Ham``, with step h; J, R evaluated at x_k).
+
+    w_k = J_-(x_k)^{-1} x_k,   x^aut_{k+1} = J_-^{-1} J_+ x_k = 2 w_k - x_k
+    x_{k+1} = x^aut_{k+1} + h B u_k
+    Y_k = B^T Q x^aut_{k+1} + (h/2) B^T Q B u_k,   l = h u_k^T Y_k
+    H(x_{k+1}) - H(x_k) = h u_k^T Y_k - h || R(x_k)^{1/2} Q w_k ||^2     (eq. DT-pH_energybal)
+    F(x) = R(x)^{1/2} Q J_-(x)^{-1} x,   M = {F = 0}                   (Theorem 2)
+
+The identity J_-^{-1} J_+ = 2 J_-^{-1} - I keeps one solve with J_- instead of a
+matrix inverse times a matrix. State-dependent J_- is solved through its adjugate
+(polynomial entries) divided by det J_-(x), which keeps expressions small.
+"""
+from __future__ import annotations
+
+import sympy as sp
+
+from ..exact import qq, solve_qq
+from ..factor import dissipation_factor
+from ..model import PHSystem
+from .base import DiscreteModel, LinearMaps, input_symbols, j_minus_plus, latex_matrix
+
+NAME = "ddr"
+ADJUGATE_MAX_N = 6  # beyond this, solve J_-(x) w = x by LU instead of the adjugate
+
+
+def discretize(system: PHSystem, h: sp.Rational) -> DiscreteModel:
+    Jm, Jp = j_minus_plus(system, h)
+    factor = dissipation_factor(system)
+    B, Q, R, n, m = system.B, system.Q, system.R, system.n, system.m
+    x, u = system.x, sp.Matrix(input_symbols(m))
+    linear = _linear_maps(system, h, Jm, factor) if system.is_linear else None
+    if linear is not None:
+        inv = linear.A / 2 + sp.eye(n) / 2
+        det = qq(Jm).domain.to_sympy(qq(Jm).det())
+        w = inv * x
+    else:
+        det = sp.factor(Jm.det(method="berkowitz"))
+        w = (_adjugate(Jm) * x / det) if n <= ADJUGATE_MAX_N else Jm.LUsolve(x)
+        w = w.applyfunc(sp.cancel)
+    x_aut = 2 * w - x
+    output = B.T * Q * x_aut + h / 2 * B.T * Q * B * u
+    Qw = Q * w
+    dissipation = h * (Qw.T * R * Qw)[0, 0]
+    F = (factor.G * Qw).applyfunc(sp.factor)
+    equations = [
+        ("J_-(x)", latex_matrix(Jm)), ("J_+(x)", latex_matrix(Jp)),
+        ("\\det J_-(x)", sp.latex(det)),
+        ("x^{\\mathrm{aut}}_{k+1} = J_-(x_k)^{-1}J_+(x_k)x_k", latex_matrix(x_aut) if linear is None or n <= 8
+         else latex_matrix(linear.A)),
+        ("x_{k+1} = x^{\\mathrm{aut}}_{k+1} + hBu_k,\\ hB", latex_matrix(h * B)),
+        ("Y_k = B^\\top Q x^{\\mathrm{aut}}_{k+1} + \\tfrac h2 B^\\top QBu_k", latex_matrix(output)),
+        ("\\text{dissipated} = h\\|R(x_k)^{1/2}QJ_-(x_k)^{-1}x_k\\|^2", sp.latex(dissipation) if n <= 4 else
+         "\\text{(not shown)}"),
+        ("F(x) = R(x)^{1/2} Q J_-(x)^{-1} x", latex_matrix(F)),
+    ]
+    return DiscreteModel(
+        scheme=NAME, system=system, step=h, inputs=tuple(u), J_minus=Jm, J_plus=Jp, det_J_minus=det,
+        next_state=x_aut + h * B * u, output=output, dissipation=dissipation,
+        manifold_map=F, factor=factor, linear=linear, equations=equations)
+
+
+def _adjugate(M: sp.Matrix) -> sp.Matrix:
+    return M.adjugate(method="berkowitz").applyfunc(sp.expand)
+
+
+def _linear_maps(system: PHSystem, h, Jm, factor) -> LinearMaps:
+    B, Q, R, n = system.B, system.Q, system.R, system.n
+    inv = solve_qq(qq(Jm), qq(sp.eye(n))).to_Matrix()
+    A = 2 * inv - sp.eye(n)
+    QJi = Q * inv
+    Cy = B.T * Q * A
+    Dy = h / 2 * B.T * Q * B
+    P = sp.Matrix.hstack(QJi, sp.zeros(n, system.m))
+    W = h * P.T * R * P
+    Fx = factor.G * QJi
+    normal = factor.rational_rows * QJi if factor.rational_rows is not None else None
+    return LinearMaps(A, h * B, Cy, Dy, W, Fx, normal)

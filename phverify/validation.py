@@ -1,0 +1,162 @@
+"""Structural validation of a pH system, symbolic first (DESIGN.md step 1).
+
+Each check either raises :class:`StructureError` with the offending entry and the
+fix, or returns a :class:`Finding` that says how the property was established:
+exactly (``proved``) or on samples of a stated box (``passed``).
+"""
+from __future__ import annotations
+
+import numpy as np
+import sympy as sp
+from sympy.polys.domains import QQ
+
+from .errors import DeclarationError, StructureError
+from .exact import charpoly_psd, is_rational_matrix, negative_direction, qq
+from .findings import Finding, Status
+from .model import PHSystem
+from .region import Box
+
+PSD_SAMPLES = 2000      # state samples for a PSD check sympy cannot decide
+PSD_TOLERANCE = 1e-12   # smallest eigenvalue accepted as >= 0 on samples (relative)
+
+
+def validate(system: PHSystem, region: Box, seed: int = 0) -> list[Finding]:
+    """All structure checks of DESIGN.md step 1, in order; raises on the first violation."""
+    check_free_symbols(system)
+    findings = [
+        check_constant(system.Q, "Q", "phverify needs a constant Q, i.e. H = 1/2 x^T Q x"),
+        check_constant(system.B, "B", "the paper's setting has a constant input matrix B"),
+        check_skew(system.J),
+        check_symmetric(system.R, "R"),
+        check_symmetric(system.Q, "Q"),
+        check_positive_definite(system.Q),
+        check_psd(system.R, system.states, region, seed),
+    ]
+    if system.R_sqrt is not None:
+        findings.append(check_factor(system.R_sqrt, system.R))
+    return findings
+
+
+def check_free_symbols(system: PHSystem) -> None:
+    allowed = set(system.states)
+    for name in ("J", "R", "Q", "B", "R_sqrt"):
+        M = getattr(system, name)
+        if M is None:
+            continue
+        for (i, j), entry in np.ndenumerate(np.array(M, dtype=object)):
+            extra = sorted(s.name for s in sp.sympify(entry).free_symbols - allowed)
+            if extra:
+                raise DeclarationError(
+                    f"{name}[{i},{j}] = {entry} contains the symbol {extra[0]}, which is neither a state nor a param",
+                    f"add {extra[0]} to states or give its value with params={{{extra[0]}: value}}")
+
+
+def check_constant(M: sp.Matrix, name: str, why: str) -> Finding:
+    for (i, j), entry in np.ndenumerate(np.array(M, dtype=object)):
+        if sp.sympify(entry).free_symbols:
+            raise StructureError(f"{name} depends on the state: {name}[{i},{j}] = {entry}", why)
+    return Finding(f"{name}_constant", Status.PROVED, f"{name} has no state-dependent entries")
+
+
+def _nonzero_entry(S: sp.Matrix):
+    """First (i, j, value) of S that does not simplify to zero, or None."""
+    for i in range(S.rows):
+        for j in range(i, S.cols):
+            value = S[i, j]
+            if value != 0 and sp.simplify(value) != 0:
+                return i, j, sp.simplify(value)
+    return None
+
+
+def check_skew(J: sp.Matrix) -> Finding:
+    bad = _nonzero_entry(J + J.T)
+    if bad:
+        i, j, v = bad
+        raise StructureError(f"J is not skew-symmetric: J[{i},{j}] + J[{j},{i}] = {v}, expected 0",
+                             f"make J[{j},{i}] = -J[{i},{j}] (and the diagonal zero)")
+    return Finding("J_skew", Status.PROVED, "J + J^T simplifies to the zero matrix")
+
+
+def check_symmetric(M: sp.Matrix, name: str) -> Finding:
+    bad = _nonzero_entry(M - M.T)
+    if bad:
+        i, j, v = bad
+        raise StructureError(f"{name} is not symmetric: {name}[{i},{j}] - {name}[{j},{i}] = {v}, expected 0",
+                             f"make {name}[{j},{i}] equal to {name}[{i},{j}]")
+    return Finding(f"{name}_symmetric", Status.PROVED, f"{name} - {name}^T simplifies to the zero matrix")
+
+
+def check_positive_definite(Q: sp.Matrix) -> Finding:
+    """Sylvester's criterion: all leading principal minors > 0, decided exactly."""
+    rational = is_rational_matrix(Q)
+    for k in range(1, Q.rows + 1):
+        minor = QQ.to_sympy(qq(Q[:k, :k]).det()) if rational else sp.simplify(Q[:k, :k].det())
+        if not minor.is_positive:
+            what = "Q is singular" if minor == 0 else "Q is indefinite or negative"
+            raise StructureError(f"Q is not positive definite: leading principal minor {k} = {minor} ({what})",
+                                 "give a symmetric positive definite Q (H must be a positive definite quadratic form)")
+    return Finding("Q_positive_definite", Status.PROVED,
+                   f"all {Q.rows} leading principal minors are positive (exact arithmetic)")
+
+
+def check_psd(R: sp.Matrix, states, region: Box, seed: int) -> Finding:
+    """R(x) >= 0: exactly for rational R, symbolically where sympy can, else on samples."""
+    if is_rational_matrix(R):
+        ok, coeffs = charpoly_psd(R)
+        if not ok:
+            witness = negative_direction(R)
+            detail = f" (v = {list(witness[0])} gives v^T R v = {witness[1]})" if witness else ""
+            raise StructureError(f"R is not positive semidefinite: det(tI + R) has a negative coefficient{detail}",
+                                 "give a symmetric positive semidefinite R (it models dissipation)")
+        return Finding("R_positive_semidefinite", Status.PROVED,
+                       "all coefficients of det(tI + R) are >= 0 (exact arithmetic), so every eigenvalue is >= 0")
+    if symbolic_psd(R):
+        return Finding("R_positive_semidefinite", Status.PROVED,
+                       "every principal minor of R(x) is non-negative for all real x (sympy)")
+    return sampled_psd(R, states, region, seed)
+
+
+def symbolic_psd(R: sp.Matrix) -> bool:
+    """True if sympy shows R(x) >= 0 for every real x: diagonal entries of a diagonal R,
+    or (small n) all principal minors, known non-negative."""
+    n = R.rows
+    if R.is_diagonal():
+        return all(sp.factor(R[i, i]).is_nonnegative for i in range(n))
+    if n > 4:
+        return False
+    from itertools import combinations
+    for k in range(1, n + 1):
+        for idx in combinations(range(n), k):
+            minor = sp.factor(sp.simplify(R.extract(list(idx), list(idx)).det()))
+            if not minor.is_nonnegative:
+                return False
+    return True
+
+
+def sampled_psd(R: sp.Matrix, states, region: Box, seed: int) -> Finding:
+    f = sp.lambdify([states], R, "numpy")
+    rng = np.random.default_rng(seed)
+    points = region.sample(PSD_SAMPLES, rng)
+    worst, worst_point = np.inf, None
+    for p in points:
+        values = np.linalg.eigvalsh(np.array(f(p), dtype=float))
+        scale = max(1.0, np.abs(values).max())
+        if values[0] / scale < worst:
+            worst, worst_point = values[0] / scale, p
+    if worst < -PSD_TOLERANCE:
+        point = ", ".join(f"{v:.4g}" for v in worst_point)
+        raise StructureError(f"R(x) is not positive semidefinite at x = ({point}): smallest eigenvalue {worst:.3g}",
+                             "give an R(x) that is positive semidefinite for every state")
+    return Finding("R_positive_semidefinite", Status.PASSED,
+                   f"sympy could not decide R(x) >= 0; smallest eigenvalue >= {-PSD_TOLERANCE:g} (relative) "
+                   f"on {len(points)} samples of the box {region.describe()}",
+                   {"samples": len(points), "region": region.to_json()})
+
+
+def check_factor(G: sp.Matrix, R: sp.Matrix) -> Finding:
+    bad = _nonzero_entry(G.T * G - R)
+    if bad:
+        i, j, v = bad
+        raise StructureError(f"R_sqrt is not a factor of R: (R_sqrt^T R_sqrt - R)[{i},{j}] = {v}, expected 0",
+                             "give R_sqrt = G with G^T G = R, or leave R_sqrt out")
+    return Finding("R_sqrt_factor", Status.PROVED, "R_sqrt^T R_sqrt - R simplifies to the zero matrix")
