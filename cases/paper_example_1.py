@@ -27,3 +27,6 @@ problem = phverify.TransitionProblem(x0=(1, 1, 1), xN=(-1.2, -0.7, -1), u_max=50
 step = 1
 
 expect = {"midpoint": {"strict_dissipativity": "failed", "turnpike": "failed"}}
+
+# What the paper states, shown beside phverify's own values in the report.
+claims = {"ddr": {"kernel_dim": 1}}

@@ -89,8 +89,8 @@ def analyse_scheme(case: Case, scheme: str, step, region: Box, options: Options)
         model = discretize(case.system, scheme, step)
     except UnsupportedError as err:
         return SchemeResult(scheme, None, unsupported=str(err))
-    ctx = SchemeContext(model, case.problem, region, options.seed, options.figure_dir and
-                        f"{options.figure_dir}/{scheme}")
+    ctx = SchemeContext(model, case.problem, region, options.seed,
+                        options.figure_dir and f"{options.figure_dir}/{scheme}", case.claims.get(scheme, {}))
     result = SchemeResult(scheme, model)
     for prop in props.PROPERTIES:
         if prop.GROUP not in options.checks:

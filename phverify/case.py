@@ -22,6 +22,7 @@ class Case:
     problem: TransitionProblem | None = None
     step: object = 1
     expect: dict = field(default_factory=dict)
+    claims: dict = field(default_factory=dict)   # the paper's stated values per scheme, shown beside ours
 
     @property
     def name(self) -> str:
@@ -67,7 +68,10 @@ def load_case(path) -> Case:
     except PHVerifyError as err:
         raise type(err)(f"{path.name}: {err.problem}", err.fix) from None
     expect = _expectations(path, namespace.get("expect", {}))
-    return Case(path, system, problem, step, expect)
+    claims = namespace.get("claims", {})
+    if not isinstance(claims, dict):
+        raise CaseError(f"{path.name}: `claims` is not a dict", 'write claims = {"ddr": {"kernel_dim": 1}}')
+    return Case(path, system, problem, step, expect, claims)
 
 
 def _expectations(path: Path, expect) -> dict:

@@ -21,8 +21,17 @@ class SchemeContext:
     region: Box
     seed: int
     figure_dir: str | None = None
+    claims: dict = field(default_factory=dict)   # the paper's stated values, compared in the report
     findings: dict[str, Finding] = field(default_factory=dict)
 
     @cached_property
     def compiled(self) -> CompiledModel:
         return CompiledModel(self.model)
+
+
+def manifold_of(ctx: SchemeContext):
+    """The scheme's manifold M, derived once per context."""
+    if "_manifold" not in ctx.__dict__:
+        from ..manifold import derive_manifold
+        ctx.__dict__["_manifold"] = derive_manifold(ctx.model)
+    return ctx.__dict__["_manifold"]

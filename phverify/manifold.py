@@ -1,0 +1,182 @@
+"""The conservative manifold M = {x : F(x) = 0}, F(x) = R(x)^{1/2} Q J_-(x)^{-1} x
+(paper, Assumption 1 and Proposition 2), in closed form where possible, and the
+distance dist(x, M).
+
+* Constant J, R: M = ker(G Q J_-^{-1}) is a subspace; an exact rational basis of its
+  normal space gives the equations n_i^T x = 0.
+* State-dependent: each component of F is factored; factors shown non-zero for every
+  real x (positive or negative by sympy) are dropped, the remaining factors give the
+  equations. When all equations are linear forms, M is again a subspace.
+dist(x, M) is an orthogonal projection for subspaces, and a CasADi/IPOPT
+nearest-point solve otherwise.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import casadi as ca
+import numpy as np
+import sympy as sp
+
+from .exact import nullspace_qq, rowspace_qq
+from .numeric import to_casadi
+from .schemes.base import DiscreteModel
+
+
+@dataclass(frozen=True)
+class Manifold:
+    """M = {x : e(x) = 0 for every e in ``equations``}; ``normal`` (rows) when M is a subspace."""
+
+    states: tuple
+    equations: tuple
+    normal: sp.Matrix | None
+    dropped_factors: tuple = ()      # factors of F shown non-zero everywhere
+    undecided_factors: tuple = ()    # factors whose sign sympy could not decide (kept in equations)
+    notes: tuple = field(default_factory=tuple)
+
+    @property
+    def is_subspace(self) -> bool:
+        return self.normal is not None
+
+    @property
+    def dimension(self) -> int | None:
+        return len(self.states) - self.normal.rows if self.is_subspace else None
+
+    @cached_property
+    def tangent_basis(self) -> list:
+        return nullspace_qq(self.normal) if self.is_subspace else []
+
+    @cached_property
+    def _normal_orthonormal(self) -> np.ndarray:
+        N = np.array(self.normal.evalf(), dtype=float).reshape(self.normal.rows, len(self.states))
+        if N.shape[0] == 0:
+            return np.zeros((len(self.states), 0))
+        q, _ = np.linalg.qr(N.T)
+        return q
+
+    def distance(self, X: np.ndarray) -> np.ndarray:
+        """dist(x, M) for each row of X (shape (k, n))."""
+        X = np.atleast_2d(np.asarray(X, dtype=float))
+        if self.is_subspace:
+            return np.linalg.norm(X @ self._normal_orthonormal, axis=1)
+        return np.array([np.linalg.norm(x - self.nearest_point(x)) for x in X])
+
+    def project(self, X: np.ndarray) -> np.ndarray:
+        X = np.atleast_2d(np.asarray(X, dtype=float))
+        if self.is_subspace:
+            U = self._normal_orthonormal
+            return X - (X @ U) @ U.T
+        return np.array([self.nearest_point(x) for x in X])
+
+    @cached_property
+    def _nearest_solver(self):
+        n = len(self.states)
+        y, p = ca.SX.sym("y", n), ca.SX.sym("p", n)
+        g = to_casadi(self.equations, list(self.states), [y[i] for i in range(n)])
+        nlp = {"x": y, "p": p, "f": ca.sumsqr(y - p), "g": g}
+        opts = {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-12}
+        return ca.nlpsol("nearest", "ipopt", nlp, opts), len(self.equations)
+
+    def nearest_point(self, x: np.ndarray) -> np.ndarray:
+        """argmin ||y - x|| over y in M (IPOPT from the starts x and 0; the closer wins)."""
+        solver, ng = self._nearest_solver
+        best = None
+        for start in (x, np.zeros_like(x)):
+            sol = solver(x0=start, p=x, lbg=np.zeros(ng), ubg=np.zeros(ng))
+            if solver.stats()["success"]:
+                y = np.array(sol["x"]).ravel()
+                if best is None or np.linalg.norm(y - x) < np.linalg.norm(best - x):
+                    best = y
+        return best if best is not None else np.full_like(x, np.nan)
+
+    def equation_strings(self) -> list[str]:
+        return [sp.sstr(e) for e in self.equations]
+
+    def latex(self) -> str:
+        if not self.equations:
+            return "\\mathbb{R}^{%d}" % len(self.states)
+        return "\\{x : " + ",\\ ".join(f"{sp.latex(e)} = 0" for e in self.equations) + "\\}"
+
+
+def derive_manifold(model: DiscreteModel) -> Manifold:
+    states = model.states
+    if model.linear is not None:
+        normal = _linear_normal(model)
+        x = sp.Matrix(states)
+        equations = tuple(sp.expand((row.T * x)[0, 0]) for row in [normal.row(i).T for i in range(normal.rows)])
+        return Manifold(states, equations, normal)
+    return _nonlinear_manifold(model)
+
+
+def _linear_normal(model) -> sp.Matrix:
+    L = model.linear
+    rows = L.normal if L.normal is not None else L.Fx.applyfunc(sp.nsimplify)
+    basis = rowspace_qq(rows) if rows.rows else []
+    return sp.Matrix.hstack(*basis).T if basis else sp.zeros(0, model.n)
+
+
+def _nonlinear_manifold(model) -> Manifold:
+    equations, dropped, undecided = [], [], []
+    for component in model.manifold_map:
+        numerator, denominator = sp.fraction(sp.factor(sp.together(component)))
+        if numerator == 0:
+            continue
+        kept = []
+        for factor in _factors(numerator):
+            if _never_zero(factor):
+                dropped.append(factor)
+            else:
+                kept.append(factor)
+                if not _polynomial(factor, model.states):
+                    undecided.append(factor)
+        for factor in _factors(denominator):
+            if not _never_zero(factor):
+                undecided.append(factor)
+        if not kept:   # F_i never vanishes: M is empty
+            return Manifold(model.states, (sp.Integer(1),), None, tuple(dropped), tuple(undecided))
+        equations.append(sp.Mul(*kept))
+    equations = _unique(equations)
+    normal = _linear_rows(equations, model.states)
+    return Manifold(model.states, tuple(equations), normal, tuple(_unique(dropped)), tuple(_unique(undecided)))
+
+
+def _factors(expr: sp.Expr) -> list:
+    """The distinct non-constant factors of a product (powers reduced to their base)."""
+    out = []
+    for f in sp.Mul.make_args(sp.factor(expr)):
+        base = f.base if f.is_Pow and f.exp.is_positive else f
+        if not base.is_number:
+            out.append(base)
+    return out
+
+
+def _never_zero(factor: sp.Expr) -> bool:
+    e = sp.expand(factor)
+    return bool(e.is_positive or e.is_negative or (e.is_number and e != 0))
+
+
+def _polynomial(expr, states) -> bool:
+    return expr.is_polynomial(*states)
+
+
+def _unique(items):
+    out = []
+    for item in items:
+        if not any(sp.simplify(item - o) == 0 or sp.simplify(item + o) == 0 for o in out):
+            out.append(item)
+    return out
+
+
+def _linear_rows(equations, states):
+    """Rows of coefficients when every equation is a homogeneous linear form, else None."""
+    rows = []
+    for e in equations:
+        poly = sp.Poly(e, *states) if e.is_polynomial(*states) else None
+        if poly is None or poly.total_degree() != 1 or poly.coeff_monomial(1) != 0:
+            return None
+        rows.append([poly.coeff_monomial(s) for s in states])
+    if not rows:
+        return sp.zeros(0, len(states))
+    basis = rowspace_qq(sp.Matrix(rows))
+    return sp.Matrix.hstack(*basis).T if basis else sp.zeros(0, len(states))

@@ -1,0 +1,70 @@
+"""The conservative manifold M = {x : R(x)^{1/2} Q J_-(x)^{-1} x = 0} in closed form,
+with the rank of the Jacobian DF on M (paper, Assumption 1(2), Proposition 2)."""
+from __future__ import annotations
+
+import numpy as np
+import sympy as sp
+
+from ..exact import rank_qq
+from ..findings import Finding, Status
+from .base import SchemeContext, manifold_of
+
+NAME = "manifold"
+GROUP = "manifold"
+RANK_SAMPLES = 400
+RANK_TOLERANCE = 1e-9
+
+
+def check(ctx: SchemeContext) -> Finding:
+    model, M = ctx.model, manifold_of(ctx)
+    details = {"equations": M.equation_strings(), "subspace": M.is_subspace}
+    formulas = [("F(x)", sp.latex(model.manifold_map)), ("\\mathcal{M}", M.latex())]
+    if model.linear is not None:
+        rank = rank_qq(M.normal)
+        details.update(jacobian_rank=rank, kernel_dim=model.n - rank, dimension=model.n - rank,
+                       tangent_basis=[[str(c) for c in v] for v in M.tangent_basis], rank_method="exact")
+        return Finding(NAME, Status.PROVED,
+                       f"M = ker(R^(1/2) Q J_-^(-1)) is a subspace of dimension {model.n - rank}; exact rational "
+                       f"basis of its normal space: {M.equation_strings() or 'none (M = R^n)'}; DF = R^(1/2) Q "
+                       f"J_-^(-1) has rank {rank}", details, formulas)
+    ranks, points = jacobian_ranks(ctx)
+    details.update(jacobian_rank=int(max(ranks)) if len(ranks) else None,
+                   kernel_dim=int(model.n - max(ranks)) if len(ranks) else None,
+                   rank_method=f"numerical SVD (tol {RANK_TOLERANCE:g}) at {len(points)} points on and near M",
+                   rank_range=[int(min(ranks)), int(max(ranks))] if len(ranks) else None,
+                   dropped_factors=[sp.sstr(f) for f in M.dropped_factors])
+    notes = []
+    if M.dropped_factors:
+        notes.append("Factors of F dropped because sympy shows them non-zero for every real x: "
+                     + ", ".join(f"${sp.latex(f)}$" for f in M.dropped_factors) + ".")
+    if M.undecided_factors:
+        notes.append("Factors kept although their sign is undecided: "
+                     + ", ".join(f"${sp.latex(f)}$" for f in M.undecided_factors) + ".")
+    kind = "a subspace" if M.is_subspace else "a nonlinear manifold"
+    return Finding(NAME, Status.PROVED if not M.undecided_factors else Status.PASSED,
+                   f"M = {{{', '.join(e + ' = 0' for e in M.equation_strings())}}} ({kind}), obtained by factoring "
+                   "F symbolically and dropping factors that never vanish", details, formulas, notes)
+
+
+def points_on_and_near(ctx: SchemeContext, count: int) -> np.ndarray:
+    """Points of M inside the region V (projections of samples), and points at small
+    normal offsets from them (a tubular neighbourhood)."""
+    M = manifold_of(ctx)
+    rng = np.random.default_rng(ctx.seed)
+    samples = ctx.region.sample(count, rng)
+    on = M.project(samples)
+    on = on[np.all(np.isfinite(on), axis=1)]
+    offsets = rng.normal(scale=1e-3, size=on.shape)
+    return np.vstack([on, on + offsets])
+
+
+def jacobian_ranks(ctx: SchemeContext):
+    model = ctx.model
+    DF = model.manifold_map.jacobian(sp.Matrix(model.states))
+    f = sp.lambdify([model.states], DF, "numpy")
+    points = points_on_and_near(ctx, RANK_SAMPLES // 2)
+    ranks = []
+    for p in points:
+        s = np.linalg.svd(np.atleast_2d(np.array(f(p), dtype=float)), compute_uv=False)
+        ranks.append(int(np.sum(s > RANK_TOLERANCE * max(1.0, s.max() if s.size else 1.0))))
+    return np.array(ranks), points

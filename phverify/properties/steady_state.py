@@ -1,0 +1,103 @@
+"""Steady states of the DT-OCP (paper, Proposition 4).
+
+At a steady state x = f(x, u) the energy balance gives l(x, u) = d(x, u) >= 0 (for DDR
+d = h||F(x)||^2). The zero-cost steady states form
+S = {(x, u) : x = f(x, u), d(x, u) = 0}; for DDR this is Prop. 4's
+S = {(x, u) in M x U : B u = -J(x) Q J_-(x)^{-1} x}; M_opt is its projection to x.
+
+Linear: steady pairs are ker [A - I, Bd]; the identity l = d is shown on an exact basis
+of that kernel, and S = ker [[A - I, Bd], [W]] (W the PSD dissipation form) has an
+exact rational basis. State-dependent DDR: on M, F = 0 implies R Q w = 0, so steady
+states in M are exactly those with -J Q w in ran B; this is decided symbolically on a
+parametrisation of M when M is a subspace, otherwise on sample points of M.
+"""
+from __future__ import annotations
+
+import numpy as np
+import sympy as sp
+
+from ..exact import nullspace_qq
+from ..findings import Finding, Status
+from .base import SchemeContext, manifold_of
+
+NAME = "steady_state"
+GROUP = "dissipativity"
+SAMPLES = 200
+
+
+def check(ctx: SchemeContext) -> Finding:
+    if ctx.model.linear is not None:
+        return _linear(ctx)
+    return _nonlinear(ctx)
+
+
+def _linear(ctx: SchemeContext) -> Finding:
+    model = ctx.model
+    L, n, m, h = model.linear, model.n, model.m, model.step
+    steady = sp.Matrix.hstack(L.A - sp.eye(n), L.Bd)
+    T = nullspace_qq(steady)
+    stage = h * sp.Matrix.vstack(sp.zeros(n, n + m), sp.Matrix.hstack(L.Cy, L.Dy))
+    difference = (stage + stage.T) / 2 - L.W
+    identity = all((a.T * difference * b)[0, 0] == 0 for a in T for b in T)
+    S = nullspace_qq(sp.Matrix.vstack(steady, L.W))
+    basis = [{"x": [str(v) for v in z[:n]], "u": [str(v) for v in z[n:]]} for z in S]
+    m_opt = [z[:n, 0] for z in S]
+    details = {"steady_state_dim": len(T), "zero_cost_basis": basis, "zero_cost_dim": len(S),
+               "M_opt_nonempty": True, "M_opt_dim": sp.Matrix.hstack(*m_opt).rank() if m_opt else 0,
+               "cost_equals_dissipation": identity}
+    if not identity:
+        return Finding(NAME, Status.FAILED, "l(x, u) differs from the dissipation at a steady state (exact)", details)
+    text = (f"the steady pairs form a subspace of dimension {len(T)}; on an exact basis of it l(x, u) equals the "
+            f"dissipated energy (Prop. 4, exact); zero-cost steady states S: dimension {len(S)}"
+            + (f", basis (x; u) = {[b['x'] + b['u'] for b in basis]}" if basis else " (only the origin)")
+            + "; M_opt contains 0, so it is non-empty")
+    return Finding(NAME, Status.PROVED, text, details)
+
+
+def _nonlinear(ctx: SchemeContext) -> Finding:
+    model, M = ctx.model, manifold_of(ctx)
+    system = model.system
+    B = system.B
+    pinv = (B.T * B).inv() * B.T
+    w = _w(model)
+    force = -system.J * system.Q * w
+    if M.is_subspace and M.tangent_basis:
+        params = sp.symbols(f"t1:{len(M.tangent_basis) + 1}", real=True)
+        point = sum((t * v for t, v in zip(params, M.tangent_basis)), sp.zeros(model.n, 1))
+        on_M = force.xreplace(dict(zip(model.states, point))).applyfunc(sp.cancel)
+        residual = ((sp.eye(model.n) - B * pinv) * on_M).applyfunc(sp.cancel)
+        u_bar = (pinv * on_M).applyfunc(sp.factor)
+        if all(r == 0 for r in residual):
+            text = ("every point of M is a zero-cost steady state: on the parametrisation x = "
+                    f"{sp.sstr(list(point))} of M, -J Q J_-^(-1) x lies in ran B identically (sympy), with "
+                    f"u_bar = {sp.sstr(list(u_bar))}; M_opt = M (within the input bound) is non-empty")
+            return Finding(NAME, Status.PROVED, text,
+                           {"M_opt": "M", "u_bar": sp.sstr(list(u_bar)), "parametrisation": sp.sstr(list(point)),
+                            "M_opt_nonempty": True}, [("\\bar u(t)", sp.latex(u_bar))])
+    return _sampled_nonlinear(ctx, force, pinv)
+
+
+def _w(model) -> sp.Matrix:
+    """w(x) = J_-(x)^{-1} x, recovered from x_aut = 2w - x in the model's step map."""
+    zero_u = {u: 0 for u in model.inputs}
+    return ((model.next_state.xreplace(zero_u) + sp.Matrix(model.states)) / 2).applyfunc(sp.cancel)
+
+
+def _sampled_nonlinear(ctx, force, pinv) -> Finding:
+    model, M = ctx.model, manifold_of(ctx)
+    B = np.array(model.system.B, dtype=float)
+    f = sp.lambdify([model.states], force, "numpy")
+    rng = np.random.default_rng(ctx.seed + 3)
+    points = M.project(ctx.region.sample(SAMPLES, rng))
+    points = points[np.all(np.isfinite(points), axis=1)]
+    ok = []
+    for p in points:
+        v = np.array(f(p), dtype=float).ravel()
+        u, *_ = np.linalg.lstsq(B, v, rcond=None)
+        ok.append(np.linalg.norm(B @ u - v) <= 1e-8 * (1 + np.linalg.norm(v)))
+    count = int(np.sum(ok))
+    status = Status.PASSED if count else Status.INCONCLUSIVE
+    return Finding(NAME, status,
+                   f"{count} of {len(points)} sampled points of M are zero-cost steady states (-J Q J_-^(-1) x in "
+                   "ran B to 1e-8)" + ("; M_opt is non-empty" if count else "; no point of M_opt found"),
+                   {"sampled_points": len(points), "zero_cost_points": count, "M_opt_nonempty": bool(count)})

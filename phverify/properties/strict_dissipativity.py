@@ -1,0 +1,178 @@
+"""Strict dissipativity of the DT-OCP (paper, Definition 1) with storage S = H and
+alpha(s) = h c^2 s^2:
+
+    H(x_{k+1}) - H(x_k) <= l(x_k, u_k) - h c^2 dist(x_k, M)^2.
+
+DDR (Theorem 2): by the energy balance the slack is h(||F(x)||^2 - c^2 dist^2) >= 0, so
+with an exact energy balance and an exact c (linear F) this is ``proved``; otherwise
+the inequality is evaluated at many (x, u) in V x U (vectorised) and Hypothesis
+searches for a violation -> ``passed`` with the numbers.
+
+Midpoint (Proposition 2): if ran B is not inside ker R^{1/2} Q J_-^{-1}, the paper's
+counterexample N = 1, x0 in ran B outside the kernel, xN = -x0, h B u0 = -2 x0 has zero
+cost and zero dissipation but dist(x0, M) > 0, so no K_inf function alpha works: it
+is built and verified in exact arithmetic -> ``failed``. If ran B is inside the
+kernel, the dissipation is h||F(x)||^2 for every u and the DDR argument applies.
+"""
+from __future__ import annotations
+
+import numpy as np
+import sympy as sp
+from hypothesis import HealthCheck, Phase, given, seed, settings
+from hypothesis import strategies as st
+
+from ..findings import Finding, Status
+from ..numeric import batch
+from .assumption_1 import manifold_constant
+from .base import SchemeContext, manifold_of
+
+NAME = "strict_dissipativity"
+GROUP = "dissipativity"
+SAMPLES = 100_000
+HYPOTHESIS_EXAMPLES = 300
+TOLERANCE = 1e-9          # relative to the size of the terms
+DEFAULT_INPUT_BOUND = 10.0
+
+
+def input_bound(ctx: SchemeContext) -> float:
+    return ctx.problem.u_max if ctx.problem and ctx.problem.u_max else DEFAULT_INPUT_BOUND
+
+
+def slack(ctx: SchemeContext, c: float, X: np.ndarray, U: np.ndarray) -> np.ndarray:
+    """(l - alpha(dist)) - (H(x+) - H(x)), scaled by the size of the terms; >= -TOLERANCE when it holds."""
+    f = ctx.compiled
+    Xn = batch(f.step, X, U)
+    dH = (batch(f.H, Xn) - batch(f.H, X)).ravel()
+    cost = batch(f.stage_cost, X, U).ravel()
+    alpha = float(ctx.model.step) * c**2 * manifold_of(ctx).distance(X) ** 2
+    scale = 1.0 + np.abs(dH) + np.abs(cost) + alpha
+    return (cost - alpha - dH) / scale
+
+
+def sampled_search(ctx: SchemeContext, c: float) -> dict:
+    """Vectorised samples of V x U, then a Hypothesis search (shrinking) for a violation."""
+    rng = np.random.default_rng(ctx.seed + 2)
+    ub = input_bound(ctx)
+    count = SAMPLES if manifold_of(ctx).is_subspace else 500
+    X = ctx.region.sample(count - 1, rng)
+    U = rng.uniform(-ub, ub, size=(len(X), ctx.model.m))
+    values = slack(ctx, c, X, U)
+    worst = int(np.argmin(values))
+    result = {"samples": len(X), "worst_slack": float(values[worst]), "input_bound": ub,
+              "counterexample": None, "hypothesis_examples": HYPOTHESIS_EXAMPLES}
+    if values[worst] < -TOLERANCE:
+        result["counterexample"] = {"x0": X[worst].tolist(), "u": U[worst].tolist()}
+        return result
+    found = hypothesis_search(ctx, c, ub, HYPOTHESIS_EXAMPLES if manifold_of(ctx).is_subspace else 60)
+    if found:
+        result["counterexample"] = found
+    return result
+
+
+def hypothesis_search(ctx: SchemeContext, c: float, ub: float, examples: int) -> dict | None:
+    lo, hi = ctx.region.lower, ctx.region.upper
+    xs = st.tuples(*[st.floats(a, b, allow_nan=False) for a, b in zip(lo, hi)])
+    us = st.tuples(*[st.floats(-ub, ub, allow_nan=False)] * ctx.model.m)
+    failures = []
+
+    @seed(ctx.seed)
+    @settings(max_examples=examples, database=None, deadline=None, derandomize=False,
+              phases=[Phase.generate, Phase.shrink], suppress_health_check=list(HealthCheck), print_blob=False)
+    @given(xs, us)
+    def probe(x, u):
+        value = slack(ctx, c, np.array([x]), np.array([u]))[0]
+        if value < -TOLERANCE:
+            failures.append({"x0": list(x), "u": list(u), "slack": float(value)})
+            raise AssertionError("violation")
+
+    try:
+        probe()
+    except AssertionError:
+        return failures[-1] if failures else None
+    return None
+
+
+def check(ctx: SchemeContext) -> Finding:
+    if ctx.model.scheme == "midpoint":
+        return _midpoint(ctx)
+    return _ddr(ctx)
+
+
+def _details(estimate, search, counterexample=None) -> dict:
+    return {"c": estimate.c, "alpha": "h c^2 s^2", "storage": "H", "c_method": estimate.method,
+            "sampled": search, "counterexample": counterexample}
+
+
+def _ddr(ctx: SchemeContext) -> Finding:
+    estimate = manifold_constant(ctx)
+    search = sampled_search(ctx, estimate.c)
+    if search["counterexample"]:
+        ce = dict(search["counterexample"])
+        return Finding(NAME, Status.FAILED, f"the dissipation inequality fails at x = {ce['x0']}, u = {ce['u']}",
+                       _details(estimate, search, ce))
+    energy = ctx.findings.get("energy_balance")
+    exact = estimate.exact and energy is not None and energy.status is Status.PROVED
+    where = f"{search['samples']} samples of V x [-{search['input_bound']:g}, {search['input_bound']:g}]^m " \
+            f"and {HYPOTHESIS_EXAMPLES} Hypothesis examples (worst relative slack {search['worst_slack']:.3g})"
+    formulas = [("\\alpha(s)", f"h c^2 s^2,\\ c = {estimate.c:.6g}")]
+    if exact:
+        return Finding(NAME, Status.PROVED,
+                       "Theorem 2: the proved energy balance gives slack h(||F(x)||^2 - c^2 dist^2) >= 0 with the exact "
+                       f"c = {estimate.c:.6g} of the linear F on R^n; confirmed on {where}",
+                       _details(estimate, search), formulas)
+    return Finding(NAME, Status.PASSED, f"inequality holds with c = {estimate.c:.6g} on {where}",
+                   _details(estimate, search), formulas)
+
+
+def proposition_2_counterexample(ctx: SchemeContext) -> dict | None:
+    """Exact (x0, u0, xN) of Proposition 2's proof, or None when ran B is inside M."""
+    model, M = ctx.model, manifold_of(ctx)
+    h, B, n = model.step, model.system.B, model.n
+    ub = input_bound(ctx)
+    for j in range(B.cols):
+        b = B[:, j]
+        if all(v == 0 for v in M.normal * b):
+            continue
+        scale = sp.Rational(1)
+        while 2 * scale / h > ub:      # keep |u0| = 2 scale / h within the input bound
+            scale /= 2
+        x0 = scale * b
+        u0 = sp.zeros(model.m, 1)
+        u0[j] = -2 * scale / h
+        subs = {**dict(zip(model.states, x0)), **dict(zip(model.inputs, u0))}
+        x1 = model.next_state.xreplace(subs).applyfunc(sp.nsimplify)
+        return {"x0": [str(v) for v in x0], "u": [str(v) for v in u0], "xN": [str(v) for v in x1],
+                "N": 1, "xN_is_minus_x0": bool(x1 == -x0),
+                "cost": str(sp.nsimplify(model.stage_cost.xreplace(subs))),
+                "dissipation": str(sp.nsimplify(model.dissipation.xreplace(subs))),
+                "dist_x0_M": float(M.distance(np.array([[float(v) for v in x0]]))[0])}
+    return None
+
+
+def _midpoint(ctx: SchemeContext) -> Finding:
+    estimate = manifold_constant(ctx)
+    search = sampled_search(ctx, estimate.c)
+    ce = proposition_2_counterexample(ctx)
+    if ce is not None:
+        verified = ce["xN_is_minus_x0"] and ce["cost"] == "0" and ce["dissipation"] == "0" and ce["dist_x0_M"] > 0
+        note = ("Proposition 2: with N = 1, x0 in ran B but not in M and xN = -x0, the only admissible control "
+                "h B u0 = -2 x0 has cost 0 and dissipates 0, while dist(x0, M) > 0; the dissipation inequality "
+                "would need alpha(dist(x0, M)) <= 0, which no K_inf function satisfies. Replay: apply u0 "
+                f"= {ce['u']} at x0 = {ce['x0']}; the midpoint step gives x1 = {ce['xN']}.")
+        hyp = search["counterexample"]
+        evidence = (f"Proposition 2 counterexample (exact arithmetic): x0 = {ce['x0']}, u = {ce['u']}, "
+                    f"xN = {ce['xN']}, cost {ce['cost']}, dissipation {ce['dissipation']}, dist(x0, M) = "
+                    f"{ce['dist_x0_M']:.4g}" + (f"; Hypothesis also found a violation of the alpha = h c^2 s^2 "
+                                                 f"inequality at x = {hyp['x0']}, u = {hyp['u']}" if hyp else ""))
+        status = Status.FAILED if verified else Status.INCONCLUSIVE
+        return Finding(NAME, status, evidence, {**_details(estimate, search, ce), "hypothesis_counterexample": hyp},
+                       notes=[note])
+    if search["counterexample"]:
+        return Finding(NAME, Status.FAILED, f"the dissipation inequality fails at {search['counterexample']}",
+                       _details(estimate, search, search["counterexample"]))
+    energy = ctx.findings.get("energy_balance")
+    exact = energy is not None and energy.status is Status.PROVED
+    return Finding(NAME, Status.PROVED if exact else Status.PASSED,
+                   "ran B lies in ker R^(1/2) Q J_-^(-1) (exact), so the midpoint dissipation equals h||F(x)||^2 for "
+                   f"every u and the inequality holds with c = {estimate.c:.6g} (Proposition 2, 'if' direction); "
+                   f"confirmed on {search['samples']} samples", _details(estimate, search))
