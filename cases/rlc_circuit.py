@@ -26,4 +26,4 @@ step = 0.5
 
 # Proposition 2: the input acts on a damped port (ran B is not in ker R^(1/2) Q J_-^(-1)),
 # so the implicit midpoint OCP is not strictly dissipative; DDR is.
-expect = {"midpoint": {"strict_dissipativity": "failed"}}
+expect = {"midpoint": {"strict_dissipativity": "failed", "turnpike": "failed"}}

@@ -26,6 +26,7 @@ class Options:
     step: object = None          # overrides the case's step when given
     seed: int = 0
     figure_dir: str | None = None
+    timeout: float | None = None  # seconds per OCP solve
     progress: object = None      # callable(str) for progress lines, or None
 
 
@@ -90,7 +91,8 @@ def analyse_scheme(case: Case, scheme: str, step, region: Box, options: Options)
     except UnsupportedError as err:
         return SchemeResult(scheme, None, unsupported=str(err))
     ctx = SchemeContext(model, case.problem, region, options.seed,
-                        options.figure_dir and f"{options.figure_dir}/{scheme}", case.claims.get(scheme, {}))
+                        options.figure_dir and f"{options.figure_dir}/{scheme}", case.claims.get(scheme, {}),
+                        options.timeout, options.progress)
     result = SchemeResult(scheme, model)
     for prop in props.PROPERTIES:
         if prop.GROUP not in options.checks:

@@ -26,6 +26,7 @@ def build_parser() -> argparse.ArgumentParser:
     check.add_argument("--scheme", action="append", choices=sorted(SCHEMES), help="restrict schemes (repeatable)")
     check.add_argument("--seed", type=int, default=0, help="fixes all randomness (default 0)")
     check.add_argument("--checks", help=f"comma-separated subset of {','.join(GROUPS)}")
+    check.add_argument("--timeout", type=float, help="seconds per OCP solve (a solve that hits it is inconclusive)")
     check.add_argument("--quiet", action="store_true", help="no progress lines")
     check.add_argument("--debug", action="store_true", help="show tracebacks")
     bench = sub.add_parser("bench", help="run the benchmarks and print their timings")
@@ -79,7 +80,7 @@ def run_check(args) -> int:
         try:
             case = load_case(path)
             options = Options(schemes=schemes, checks=checks, step=args.step, seed=args.seed,
-                              figure_dir=str(report_dir / path.stem), progress=progress)
+                              figure_dir=str(report_dir / path.stem), timeout=args.timeout, progress=progress)
             result = analyse_case(case, options)
         except PHVerifyError as err:
             if args.debug:
@@ -88,7 +89,9 @@ def run_check(args) -> int:
             documents.append(json_report.error_json(path.stem, str(err)))
             worst = max(worst, 2)
             continue
-        write_atomic(report_dir / f"{result.name}.md", markdown.render(result, args.seed))
+        from .report import figures
+        drawn = figures.draw(result, report_dir / result.name, report_dir)
+        write_atomic(report_dir / f"{result.name}.md", markdown.render(result, args.seed, figures=drawn))
         documents.append(json_report.case_json(result))
         worst = max(worst, result.exit_code)
         print(summary_line(result, time.perf_counter() - start))

@@ -35,6 +35,7 @@ class Finding:
     formulas: list[tuple[str, str]] = field(default_factory=list)  # (label, LaTeX)
     notes: list[str] = field(default_factory=list)
     figures: list[tuple[str, str]] = field(default_factory=list)  # (caption, path relative to report)
+    artifacts: dict[str, Any] = field(default_factory=dict, repr=False)  # in-memory data for figures, not JSON
 
     def to_json(self) -> dict[str, Any]:
         return {"status": self.status.value, "evidence": self.evidence, **self.details}

@@ -22,6 +22,8 @@ class SchemeContext:
     seed: int
     figure_dir: str | None = None
     claims: dict = field(default_factory=dict)   # the paper's stated values, compared in the report
+    timeout: float | None = None                 # seconds per OCP solve
+    progress: object = None                      # callable(str) or None
     findings: dict[str, Finding] = field(default_factory=dict)
 
     @cached_property

@@ -14,7 +14,7 @@ STATUS_MARK = {"proved": "proved", "passed": "passed", "failed": "**failed**", "
                "skipped": "skipped", "error": "**error**"}
 
 
-def render(result: CaseResult, seed: int, timings: bool = True) -> str:
+def render(result: CaseResult, seed: int, timings: bool = True, figures=()) -> str:
     case, system = result.case, result.case.system
     lines = [f"# phverify report: `{result.name}`", ""]
     doc = (case.path.read_text(encoding="utf-8").split('"""')[1].strip()
@@ -35,6 +35,10 @@ def render(result: CaseResult, seed: int, timings: bool = True) -> str:
             lines += ["$$", f"{label} = {latex}" if latex else label, "$$", ""]
         for finding in sr.findings:
             lines += _finding(finding)
+    if figures:
+        lines += ["## Figures", ""]
+        for caption, path in figures:
+            lines += [f"![{caption}]({path})", "", f"*{caption}*", ""]
     if result.contradictions:
         lines += ["## Contradictions with the case's expectations", "",
                   "| scheme | property | expected | found |", "|---|---|---|---|"]

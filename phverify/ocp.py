@@ -1,0 +1,138 @@
+"""The discrete-time energy-optimal transition problem (paper, DT-OCP):
+
+    min sum_{k<N} l(x_k, u_k)  s.t.  x_{k+1} = f(x_k, u_k),  x_0 = x0,  x_N = xN,  |u_k| <= u_max.
+
+Transcribed once per model and horizon with the scheme's CasADi Functions mapped over
+the horizon (``Function.map``), states and inputs as decision variables (multiple
+shooting), solved by IPOPT. A :class:`TransitionOCP` is built once and solved from
+several initial guesses; every :class:`OCPSolution` carries the solver's verdict.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from .model import TransitionProblem
+from .numeric import CompiledModel
+
+IPOPT_OPTIONS = {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-10,
+                 "ipopt.acceptable_tol": 1e-8, "ipopt.max_iter": 3000, "expand": True}
+
+
+@dataclass
+class OCPSolution:
+    x: np.ndarray          # (N + 1, n)
+    u: np.ndarray          # (N, m)
+    cost: float
+    status: str            # IPOPT's return status
+    success: bool
+    iterations: int
+    constraint_violation: float
+    seconds: float
+    start: str = "cold"
+
+    @property
+    def horizon(self) -> int:
+        return self.u.shape[0]
+
+    def summary(self) -> dict:
+        return {"N": self.horizon, "cost": self.cost, "status": self.status, "success": self.success,
+                "iterations": self.iterations, "constraint_violation": self.constraint_violation,
+                "seconds": round(self.seconds, 3), "start": self.start}
+
+
+class TransitionOCP:
+    """DT-OCP for one compiled model, one problem and one horizon N."""
+
+    def __init__(self, compiled: CompiledModel, problem: TransitionProblem, N: int, timeout: float | None = None,
+                 x0=None, xN=None):
+        self.compiled, self.N = compiled, N
+        n, m = compiled.model.n, compiled.model.m
+        self.n, self.m = n, m
+        X = ca.MX.sym("X", n, N + 1)
+        U = ca.MX.sym("U", m, N)
+        step = compiled.step.map(N, "serial")
+        stage = compiled.stage_cost.map(N, "serial")
+        defects = X[:, 1:] - step(X[:, :-1], U)
+        cost = ca.sum2(stage(X[:, :-1], U))
+        w = ca.vertcat(ca.vec(X), ca.vec(U))
+        options = dict(IPOPT_OPTIONS)
+        if timeout:
+            options["ipopt.max_wall_time"] = float(timeout)
+        self.solver = ca.nlpsol("dtocp", "ipopt", {"x": w, "f": cost, "g": ca.vec(defects)}, options)
+        self.cost_function = ca.Function("J", [w], [cost])
+        start = np.asarray(problem.x0 if x0 is None else x0, dtype=float)
+        end = np.asarray(problem.xN if xN is None else xN, dtype=float)
+        self.x0, self.xN = start, end
+        lbx = np.full((n, N + 1), -np.inf)
+        ubx = np.full((n, N + 1), np.inf)
+        lbx[:, 0] = ubx[:, 0] = start
+        lbx[:, N] = ubx[:, N] = end
+        bound = problem.u_max if problem.u_max is not None else np.inf
+        self.lbw = np.concatenate([lbx.ravel(order="F"), np.full(m * N, -bound)])
+        self.ubw = np.concatenate([ubx.ravel(order="F"), np.full(m * N, bound)])
+        self.ng = n * N
+
+    def cold_start(self) -> tuple[np.ndarray, np.ndarray]:
+        """States on the straight line from x0 to xN, zero input."""
+        s = np.linspace(0, 1, self.N + 1)[:, None]
+        return (1 - s) * self.x0 + s * self.xN, np.zeros((self.N, self.m))
+
+    def solve(self, guess: tuple[np.ndarray, np.ndarray] | None = None, start: str = "cold") -> OCPSolution:
+        X0, U0 = guess if guess is not None else self.cold_start()
+        X0 = X0.copy()
+        X0[0], X0[-1] = self.x0, self.xN
+        w0 = np.concatenate([X0.T.ravel(order="F"), np.clip(U0.T.ravel(order="F"), self.lbw[-self.m * self.N:],
+                                                                    self.ubw[-self.m * self.N:])])
+        t = time.perf_counter()
+        sol = self.solver(x0=w0, lbx=self.lbw, ubx=self.ubw, lbg=np.zeros(self.ng), ubg=np.zeros(self.ng))
+        seconds = time.perf_counter() - t
+        stats = self.solver.stats()
+        w = np.array(sol["x"]).ravel()
+        nx = self.n * (self.N + 1)
+        x = w[:nx].reshape(self.N + 1, self.n)
+        u = w[nx:].reshape(self.N, self.m)
+        violation = float(np.max(np.abs(np.array(sol["g"])))) if self.ng else 0.0
+        return OCPSolution(x, u, float(sol["f"]), stats["return_status"], bool(stats["success"]),
+                           int(stats.get("iter_count", -1)), violation, seconds, start)
+
+
+def solve_ocp(model, problem: TransitionProblem, horizon: int, guess=None, timeout: float | None = None) -> OCPSolution:
+    """Solve the DT-OCP of ``model`` (a DiscreteModel) for one horizon from a cold start or ``guess``."""
+    compiled = model if isinstance(model, CompiledModel) else CompiledModel(model)
+    return TransitionOCP(compiled, problem, horizon, timeout).solve(guess)
+
+
+def steady_input(compiled: CompiledModel, x: np.ndarray) -> np.ndarray:
+    """The input u minimising ||f(x, u) - x|| (f is affine in u for both schemes)."""
+    m = compiled.model.m
+    f0 = np.array(compiled.step(x, np.zeros(m))).ravel()
+    cols = [np.array(compiled.step(x, e)).ravel() - f0 for e in np.eye(m)]
+    u, *_ = np.linalg.lstsq(np.column_stack(cols), x - f0, rcond=None)
+    return u
+
+
+def extend_through_turnpike(compiled: CompiledModel, previous: OCPSolution, N: int, distance) -> tuple:
+    """Turnpike-aware continuation: hold the previous solution at its point nearest M
+    for the N - N_prev extra steps (a longer horizon may rest at a steady state)."""
+    extra = N - previous.horizon
+    k = int(np.argmin(distance(previous.x[1:-1]))) + 1 if previous.horizon > 1 else 0
+    x_rest = previous.x[k]
+    u_rest = steady_input(compiled, x_rest)
+    X = np.vstack([previous.x[:k + 1], np.repeat(x_rest[None], extra, axis=0), previous.x[k + 1:]])
+    U = np.vstack([previous.u[:k], np.repeat(u_rest[None], extra, axis=0), previous.u[k:]])
+    return X, U
+
+
+def manifold_bridge(ocp: TransitionOCP, project) -> tuple:
+    """Go straight to the point of M nearest x0 in a quarter of the horizon, rest, then go to xN."""
+    N = ocp.N
+    rest = project(ocp.x0[None])[0]
+    knots = [0, N / 4, 3 * N / 4, N]
+    points = np.array([ocp.x0, rest, rest, ocp.xN])
+    k = np.arange(N + 1)
+    X = np.column_stack([np.interp(k, knots, points[:, i]) for i in range(ocp.n)])
+    return X, np.zeros((N, ocp.m))
