@@ -107,9 +107,9 @@ def rowspace_qq(M: sp.Matrix) -> list[sp.Matrix]:
 def primitive(v: sp.Matrix) -> sp.Matrix:
     """v scaled to coprime integers with a positive first non-zero entry."""
     denominators = [sp.fraction(sp.nsimplify(c))[1] for c in v]
-    scale = sp.ilcm(*denominators) if denominators else 1
+    scale = sp.ilcm(1, *denominators)  # the leading 1: ilcm/igcd need two arguments (n = 1)
     w = v * scale
-    g = sp.igcd(*[int(c) for c in w]) or 1
+    g = sp.igcd(0, *[int(c) for c in w]) or 1
     w = w / g
     first = next((c for c in w if c != 0), 1)
     return -w if first < 0 else w

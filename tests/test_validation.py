@@ -180,3 +180,46 @@ def test_both_or_neither_Q_and_H_is_refused():
         PHSystem(**data)
     with pytest.raises(DeclarationError, match="exactly one of Q="):
         PHSystem(**data, Q=[[1, 0], [0, 1]], H=x1**2 / 2 + x2**2 / 2)
+
+
+# --- the exact linear algebra behind the proofs (phverify.exact) ----------------------
+
+from phverify.exact import nullspace_qq, primitive, rowspace_qq  # noqa: E402
+from phverify.strategies import small_rationals  # noqa: E402
+
+
+@st.composite
+def rational_matrices(draw):
+    rows, cols = draw(st.integers(1, 4)), draw(st.integers(1, 4))
+    return sp.Matrix(rows, cols, lambda i, j: draw(small_rationals(2)))
+
+
+def is_primitive(v):
+    ints = [int(c) for c in v if c.is_Integer]
+    return len(ints) == len(v) and sp.gcd_list(ints) == 1 and next(c for c in v if c != 0) > 0
+
+
+@given(rational_matrices())
+def test_nullspace_qq_is_an_integer_basis_of_the_kernel(M):
+    basis = nullspace_qq(M)
+    assert len(basis) == M.cols - M.rank()
+    for v in basis:
+        assert (M * v).is_zero_matrix and is_primitive(v)
+    if basis:
+        assert sp.Matrix.hstack(*basis).rank() == len(basis)
+
+
+@given(rational_matrices())
+def test_rowspace_qq_spans_the_row_space(M):
+    basis = rowspace_qq(M)
+    assert len(basis) == M.rank()
+    if basis:
+        B = sp.Matrix.hstack(*basis).T
+        assert B.rank() == M.rank() == sp.Matrix.vstack(B, M).rank()
+        assert all(is_primitive(v) for v in basis)
+
+
+def test_primitive_of_a_single_entry():
+    """n = 1 systems produce one-entry vectors (e.g. the manifold normal of a scalar system)."""
+    assert primitive(sp.Matrix([sp.Rational(-3, 2)])) == sp.Matrix([1])
+    assert rowspace_qq(sp.Matrix([[sp.Rational(2, 3)]])) == [sp.Matrix([1])]
