@@ -1,0 +1,150 @@
+"""DT-OCP solutions against an independently built equality-constrained QP, the
+energy-balance sum along optimal solutions, and Theorem 3's bound on random systems."""
+import numpy as np
+import pytest
+import sympy as sp
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+
+import phverify
+from phverify.findings import Status
+from phverify.ocp import solve_ocp
+from phverify.properties import (assumption_1, energy_balance, manifold, steady_state, strict_dissipativity,
+                                 turnpike)
+from phverify.properties.base import SchemeContext
+from phverify.region import Box
+from phverify.strategies import linear_ph_systems
+
+
+def numeric_maps(system, scheme, h):
+    """x+ = A x + Bd u, y = Cy x + Dy u straight from DESIGN.md's formulas (numpy)."""
+    n = system.n
+    J, R, Q, B = (np.array(getattr(system, k), dtype=float) for k in "JRQB")
+    K = (J - R) @ Q
+    Jm, Jp = np.eye(n) - h / 2 * K, np.eye(n) + h / 2 * K
+    A = np.linalg.solve(Jm, Jp)
+    if scheme == "ddr":
+        return A, h * B, B.T @ Q @ A, h / 2 * B.T @ Q @ B, Q
+    QJi = Q @ np.linalg.inv(Jm)
+    return A, h * np.linalg.solve(Jm, B), B.T @ QJi, h / 2 * B.T @ QJi @ B, Q
+
+
+def qp_optimum(system, scheme, h, x0, xN, N):
+    """min sum_k h u_k^T (Cy x_k + Dy u_k) s.t. x_{k+1} = A x_k + Bd u_k, x_0, x_N fixed,
+    as a QP in U = (u_0, ..., u_{N-1}) solved through its KKT system."""
+    A, Bd, Cy, Dy, _ = numeric_maps(system, scheme, h)
+    n, m = Bd.shape
+    x0, xN = np.asarray(x0, float), np.asarray(xN, float)
+    # x_k = S_k x0 + T_k U
+    S = [np.linalg.matrix_power(A, k) for k in range(N + 1)]
+    T = [np.zeros((n, m * N)) for _ in range(N + 1)]
+    for k in range(1, N + 1):
+        T[k] = A @ T[k - 1]
+        T[k][:, (k - 1) * m:k * m] += Bd
+    P = np.zeros((m * N, m * N))
+    q = np.zeros(m * N)
+    for k in range(N):
+        E = np.zeros((m, m * N))
+        E[:, k * m:(k + 1) * m] = np.eye(m)
+        # h u_k^T Cy (S_k x0 + T_k U) + h u_k^T Dy u_k
+        quad = h * (E.T @ Cy @ T[k] + E.T @ Dy @ E)
+        P += quad + quad.T                      # cost = 1/2 U^T P U + q^T U
+        q += h * E.T @ Cy @ S[k] @ x0
+    G, g = T[N], xN - S[N] @ x0
+    kkt = np.block([[P, G.T], [G, np.zeros((n, n))]])
+    sol, *_ = np.linalg.lstsq(kkt, np.concatenate([-q, g]), rcond=None)
+    U = sol[:m * N]
+    assert np.allclose(G @ U, g, atol=1e-9), "x_N not reachable in N steps"
+    return 0.5 * U @ P @ U + q @ U, U
+
+
+def example_1():
+    return phverify.load_case("cases/paper_example_1.py")
+
+
+@pytest.mark.parametrize("scheme", ["ddr", "midpoint"])
+def test_unbounded_ocp_matches_independent_qp(scheme):
+    case = example_1()
+    N, h = 6, float(case.step)
+    problem = phverify.TransitionProblem(x0=case.problem.x0, xN=case.problem.xN, u_max=None, horizons=(N,))
+    model = phverify.discretize(case.system, scheme=scheme, step=case.step)
+    # phverify's exact maps agree with the formulas used for the QP
+    A, Bd, Cy, Dy, _ = numeric_maps(case.system, scheme, h)
+    L = model.linear
+    for mine, theirs in ((A, L.A), (Bd, L.Bd), (Cy, L.Cy), (Dy, L.Dy)):
+        np.testing.assert_allclose(mine, np.array(theirs, dtype=float), atol=1e-12)
+    cost, U = qp_optimum(case.system, scheme, h, problem.x0, problem.xN, N)
+    sol = solve_ocp(model, problem, horizon=N)
+    assert sol.success, sol.status
+    assert sol.x.shape == (N + 1, 3) and sol.u.shape == (N, 1)
+    assert sol.cost == pytest.approx(cost, abs=1e-6)
+    np.testing.assert_allclose(sol.x[0], problem.x0, atol=1e-9)
+    np.testing.assert_allclose(sol.x[-1], problem.xN, atol=1e-9)
+    # the returned trajectory obeys the (independent) dynamics and the stated cost
+    for k in range(N):
+        np.testing.assert_allclose(sol.x[k + 1], A @ sol.x[k] + Bd @ sol.u[k], atol=1e-8)
+    replay = sum(h * sol.u[k] @ (Cy @ sol.x[k] + Dy @ sol.u[k]) for k in range(N))
+    assert replay == pytest.approx(sol.cost, abs=1e-8)
+
+
+@pytest.mark.parametrize("scheme", ["ddr", "midpoint"])
+def test_energy_balance_sum_at_optimal_solution(scheme):
+    case = example_1()
+    N = 6
+    problem = phverify.TransitionProblem(x0=case.problem.x0, xN=case.problem.xN, u_max=None, horizons=(N,))
+    model = phverify.discretize(case.system, scheme=scheme, step=case.step)
+    sol = solve_ocp(model, problem, horizon=N)
+    assert sol.success
+    d = sp.lambdify([model.states, model.inputs], model.dissipation, "numpy")
+    Q = np.array(case.system.Q, dtype=float)
+    H = lambda x: 0.5 * x @ Q @ x
+    h = float(case.step)
+    _, _, Cy, Dy, _ = numeric_maps(case.system, scheme, h)
+    supplied = sum(h * sol.u[k] @ (Cy @ sol.x[k] + Dy @ sol.u[k]) for k in range(N))
+    dissipated = sum(float(d(sol.x[k], sol.u[k])) for k in range(N))
+    assert supplied == pytest.approx(H(sol.x[-1]) - H(sol.x[0]) + dissipated, abs=1e-7)
+    assert sol.cost == pytest.approx(H(sol.x[-1]) - H(sol.x[0]) + dissipated, abs=1e-7)
+
+
+@settings(max_examples=5, deadline=None, suppress_health_check=list(HealthCheck))
+@given(linear_ph_systems(n=st.integers(1, 3), m=st.integers(1, 2), dissipative=True),
+       st.lists(st.integers(-2, 2), min_size=6, max_size=6))
+def test_turnpike_sums_respect_theorem_3_bound(monkeypatch, system, ends):
+    monkeypatch.setattr(strict_dissipativity, "SAMPLES", 2000)
+    monkeypatch.setattr(strict_dissipativity, "HYPOTHESIS_EXAMPLES", 10)
+    n = system.n
+    x0, xN = [v / 2 for v in ends[:n]], [v / 2 for v in ends[3:3 + n]]
+    problem = phverify.TransitionProblem(x0=x0, xN=xN, u_max=None, horizons=(4, 8))
+    model = phverify.discretize(system, scheme="ddr", step=1)
+    ctx = SchemeContext(model, problem, Box.around([x0, xN], n), 0, timeout=10)
+    for mod in (energy_balance, manifold, assumption_1, strict_dissipativity, steady_state, turnpike):
+        f = mod.check(ctx)
+        ctx.findings[f.name] = f
+    tp = ctx.findings["turnpike"]
+    assume(tp.status is not Status.INCONCLUSIVE)
+    assume(tp.details["bound"] is not None)
+    bound = tp.details["bound"]
+    assert len(tp.details["horizons"]) == len(tp.details["sum_dist2"]) == len(tp.details["costs"]) == 2
+    construction = tp.details["construction"]
+    reach = construction["k1"] + construction["k2"]      # Theorem 3's C bounds horizons N >= k1 + k2
+    for N, s in zip(tp.details["horizons"], tp.details["sum_dist2"]):
+        if N < reach:
+            continue
+        assert s <= bound * (1 + 1e-6) + 1e-9, (N, s, bound, tp.details["construction"])
+
+
+@pytest.mark.xfail(strict=True, reason="BUG: turnpike.check compares horizons N < k1 + k2 with Theorem 3's C, "
+                   "which is built from a (k1 + k2)-step control and bounds only N >= k1 + k2")
+def test_turnpike_bound_not_applied_below_construction_length():
+    case = example_1()
+    problem = phverify.TransitionProblem(x0=case.problem.x0, xN=case.problem.xN, u_max=None, horizons=(3, 4))
+    model = phverify.discretize(case.system, scheme="ddr", step=case.step)
+    ctx = SchemeContext(model, problem, Box.around([problem.x0, problem.xN], 3), 0)
+    ctx.findings["manifold"] = manifold.check(ctx)
+    tp = turnpike.check(ctx)
+    construction = tp.details["construction"]
+    assert construction is not None and construction["k1"] + construction["k2"] > 4
+    # both horizons solve (the QP optimum is independent truth), yet neither is covered by C
+    for N, cost in zip((3, 4), tp.details["costs"]):
+        assert cost == pytest.approx(qp_optimum(case.system, "ddr", 1.0, problem.x0, problem.xN, N)[0], abs=1e-6)
+    assert tp.status is not Status.FAILED, tp.evidence
