@@ -118,3 +118,33 @@ def primitive(v: sp.Matrix) -> sp.Matrix:
 def rank_qq(M: sp.Matrix) -> int:
     """Exact rank of a rational matrix."""
     return qq(M).rank() if M.rows and M.cols else 0
+
+
+def mul_qq(*matrices: sp.Matrix) -> sp.Matrix:
+    """Exact product of rational matrices through QQ (much faster than sympy's Matrix product)."""
+    out = qq(matrices[0])
+    for M in matrices[1:]:
+        out = out * qq(M)
+    return out.to_Matrix()
+
+
+def scaled_rows(scales, M: sp.Matrix) -> sp.Matrix:
+    """diag(scales) * M, for factors like D^{1/2} whose entries are not rational."""
+    return sp.Matrix([[s * M[i, j] for j in range(M.cols)] for i, s in enumerate(scales)]) if M.rows else M
+
+
+def linear_forms(M: sp.Matrix, variables) -> sp.Matrix:
+    """The column M v as expressions, built term by term (no symbolic matrix product)."""
+    v = list(variables)
+    return sp.Matrix([sp.Add(*[c * s for c, s in zip(M.row(i), v) if c != 0]) for i in range(M.rows)])
+
+
+def quadratic_form(W: sp.Matrix, variables) -> sp.Expr:
+    """v^T W v as an expanded expression."""
+    v = list(variables)
+    terms = []
+    for i in range(W.rows):
+        for j in range(W.cols):
+            if W[i, j] != 0:
+                terms.append(W[i, j] * v[i] * v[j])
+    return sp.Add(*terms)

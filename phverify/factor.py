@@ -23,6 +23,7 @@ class DissipationFactor:
     G: sp.Matrix
     description: str
     rational_rows: sp.Matrix | None = None
+    row_scales: tuple | None = None   # G = diag(row_scales) * rational_rows when both are known
 
 
 def dissipation_factor(system: PHSystem) -> DissipationFactor:
@@ -30,12 +31,14 @@ def dissipation_factor(system: PHSystem) -> DissipationFactor:
     if system.R_sqrt is not None:
         G = system.R_sqrt
         rows = G if is_rational_matrix(G) else None
-        return DissipationFactor(G, "the case's own factor R_sqrt (validated: R_sqrt^T R_sqrt = R)", rows)
+        return DissipationFactor(G, "the case's own factor R_sqrt (validated: R_sqrt^T R_sqrt = R)", rows,
+                                 (1,) * G.rows if rows is not None else None)
     if is_rational_matrix(R):
         D, L = pivoted_ldl(R)
         G = sp.Matrix.vstack(*[sp.sqrt(d) * l.T for d, l in zip(D, L)]) if D else sp.zeros(0, R.cols)
         rows = sp.Matrix.vstack(*[l.T for l in L]) if L else sp.zeros(0, R.cols)
-        return DissipationFactor(G, "G = D^{1/2} L^T from the exact pivoted LDL^T decomposition of R", rows)
+        return DissipationFactor(G, "G = D^{1/2} L^T from the exact pivoted LDL^T decomposition of R", rows,
+                                 tuple(sp.sqrt(d) for d in D))
     if R.is_diagonal():
         rows = [i for i in range(R.rows) if sp.simplify(R[i, i]) != 0]
         G = sp.Matrix([[sp.sqrt(sp.factor(R[i, i])) if j == i else 0 for j in range(R.cols)] for i in rows])
@@ -59,3 +62,12 @@ def pivoted_ldl(R: sp.Matrix) -> tuple[list, list]:
         L.append(l)
         S = S - d * l * l.T
     return D, L
+
+
+def factor_times(factor: DissipationFactor, M: sp.Matrix) -> tuple[sp.Matrix, sp.Matrix | None]:
+    """(G M, rational rows times M) with the rational part computed exactly in QQ."""
+    from .exact import mul_qq, scaled_rows
+    if factor.rational_rows is None:
+        return factor.G * M, None
+    normal = mul_qq(factor.rational_rows, M) if factor.rational_rows.rows else sp.zeros(0, M.cols)
+    return scaled_rows(factor.row_scales, normal), normal

@@ -19,7 +19,8 @@ from .model import TransitionProblem
 from .numeric import CompiledModel
 
 IPOPT_OPTIONS = {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-10,
-                 "ipopt.acceptable_tol": 1e-8, "ipopt.max_iter": 3000, "expand": True}
+                 "ipopt.acceptable_tol": 1e-8, "ipopt.max_iter": 3000}
+LINEAR_QP_OPTIONS = {"ipopt.hessian_constant": "yes", "ipopt.jac_c_constant": "yes", "ipopt.jac_d_constant": "yes"}
 
 
 @dataclass
@@ -59,7 +60,9 @@ class TransitionOCP:
         defects = X[:, 1:] - step(X[:, :-1], U)
         cost = ca.sum2(stage(X[:, :-1], U))
         w = ca.vertcat(ca.vec(X), ca.vec(U))
-        options = dict(IPOPT_OPTIONS)
+        options = dict(IPOPT_OPTIONS, expand=compiled.model.linear is None)
+        if compiled.model.linear is not None:   # a QP: constant Hessian and Jacobians
+            options.update(LINEAR_QP_OPTIONS)
         if timeout:
             options["ipopt.max_wall_time"] = float(timeout)
         self.solver = ca.nlpsol("dtocp", "ipopt", {"x": w, "f": cost, "g": ca.vec(defects)}, options)

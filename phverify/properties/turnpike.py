@@ -98,7 +98,7 @@ def theorem_3_bound(ctx: SchemeContext, c: float) -> dict | None:
     if np.linalg.norm(np.array(compiled.step(x_bar, np.zeros(m))).ravel()) > 1e-12:
         return None
     M = manifold_of(ctx)
-    for k in (n, 2 * n, 4 * n, 8 * n, 16 * n):
+    for k in sorted({max(1, n // 2), n, 2 * n, 4 * n, 8 * n, 16 * n}):
         legs = []
         for start, end in ((problem.x0, x_bar), (x_bar, problem.xN)):
             ocp = TransitionOCP(compiled, problem, k, ctx.timeout, x0=start, xN=end)
@@ -150,7 +150,9 @@ def check(ctx: SchemeContext) -> Finding:
         finding.evidence = f"IPOPT did not converge for N = {[r.N for r in failed]} ({failed[0].best.status})"
         return finding
     grows = p is not None and p >= GROWTH_LIMIT
-    above = bound is not None and any(s > bound["C"] for s in sums)
+    # Theorem 3's C bounds horizons N >= k1 + k2 (the construction needs that many steps)
+    above = bound is not None and any(s > bound["C"] for N, s in zip(horizons, sums)
+                                      if N >= bound["k1"] + bound["k2"])
     if grows or above:
         finding.status = Status.FAILED
         finding.evidence = (f"sum_k dist^2(x*_k, M) grows with N (fitted exponent p = {p:.2f} >= {GROWTH_LIMIT})"
@@ -160,7 +162,8 @@ def check(ctx: SchemeContext) -> Finding:
         finding.status = Status.INCONCLUSIVE
         finding.evidence = f"sums stay bounded ({table}) but the bound C of Theorem 3 could not be constructed"
         return finding
-    bound_text = f"every sum <= C = {bound['C']:.4g} (Theorem 3, k1 = k2 = {bound['k1']}, C1 = {bound['C1']:.4g}, " \
+    bound_text = f"every sum with N >= k1 + k2 is <= C = {bound['C']:.4g} (Theorem 3, k1 = k2 = {bound['k1']}, " \
+                 f"C1 = {bound['C1']:.4g}, " \
                  f"c = {estimate.c:.4g}); " if bound else ""
     finding.evidence = (f"{bound_text}sums bounded (fitted exponent p = {p:.2f} < {GROWTH_LIMIT}): {table}; "
                         f"all {len(results)} horizons solved by IPOPT")

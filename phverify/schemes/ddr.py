@@ -15,8 +15,8 @@ from __future__ import annotations
 
 import sympy as sp
 
-from ..exact import qq, solve_qq
-from ..factor import dissipation_factor
+from ..exact import linear_forms, mul_qq, qq, quadratic_form, solve_qq
+from ..factor import dissipation_factor, factor_times
 from ..model import PHSystem
 from .base import DiscreteModel, LinearMaps, input_symbols, j_minus_plus, latex_matrix
 
@@ -31,18 +31,22 @@ def discretize(system: PHSystem, h: sp.Rational) -> DiscreteModel:
     x, u = system.x, sp.Matrix(input_symbols(m))
     linear = _linear_maps(system, h, Jm, factor) if system.is_linear else None
     if linear is not None:
-        inv = linear.A / 2 + sp.eye(n) / 2
         det = qq(Jm).domain.to_sympy(qq(Jm).det())
-        w = inv * x
+        x_aut = linear_forms(linear.A, x)
+        output = linear_forms(sp.Matrix.hstack(linear.Cy, linear.Dy), sp.Matrix.vstack(x, u))
     else:
         det = sp.factor(Jm.det(method="berkowitz"))
         w = (_adjugate(Jm) * x / det) if n <= ADJUGATE_MAX_N else Jm.LUsolve(x)
         w = w.applyfunc(sp.cancel)
-    x_aut = 2 * w - x
-    output = B.T * Q * x_aut + h / 2 * B.T * Q * B * u
-    Qw = Q * w
-    dissipation = h * (Qw.T * R * Qw)[0, 0]
-    F = (factor.G * Qw).applyfunc(sp.factor)
+        x_aut = 2 * w - x
+        output = B.T * Q * x_aut + h / 2 * B.T * Q * B * u
+    if linear is not None:   # exact matrices: build the expressions from them, no simplification needed
+        dissipation = quadratic_form(linear.W, sp.Matrix.vstack(x, u))
+        F = linear_forms(linear.Fx, x)
+    else:
+        Qw = Q * w
+        dissipation = h * (Qw.T * R * Qw)[0, 0]
+        F = (factor.G * Qw).applyfunc(sp.factor)
     equations = [
         ("J_-(x)", latex_matrix(Jm)), ("J_+(x)", latex_matrix(Jp)),
         ("\\det J_-(x)", sp.latex(det)),
@@ -68,11 +72,10 @@ def _linear_maps(system: PHSystem, h, Jm, factor) -> LinearMaps:
     B, Q, R, n = system.B, system.Q, system.R, system.n
     inv = solve_qq(qq(Jm), qq(sp.eye(n))).to_Matrix()
     A = 2 * inv - sp.eye(n)
-    QJi = Q * inv
-    Cy = B.T * Q * A
-    Dy = h / 2 * B.T * Q * B
+    QJi = mul_qq(Q, inv)
+    Cy = mul_qq(B.T, Q, A)
+    Dy = h / 2 * mul_qq(B.T, Q, B)
     P = sp.Matrix.hstack(QJi, sp.zeros(n, system.m))
-    W = h * P.T * R * P
-    Fx = factor.G * QJi
-    normal = factor.rational_rows * QJi if factor.rational_rows is not None else None
+    W = h * mul_qq(P.T, R, P)
+    Fx, normal = factor_times(factor, QJi)
     return LinearMaps(A, h * B, Cy, Dy, W, Fx, normal)

@@ -10,8 +10,8 @@ from __future__ import annotations
 import sympy as sp
 
 from ..errors import UnsupportedError
-from ..exact import qq, solve_qq
-from ..factor import dissipation_factor
+from ..exact import linear_forms, mul_qq, qq, quadratic_form, solve_qq
+from ..factor import dissipation_factor, factor_times
 from ..model import PHSystem
 from .base import DiscreteModel, LinearMaps, input_symbols, j_minus_plus, latex_matrix
 
@@ -27,15 +27,14 @@ def discretize(system: PHSystem, h: sp.Rational) -> DiscreteModel:
     Jm_qq = qq(Jm)
     inv = solve_qq(Jm_qq, qq(sp.eye(n))).to_Matrix()               # J_-^{-1}, exact
     A = (solve_qq(Jm_qq, qq(Jp))).to_Matrix()
-    Bd = h * inv * B
-    QJi = Q * inv
-    Cy = B.T * QJi
-    Dy = h / 2 * B.T * QJi * B
-    P = QJi * sp.Matrix.hstack(2 * sp.eye(n), h * B)                 # Q J_-^{-1} [2I, hB]
-    W = h / 4 * P.T * R * P
+    Bd = h * mul_qq(inv, B)
+    QJi = mul_qq(Q, inv)
+    Cy = mul_qq(B.T, QJi)
+    Dy = h / 2 * mul_qq(Cy, B)
+    P = mul_qq(QJi, sp.Matrix.hstack(2 * sp.eye(n), h * B))          # Q J_-^{-1} [2I, hB]
+    W = h / 4 * mul_qq(P.T, R, P)
     factor = dissipation_factor(system)
-    Fx = factor.G * QJi
-    normal = factor.rational_rows * QJi if factor.rational_rows is not None else None
+    Fx, normal = factor_times(factor, QJi)
     linear = LinearMaps(A, Bd, Cy, Dy, W, Fx, normal)
     x, u = system.x, sp.Matrix(input_symbols(m))
     z = sp.Matrix.vstack(x, u)
@@ -43,13 +42,13 @@ def discretize(system: PHSystem, h: sp.Rational) -> DiscreteModel:
         ("J_-", latex_matrix(Jm)), ("J_+", latex_matrix(Jp)),
         ("x_{k+1} = J_-^{-1} J_+ x_k + h J_-^{-1} B u_k,\\ J_-^{-1}J_+", latex_matrix(A)),
         ("h J_-^{-1} B", latex_matrix(Bd)),
-        ("y_k = \\tfrac12 B^\\top Q J_-^{-1}(2x_k + hBu_k)", latex_matrix(Cy * x + Dy * u)),
+        ("y_k = \\tfrac12 B^\\top Q J_-^{-1}(2x_k + hBu_k)", latex_matrix(linear_forms(sp.Matrix.hstack(Cy, Dy), z))),
         ("\\text{dissipated} = \\tfrac{h}{4}\\|R^{1/2}QJ_-^{-1}(2x_k+hBu_k)\\|^2", "z^\\top W z,\\ W = " + latex_matrix(W)),
-        ("F(x) = R^{1/2} Q J_-^{-1} x", latex_matrix(Fx * x)),
+        ("F(x) = R^{1/2} Q J_-^{-1} x", latex_matrix(linear_forms(Fx, x))),
     ]
     return DiscreteModel(
         scheme=NAME, system=system, step=h, inputs=tuple(u), J_minus=Jm, J_plus=Jp,
         det_J_minus=Jm_qq.domain.to_sympy(Jm_qq.det()),
-        next_state=A * x + Bd * u, output=Cy * x + Dy * u,
-        dissipation=(z.T * W * z)[0, 0], manifold_map=Fx * x, factor=factor,
+        next_state=linear_forms(sp.Matrix.hstack(A, Bd), z), output=linear_forms(sp.Matrix.hstack(Cy, Dy), z),
+        dissipation=quadratic_form(W, z), manifold_map=linear_forms(Fx, x), factor=factor,
         linear=linear, equations=equations)

@@ -1,0 +1,130 @@
+"""Benchmarks (``phverify bench``). Every figure is printed next to a baseline measured
+in the same run, so the ratios mean something on any machine.
+
+1. Foundation: structure check + both derivations + both energy-balance proofs for a
+   mass-spring-damper chain with 10, 20, 40 states; baseline: the same proof by naive
+   sympy expansion of the residual for the smallest chain.
+2. Dissipation inequality throughput for Example 2 (vectorised CasADi map vs. a
+   Python loop over the same compiled Functions).
+3. OCP solve for Example 1 (DDR), N = 10^2, 10^3, 10^4: mapped transcription vs. a
+   straightforward CasADi Opti formulation built step by step in a Python loop.
+"""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+import sympy as sp
+
+from .case import load_case
+from .examples import mass_spring_damper_chain
+from .ocp import TransitionOCP
+from .properties import energy_balance
+from .properties.base import SchemeContext, manifold_of
+from .properties.strict_dissipativity import slack
+from .region import Box
+from .schemes import discretize
+from .validation import validate
+
+CASES = Path(__file__).resolve().parent.parent / "cases"
+
+
+def _timed(fn):
+    t = time.perf_counter()
+    out = fn()
+    return out, time.perf_counter() - t
+
+
+def bench_foundation(sizes) -> None:
+    print("== structure + midpoint & DDR derivation + energy-balance proofs (mass-spring-damper chain)")
+    for n in sizes:
+        masses = (n + 1) // 2
+        system = mass_spring_damper_chain(masses)
+        region = Box.around([], system.n)
+        _, t_val = _timed(lambda: validate(system, region))
+        t_der, t_proof = 0.0, 0.0
+        for scheme in ("midpoint", "ddr"):
+            model, t = _timed(lambda: discretize(system, scheme, 1))
+            t_der += t
+            finding, t = _timed(lambda: energy_balance.check(SchemeContext(model, None, region, 0)))
+            t_proof += t
+            assert finding.status.value == "proved", finding.evidence
+        print(f"n = {system.n:3d}: structure {t_val:6.2f} s, derivations {t_der:6.2f} s, proofs {t_proof:6.2f} s, "
+              f"total {t_val + t_der + t_proof:6.2f} s")
+    system = mass_spring_damper_chain((sizes[0] + 1) // 2)
+    model = discretize(system, "ddr", 1)
+    _, t_naive = _timed(lambda: sp.expand(energy_balance.residual(model)))
+    _, t_exact = _timed(lambda: energy_balance.check(SchemeContext(model, None, Box.around([], system.n), 0)))
+    print(f"baseline n = {system.n}: naive sympy expansion of the residual {t_naive:.3f} s vs exact quadratic-form "
+          f"proof {t_exact:.3f} s (ratio {t_naive / t_exact:.1f}x)")
+
+
+def bench_dissipation(points: int = 100_000) -> None:
+    print("== dissipation inequality evaluations, Example 2 (DDR)")
+    case = load_case(CASES / "paper_example_2.py")
+    model = discretize(case.system, "ddr", 1)
+    ctx = SchemeContext(model, case.problem, Box.around([case.problem.x0, case.problem.xN], 2), 0)
+    manifold_of(ctx)
+    rng = np.random.default_rng(0)
+    X = ctx.region.sample(points - 1, rng)
+    U = rng.uniform(-50, 50, size=(len(X), 1))
+    slack(ctx, 0.05, X[:10], U[:10])   # compile once
+    _, t_vec = _timed(lambda: slack(ctx, 0.05, X, U))
+    loop = 2000
+    f = ctx.compiled
+
+    def python_loop():
+        for x, u in zip(X[:loop], U[:loop]):
+            float(f.H(f.step(x, u))) - float(f.H(x)) - float(f.stage_cost(x, u))
+    _, t_loop = _timed(python_loop)
+    vec_rate, loop_rate = len(X) / t_vec, loop / t_loop
+    print(f"vectorised: {vec_rate:,.0f} points/s ({len(X)} points in {t_vec:.3f} s); Python loop baseline: "
+          f"{loop_rate:,.0f} points/s; ratio {vec_rate / loop_rate:.0f}x")
+
+
+def opti_loop_solve(case, model, N: int) -> float:
+    """Baseline: CasADi Opti, constraints added one step at a time in a Python loop."""
+    L = model.linear
+    A, Bd = np.array(L.A, dtype=float), np.array(L.Bd, dtype=float)
+    Cy, Dy = np.array(L.Cy, dtype=float), np.array(L.Dy, dtype=float)
+    h = float(model.step)
+    opti = ca.Opti()
+    X = opti.variable(model.n, N + 1)
+    U = opti.variable(model.m, N)
+    cost = 0
+    for k in range(N):
+        opti.subject_to(X[:, k + 1] == ca.mtimes(A, X[:, k]) + ca.mtimes(Bd, U[:, k]))
+        cost += h * ca.dot(U[:, k], ca.mtimes(Cy, X[:, k]) + ca.mtimes(Dy, U[:, k]))
+        opti.subject_to(opti.bounded(-case.problem.u_max, U[:, k], case.problem.u_max))
+    opti.subject_to(X[:, 0] == np.array(case.problem.x0))
+    opti.subject_to(X[:, N] == np.array(case.problem.xN))
+    opti.minimize(cost)
+    opti.solver("ipopt", {"print_time": 0, "ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-10})
+    return float(opti.solve().value(cost))
+
+
+def bench_ocp(horizons=(100, 1000, 10000), baseline_max: int = 1000) -> None:
+    print("== DT-OCP solve, Example 1 (DDR): mapped transcription vs Opti built in a Python loop")
+    from .numeric import CompiledModel
+    case = load_case(CASES / "paper_example_1.py")
+    model = discretize(case.system, "ddr", 1)
+    compiled = CompiledModel(model)
+    for N in horizons:
+        ocp, t_build = _timed(lambda: TransitionOCP(compiled, case.problem, N))
+        sol, t_solve = _timed(lambda: ocp.solve())
+        line = f"N = {N:6d}: build {t_build:6.2f} s + solve {t_solve:6.2f} s = {t_build + t_solve:6.2f} s " \
+               f"({sol.status}, cost {sol.cost:.6f})"
+        if N <= baseline_max:
+            cost, t_opti = _timed(lambda: opti_loop_solve(case, model, N))
+            line += f"; Opti loop {t_opti:6.2f} s (cost {cost:.6f}), ratio {t_opti / (t_build + t_solve):.1f}x"
+        print(line)
+
+
+def run_benchmarks(args) -> int:
+    sizes = [int(s) for s in args.sizes.split(",")]
+    bench_foundation(sizes)
+    bench_dissipation()
+    bench_ocp()
+    return 0
