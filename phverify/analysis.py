@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 
 from . import properties as props
 from .case import Case
-from .errors import PHVerifyError, UnsupportedError
+from .errors import DeclarationError, PHVerifyError, UnsupportedError
 from .findings import Finding, Status
 from .properties.base import SchemeContext
 from .region import Box
@@ -111,6 +111,8 @@ def _run(prop, ctx: SchemeContext) -> Finding:
         return prop.check(ctx)
     except UnsupportedError as err:
         return Finding(prop.NAME, Status.INCONCLUSIVE, str(err))
+    except DeclarationError:
+        raise                      # bad input (e.g. an unreachable target): refuse the whole case
     except PHVerifyError as err:
         return Finding(prop.NAME, Status.ERROR, str(err))
 

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from .errors import DeclarationError
 from .model import TransitionProblem
 from .numeric import CompiledModel
 
@@ -42,7 +43,7 @@ class OCPSolution:
     def summary(self) -> dict:
         return {"N": self.horizon, "cost": self.cost, "status": self.status, "success": self.success,
                 "iterations": self.iterations, "constraint_violation": self.constraint_violation,
-                "seconds": round(self.seconds, 3), "start": self.start}
+                "start": self.start}   # wall time is reported in the run section, not here (reproducibility)
 
 
 class TransitionOCP:
@@ -101,6 +102,39 @@ class TransitionOCP:
         violation = float(np.max(np.abs(np.array(sol["g"])))) if self.ng else 0.0
         return OCPSolution(x, u, float(sol["f"]), stats["return_status"], bool(stats["success"]),
                            int(stats.get("iter_count", -1)), violation, seconds, start)
+
+
+class UnreachableError(DeclarationError):
+    """x_N cannot be reached from x_0 within the horizon under the input bound."""
+
+
+def check_reachable(model, problem: TransitionProblem, N: int) -> None:
+    """Linear models: decide x_N in reach(x_0, N, |u| <= u_max) by an LP (HiGHS) on the
+    dynamics x_{k+1} = A x_k + Bd u_k; raise :class:`UnreachableError` when infeasible."""
+    import scipy.optimize as so
+    import scipy.sparse as sps
+    L = model.linear
+    if L is None:
+        return
+    A = np.array(L.A, dtype=float)
+    Bd = np.array(L.Bd, dtype=float)
+    n, m = A.shape[0], Bd.shape[1]
+    # variables: x_0..x_N (n(N+1)), u_0..u_{N-1} (mN); rows: x_{k+1} - A x_k - Bd u_k = 0
+    I = sps.identity(n, format="csr")
+    shift = sps.diags([1.0] * N, 1, shape=(N, N + 1), format="csr")
+    keep = sps.diags([1.0] * N, 0, shape=(N, N + 1), format="csr")
+    dyn = sps.kron(shift, I) - sps.kron(keep, sps.csr_matrix(A))
+    inputs = -sps.kron(sps.identity(N), sps.csr_matrix(Bd))
+    A_eq = sps.hstack([dyn, inputs]).tocsr()
+    b_eq = np.zeros(n * N)
+    ub = problem.u_max if problem.u_max is not None else None
+    bounds = [(v, v) for v in problem.x0] + [(None, None)] * (n * (N - 1)) + [(v, v) for v in problem.xN] \
+        + [(-ub if ub else None, ub)] * (m * N)
+    res = so.linprog(np.zeros(A_eq.shape[1]), A_eq=A_eq, b_eq=b_eq, bounds=bounds, method="highs")
+    if res.status == 2:
+        raise UnreachableError(f"x_N = {list(problem.xN)} cannot be reached from x_0 = {list(problem.x0)} in "
+                               f"{N} steps of the {model.scheme} model with |u| <= {problem.u_max}",
+                               "raise u_max, lengthen the horizons or choose a reachable x_N")
 
 
 def solve_ocp(model, problem: TransitionProblem, horizon: int, guess=None, timeout: float | None = None) -> OCPSolution:

@@ -19,7 +19,7 @@ import random
 
 import sympy as sp
 
-from ..exact import qq
+from ..exact import linear_forms, qq, quadratic_form
 from ..findings import Finding, Status
 from .base import SchemeContext
 
@@ -48,7 +48,30 @@ def quadratic_residual_matrix(model) -> sp.Matrix:
     return Wr
 
 
+def maps_mismatch(model) -> str | None:
+    """Which symbolic map of a linear model differs from its exact matrices (or None).
+
+    The proof runs on the matrices; this ties it to the expressions the report shows
+    and the numerics compile."""
+    L = model.linear
+    z = list(model.states) + list(model.inputs)
+    expected = {
+        "next_state": linear_forms(sp.Matrix.hstack(L.A, L.Bd), z),
+        "output": linear_forms(sp.Matrix.hstack(L.Cy, L.Dy), z),
+        "dissipation": sp.Matrix([quadratic_form(L.W, z)]),
+    }
+    actual = {"next_state": model.next_state, "output": model.output, "dissipation": sp.Matrix([model.dissipation])}
+    for name, value in expected.items():
+        if any(not sp.Poly(a - e, *z).is_zero for a, e in zip(actual[name], value)):
+            return name
+    return None
+
+
 def _linear(model, formula) -> Finding:
+    mismatch = maps_mismatch(model)
+    if mismatch:
+        return Finding(NAME, Status.FAILED, f"the model's symbolic {mismatch} differs from its exact matrices, so the "
+                       "balance cannot be proved for the maps shown", {"method": "exact quadratic form"}, formula)
     Wr = quadratic_residual_matrix(model)
     nonzero = [(i, j) for i in range(Wr.rows) for j in range(Wr.cols) if Wr[i, j] != 0]
     if nonzero:

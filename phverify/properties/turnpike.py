@@ -21,7 +21,7 @@ import numpy as np
 
 from ..findings import Finding, Status
 from ..numeric import batch
-from ..ocp import OCPSolution, TransitionOCP, extend_through_turnpike, manifold_bridge
+from ..ocp import OCPSolution, TransitionOCP, check_reachable, extend_through_turnpike, manifold_bridge
 from ..region import Box
 from .assumption_1 import manifold_constant
 from .base import SchemeContext, manifold_of
@@ -98,7 +98,8 @@ def theorem_3_bound(ctx: SchemeContext, c: float) -> dict | None:
     if np.linalg.norm(np.array(compiled.step(x_bar, np.zeros(m))).ravel()) > 1e-12:
         return None
     M = manifold_of(ctx)
-    for k in sorted({max(1, n // 2), n, 2 * n, 4 * n, 8 * n, 16 * n}):
+    shortest = -(-n // m)   # a k-step leg has m k free inputs for n terminal conditions
+    for k in sorted({shortest, n, 2 * n, 4 * n, 8 * n, 16 * n}):
         legs = []
         for start, end in ((problem.x0, x_bar), (x_bar, problem.xN)):
             ocp = TransitionOCP(compiled, problem, k, ctx.timeout, x0=start, xN=end)
@@ -116,6 +117,7 @@ def theorem_3_bound(ctx: SchemeContext, c: float) -> dict | None:
 def check(ctx: SchemeContext) -> Finding:
     if ctx.problem is None:
         return Finding(NAME, Status.SKIPPED, "the case declares no TransitionProblem")
+    check_reachable(ctx.model, ctx.problem, max(ctx.problem.horizons))
     results = sweep(ctx, ctx.progress)
     failed = [r for r in results if not r.best.success]
     visited = np.vstack([r.best.x for r in results if r.best.success] or [np.zeros((1, ctx.model.n))])
@@ -143,7 +145,8 @@ def check(ctx: SchemeContext) -> Finding:
         "inequality_violations": [r.inequality_violations for r in results], "warnings": warnings,
     }
     finding = Finding(NAME, Status.PASSED, "", details, notes=notes + warnings)
-    finding.artifacts = {"results": results, "manifold": manifold_of(ctx)}
+    finding.artifacts = {"results": results, "manifold": manifold_of(ctx),
+                         "solve_seconds": [[a.seconds for a in r.attempts] for r in results]}
     table = ", ".join(f"N={N}: {s:.4g}" for N, s in zip(horizons, sums))
     if failed:
         finding.status = Status.INCONCLUSIVE

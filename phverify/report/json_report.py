@@ -24,6 +24,10 @@ def case_json(result: CaseResult) -> dict:
         "structure": {f.name: f.to_json() for f in result.structure},
         "schemes": schemes,
         "contradictions": [vars(c) for c in result.contradictions],
+        # the only part that varies between identical runs: wall-clock times
+        "run": {"scheme_seconds": {s: round(sr.seconds, 3) for s, sr in result.schemes.items()},
+                "solve_seconds": {s: f.artifacts.get("solve_seconds") for s, sr in result.schemes.items()
+                                  for f in sr.findings if f.name == "turnpike" and f.artifacts}},
     }
 
 

@@ -1,0 +1,66 @@
+"""Same case, same seed -> identical results (issue 5), except the marked run section."""
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+
+import phverify
+from phverify.cli import main
+from phverify.ocp import TransitionOCP, manifold_bridge
+from phverify.manifold import derive_manifold
+from phverify.numeric import CompiledModel
+
+CASES = Path(__file__).resolve().parent.parent / "cases"
+
+
+def _run(tmp_path, name):
+    out = tmp_path / name
+    code = main(["check", str(CASES / "paper_example_1.py"), "--seed", "7", "--quiet",
+                 "--report-dir", str(out), "--json", str(out / "r.json")])
+    doc = json.loads((out / "r.json").read_text())
+    for case in doc["cases"]:
+        case.pop("run")
+    markdown = (out / "paper_example_1.md").read_text()
+    markdown = markdown.split("## Run (the only section that varies between identical runs)")[0]
+    figures = {p.name: p.read_bytes() for p in (out / "paper_example_1").glob("*.png")}
+    return code, doc, markdown, figures
+
+
+def test_two_runs_with_the_same_seed_agree(tmp_path):
+    a, b = _run(tmp_path, "a"), _run(tmp_path, "b")
+    assert a[0] == b[0] == 0
+    assert a[1] == b[1]
+    assert a[2] == b[2]
+    assert a[3].keys() == b[3].keys() and a[3]  # figures exist
+    assert a[3] == b[3]
+
+
+def test_unreachable_target_is_refused(tmp_path, capsys):
+    case = tmp_path / "unreachable.py"
+    case.write_text(
+        "import sympy as sp, phverify\n"
+        "p1, p2, q = sp.symbols('p1 p2 q')\n"
+        "system = phverify.PHSystem(states=(p1, p2, q), J=[[0, 0, 1], [0, 0, -1], [-1, 1, 0]],\n"
+        "    R=[[1, -1, 0], [-1, 1, 0], [0, 0, 0]], Q=sp.eye(3), B=[[1], [0], [0]])\n"
+        "problem = phverify.TransitionProblem(x0=(1, 1, 1), xN=(-100, -70, -100), u_max=0.5, horizons=(5, 10))\n")
+    code = main(["check", str(case), "--report-dir", str(tmp_path / "rep"), "--quiet"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2
+    assert len(err) == 1 and "cannot be reached" in err[0] and "raise u_max" in err[0]
+    assert not (tmp_path / "rep" / "unreachable.md").exists()
+
+
+def test_small_step_trajectory_approaches_the_continuous_time_turnpike():
+    """Example 2 with h = 1/10 and N = 100 (T = 10): the DDR manifold {2 x1 + h x2 = 0} is close
+    to the continuous-time {x1 = 0}, and the optimal x1 goes from 2 to near 0, stays, and ends at 1."""
+    case = phverify.load_case(CASES / "paper_example_2_small_step.py")
+    model = phverify.discretize(case.system, "ddr", case.step)
+    M = derive_manifold(model)
+    ocp = TransitionOCP(CompiledModel(model), case.problem, 100)
+    sol = ocp.solve(manifold_bridge(ocp, M.project))
+    assert sol.success
+    middle = sol.x[10:90, 0]
+    assert np.all(np.abs(middle) < 0.1)          # x1 near 0 (on M_h: x1 = -h x2 / 2 ~ -0.05)
+    assert sol.x[0, 0] == 2 and abs(sol.x[-1, 0] - 1) < 1e-9
+    assert re.fullmatch(r"20\*x1 \+ x2", M.equation_strings()[0])
