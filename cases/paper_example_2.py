@@ -5,6 +5,14 @@ The paper's claims: J_-(x) = [[1 + (4||x||^2+1)^2/4, -1/2], [1, 1]] and
 F(x) = h1/h2 (2 x1 + x2, 0) with h1 = 8||x||^2 + 2, h2 = 16||x||^4 + 8||x||^2 + 7,
 and turnpike behaviour w.r.t. M = {2 x1 + x2 = 0} (Fig. 2). The implicit midpoint rule
 of the paper is defined for linear systems only.
+
+What phverify finds with |u| <= 50 (see the turnpike section): for every horizon the
+optimal trajectory reaches M within one step and rests on it (dist ~ 3e-4), so the
+turnpike is there and sum_k dist^2 is bounded in N; but just before the end it makes a
+one-step excursion to x1 ~ 50 and back, where the dissipation ||F(x)||^2 ~ 1/||x||^2 is
+small. That excursion dominates the sum (~1926) and lowers the cost: with the states
+boxed to |x_i| <= 3 the best cost found is -2.48 instead of -2.78. A solution without the
+excursion (sum of a few units) is therefore not the minimum of this DT-OCP.
 """
 import sympy as sp
 

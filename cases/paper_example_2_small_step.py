@@ -5,21 +5,12 @@ continuous-time conservative subspace ker R^{1/2} Q = {x1 = 0} as h -> 0. With
 N = 100 steps (time T = 10) the optimal trajectory should go from x1 = 2 to near
 x1 = 0, stay there, and end at x1 = 1, like the continuous-time solution.
 """
-import sympy as sp
+from pathlib import Path
 
 import phverify
 
-x1, x2 = sp.symbols("x1 x2")
-norm2 = x1**2 + x2**2
-
-system = phverify.PHSystem(
-    states=(x1, x2),
-    J=[[0, 1], [-1, 0]],
-    R=[[(4 * norm2 + 1) ** 2 / 4, 0], [0, 0]],
-    Q=[[2, 0], [0, 1]],
-    B=[[1], [0]],
-    name="paper Example 2 with h = 1/10",
-)
+# the same system as Example 2, loaded from its case file so the two cannot drift apart
+system = phverify.load_case(Path(__file__).with_name("paper_example_2.py")).system
 
 problem = phverify.TransitionProblem(x0=(2, 1), xN=(1, 1), u_max=50, horizons=(25, 50, 100))
 

@@ -112,6 +112,7 @@ def _ddr(ctx: SchemeContext) -> Finding:
                        _details(estimate, search, ce))
     energy = ctx.findings.get("energy_balance")
     exact = estimate.exact and energy is not None and energy.status is Status.PROVED
+    notes = _assumption_notes(ctx, estimate)
     where = f"{search['samples']} samples of V x [-{search['input_bound']:g}, {search['input_bound']:g}]^m " \
             f"and {HYPOTHESIS_EXAMPLES} Hypothesis examples (worst relative slack {search['worst_slack']:.3g})"
     formulas = [("\\alpha(s)", f"h c^2 s^2,\\ c = {estimate.c:.6g}")]
@@ -119,9 +120,21 @@ def _ddr(ctx: SchemeContext) -> Finding:
         return Finding(NAME, Status.PROVED,
                        "Theorem 2: the proved energy balance gives slack h(||F(x)||^2 - c^2 dist^2) >= 0 with the exact "
                        f"c = {estimate.c:.6g} of the linear F on R^n; confirmed on {where}",
-                       _details(estimate, search), formulas)
+                       _details(estimate, search), formulas, notes)
     return Finding(NAME, Status.PASSED, f"inequality holds with c = {estimate.c:.6g} on {where}",
-                   _details(estimate, search), formulas)
+                   _details(estimate, search), formulas, notes)
+
+
+def _assumption_notes(ctx: SchemeContext, estimate) -> list[str]:
+    """Say when the inequality holds although Theorem 2's hypotheses do not."""
+    notes = []
+    a1 = ctx.findings.get("assumption_1")
+    if a1 is not None and a1.status is Status.FAILED:
+        notes.append("Assumption 1 fails here (" + a1.evidence + "), so Theorem 2 does not apply; the inequality "
+                     "was checked directly.")
+    if estimate.c == 0:
+        notes.append("M = R^n: dist(x, M) = 0 for every x, so the inequality holds for any alpha; it says nothing.")
+    return notes
 
 
 def proposition_2_counterexample(ctx: SchemeContext) -> dict | None:
