@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import sympy as sp
 
-from ..exact import rank_qq
+from ..exact import mul_qq, rank_qq
 from ..findings import Finding, Status
 from .base import SchemeContext, manifold_of
 
@@ -15,8 +15,33 @@ RANK_SAMPLES = 400
 RANK_TOLERANCE = 1e-9
 
 
+def dissipation_mismatch(model) -> str | None:
+    """M is only the conservative manifold if F is the scheme's dissipation factor:
+    d(x, 0) = h ||F(x)||^2 identically (both schemes, eqs. energy_balance_linear_DTpH and
+    DT-pH_energybal). Returns a description of the mismatch, or None."""
+    h = model.step
+    if model.linear is not None:
+        L, n = model.linear, model.n
+        scales = model.factor.row_scales
+        if L.normal is not None and scales is not None and len(scales) == L.normal.rows:
+            gram = mul_qq(L.normal.T, sp.diag(*[s**2 for s in scales]), L.normal)   # exact: G = diag(s) N
+        else:
+            gram = (L.Fx.T * L.Fx).applyfunc(sp.nsimplify)
+        diff = (L.W[:n, :n] + L.W[:n, :n].T) / 2 - h * gram
+        bad = [(i, j) for i in range(n) for j in range(n) if sp.simplify(diff[i, j]) != 0]
+        return f"W_xx - h F^T F has the non-zero entry [{bad[0][0]},{bad[0][1]}]" if bad else None
+    zero_u = {u: 0 for u in model.inputs}
+    residual = model.dissipation.xreplace(zero_u) - h * sum(f**2 for f in model.manifold_map)
+    return None if sp.cancel(sp.together(residual)) == 0 else "d(x, 0) - h||F(x)||^2 does not vanish"
+
+
 def check(ctx: SchemeContext) -> Finding:
     model, M = ctx.model, manifold_of(ctx)
+    mismatch = dissipation_mismatch(model)
+    if mismatch:
+        return Finding(NAME, Status.FAILED, f"F is not the dissipation factor of this model ({mismatch}), so "
+                       "{F = 0} is not where the scheme dissipates no energy",
+                       {"equations": M.equation_strings(), "jacobian_rank": None, "kernel_dim": None})
     details = {"equations": M.equation_strings(), "subspace": M.is_subspace}
     formulas = [("F(x)", sp.latex(model.manifold_map)), ("\\mathcal{M}", M.latex())]
     if model.linear is not None:
