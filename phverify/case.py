@@ -2,13 +2,18 @@
 ``step`` and ``expect`` (DESIGN.md, "Case files")."""
 from __future__ import annotations
 
+import math
 import runpy
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .errors import CaseError, PHVerifyError
+import sympy as sp
+
+from .errors import CaseError, DeclarationError, PHVerifyError
+from .exact import to_exact
 from .model import PHSystem, TransitionProblem
 from .schemes import SCHEMES, exact_step
+from .validation import check_free_symbols
 
 EXPECTABLE = ("energy_balance", "invertibility", "manifold", "assumption_1", "strict_dissipativity",
               "steady_state", "turnpike")
@@ -44,8 +49,12 @@ def load_case(path) -> Case:
     except SyntaxError as err:
         raise CaseError(f"{path.name}:{err.lineno}: syntax error: {err.msg}", "fix the Python syntax of the case file") \
             from None
+    except SystemExit as err:  # sys.exit() in a case file must not end phverify
+        raise CaseError(f"{path.name}: the case file called sys.exit({err.code!r})",
+                        "remove the sys.exit call; a case file only defines names") from None
     except Exception as err:  # the case file's own code failed
-        raise CaseError(f"{path.name}: the case file raised {type(err).__name__}: {err}",
+        message = " ".join(str(err).split()) or "(no message)"
+        raise CaseError(f"{path.name}: the case file raised {type(err).__name__}: {message}",
                         "fix the case file so that it runs with plain `python`") from None
     system = namespace.get("system")
     if system is None:
@@ -60,6 +69,8 @@ def load_case(path) -> Case:
     if problem is not None:
         try:
             problem.check_dimension(system.n)
+            check_free_symbols(system)   # before evaluating at x0, xN: a stray symbol has no value there
+            check_defined(system, problem)
         except PHVerifyError as err:
             raise type(err)(f"{path.name}: {err.problem}", err.fix) from None
     step = namespace.get("step", 1)
@@ -106,3 +117,44 @@ def find_cases(paths) -> list[Path]:
         else:
             raise CaseError(f"{p} does not exist", "check the path (a .py case file or a folder of them)")
     return found
+
+
+def check_defined(system: PHSystem, problem: TransitionProblem) -> None:
+    """Refuse J, R, R_sqrt with an entry that is undefined (division by zero, nan) or not
+    real at x0 or xN: every scheme evaluates them there, and a silent inf/nan would turn
+    into a meaningless report."""
+    for label, point in (("x0", problem.x0), ("xN", problem.xN)):
+        values = {s: to_exact(v) for s, v in zip(system.states, point)}
+        shown = ", ".join(f"{v:g}" for v in point)
+        for name in ("J", "R", "R_sqrt"):
+            M = getattr(system, name)
+            if M is None:
+                continue
+            for i in range(M.rows):
+                for j in range(M.cols):
+                    entry = M[i, j]
+                    if not entry.free_symbols:
+                        continue
+                    value = entry.xreplace(values)
+                    if value.free_symbols:   # a symbol that is not a state: validation names it
+                        continue
+                    problem_with = _undefined(value)
+                    if problem_with:
+                        raise DeclarationError(
+                            f"{name}[{i},{j}] = {entry} is {problem_with} at {label} = ({shown})",
+                            f"make {name} finite and real at x0 and xN, or move {label} away from that point")
+
+
+def _undefined(value) -> str | None:
+    """'undefined' / 'not real' for an exact value, None if it is a finite real number."""
+    if value.has(sp.zoo, sp.nan, sp.oo, -sp.oo):
+        return "undefined"
+    try:
+        number = complex(value.evalf(30))
+    except (TypeError, ValueError, ZeroDivisionError):
+        return "undefined"
+    if not (math.isfinite(number.real) and math.isfinite(number.imag)):
+        return "undefined"
+    if abs(number.imag) > 1e-12 * max(1.0, abs(number.real)):
+        return "not real"
+    return None

@@ -55,7 +55,12 @@ def main(argv=None) -> int:
     except PHVerifyError as err:
         if getattr(args, "debug", False):
             raise
-        print(f"phverify: error: {err}", file=sys.stderr)
+        print(error_line(err), file=sys.stderr)
+        return 2
+    except Exception as err:  # a bug in phverify: still one line and exit 2, the traceback with --debug
+        if getattr(args, "debug", False):
+            raise
+        print(error_line(internal_error(err)), file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("phverify: interrupted; reports written so far are complete, none is half-written", file=sys.stderr)
@@ -82,17 +87,22 @@ def run_check(args) -> int:
             options = Options(schemes=schemes, checks=checks, step=args.step, seed=args.seed,
                               figure_dir=str(report_dir / path.stem), timeout=args.timeout, progress=progress)
             result = analyse_case(case, options)
-        except PHVerifyError as err:
+            from .report import figures
+            drawn = figures.draw(result, report_dir / result.name, report_dir)
+            text = markdown.render(result, args.seed, figures=drawn)
+            document = json_report.case_json(result)
+            write_atomic(report_dir / f"{result.name}.md", text)   # last: a failure above writes nothing
+        except Exception as err:   # refusals (PHVerifyError) and phverify bugs alike: one line, exit 2
             if args.debug:
                 raise
-            print(f"phverify: error: {err}", file=sys.stderr)
-            documents.append(json_report.error_json(path.stem, str(err)))
+            if not isinstance(err, PHVerifyError):
+                err = internal_error(err)
+            line = error_line(err, path)
+            print(line, file=sys.stderr)
+            documents.append(json_report.error_json(path.stem, line.removeprefix("phverify: error: ")))
             worst = max(worst, 2)
             continue
-        from .report import figures
-        drawn = figures.draw(result, report_dir / result.name, report_dir)
-        write_atomic(report_dir / f"{result.name}.md", markdown.render(result, args.seed, figures=drawn))
-        documents.append(json_report.case_json(result))
+        documents.append(document)
         worst = max(worst, result.exit_code)
         print(summary_line(result, time.perf_counter() - start))
         for c in result.contradictions:
@@ -100,6 +110,20 @@ def run_check(args) -> int:
     if args.json:
         write_atomic(args.json, json_report.dumps({"cases": documents}))
     return worst
+
+
+def internal_error(err: Exception) -> PHVerifyError:
+    """An exception phverify did not anticipate: refused as 'cannot be analysed', not a traceback."""
+    return PHVerifyError(f"internal error {type(err).__name__}: {err}",
+                         "rerun with --debug for the traceback and report it as a phverify bug")
+
+
+def error_line(err: Exception, path: Path | None = None) -> str:
+    """``phverify: error: <case file>: <problem>; <fix>`` on exactly one line."""
+    message = " ".join(str(err).split())
+    if path is not None and not message.startswith(path.name):
+        message = f"{path.name}: {message}"
+    return f"phverify: error: {message}"
 
 
 def summary_line(result, seconds: float) -> str:

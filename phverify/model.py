@@ -8,6 +8,7 @@ checked without algebra (types, shapes, parameter values). The pH *structure*
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any, Mapping, Sequence
 
@@ -31,6 +32,7 @@ def _matrix(name: str, value: Any, rows: int, cols: int | None, allow_vector: bo
     cols=None accepts any number of columns. allow_vector accepts a flat sequence
     of length ``rows`` as a single column (for B with one input).
     """
+    shape = f"{rows}x{cols}" if cols else f"{rows}xm"
     if isinstance(value, (sp.MatrixBase,)):
         entries = [[value[i, j] for j in range(value.cols)] for i in range(value.rows)]
     elif isinstance(value, (list, tuple)) or hasattr(value, "tolist"):
@@ -39,16 +41,29 @@ def _matrix(name: str, value: Any, rows: int, cols: int | None, allow_vector: bo
             if not allow_vector:
                 raise DimensionError(
                     f"{name} is a flat list of {len(entries)} entries, expected a {rows}x{rows} matrix",
-                    f"write {name} as a list of {rows} rows, e.g. [[a, b], [c, d]]")
+                    f"write {name} as a list of {rows} rows, e.g. {_example(rows)}")
             entries = [[e] for e in entries]
     else:
-        shape = f"{rows}x{cols}" if cols else f"{rows}xm"
-        fix = f"write {name} as a list of rows, e.g. [[1], [0]] for one input" if allow_vector \
-            else f"write {name} as a list of {rows} rows"
-        raise DimensionError(f"{name} is a {type(value).__name__}, expected a {shape} matrix", fix)
+        if allow_vector:
+            fix = f"write {name} as a list of {rows} rows, e.g. {name}={_example(rows, 1)} for one input"
+        else:
+            fix = f"write {name} as a list of {rows} rows, e.g. {name}={_example(rows)}"
+        what = "a number" if isinstance(value, (int, float, sp.Expr)) and not isinstance(value, bool) \
+            else f"a {type(value).__name__}"
+        raise DimensionError(f"{name} = {value!r} is {what}, expected a {shape} matrix", fix)
+    if len(entries) == 1 and rows > 1 and isinstance(entries[0], (list, tuple)):
+        row = entries[0]
+        if len(row) == rows and all(isinstance(r, (list, tuple)) for r in row):
+            raise DimensionError(f"{name} has one pair of brackets too many: it is [[[...], ...]] with "
+                                 f"1 row of {rows} lists", f"remove the outer brackets: {name}=[[...], [...]]")
+        width = cols if cols is not None else (rows if not allow_vector else None)
+        if width is not None and len(row) == rows * width:
+            raise DimensionError(f"{name} is one row of {len(row)} entries, expected {rows} rows of {width} "
+                                 "(check the brackets)",
+                                 f"split it into rows: {name}={_example(rows, width)}")
     if len(entries) != rows:
-        raise DimensionError(f"{name} has {len(entries)} rows, expected {rows} (one per state)",
-                             f"give {name} exactly {rows} rows")
+        raise DimensionError(f"{name} has {_count(len(entries), 'row')}, expected {rows} (one per state)",
+                             f"give {name} exactly {rows} rows, e.g. {name}={_example(rows, cols or 1)}")
     widths = {len(r) if isinstance(r, (list, tuple)) else -1 for r in entries}
     if -1 in widths or len(widths) != 1:
         raise DimensionError(f"{name} has rows of different lengths {sorted(w for w in widths if w >= 0)}",
@@ -61,6 +76,49 @@ def _matrix(name: str, value: Any, rows: int, cols: int | None, allow_vector: bo
         raise DimensionError(f"{name} has no columns", f"give {name} at least one column")
     return sp.Matrix([[_exact_entry(name, f"[{i},{j}]", e) for j, e in enumerate(r)]
                       for i, r in enumerate(entries)])
+
+
+def _count(k: int, noun: str) -> str:
+    return f"{k} {noun}" if k == 1 else f"{k} {noun}s"
+
+
+def _example(rows: int, cols: int | None = None) -> str:
+    """A bracket template with the right nesting, e.g. [[a, b], [c, d]] (short for large shapes)."""
+    cols = rows if cols is None else cols
+    if rows > 3 or cols > 3:
+        return "[[row 1 ...], [row 2 ...], ...]"
+    letters = iter("abcdefghi")
+    return "[" + ", ".join("[" + ", ".join(next(letters) for _ in range(cols)) + "]" for _ in range(rows)) + "]"
+
+
+def _rows_of(value):
+    """Number of rows of a square-looking matrix value, or None."""
+    if isinstance(value, sp.MatrixBase):
+        return value.rows if value.rows == value.cols else None
+    if isinstance(value, (list, tuple)) and value and all(isinstance(r, (list, tuple)) for r in value):
+        return len(value) if all(len(r) == len(value) for r in value) else None
+    return None
+
+
+def _check_state_count(states, **matrices) -> None:
+    """J, R and Q all square of one size other than the number of states: most often a
+    state is missing from (or extra in) ``states``; say so instead of 'wrong number of rows'.
+    (If only one of them has another size, the generic shape message of that one follows.)"""
+    n = len(states)
+    names = ", ".join(s.name for s in states)
+    sizes = {name: _rows_of(value) for name, value in matrices.items()}
+    if None in sizes.values() or len(set(sizes.values())) != 1:
+        return
+    k = next(iter(sizes.values()))
+    if k == n:
+        return
+    which = "/".join(sizes)
+    if k > n:
+        missing = "the missing state" if k - n == 1 else f"the {k - n} missing states"
+        fix = f"add {missing} to states (it lists only {names}), or give {which} as {n}x{n} matrices"
+    else:
+        fix = f"remove the extra states from states ({names}), or give {which} as {n}x{n} matrices"
+    raise DimensionError(f"{which} are {k}x{k} but states declares {_count(n, 'state')}", fix)
 
 
 def _states(states: Any) -> tuple[sp.Symbol, ...]:
@@ -112,6 +170,7 @@ class PHSystem:
                                    "remove one of them" if Q is not None else "add Q=[[...]]")
         if H is not None:
             Q = self._quadratic_form(H, user_states, real_states, values)
+        _check_state_count(user_states, J=J, R=R, Q=Q)
         object.__setattr__(self, "states", real_states)
         object.__setattr__(self, "J", prepare(_matrix("J", J, n, n)))
         object.__setattr__(self, "R", prepare(_matrix("R", R, n, n)))
@@ -211,8 +270,11 @@ class TransitionProblem:
         object.__setattr__(self, "xN", _vector("xN", xN))
         if u_max is not None:
             if isinstance(u_max, bool) or not isinstance(u_max, (int, float)) or not u_max > 0:
-                raise DeclarationError(f"u_max = {u_max!r} must be a positive number",
-                                       "give u_max > 0, or u_max=None for no input bound")
+                raise DeclarationError(f"u_max = {u_max!r} must be a positive number (the bound |u_i| <= u_max)",
+                                       "give u_max > 0, e.g. u_max=10, or u_max=None for no input bound")
+            if not math.isfinite(u_max):
+                raise DeclarationError(f"u_max = {u_max!r} is not a finite bound",
+                                       "write u_max=None for no input bound")
             u_max = float(u_max)
         object.__setattr__(self, "u_max", u_max)
         object.__setattr__(self, "horizons", _horizons(horizons))
@@ -220,7 +282,8 @@ class TransitionProblem:
     def check_dimension(self, n: int) -> None:
         for label, vec in (("x0", self.x0), ("xN", self.xN)):
             if len(vec) != n:
-                raise DimensionError(f"problem.{label} has {len(vec)} entries, the system has {n} states",
+                entries = "1 entry" if len(vec) == 1 else f"{len(vec)} entries"
+                raise DimensionError(f"problem.{label} has {entries}, the system has {_count(n, 'state')}",
                                      f"give {label} exactly {n} entries")
 
 
@@ -237,6 +300,9 @@ def _vector(name, value) -> tuple:
             out.append(float(v))
         except (TypeError, ValueError):
             raise DeclarationError(f"{name}[{i}] = {v!r} is not a number", "use plain numbers") from None
+        if not math.isfinite(out[-1]):
+            raise DeclarationError(f"{name}[{i}] = {v!r} is not a finite number",
+                                   f"give {name} finite numbers, e.g. (1.0, 2.0)")
     return tuple(out)
 
 

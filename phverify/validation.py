@@ -72,6 +72,10 @@ def check_skew(J: sp.Matrix) -> Finding:
     bad = _nonzero_entry(J + J.T)
     if bad:
         i, j, v = bad
+        if i == j:
+            raise StructureError(f"J is not skew-symmetric: J[{i},{i}] = {sp.simplify(J[i, i])}, expected 0 "
+                                 "(the diagonal of a skew-symmetric matrix is zero)",
+                                 f"set J[{i},{i}] = 0 (dissipation belongs in R)")
         raise StructureError(f"J is not skew-symmetric: J[{i},{j}] + J[{j},{i}] = {v}, expected 0",
                              f"make J[{j},{i}] = -J[{i},{j}] (and the diagonal zero)")
     return Finding("J_skew", Status.PROVED, "J + J^T simplifies to the zero matrix")
@@ -139,7 +143,14 @@ def sampled_psd(R: sp.Matrix, states, region: Box, seed: int) -> Finding:
     points = region.sample(PSD_SAMPLES, rng)
     worst, worst_point = np.inf, None
     for p in points:
-        values = np.linalg.eigvalsh(np.array(f(p), dtype=float))
+        with np.errstate(all="ignore"):
+            matrix = np.array(f(p), dtype=complex)
+        if not np.all(np.isfinite(matrix)) or np.any(np.abs(matrix.imag) > 1e-12 * max(1.0, np.abs(matrix).max())):
+            point = ", ".join(f"{v:.4g}" for v in p)
+            i, j = np.argwhere(~np.isfinite(matrix) | (np.abs(matrix.imag) > 0))[0]
+            raise StructureError(f"R(x) is undefined or not real at x = ({point}): R[{i},{j}] = {R[i, j]}",
+                                 "give an R(x) that is finite and real on the whole state space")
+        values = np.linalg.eigvalsh(matrix.real)
         scale = max(1.0, np.abs(values).max())
         if values[0] / scale < worst:
             worst, worst_point = values[0] / scale, p
