@@ -1,0 +1,17 @@
+"""R_sqrt contains sqrt(x1) and x0 has x1 = -1 (not real)."""
+import sympy as sp
+
+import phverify
+
+x1, x2 = sp.symbols("x1 x2")
+
+system = phverify.PHSystem(
+    states=(x1, x2),
+    J=[[0, 1], [-1, 0]],
+    R=[[x1, 0], [0, 0]],
+    Q=[[1, 0], [0, 1]],
+    B=[[1], [0]],
+    R_sqrt=[[sp.sqrt(x1), 0]],
+)
+
+problem = phverify.TransitionProblem(x0=(-1, 1), xN=(1, 1))
