@@ -40,8 +40,7 @@ def _timed(fn):
 def bench_foundation(sizes) -> None:
     print("== structure + midpoint & DDR derivation + energy-balance proofs (mass-spring-damper chain)")
     for n in sizes:
-        masses = (n + 1) // 2
-        system = mass_spring_damper_chain(masses)
+        system = mass_spring_damper_chain((n + 1) // 2, wall=n % 2 == 0)   # exactly n states
         region = Box.around([], system.n)
         _, t_val = _timed(lambda: validate(system, region))
         t_der, t_proof = 0.0, 0.0
@@ -53,7 +52,7 @@ def bench_foundation(sizes) -> None:
             assert finding.status.value == "proved", finding.evidence
         print(f"n = {system.n:3d}: structure {t_val:6.2f} s, derivations {t_der:6.2f} s, proofs {t_proof:6.2f} s, "
               f"total {t_val + t_der + t_proof:6.2f} s")
-    system = mass_spring_damper_chain((sizes[0] + 1) // 2)
+    system = mass_spring_damper_chain((sizes[0] + 1) // 2, wall=sizes[0] % 2 == 0)
     model = discretize(system, "ddr", 1)
     _, t_naive = _timed(lambda: sp.expand(energy_balance.residual(model)))
     _, t_exact = _timed(lambda: energy_balance.check(SchemeContext(model, None, Box.around([], system.n), 0)))
@@ -105,7 +104,7 @@ def opti_loop_solve(case, model, N: int) -> float:
     return float(opti.solve().value(cost))
 
 
-def bench_ocp(horizons=(100, 1000, 10000), baseline_max: int = 1000) -> None:
+def bench_ocp(horizons=(100, 1000, 10000), baseline_max: int = 10000) -> None:
     print("== DT-OCP solve, Example 1 (DDR): mapped transcription vs Opti built in a Python loop")
     from .numeric import CompiledModel
     case = load_case(CASES / "paper_example_1.py")

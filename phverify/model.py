@@ -258,26 +258,27 @@ class TransitionProblem:
     """Energy-optimal transition x0 -> xN over a sweep of horizons (paper, DT-OCP).
 
     ``u_max=None`` means no input bound; otherwise |u_i| <= u_max componentwise.
+    ``x_max=None`` means no state bound; otherwise |x_i| <= x_max for the states
+    x_1 .. x_{N-1} (the set X of the paper's Definition 1).
     """
 
     x0: tuple
     xN: tuple
     u_max: float | None = None
     horizons: tuple = (10, 20, 40, 80)
+    x_max: float | None = None
 
-    def __init__(self, x0, xN, u_max=None, horizons=(10, 20, 40, 80)):
+    def __init__(self, x0, xN, u_max=None, horizons=(10, 20, 40, 80), x_max=None):
         object.__setattr__(self, "x0", _vector("x0", x0))
         object.__setattr__(self, "xN", _vector("xN", xN))
-        if u_max is not None:
-            if isinstance(u_max, bool) or not isinstance(u_max, (int, float)) or not u_max > 0:
-                raise DeclarationError(f"u_max = {u_max!r} must be a positive number (the bound |u_i| <= u_max)",
-                                       "give u_max > 0, e.g. u_max=10, or u_max=None for no input bound")
-            if not math.isfinite(u_max):
-                raise DeclarationError(f"u_max = {u_max!r} is not a finite bound",
-                                       "write u_max=None for no input bound")
-            u_max = float(u_max)
-        object.__setattr__(self, "u_max", u_max)
+        object.__setattr__(self, "u_max", _bound("u_max", u_max, "u_i", "input"))
         object.__setattr__(self, "horizons", _horizons(horizons))
+        object.__setattr__(self, "x_max", _bound("x_max", x_max, "x_i", "state"))
+        if self.x_max is not None:
+            outside = [v for v in self.x0 + self.xN if abs(v) > self.x_max]
+            if outside:
+                raise DeclarationError(f"x0 or xN has the entry {outside[0]:g} outside the state bound "
+                                       f"|x_i| <= x_max = {self.x_max:g}", "raise x_max or move x0, xN inside it")
 
     def check_dimension(self, n: int) -> None:
         for label, vec in (("x0", self.x0), ("xN", self.xN)):
@@ -285,6 +286,18 @@ class TransitionProblem:
                 entries = "1 entry" if len(vec) == 1 else f"{len(vec)} entries"
                 raise DimensionError(f"problem.{label} has {entries}, the system has {_count(n, 'state')}",
                                      f"give {label} exactly {n} entries")
+
+
+def _bound(name, value, symbol, kind) -> float | None:
+    """A positive finite bound |symbol| <= value, or None for no bound."""
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0:
+        raise DeclarationError(f"{name} = {value!r} must be a positive number (the bound |{symbol}| <= {name})",
+                               f"give {name} > 0, e.g. {name}=10, or {name}=None for no {kind} bound")
+    if not math.isfinite(value):
+        raise DeclarationError(f"{name} = {value!r} is not a finite bound", f"write {name}=None for no {kind} bound")
+    return float(value)
 
 
 def _vector(name, value) -> tuple:

@@ -71,8 +71,9 @@ class TransitionOCP:
         start = np.asarray(problem.x0 if x0 is None else x0, dtype=float)
         end = np.asarray(problem.xN if xN is None else xN, dtype=float)
         self.x0, self.xN = start, end
-        lbx = np.full((n, N + 1), -np.inf)
-        ubx = np.full((n, N + 1), np.inf)
+        state_bound = problem.x_max if problem.x_max is not None else np.inf
+        lbx = np.full((n, N + 1), -state_bound)
+        ubx = np.full((n, N + 1), state_bound)
         lbx[:, 0] = ubx[:, 0] = start
         lbx[:, N] = ubx[:, N] = end
         bound = problem.u_max if problem.u_max is not None else np.inf
@@ -128,12 +129,14 @@ def check_reachable(model, problem: TransitionProblem, N: int) -> None:
     A_eq = sps.hstack([dyn, inputs]).tocsr()
     b_eq = np.zeros(n * N)
     ub = problem.u_max if problem.u_max is not None else None
-    bounds = [(v, v) for v in problem.x0] + [(None, None)] * (n * (N - 1)) + [(v, v) for v in problem.xN] \
+    xb = problem.x_max
+    bounds = [(v, v) for v in problem.x0] + [(-xb if xb else None, xb)] * (n * (N - 1)) + [(v, v) for v in problem.xN] \
         + [(-ub if ub else None, ub)] * (m * N)
     res = so.linprog(np.zeros(A_eq.shape[1]), A_eq=A_eq, b_eq=b_eq, bounds=bounds, method="highs")
     if res.status == 2:
         raise UnreachableError(f"x_N = {list(problem.xN)} cannot be reached from x_0 = {list(problem.x0)} in "
-                               f"{N} steps of the {model.scheme} model with |u| <= {problem.u_max}",
+                               f"{N} steps of the {model.scheme} model with |u| <= {problem.u_max}"
+                               + (f" and |x| <= {problem.x_max}" if problem.x_max else ""),
                                "raise u_max, lengthen the horizons or choose a reachable x_N")
 
 

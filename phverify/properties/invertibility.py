@@ -32,7 +32,13 @@ def check(ctx: SchemeContext) -> Finding:
                        {"det": str(det)}, formulas)
     f = sp.lambdify([model.states], det, "numpy")
     points = ctx.region.sample(SAMPLES, np.random.default_rng(ctx.seed))
-    values = np.array([float(f(p)) for p in points])
+    with np.errstate(all="ignore"):
+        values = np.array([float(f(p)) for p in points])
+    undefined = ~np.isfinite(values)
+    if undefined.any():
+        at = ", ".join(f"{v:.4g}" for v in points[np.argmax(undefined)])
+        return Finding(NAME, Status.FAILED, f"det J_-(x) is undefined at x = ({at}) in the box {ctx.region.describe()}: "
+                       "J(x) or R(x) is singular there", {"det": str(det)}, formulas)
     status = Status.PASSED if values.min() > 0 else Status.FAILED
     return Finding(NAME, status,
                    f"sympy could not sign det J_-(x); Lemma 1 gives det >= 1; min over {len(points)} samples of "
