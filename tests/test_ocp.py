@@ -149,3 +149,15 @@ def test_turnpike_bound_not_applied_below_construction_length():
     assert tp.status is not Status.FAILED, tp.evidence
     reach = construction["k1"] + construction["k2"]
     assert all(s <= tp.details["bound"] * (1 + 1e-6) for N, s in zip((3, 4), tp.details["sum_dist2"]) if N >= reach)
+
+
+def test_python_api_contract():
+    """DESIGN.md: load_case -> .system .problem .step .expect; discretize; solve_ocp -> .x (N+1, n), .u (N, m), .cost, .status."""
+    from pathlib import Path
+    case = phverify.load_case(Path(__file__).resolve().parent.parent / "cases" / "paper_example_1.py")
+    assert (case.system, case.problem, case.step, case.expect) is not None
+    model = phverify.discretize(case.system, scheme="ddr", step=1.0)
+    sol = phverify.solve_ocp(model, case.problem, horizon=12)
+    assert sol.x.shape == (13, 3) and sol.u.shape == (12, 1)
+    assert sol.status == "Solve_Succeeded" and np.isfinite(sol.cost)
+    assert np.allclose(sol.x[0], case.problem.x0) and np.allclose(sol.x[-1], case.problem.xN)
