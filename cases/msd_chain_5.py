@@ -9,4 +9,4 @@ problem = phverify.TransitionProblem(x0=(1, 0, 0, 0, 0, 0.5, 0, 0, 0),
 
 # Proposition 2: the input acts on a damped port (ran B is not in ker R^(1/2) Q J_-^(-1)),
 # so the implicit midpoint OCP is not strictly dissipative; DDR is.
-expect = {"midpoint": {"strict_dissipativity": "failed"}}
+expect = {"midpoint": {"strict_dissipativity": "failed", "turnpike": "failed"}}

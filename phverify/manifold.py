@@ -19,7 +19,7 @@ import casadi as ca
 import numpy as np
 import sympy as sp
 
-from .exact import nullspace_qq, rowspace_qq
+from .exact import mul_qq, nullspace_qq, rowspace_qq
 from .numeric import to_casadi
 from .schemes.base import DiscreteModel
 
@@ -97,6 +97,17 @@ class Manifold:
         if not self.equations:
             return "\\mathbb{R}^{%d}" % len(self.states)
         return "\\{x : " + ",\\ ".join(f"{sp.latex(e)} = 0" for e in self.equations) + "\\}"
+
+
+def exact_gram(model: DiscreteModel) -> sp.Matrix:
+    """F^T F for linear F(x) = Fx x, exactly: with G = diag(s) N the product is N^T diag(s^2) N
+    (rational even when the factor has square roots)."""
+    L = model.linear
+    scales = model.factor.row_scales
+    if L.normal is not None and scales is not None and len(scales) == L.normal.rows:
+        return mul_qq(L.normal.T, sp.diag(*[s**2 for s in scales]), L.normal) if L.normal.rows \
+            else sp.zeros(model.n, model.n)
+    return (L.Fx.T * L.Fx).applyfunc(sp.nsimplify)
 
 
 def derive_manifold(model: DiscreteModel) -> Manifold:

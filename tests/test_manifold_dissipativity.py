@@ -137,7 +137,8 @@ def test_example_1_ddr_strictly_dissipative_with_exact_c(example_1):
     s = numeric_F_singular_values(case.system, float(case.step))
     c_true = s[s > 1e-12].min()
     assert sd.details["c"] > 0
-    assert sd.details["c"] == pytest.approx(c_true, rel=1e-10)
+    # c is a certified rational lower bound of the smallest non-zero singular value
+    assert c_true * (1 - 1e-8) <= sd.details["c"] <= c_true
     assert sd.details["counterexample"] is None
     # Theorem 2's inequality, independently, at random points: ||F x|| >= c dist(x, M)
     rng = np.random.default_rng(1)

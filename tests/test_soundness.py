@@ -117,4 +117,5 @@ def test_turnpike_fails_for_a_rotated_manifold(example_1):
                                          horizons=(10, 20, 40))
     ctx = context(model, problem)
     finding = turnpike.check(ctx)
-    assert finding.status is Status.FAILED and "grows" in finding.evidence
+    assert finding.status is Status.FAILED
+    assert "exceeds the bound" in finding.evidence or "grow" in finding.evidence

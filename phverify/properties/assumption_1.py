@@ -15,7 +15,9 @@ import numpy as np
 import scipy.optimize as so
 import sympy as sp
 
+from ..exact import charpoly_psd, mul_qq, qq
 from ..findings import Finding, Status
+from ..manifold import exact_gram
 from ..numeric import batch
 from ..region import Box
 from .base import SchemeContext, manifold_of
@@ -39,12 +41,18 @@ class ManifoldConstant:
 
 
 def manifold_constant(ctx: SchemeContext, region: Box | None = None) -> ManifoldConstant:
+    """c for ctx's model on ``region`` (default V), computed once per region and cached on ctx."""
+    cache = ctx.__dict__.setdefault("_manifold_constants", {})
+    key = None if ctx.model.linear is not None else (region or ctx.region)
+    if key not in cache:
+        cache[key] = _manifold_constant(ctx, region)
+    return cache[key]
+
+
+def _manifold_constant(ctx: SchemeContext, region: Box | None) -> ManifoldConstant:
     model, M = ctx.model, manifold_of(ctx)
     if model.linear is not None:
-        s = np.linalg.svd(np.array(model.linear.Fx.evalf(), dtype=float).reshape(-1, model.n), compute_uv=False)
-        positive = s[s > 1e-12 * max(1.0, s.max(initial=0.0))]
-        c = float(positive.min()) if positive.size else 0.0
-        return ManifoldConstant(c, True, None, "smallest non-zero singular value of R^(1/2) Q J_-^(-1) (holds on R^n)")
+        return _linear_constant(model, M)
     region = region or ctx.region
     rng = np.random.default_rng(ctx.seed + 1)
     count = C_SAMPLES if M.is_subspace else C_SAMPLES_NONLINEAR
@@ -60,6 +68,27 @@ def manifold_constant(ctx: SchemeContext, region: Box | None = None) -> Manifold
             best = min(best, float(res.fun))
     return ManifoldConstant(best, False, region, f"min of ||F(x)||/dist(x, M) over {len(X)} samples of "
                             f"{region.describe()} refined by 5 L-BFGS-B local minimisations")
+
+
+def _linear_constant(model, M) -> ManifoldConstant:
+    """c = a rational lower bound of the smallest non-zero singular value of F's matrix,
+    certified exactly: F^T F - c^2 P >= 0 with P the orthogonal projector onto the normal
+    space of M, i.e. ||F x||^2 >= c^2 dist(x, M)^2 for every x in R^n."""
+    gram = exact_gram(model)
+    N = M.normal
+    if N.rows == 0:
+        return ManifoldConstant(0.0, True, None, "F = 0, M = R^n: dist(x, M) = 0 for every x")
+    values = np.linalg.eigvalsh(np.array(gram.evalf(), dtype=float))
+    positive = values[values > 1e-12 * max(1.0, values.max())]
+    estimate = float(np.sqrt(positive.min()))
+    P = mul_qq(N.T, qq(mul_qq(N, N.T)).inv().to_Matrix(), N)
+    for shrink in (1e-9, 1e-6, 1e-3, 1e-1):
+        c = sp.Rational(int(estimate * (1 - shrink) * 10**12), 10**12)
+        if c > 0 and charpoly_psd(gram - c**2 * P)[0]:
+            return ManifoldConstant(float(c), True, None,
+                                    f"c = {c} <= smallest non-zero singular value of R^(1/2) Q J_-^(-1); "
+                                    "F^T F - c^2 P_normal >= 0 verified in exact arithmetic (holds on R^n)")
+    return ManifoldConstant(0.0, True, None, "no rational c > 0 could be certified")
 
 
 def _ratio_function(ctx: SchemeContext):

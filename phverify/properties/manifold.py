@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import sympy as sp
 
-from ..exact import mul_qq, rank_qq
+from ..exact import rank_qq
+from ..manifold import exact_gram
 from ..findings import Finding, Status
 from .base import SchemeContext, manifold_of
 
@@ -22,11 +23,7 @@ def dissipation_mismatch(model) -> str | None:
     h = model.step
     if model.linear is not None:
         L, n = model.linear, model.n
-        scales = model.factor.row_scales
-        if L.normal is not None and scales is not None and len(scales) == L.normal.rows:
-            gram = mul_qq(L.normal.T, sp.diag(*[s**2 for s in scales]), L.normal)   # exact: G = diag(s) N
-        else:
-            gram = (L.Fx.T * L.Fx).applyfunc(sp.nsimplify)
+        gram = exact_gram(model)
         diff = (L.W[:n, :n] + L.W[:n, :n].T) / 2 - h * gram
         bad = [(i, j) for i in range(n) for j in range(n) if sp.simplify(diff[i, j]) != 0]
         return f"W_xx - h F^T F has the non-zero entry [{bad[0][0]},{bad[0][1]}]" if bad else None

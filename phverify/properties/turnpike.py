@@ -8,10 +8,14 @@ zero-cost steady state x_bar in M_opt from x0 in k_1 steps, rest there at zero c
 and reach xN from x_bar in k_2 steps (which also proves C(M_opt, x_N) != {}).
 
 Along every optimal solution the energy-balance sum (eq. energy-balance-sum) and the
-dissipation inequality are checked. Verdict: ``passed`` when all solves converged,
-every sum is <= C, and the sums stay bounded (fitted growth exponent p < 0.5 of
-sum ~ N^p over the three largest horizons); ``failed`` when they grow (p >= 0.5) or
-exceed C; ``inconclusive`` when a solve fails.
+dissipation inequality are checked. Growth criterion (a numerical trend, stated as
+such): with S(N) the sums, the per-step increase r_i = (S(N_i) - S(N_{i-1})) /
+(N_i - N_{i-1}) must decay; the sums are called unbounded when the last rate is
+positive (beyond 1e-9 (1 + S)) and at least RATE_DECAY times the previous one
+(S ~ a + b N gives r_i -> b > 0; a bounded S gives r_i -> 0). Verdict: ``passed``
+when all solves converged, every sum with N >= k1 + k2 is <= C, and the rates decay;
+``failed`` when they do not decay or a sum exceeds C; ``inconclusive`` when a solve
+fails or fewer than three horizons were given.
 """
 from __future__ import annotations
 
@@ -28,7 +32,7 @@ from .base import SchemeContext, manifold_of
 
 NAME = "turnpike"
 GROUP = "turnpike"
-GROWTH_LIMIT = 0.5        # fitted exponent p of sum ~ N^p above which the sums are called unbounded
+RATE_DECAY = 0.75         # r_last >= RATE_DECAY r_prev (and > 0): the sums grow without bound
 COST_TOLERANCE = 1e-6     # relative, for monotonicity and cost >= Delta H
 BALANCE_TOLERANCE = 1e-6  # relative, for the energy-balance sum along solutions
 
@@ -39,6 +43,7 @@ class HorizonResult:
     best: OCPSolution
     attempts: list = field(default_factory=list)
     sum_dist2: float = float("nan")
+    dist: np.ndarray | None = None     # dist(x*_k, M), k = 0..N
     balance_residual: float = float("nan")
     inequality_violations: int = 0
 
@@ -74,18 +79,27 @@ def along_solution(ctx: SchemeContext, result: HorizonResult, c: float) -> None:
     diss = batch(f.dissipation, X, U).ravel()
     H0, HN = float(f.H(sol.x[0])), float(f.H(sol.x[-1]))
     result.balance_residual = abs(cost.sum() - (HN - H0) - diss.sum()) / (1 + abs(cost).sum() + diss.sum())
-    dist = M.distance(X)
+    result.dist = M.distance(sol.x)
+    dist = result.dist[:-1]
     result.sum_dist2 = float(np.sum(dist**2))
     dH = batch(f.H, sol.x[1:]).ravel() - batch(f.H, X).ravel()
     alpha = float(ctx.model.step) * c**2 * dist**2
     result.inequality_violations = int(np.sum(dH - (cost - alpha) > 1e-7 * (1 + np.abs(cost) + np.abs(dH))))
 
 
-def growth_exponent(horizons, sums) -> float | None:
-    N, S = np.asarray(horizons[-3:], float), np.asarray(sums[-3:], float)
-    if len(N) < 2 or np.any(S <= 1e-12):
-        return None if len(N) < 2 else 0.0
-    return float(np.polyfit(np.log(N), np.log(S), 1)[0])
+def increase_rates(horizons, sums) -> list[float]:
+    """r_i = (S(N_i) - S(N_{i-1})) / (N_i - N_{i-1}), the per-step increase of the sums."""
+    return [(b - a) / (m - n) for n, m, a, b in zip(horizons, horizons[1:], sums, sums[1:])]
+
+
+def sums_grow(horizons, sums) -> bool | None:
+    """True when the per-step increase does not decay (unbounded), False when it does,
+    None when fewer than three horizons make the trend undecidable."""
+    rates = increase_rates(horizons, sums)
+    if len(rates) < 2:
+        return None
+    last, previous = rates[-1], rates[-2]
+    return bool(last > 1e-9 * (1 + abs(sums[-1])) and last >= RATE_DECAY * previous)
 
 
 def theorem_3_bound(ctx: SchemeContext, c: float) -> dict | None:
@@ -117,29 +131,24 @@ def theorem_3_bound(ctx: SchemeContext, c: float) -> dict | None:
 def check(ctx: SchemeContext) -> Finding:
     if ctx.problem is None:
         return Finding(NAME, Status.SKIPPED, "the case declares no TransitionProblem")
-    check_reachable(ctx.model, ctx.problem, max(ctx.problem.horizons))
+    for N in ctx.problem.horizons:
+        check_reachable(ctx.model, ctx.problem, N)
     results = sweep(ctx, ctx.progress)
     failed = [r for r in results if not r.best.success]
-    visited = np.vstack([r.best.x for r in results if r.best.success] or [np.zeros((1, ctx.model.n))])
-    region = ctx.region
-    notes = []
-    if not ctx.region.contains(visited).all():
-        region = Box.around(list(visited) + [ctx.region.lower, ctx.region.upper], ctx.model.n, margin=0.1, scale=1.0)
-        notes.append(f"The optimal trajectories leave V = {ctx.region.describe()}; c was re-estimated on the "
-                     f"visited box {region.describe()}.")
-    estimate = manifold_constant(ctx, region if region is not ctx.region else None)
+    estimate, notes = _constant_on_visited_region(ctx, results)
     for r in results:
         along_solution(ctx, r, estimate.c)
     horizons = [r.N for r in results]
     sums = [r.sum_dist2 for r in results]
-    costs = [r.best.cost for r in results]
-    p = growth_exponent(horizons, sums)
     is_ddr = ctx.model.scheme == "ddr"
     bound = theorem_3_bound(ctx, estimate.c) if is_ddr and not failed else None
     warnings = _warnings(ctx, results)
+    grows = sums_grow(horizons, sums)
     details = {
-        "horizons": horizons, "sum_dist2": sums, "costs": costs, "bound": bound["C"] if bound else None,
-        "construction": bound, "growth_exponent": p, "growth_limit": GROWTH_LIMIT, "c": estimate.c,
+        "horizons": horizons, "sum_dist2": sums, "costs": [r.best.cost for r in results],
+        "bound": bound["C"] if bound else None, "construction": bound,
+        "increase_rates": increase_rates(horizons, sums), "rate_decay": RATE_DECAY, "c": estimate.c,
+        "c_exact": estimate.exact,
         "solves": [dict(r.best.summary(), attempts=[a.summary() for a in r.attempts]) for r in results],
         "energy_balance_residuals": [r.balance_residual for r in results],
         "inequality_violations": [r.inequality_violations for r in results], "warnings": warnings,
@@ -147,30 +156,45 @@ def check(ctx: SchemeContext) -> Finding:
     finding = Finding(NAME, Status.PASSED, "", details, notes=notes + warnings)
     finding.artifacts = {"results": results, "manifold": manifold_of(ctx),
                          "solve_seconds": [[a.seconds for a in r.attempts] for r in results]}
-    table = ", ".join(f"N={N}: {s:.4g}" for N, s in zip(horizons, sums))
-    if failed:
-        finding.status = Status.INCONCLUSIVE
-        finding.evidence = f"IPOPT did not converge for N = {[r.N for r in failed]} ({failed[0].best.status})"
-        return finding
-    grows = p is not None and p >= GROWTH_LIMIT
-    # Theorem 3's C bounds horizons N >= k1 + k2 (the construction needs that many steps)
-    above = bound is not None and any(s > bound["C"] for N, s in zip(horizons, sums)
-                                      if N >= bound["k1"] + bound["k2"])
-    if grows or above:
-        finding.status = Status.FAILED
-        finding.evidence = (f"sum_k dist^2(x*_k, M) grows with N (fitted exponent p = {p:.2f} >= {GROWTH_LIMIT})"
-                            if grows else f"a sum exceeds the bound C = {bound['C']:.4g}") + f": {table}"
-        return finding
-    if bound is None and is_ddr:
-        finding.status = Status.INCONCLUSIVE
-        finding.evidence = f"sums stay bounded ({table}) but the bound C of Theorem 3 could not be constructed"
-        return finding
-    bound_text = f"every sum with N >= k1 + k2 is <= C = {bound['C']:.4g} (Theorem 3, k1 = k2 = {bound['k1']}, " \
-                 f"C1 = {bound['C1']:.4g}, " \
-                 f"c = {estimate.c:.4g}); " if bound else ""
-    finding.evidence = (f"{bound_text}sums bounded (fitted exponent p = {p:.2f} < {GROWTH_LIMIT}): {table}; "
-                        f"all {len(results)} horizons solved by IPOPT")
+    finding.status, finding.evidence = _verdict(results, failed, sums, grows, bound, estimate, is_ddr)
     return finding
+
+
+def _constant_on_visited_region(ctx: SchemeContext, results):
+    """c for the trajectories: on R^n for linear F, else on V or on the box they visited."""
+    visited = np.vstack([r.best.x for r in results if r.best.success] or [np.zeros((1, ctx.model.n))])
+    if ctx.region.contains(visited).all() or ctx.model.linear is not None:
+        note = [] if ctx.region.contains(visited).all() else [
+            f"The optimal trajectories leave V = {ctx.region.describe()}; c holds on all of R^n (linear F)."]
+        return manifold_constant(ctx), note
+    region = Box.around(list(visited) + [ctx.region.lower, ctx.region.upper], ctx.model.n, margin=0.1, scale=1.0)
+    return manifold_constant(ctx, region), [
+        f"The optimal trajectories leave V = {ctx.region.describe()}; c was re-estimated on the visited box "
+        f"{region.describe()}."]
+
+
+def _verdict(results, failed, sums, grows, bound, estimate, is_ddr) -> tuple[Status, str]:
+    table = ", ".join(f"N={r.N}: {s:.4g}" for r, s in zip(results, sums))
+    if failed:
+        return Status.INCONCLUSIVE, f"IPOPT did not converge for N = {[r.N for r in failed]} ({failed[0].best.status})"
+    horizons = [r.N for r in results]
+    above = bound is not None and any(s > bound["C"] * (1 + 1e-9) for N, s in zip(horizons, sums)
+                                      if N >= bound["k1"] + bound["k2"])   # C covers N >= k1 + k2 only
+    if above:
+        return Status.FAILED, f"a sum exceeds the bound C = {bound['C']:.4g} of Theorem 3: {table}"
+    if grows:
+        rates = increase_rates(horizons, sums)
+        return Status.FAILED, (f"numerical trend: the per-step increase of sum_k dist^2(x*_k, M) does not decay "
+                               f"(last rates {rates[-2]:.3g}, {rates[-1]:.3g}), so the sums grow with N: {table}")
+    if grows is None:
+        return Status.INCONCLUSIVE, f"at least three horizons are needed to judge whether the sums stay bounded: {table}"
+    if bound is None and is_ddr:
+        return Status.INCONCLUSIVE, f"sums stay bounded ({table}) but the bound C of Theorem 3 could not be constructed"
+    caveat = "" if estimate.exact else " (c is a sampled estimate, so C is numerical evidence)"
+    bound_text = (f"every sum with N >= k1 + k2 is <= C = {bound['C']:.4g} (Theorem 3, k1 = k2 = {bound['k1']}, "
+                  f"C1 = {bound['C1']:.4g}, c = {estimate.c:.4g}{caveat}); ") if bound else ""
+    return Status.PASSED, (f"{bound_text}the per-step increase of the sums decays: {table}; all {len(results)} "
+                           "horizons solved by IPOPT")
 
 
 def _warnings(ctx: SchemeContext, results) -> list[str]:

@@ -50,7 +50,7 @@ def draw(result: CaseResult, figure_dir: Path, report_dir: Path) -> list[tuple[s
             axes[0, col].plot(k, last.best.x[:, i], label=name)
         axes[0, col].set_title(f"{scheme}: optimal states, N = {last.N}")
         axes[0, col].legend(loc="best", fontsize=7)
-        axes[1, col].semilogy(k, np.maximum(M.distance(last.best.x), 1e-16))
+        axes[1, col].semilogy(k, np.maximum(last.dist, 1e-16))
         axes[1, col].set_title(f"{scheme}: dist(x_k, M)")
         axes[1, col].set_xlabel("k")
     figures.append(("Optimal states and distance to M at the largest horizon (midpoint left, DDR right, as in the "
