@@ -55,6 +55,7 @@ class CaseResult:
     structure: list[Finding] = field(default_factory=list)
     schemes: dict[str, SchemeResult] = field(default_factory=dict)
     contradictions: list[Contradiction] = field(default_factory=list)
+    checks: tuple = props.GROUPS
 
     @property
     def name(self) -> str:
@@ -62,9 +63,15 @@ class CaseResult:
 
     @property
     def exit_code(self) -> int:
-        if any(f.status is Status.ERROR for s in self.schemes.values() for f in s.findings):
+        """2 when something could not be analysed (an error, or an unexpected inconclusive
+        finding such as a solver breakdown), 1 when a finding contradicts the expectations."""
+        if any(f.status is Status.ERROR for s in self.schemes.values() for f in s.findings) or self.unanalysed:
             return 2
         return 1 if self.contradictions else 0
+
+    @property
+    def unanalysed(self) -> list[Contradiction]:
+        return [c for c in self.contradictions if c.found == Status.INCONCLUSIVE.value]
 
 
 def default_region(case: Case) -> Box:
@@ -76,7 +83,7 @@ def default_region(case: Case) -> Box:
 def analyse_case(case: Case, options: Options) -> CaseResult:
     step = exact_step(options.step if options.step is not None else case.step)
     region = default_region(case)
-    result = CaseResult(case, step, region)
+    result = CaseResult(case, step, region, checks=options.checks)
     result.structure = validate(case.system, region, options.seed)
     for scheme in options.schemes:
         result.schemes[scheme] = analyse_scheme(case, scheme, step, region, options)

@@ -106,7 +106,13 @@ def run_check(args) -> int:
         worst = max(worst, result.exit_code)
         print(summary_line(result, time.perf_counter() - start))
         for c in result.contradictions:
-            print(f"  contradiction: {c.scheme} {c.prop}: expected {c.expected}, found {c.found}")
+            if c.found != "inconclusive":
+                print(f"  contradiction: {c.scheme} {c.prop}: expected {c.expected}, found {c.found}")
+        for c in result.unanalysed:
+            finding = next(f for f in result.schemes[c.scheme].findings if f.name == c.prop)
+            print(f"phverify: error: {result.name}: {c.scheme} {c.prop} is inconclusive: "
+                  f"{' '.join(finding.evidence.split())}; see {report_dir / (result.name + '.md')}, or relax --timeout",
+                  file=sys.stderr)
     if args.json:
         write_atomic(args.json, json_report.dumps({"cases": documents}))
     return worst

@@ -46,7 +46,9 @@ def test_linear_cases_have_midpoint_and_nonlinear_do_not(folder_run):
     _, out = folder_run
     cases = {c["name"]: c for c in json.loads((out / "result.json").read_text())["cases"]}
     assert cases["paper_example_1"]["schemes"]["midpoint"]["energy_balance"]["status"] == "proved"
-    assert "unsupported" in cases["paper_example_2"]["schemes"]["midpoint"]
+    midpoint = cases["paper_example_2"]["schemes"]["midpoint"]
+    assert midpoint and all(f["status"] == "skipped" and "constant J and R" in f["evidence"] for f in midpoint.values())
+    assert cases["paper_example_2"]["models"]["midpoint"]["supported"] is False
 
 
 def test_reports_are_written_per_case(folder_run):

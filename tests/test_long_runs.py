@@ -8,14 +8,16 @@ from phverify.cli import main
 CASES = Path(__file__).resolve().parent.parent / "cases"
 
 
-def test_timeout_makes_the_turnpike_inconclusive(tmp_path):
+def test_timeout_makes_the_turnpike_inconclusive(tmp_path, capsys):
     out = tmp_path / "rep"
     code = main(["check", str(CASES / "paper_example_1.py"), "--scheme", "ddr", "--checks", "turnpike",
                  "--timeout", "1e-9", "--quiet", "--report-dir", str(out), "--json", str(out / "r.json")])
     tp = json.loads((out / "r.json").read_text())["cases"][0]["schemes"]["ddr"]["turnpike"]
     assert tp["status"] == "inconclusive"
     assert "did not converge" in tp["evidence"] and "WallTime" in tp["evidence"]
-    assert code == 1   # inconclusive contradicts the expectation "holds"
+    assert code == 2   # a solver that gave up: the case could not be analysed (DESIGN.md exit codes)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "turnpike is inconclusive" in err[0]
 
 
 def test_interrupt_leaves_the_previous_report_untouched(tmp_path, monkeypatch, capsys):

@@ -244,7 +244,7 @@ def test_random_midpoint_fails_when_input_leaves_manifold(fast_search, system):
     found = run_checks(model, upto="strict_dissipativity")
     sd = found["strict_dissipativity"]
     assert sd.status is Status.FAILED, sd.evidence
-    ce = sd.details["counterexample"]
+    ce = sd.details["counterexample"]["exact"]     # the exact rationals behind the float fields
     x0 = sp.Matrix([sp.Rational(v) for v in ce["x0"]])
     u = sp.Matrix([sp.Rational(v) for v in ce["u"]])
     Jm = j_minus_exact(system, 1)

@@ -50,9 +50,13 @@ def check(ctx: SchemeContext) -> Finding:
                        f"basis of its normal space: {M.equation_strings() or 'none (M = R^n)'}; DF = R^(1/2) Q "
                        f"J_-^(-1) has rank {rank}", details, formulas)
     ranks, points = jacobian_ranks(ctx)
+    symbolic_rank = full_row_rank_on_subspace(model, M)
+    rank_text = (f"DF has full row rank {symbolic_rank} at every point of M (a {symbolic_rank}-minor shown "
+                 "non-zero by sympy), hence on a neighbourhood of M" if symbolic_rank is not None else
+                 f"rank of DF by numerical SVD (tol {RANK_TOLERANCE:g}) at {len(points)} points on and near M")
     details.update(jacobian_rank=int(max(ranks)) if len(ranks) else None,
                    kernel_dim=int(model.n - max(ranks)) if len(ranks) else None,
-                   rank_method=f"numerical SVD (tol {RANK_TOLERANCE:g}) at {len(points)} points on and near M",
+                   rank_method=rank_text,
                    rank_range=[int(min(ranks)), int(max(ranks))] if len(ranks) else None,
                    dropped_factors=[sp.sstr(f) for f in M.dropped_factors])
     notes = []
@@ -63,9 +67,31 @@ def check(ctx: SchemeContext) -> Finding:
         notes.append("Factors kept although their sign is undecided: "
                      + ", ".join(f"${sp.latex(f)}$" for f in M.undecided_factors) + ".")
     kind = "a subspace" if M.is_subspace else "a nonlinear manifold"
-    return Finding(NAME, Status.PROVED if not M.undecided_factors else Status.PASSED,
+    exact = not M.undecided_factors and symbolic_rank is not None and symbolic_rank == details["jacobian_rank"]
+    return Finding(NAME, Status.PROVED if exact else Status.PASSED,
                    f"M = {{{', '.join(e + ' = 0' for e in M.equation_strings())}}} ({kind}), obtained by factoring "
-                   "F symbolically and dropping factors that never vanish", details, formulas, notes)
+                   f"F symbolically and dropping factors that never vanish; {rank_text}", details, formulas, notes)
+
+
+def full_row_rank_on_subspace(model, M) -> int | None:
+    """r = rows of F if DF restricted to the subspace M has a non-vanishing r x r minor
+    (decided by sympy on a parametrisation of M), else None. Full row rank on M is an
+    open condition, so the rank is then r on a neighbourhood of M as well."""
+    if not M.is_subspace or not M.tangent_basis:
+        return None
+    from itertools import combinations
+    F = model.manifold_map
+    r = F.rows
+    params = sp.symbols(f"t1:{len(M.tangent_basis) + 1}", real=True)
+    point = sum((t * v for t, v in zip(params, M.tangent_basis)), sp.zeros(model.n, 1))
+    DF = F.jacobian(sp.Matrix(model.states)).xreplace(dict(zip(model.states, point)))
+    for cols in combinations(range(model.n), r):
+        minor = sp.factor(sp.cancel(DF.extract(list(range(r)), list(cols)).det()))
+        num, den = sp.fraction(minor)
+        if minor != 0 and all(f.is_number or sp.expand(f).is_positive or sp.expand(f).is_negative
+                              for f in sp.Mul.make_args(num)):
+            return r
+    return None
 
 
 def points_on_and_near(ctx: SchemeContext, count: int) -> np.ndarray:

@@ -68,9 +68,10 @@ def _nonlinear(ctx: SchemeContext) -> Finding:
         residual = ((sp.eye(model.n) - B * pinv) * on_M).applyfunc(sp.cancel)
         u_bar = (pinv * on_M).applyfunc(sp.factor)
         if all(r == 0 for r in residual):
-            text = ("every point of M is a zero-cost steady state: on the parametrisation x = "
+            text = ("every point of M is a steady state of zero cost: on the parametrisation x = "
                     f"{sp.sstr(list(point))} of M, -J Q J_-^(-1) x lies in ran B identically (sympy), with "
-                    f"u_bar = {sp.sstr(list(u_bar))}; M_opt = M (within the input bound) is non-empty")
+                    f"u_bar = {sp.sstr(list(u_bar))}; M_opt = {{x in M : |u_bar(x)| <= u_max}} contains 0, "
+                    "so it is non-empty")
             return Finding(NAME, Status.PROVED, text,
                            {"M_opt": "M", "u_bar": sp.sstr(list(u_bar)), "parametrisation": sp.sstr(list(point)),
                             "M_opt_nonempty": True}, [("\\bar u(t)", sp.latex(u_bar))])

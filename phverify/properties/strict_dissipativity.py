@@ -58,15 +58,23 @@ def sampled_search(ctx: SchemeContext, c: float) -> dict:
     U = rng.uniform(-ub, ub, size=(len(X), ctx.model.m))
     values = slack(ctx, c, X, U)
     worst = int(np.argmin(values))
+    examples = HYPOTHESIS_EXAMPLES if manifold_of(ctx).is_subspace else 60
     result = {"samples": len(X), "worst_slack": float(values[worst]), "input_bound": ub,
-              "counterexample": None, "hypothesis_examples": HYPOTHESIS_EXAMPLES}
+              "counterexample": None, "hypothesis_examples": examples}
     if values[worst] < -TOLERANCE:
-        result["counterexample"] = {"x0": X[worst].tolist(), "u": U[worst].tolist()}
+        result["counterexample"] = one_step(ctx, X[worst], U[worst])
         return result
-    found = hypothesis_search(ctx, c, ub, HYPOTHESIS_EXAMPLES if manifold_of(ctx).is_subspace else 60)
+    found = hypothesis_search(ctx, c, ub, examples)
     if found:
-        result["counterexample"] = found
+        result["counterexample"] = dict(one_step(ctx, np.array(found["x0"]), np.array(found["u"])),
+                                        slack=found["slack"])
     return result
+
+
+def one_step(ctx: SchemeContext, x0: np.ndarray, u: np.ndarray) -> dict:
+    """A replayable counterexample (x0, u, xN = f(x0, u), N = 1)."""
+    xN = np.array(ctx.compiled.step(x0, u)).ravel()
+    return {"x0": x0.tolist(), "u": u.tolist(), "xN": xN.tolist(), "N": 1}
 
 
 def hypothesis_search(ctx: SchemeContext, c: float, ub: float, examples: int) -> dict | None:
@@ -113,8 +121,9 @@ def _ddr(ctx: SchemeContext) -> Finding:
     energy = ctx.findings.get("energy_balance")
     exact = estimate.exact and energy is not None and energy.status is Status.PROVED
     notes = _assumption_notes(ctx, estimate)
-    where = f"{search['samples']} samples of V x [-{search['input_bound']:g}, {search['input_bound']:g}]^m " \
-            f"and {HYPOTHESIS_EXAMPLES} Hypothesis examples (worst relative slack {search['worst_slack']:.3g})"
+    where = f"{search['samples']} fresh samples (independent of those that estimated c) of V x " \
+            f"[-{search['input_bound']:g}, {search['input_bound']:g}]^m and {search['hypothesis_examples']} " \
+            f"Hypothesis examples (worst relative slack {search['worst_slack']:.3g})"
     formulas = [("\\alpha(s)", f"h c^2 s^2,\\ c = {estimate.c:.6g}")]
     if exact:
         return Finding(NAME, Status.PROVED,
@@ -154,8 +163,9 @@ def proposition_2_counterexample(ctx: SchemeContext) -> dict | None:
         u0[j] = -2 * scale / h
         subs = {**dict(zip(model.states, x0)), **dict(zip(model.inputs, u0))}
         x1 = model.next_state.xreplace(subs).applyfunc(sp.nsimplify)
-        return {"x0": [str(v) for v in x0], "u": [str(v) for v in u0], "xN": [str(v) for v in x1],
-                "N": 1, "xN_is_minus_x0": bool(x1 == -x0),
+        return {"x0": [float(v) for v in x0], "u": [float(v) for v in u0], "xN": [float(v) for v in x1], "N": 1,
+                "exact": {"x0": [str(v) for v in x0], "u": [str(v) for v in u0], "xN": [str(v) for v in x1]},
+                "xN_is_minus_x0": bool(x1 == -x0),
                 "cost": str(sp.nsimplify(model.stage_cost.xreplace(subs))),
                 "dissipation": str(sp.nsimplify(model.dissipation.xreplace(subs))),
                 "dist_x0_M": float(M.distance(np.array([[float(v) for v in x0]]))[0])}
@@ -171,10 +181,11 @@ def _midpoint(ctx: SchemeContext) -> Finding:
         note = ("Proposition 2: with N = 1, x0 in ran B but not in M and xN = -x0, the only admissible control "
                 "h B u0 = -2 x0 has cost 0 and dissipates 0, while dist(x0, M) > 0; the dissipation inequality "
                 "would need alpha(dist(x0, M)) <= 0, which no K_inf function satisfies. Replay: apply u0 "
-                f"= {ce['u']} at x0 = {ce['x0']}; the midpoint step gives x1 = {ce['xN']}.")
+                f"= {ce['exact']['u']} at x0 = {ce['exact']['x0']}; the midpoint step gives x1 = {ce['exact']['xN']}.")
         hyp = search["counterexample"]
-        evidence = (f"Proposition 2 counterexample (exact arithmetic): x0 = {ce['x0']}, u = {ce['u']}, "
-                    f"xN = {ce['xN']}, cost {ce['cost']}, dissipation {ce['dissipation']}, dist(x0, M) = "
+        exact = ce["exact"]
+        evidence = (f"Proposition 2 counterexample (exact arithmetic): x0 = {exact['x0']}, u = {exact['u']}, "
+                    f"xN = {exact['xN']}, cost {ce['cost']}, dissipation {ce['dissipation']}, dist(x0, M) = "
                     f"{ce['dist_x0_M']:.4g}" + (f"; Hypothesis also found a violation of the alpha = h c^2 s^2 "
                                                  f"inequality at x = {hyp['x0']}, u = {hyp['u']}" if hyp else ""))
         status = Status.FAILED if verified else Status.INCONCLUSIVE

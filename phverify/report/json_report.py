@@ -9,13 +9,18 @@ from ..analysis import CaseResult
 
 
 def case_json(result: CaseResult) -> dict:
-    schemes = {}
+    """One case: every scheme maps property names to findings; an unsupported scheme has
+    every selected property ``skipped`` with the reason; model facts sit under ``models``."""
+    from ..properties import PROPERTIES
+    schemes, models = {}, {}
     for scheme, sr in result.schemes.items():
         if sr.unsupported:
-            schemes[scheme] = {"unsupported": sr.unsupported}
+            schemes[scheme] = {p.NAME: {"status": "skipped", "evidence": sr.unsupported} for p in PROPERTIES
+                               if p.GROUP in result.checks}
+            models[scheme] = {"supported": False, "reason": sr.unsupported}
             continue
         schemes[scheme] = {f.name: f.to_json() for f in sr.findings}
-        schemes[scheme]["dissipation_factor"] = sr.model.factor.description
+        models[scheme] = {"supported": True, "dissipation_factor": sr.model.factor.description}
     return {
         "name": result.name,
         "exit_code": result.exit_code,
@@ -23,6 +28,7 @@ def case_json(result: CaseResult) -> dict:
         "region": result.region.to_json() if result.region else None,
         "structure": {f.name: f.to_json() for f in result.structure},
         "schemes": schemes,
+        "models": models,
         "contradictions": [vars(c) for c in result.contradictions],
         # the only part that varies between identical runs: wall-clock times
         "run": {"scheme_seconds": {s: round(sr.seconds, 3) for s, sr in result.schemes.items()},
