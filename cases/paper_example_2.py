@@ -6,13 +6,12 @@ F(x) = h1/h2 (2 x1 + x2, 0) with h1 = 8||x||^2 + 2, h2 = 16||x||^4 + 8||x||^2 + 
 and turnpike behaviour w.r.t. M = {2 x1 + x2 = 0} (Fig. 2). The implicit midpoint rule
 of the paper is defined for linear systems only.
 
-What phverify finds with |u| <= 50 (see the turnpike section): for every horizon the
-optimal trajectory reaches M within one step and rests on it (dist ~ 3e-4), so the
-turnpike is there and sum_k dist^2 is bounded in N; but just before the end it makes a
-one-step excursion to x1 ~ 50 and back, where the dissipation ||F(x)||^2 ~ 1/||x||^2 is
-small. That excursion dominates the sum (~1926) and lowers the cost: with the states
-boxed to |x_i| <= 3 the best cost found is -2.48 instead of -2.78. A solution without the
-excursion (sum of a few units) is therefore not the minimum of this DT-OCP.
+What to look for in the turnpike section and figures: the optimal trajectories reach M
+within a step or two and rest on it, so sum_k dist^2 stays bounded in N; but with
+|u| <= 50 and no state bound the optimum also makes a one-step excursion far from the
+origin just before the end, where the dissipation ||F(x)||^2 ~ 1/||x||^2 is small. That
+excursion lowers the cost and dominates the sums. The case paper_example_2_state_bound
+solves the same problem with |x_i| <= 3: compare its costs and sums with these.
 """
 import sympy as sp
 

@@ -95,10 +95,16 @@ class CompiledModel:
         return self._function("H", "H", with_u=False)
 
 
+_MAPPED: dict = {}
+
+
 def batch(function: ca.Function, *arrays: np.ndarray) -> np.ndarray:
     """Evaluate ``function`` at many points: each array has shape (count, dim);
-    returns shape (count, out_dim)."""
+    returns shape (count, out_dim). The mapped Function is built once per (function, count)."""
     count = arrays[0].shape[0]
-    mapped = function.map(count, "serial")
+    key = (id(function), count)
+    if key not in _MAPPED:
+        _MAPPED[key] = (function, function.map(count, "serial"))   # keep function alive with its id
+    mapped = _MAPPED[key][1]
     out = mapped(*[ca.DM(np.ascontiguousarray(a.T)) for a in arrays])
     return np.array(out).T

@@ -25,7 +25,7 @@ class Box:
         return cls(tuple(-radius), tuple(radius))
 
     def sample(self, count: int, rng: np.random.Generator) -> np.ndarray:
-        """``count`` points drawn uniformly, shape (count, n), plus the corners and the centre."""
+        """``count`` points drawn uniformly, plus the centre: shape (count + 1, n)."""
         lo, hi = np.asarray(self.lower), np.asarray(self.upper)
         points = rng.uniform(lo, hi, size=(count, lo.size))
         return np.vstack([points, (lo + hi)[None] / 2])

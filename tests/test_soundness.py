@@ -91,7 +91,7 @@ def test_strict_dissipativity_fails_with_a_counterexample_for_a_rotated_manifold
     assert finding.status is Status.FAILED
     ce = finding.details["counterexample"]
     # replay independently: at x the true dissipation is small but the rotated distance is not
-    x, u = np.array(ce["x0"]), np.array(ce["u"])
+    x = np.array(ce["x0"])
     true_model = phverify.discretize(example_1.system, "ddr", 1)
     F_true = np.array(true_model.linear.Fx.evalf(), dtype=float) @ x
     F_rot = np.array(model.linear.Fx.evalf(), dtype=float) @ x

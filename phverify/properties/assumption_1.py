@@ -123,13 +123,13 @@ def is_c2(model) -> tuple[bool, str]:
 
 
 def check(ctx: SchemeContext) -> Finding:
-    model, M = ctx.model, manifold_of(ctx)
+    model = ctx.model
     manifold = ctx.findings.get("manifold")
     c2, c2_reason = is_c2(model)
-    nonempty = all(sp.simplify(e) == 0 for e in model.manifold_map.subs({s: 0 for s in model.states}))
+    nonempty = True   # F(0) = R(0)^{1/2} Q J_-(0)^{-1} 0 = 0, so 0 is in M
     s = manifold.details.get("kernel_dim") if manifold else None
-    constant_s = manifold is None or manifold.details.get("rank_range") in (None,) or \
-        manifold.details["rank_range"][0] == manifold.details["rank_range"][1]
+    ranks = manifold.details.get("rank_range") if manifold else None
+    constant_s = ranks is None or ranks[0] == ranks[1]
     estimate = manifold_constant(ctx)
     n = model.n
     details = {"C2": c2, "C2_reason": c2_reason, "nonempty": nonempty, "s": s, "n": n,

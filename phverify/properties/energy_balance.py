@@ -39,12 +39,11 @@ def check(ctx: SchemeContext) -> Finding:
 
 def quadratic_residual_matrix(model) -> sp.Matrix:
     """Symmetric W_r with r(x, u) = z^T W_r z, z = (x, u), from the exact maps."""
-    L, n, m, h = model.linear, model.n, model.m, model.step
+    L, m = model.linear, model.m
     Q = model.system.Q
     step = sp.Matrix.hstack(L.A, L.Bd)                        # x+ = [A Bd] z
     old = sp.diag(Q, sp.zeros(m, m)) if m else Q
-    stage = h * sp.Matrix.vstack(sp.zeros(n, n + m), sp.Matrix.hstack(L.Cy, L.Dy))  # l = z^T (h E_u^T [Cy Dy]) z
-    Wr = (qq(step.T) * qq(Q) * qq(step)).to_Matrix() / 2 - old / 2 - (stage + stage.T) / 2 + (L.W + L.W.T) / 2
+    Wr = (qq(step.T) * qq(Q) * qq(step)).to_Matrix() / 2 - old / 2 - model.stage_cost_matrix() + (L.W + L.W.T) / 2
     return Wr
 
 

@@ -33,7 +33,7 @@ def check(ctx: SchemeContext) -> Finding:
     f = sp.lambdify([model.states], det, "numpy")
     points = ctx.region.sample(SAMPLES, np.random.default_rng(ctx.seed))
     with np.errstate(all="ignore"):
-        values = np.array([float(f(p)) for p in points])
+        values = np.broadcast_to(np.asarray(f(points.T), dtype=float), len(points))   # vectorised
     undefined = ~np.isfinite(values)
     if undefined.any():
         at = ", ".join(f"{v:.4g}" for v in points[np.argmax(undefined)])

@@ -33,11 +33,10 @@ def check(ctx: SchemeContext) -> Finding:
 
 def _linear(ctx: SchemeContext) -> Finding:
     model = ctx.model
-    L, n, m, h = model.linear, model.n, model.m, model.step
+    L, n = model.linear, model.n
     steady = sp.Matrix.hstack(L.A - sp.eye(n), L.Bd)
     T = nullspace_qq(steady)
-    stage = h * sp.Matrix.vstack(sp.zeros(n, n + m), sp.Matrix.hstack(L.Cy, L.Dy))
-    difference = (stage + stage.T) / 2 - L.W
+    difference = model.stage_cost_matrix() - (L.W + L.W.T) / 2
     identity = all((a.T * difference * b)[0, 0] == 0 for a in T for b in T)
     S = nullspace_qq(sp.Matrix.vstack(steady, L.W))
     basis = [{"x": [str(v) for v in z[:n]], "u": [str(v) for v in z[n:]]} for z in S]

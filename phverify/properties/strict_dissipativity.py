@@ -149,7 +149,7 @@ def _assumption_notes(ctx: SchemeContext, estimate) -> list[str]:
 def proposition_2_counterexample(ctx: SchemeContext) -> dict | None:
     """Exact (x0, u0, xN) of Proposition 2's proof, or None when ran B is inside M."""
     model, M = ctx.model, manifold_of(ctx)
-    h, B, n = model.step, model.system.B, model.n
+    h, B = model.step, model.system.B
     ub = input_bound(ctx)
     for j in range(B.cols):
         b = B[:, j]

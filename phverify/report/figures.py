@@ -44,7 +44,6 @@ def draw(result: CaseResult, figure_dir: Path, report_dir: Path) -> list[tuple[s
     fig, axes = plt.subplots(2, len(findings), figsize=(5 * len(findings), 5.5), squeeze=False, sharex="col")
     for col, (scheme, f) in enumerate(sorted(findings.items(), key=lambda kv: kv[0] != "midpoint")):
         last = f.artifacts["results"][-1]
-        M = f.artifacts["manifold"]
         k = np.arange(last.N + 1)
         for i, name in enumerate(names[:8]):
             axes[0, col].plot(k, last.best.x[:, i], label=name)

@@ -15,7 +15,7 @@ STATUS_MARK = {"proved": "proved", "passed": "passed", "failed": "**failed**", "
 
 
 def render(result: CaseResult, seed: int, timings: bool = True, figures=()) -> str:
-    case, system = result.case, result.case.system
+    case = result.case
     lines = [f"# phverify report: `{result.name}`", ""]
     doc = (case.path.read_text(encoding="utf-8").split('"""')[1].strip()
            if case.path.read_text(encoding="utf-8").lstrip().startswith('"""') else "")

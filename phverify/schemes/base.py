@@ -29,6 +29,7 @@ class LinearMaps:
     W: sp.Matrix
     Fx: sp.Matrix
     normal: sp.Matrix | None
+    det_J_minus: sp.Rational | None = None
 
 
 @dataclass(frozen=True)
@@ -71,6 +72,12 @@ class DiscreteModel:
 
     def hamiltonian(self, x: sp.Matrix | None = None) -> sp.Expr:
         return self.system.hamiltonian(x)
+
+    def stage_cost_matrix(self) -> sp.Matrix:
+        """Symmetric S with l(x, u) = z^T S z, z = (x, u) (linear models only)."""
+        L, n, m = self.linear, self.n, self.m
+        E = self.step * sp.Matrix.vstack(sp.zeros(n, n + m), sp.Matrix.hstack(L.Cy, L.Dy))   # l = z^T E z
+        return (E + E.T) / 2
 
 
 def input_symbols(m: int) -> tuple:

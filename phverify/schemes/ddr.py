@@ -31,7 +31,7 @@ def discretize(system: PHSystem, h: sp.Rational) -> DiscreteModel:
     x, u = system.x, sp.Matrix(input_symbols(m))
     linear = _linear_maps(system, h, Jm, factor) if system.is_linear else None
     if linear is not None:
-        det = qq(Jm).domain.to_sympy(qq(Jm).det())
+        det = sp.Rational(linear.det_J_minus)
         x_aut = linear_forms(linear.A, x)
         output = linear_forms(sp.Matrix.hstack(linear.Cy, linear.Dy), sp.Matrix.vstack(x, u))
     else:
@@ -70,7 +70,8 @@ def _adjugate(M: sp.Matrix) -> sp.Matrix:
 
 def _linear_maps(system: PHSystem, h, Jm, factor) -> LinearMaps:
     B, Q, R, n = system.B, system.Q, system.R, system.n
-    inv = solve_qq(qq(Jm), qq(sp.eye(n))).to_Matrix()
+    Jm_qq = qq(Jm)
+    inv = solve_qq(Jm_qq, qq(sp.eye(n))).to_Matrix()
     A = 2 * inv - sp.eye(n)
     QJi = mul_qq(Q, inv)
     Cy = mul_qq(B.T, Q, A)
@@ -78,4 +79,4 @@ def _linear_maps(system: PHSystem, h, Jm, factor) -> LinearMaps:
     P = sp.Matrix.hstack(QJi, sp.zeros(n, system.m))
     W = h * mul_qq(P.T, R, P)
     Fx, normal = factor_times(factor, QJi)
-    return LinearMaps(A, h * B, Cy, Dy, W, Fx, normal)
+    return LinearMaps(A, h * B, Cy, Dy, W, Fx, normal, Jm_qq.domain.to_sympy(Jm_qq.det()))
