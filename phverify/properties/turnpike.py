@@ -153,11 +153,22 @@ def check(ctx: SchemeContext) -> Finding:
         "energy_balance_residuals": [r.balance_residual for r in results],
         "inequality_violations": [r.inequality_violations for r in results], "warnings": warnings,
     }
-    finding = Finding(NAME, Status.PASSED, "", details, notes=notes + warnings)
+    finding = Finding(NAME, Status.PASSED, "", details, notes=[_table(results)] + notes + warnings)
     finding.artifacts = {"results": results, "manifold": manifold_of(ctx),
                          "solve_seconds": [[a.seconds for a in r.attempts] for r in results]}
     finding.status, finding.evidence = _verdict(results, failed, sums, grows, bound, estimate, is_ddr)
     return finding
+
+
+def _table(results) -> str:
+    """Markdown table of the sweep: which start won, the solver's verdict, the sums."""
+    rows = ["| N | optimal cost | sum dist^2 | winning start | IPOPT status | iterations | max constraint violation | "
+            "energy-balance residual |", "|---|---|---|---|---|---|---|---|"]
+    for r in results:
+        b = r.best
+        rows.append(f"| {r.N} | {b.cost:.8g} | {r.sum_dist2:.6g} | {b.start} (of {len(r.attempts)}) | {b.status} | "
+                    f"{b.iterations} | {b.constraint_violation:.2g} | {r.balance_residual:.2g} |")
+    return "\n".join(rows)
 
 
 def _constant_on_visited_region(ctx: SchemeContext, results):
