@@ -108,10 +108,12 @@ def run_check(args) -> int:
         for c in result.contradictions:
             if c.found != "inconclusive":
                 print(f"  contradiction: {c.scheme} {c.prop}: expected {c.expected}, found {c.found}")
-        for c in result.unanalysed:
-            finding = next(f for f in result.schemes[c.scheme].findings if f.name == c.prop)
-            print(f"phverify: error: {result.name}: {c.scheme} {c.prop} is inconclusive: "
-                  f"{' '.join(finding.evidence.split())}; see {report_dir / (result.name + '.md')}, or relax --timeout",
+        if result.unanalysed:
+            first = result.unanalysed[0]
+            finding = next(f for f in result.schemes[first.scheme].findings if f.name == first.prop)
+            others = f" (and {len(result.unanalysed) - 1} more)" if len(result.unanalysed) > 1 else ""
+            print(f"phverify: error: {result.name}: {first.scheme} {first.prop} is inconclusive{others}: "
+                  f"{' '.join(finding.evidence.split())}; details in {report_dir / (result.name + '.md')}",
                   file=sys.stderr)
     if args.json:
         write_atomic(args.json, json_report.dumps({"cases": documents}))

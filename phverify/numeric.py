@@ -65,7 +65,7 @@ class CompiledModel:
             nxt = to_casadi(m.next_state, syms, args)
             stage = to_casadi([m.stage_cost], syms, args)
             diss = to_casadi([m.dissipation], syms, args)
-            F = to_casadi(m.manifold_map, syms, args)
+            F = to_casadi(m.manifold_map, syms, args) if m.manifold_map is not None else ca.SX(0, 1)
         H = 0.5 * ca.mtimes([x.T, _dm(m.system.Q), x])
         return {"next": nxt, "stage": stage, "diss": diss, "F": F, "H": H}
 

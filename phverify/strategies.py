@@ -8,7 +8,8 @@ fast, and every structural property holds *exactly*:
 * ``skew_matrices(n)``: J = -J^T,
 * ``psd_matrices(n, rank)``: R = G^T G with G of exact rank ``rank`` (0 .. n),
 * ``pd_matrices(n)``: Q = G^T G + D with D diagonal positive, so Q > 0,
-* ``linear_ph_systems()``: a :class:`phverify.PHSystem` built from the above.
+* ``linear_ph_systems()``: a :class:`phverify.PHSystem` built from the above,
+* ``nonlinear_ph_systems()``: J(x) skew and R(x) PSD for every x by construction.
 
 Sizes (``n``, ``m``, ``rank``) may be plain integers or strategies of integers.
 
@@ -135,6 +136,29 @@ def linear_ph_systems(draw, n=st.integers(1, 4), m=st.integers(1, 2), dissipativ
     xs = sp.symbols(f"x1:{n + 1}")
     return PHSystem(states=xs, J=draw(skew_matrices(n)), R=draw(psd_matrices(n, rank)), Q=draw(pd_matrices(n)),
                     B=draw(input_matrices(n, m)), name=f"random linear pH system (n={n}, m={m})")
+
+
+@st.composite
+def nonlinear_ph_systems(draw, n=st.integers(2, 3), m=st.just(1)) -> PHSystem:
+    """A random pH system with state-dependent structure that holds exactly for every x:
+
+    J(x) = J0 + a x_i^2 S (S = e_1 e_2^T - e_2 e_1^T, so J stays skew),
+    R(x) = R0 + diag(b_1 x_{k_1}^2, ..., b_n x_{k_n}^2) with b_j >= 0 (so R stays PSD),
+    with J0 skew, R0 PSD, Q PD and B constant (the paper's Section 4 setting).
+    """
+    n, m = _size(draw, n), _size(draw, m)
+    if n < 2 or m < 1:
+        raise ValueError("nonlinear_ph_systems needs n >= 2 and m >= 1")
+    xs = sp.symbols(f"x1:{n + 1}")
+    S = sp.zeros(n, n)
+    S[0, 1], S[1, 0] = 1, -1
+    a = draw(small_rationals(1))
+    J = draw(skew_matrices(n)) + a * xs[draw(st.integers(0, n - 1))] ** 2 * S
+    weights = [draw(st.sampled_from([sp.Rational(1, 2), 1]))] + \
+        [draw(st.sampled_from([0, sp.Rational(1, 2), 1])) for _ in range(n - 1)]   # R(x) really depends on x
+    R = draw(psd_matrices(n)) + sp.diag(*[w * xs[draw(st.integers(0, n - 1))] ** 2 for w in weights])
+    return PHSystem(states=xs, J=J, R=R, Q=draw(pd_matrices(n)), B=draw(input_matrices(n, m)),
+                    name=f"random nonlinear pH system (n={n}, m={m})")
 
 
 def _vector(length: int, bound, exact: bool) -> SearchStrategy:

@@ -6,14 +6,16 @@ import dataclasses
 
 import numpy as np
 import sympy as sp
-from hypothesis import assume, given, strategies as st
+from hypothesis import assume, given, settings, strategies as st
 
 from phverify import PHSystem, discretize
 from phverify.findings import Status
 from phverify.properties import energy_balance
 from phverify.properties.base import SchemeContext
 from phverify.region import Box
-from phverify.strategies import inputs, linear_ph_systems, pd_matrices, psd_matrices, skew_matrices, states, steps
+import phverify
+from phverify.strategies import (inputs, linear_ph_systems, nonlinear_ph_systems, pd_matrices, psd_matrices,
+                                 skew_matrices, states, steps)
 
 SCHEMES = st.sampled_from(["ddr", "midpoint"])
 
@@ -162,3 +164,17 @@ def test_strategies_build_the_structure_they_promise(n, data):
     assert np.linalg.eigvalsh(np.array(R.evalf(), dtype=float)).min() >= -1e-9
     Q = data.draw(pd_matrices(n))
     assert Q == Q.T and all(Q[:k, :k].det() > 0 for k in range(1, n + 1))
+
+
+@settings(max_examples=5, deadline=None)
+@given(nonlinear_ph_systems(), steps(min_value=sp.Rational(1, 4), max_denominator=4))
+def test_ddr_energy_balance_is_proved_symbolically_for_state_dependent_systems(system, h):
+    """Paper eq. DT-pH_energybal for state-dependent J(x), R(x): the DDR residual vanishes
+    identically (symbolic route), and at an exact rational point by direct substitution."""
+    assert not system.is_linear
+    model = phverify.discretize(system, "ddr", h)
+    finding = energy_balance.check(SchemeContext(model, None, Box.around([], system.n), 0))
+    assert finding.status is Status.PROVED and finding.details["method"] == "symbolic"
+    point = {x: sp.Rational(k + 1, 3) for k, x in enumerate(system.states)} | {u: sp.Rational(-1, 2) for u in model.inputs}
+    residual = energy_balance.residual(model).xreplace(point)
+    assert sp.nsimplify(residual) == 0

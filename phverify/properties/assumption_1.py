@@ -124,6 +124,7 @@ def is_c2(model) -> tuple[bool, str]:
 
 def check(ctx: SchemeContext) -> Finding:
     model = ctx.model
+    manifold_of(ctx)   # raises UnsupportedError when F is not available
     manifold = ctx.findings.get("manifold")
     c2, c2_reason = is_c2(model)
     nonempty = True   # F(0) = R(0)^{1/2} Q J_-(0)^{-1} 0 = 0, so 0 is in M

@@ -33,6 +33,9 @@ class SchemeContext:
 
 def manifold_of(ctx: SchemeContext):
     """The scheme's manifold M, derived once per context."""
+    if ctx.model.manifold_map is None:
+        from ..errors import UnsupportedError
+        raise UnsupportedError(ctx.model.factor_problem.split("; ")[0], "supply R_sqrt=G with G^T G = R")
     if "_manifold" not in ctx.__dict__:
         from ..manifold import derive_manifold
         ctx.__dict__["_manifold"] = derive_manifold(ctx.model)

@@ -187,7 +187,8 @@ def _constant_on_visited_region(ctx: SchemeContext, results):
 def _verdict(results, failed, sums, grows, bound, estimate, is_ddr) -> tuple[Status, str]:
     table = ", ".join(f"N={r.N}: {s:.4g}" for r, s in zip(results, sums))
     if failed:
-        return Status.INCONCLUSIVE, f"IPOPT did not converge for N = {[r.N for r in failed]} ({failed[0].best.status})"
+        return Status.INCONCLUSIVE, (f"IPOPT did not converge for N = {[r.N for r in failed]} "
+                                     f"({failed[0].best.status}); raise --timeout or change the horizons")
     horizons = [r.N for r in results]
     above = bound is not None and any(s > bound["C"] * (1 + 1e-9) for N, s in zip(horizons, sums)
                                       if N >= bound["k1"] + bound["k2"])   # C covers N >= k1 + k2 only

@@ -20,7 +20,7 @@ def case_json(result: CaseResult) -> dict:
             models[scheme] = {"supported": False, "reason": sr.unsupported}
             continue
         schemes[scheme] = {f.name: f.to_json() for f in sr.findings}
-        models[scheme] = {"supported": True, "dissipation_factor": sr.model.factor.description}
+        models[scheme] = {"supported": True, "dissipation_factor": sr.model.factor_description}
     return {
         "name": result.name,
         "exit_code": result.exit_code,

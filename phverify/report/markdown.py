@@ -30,7 +30,7 @@ def render(result: CaseResult, seed: int, timings: bool = True, figures=()) -> s
         if sr.unsupported:
             lines += [f"Not analysed: {sr.unsupported}.", ""]
             continue
-        lines += [f"Dissipation factor: {sr.model.factor.description}.", "", "### Derived discrete-time model", ""]
+        lines += [f"Dissipation factor: {sr.model.factor_description}.", "", "### Derived discrete-time model", ""]
         for label, latex in sr.model.equations:
             lines += ["$$", f"{label} = {latex}" if latex else label, "$$", ""]
         for finding in sr.findings:

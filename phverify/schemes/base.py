@@ -44,10 +44,15 @@ class DiscreteModel:
     next_state: sp.Matrix
     output: sp.Matrix
     dissipation: sp.Expr
-    manifold_map: sp.Matrix
-    factor: DissipationFactor
+    manifold_map: sp.Matrix | None                   # None when R(x) has no symbolic factor
+    factor: DissipationFactor | None
     linear: LinearMaps | None = None
     equations: list = field(default_factory=list)  # (label, LaTeX) for the report
+    factor_problem: str | None = None              # why there is no factor (and so no F)
+
+    @property
+    def factor_description(self) -> str:
+        return self.factor.description if self.factor else f"none ({self.factor_problem})"
 
     @property
     def states(self) -> tuple:

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import sympy as sp
 
+from ..errors import UnsupportedError
 from ..exact import linear_forms, mul_qq, qq, quadratic_form, solve_qq
 from ..factor import dissipation_factor, factor_times
 from ..model import PHSystem
@@ -26,7 +27,10 @@ ADJUGATE_MAX_N = 6  # beyond this, solve J_-(x) w = x by LU instead of the adjug
 
 def discretize(system: PHSystem, h: sp.Rational) -> DiscreteModel:
     Jm, Jp = j_minus_plus(system, h)
-    factor = dissipation_factor(system)
+    try:
+        factor, factor_problem = dissipation_factor(system), None
+    except UnsupportedError as err:   # the balance needs only R; the manifold needs a factor
+        factor, factor_problem = None, str(err)
     B, Q, R, n, m = system.B, system.Q, system.R, system.n, system.m
     x, u = system.x, sp.Matrix(input_symbols(m))
     linear = _linear_maps(system, h, Jm, factor) if system.is_linear else None
@@ -46,7 +50,7 @@ def discretize(system: PHSystem, h: sp.Rational) -> DiscreteModel:
     else:
         Qw = Q * w
         dissipation = h * (Qw.T * R * Qw)[0, 0]
-        F = (factor.G * Qw).applyfunc(sp.factor)
+        F = (factor.G * Qw).applyfunc(sp.factor) if factor is not None else None
     equations = [
         ("J_-(x)", latex_matrix(Jm)), ("J_+(x)", latex_matrix(Jp)),
         ("\\det J_-(x)", sp.latex(det)),
@@ -56,12 +60,11 @@ def discretize(system: PHSystem, h: sp.Rational) -> DiscreteModel:
         ("Y_k = B^\\top Q x^{\\mathrm{aut}}_{k+1} + \\tfrac h2 B^\\top QBu_k", latex_matrix(output)),
         ("\\text{dissipated} = h\\|R(x_k)^{1/2}QJ_-(x_k)^{-1}x_k\\|^2", sp.latex(dissipation) if n <= 4 else
          "\\text{(not shown)}"),
-        ("F(x) = R(x)^{1/2} Q J_-(x)^{-1} x", latex_matrix(F)),
-    ]
+    ] + ([("F(x) = R(x)^{1/2} Q J_-(x)^{-1} x", latex_matrix(F))] if F is not None else [])
     return DiscreteModel(
         scheme=NAME, system=system, step=h, inputs=tuple(u), J_minus=Jm, J_plus=Jp, det_J_minus=det,
         next_state=x_aut + h * B * u, output=output, dissipation=dissipation,
-        manifold_map=F, factor=factor, linear=linear, equations=equations)
+        manifold_map=F, factor=factor, linear=linear, equations=equations, factor_problem=factor_problem)
 
 
 def _adjugate(M: sp.Matrix) -> sp.Matrix:
