@@ -17,4 +17,4 @@ system = phverify.PHSystem(
     name="nonlinear oscillator with state-dependent coupling and drag",
 )
 
-problem = phverify.TransitionProblem(x0=(1, 1), xN=(-0.5, 0.5), u_max=20, horizons=(10, 20, 40, 80))
+problem = phverify.TransitionProblem(x0=(1, 1), xN=(-0.5, 0.5), u_max=20, horizons=(10, 20, 40, 80, 160, 320))

@@ -105,8 +105,8 @@ def rowspace_qq(M: sp.Matrix) -> list[sp.Matrix]:
 
 
 def primitive(v: sp.Matrix) -> sp.Matrix:
-    """v scaled to coprime integers with a positive first non-zero entry."""
-    denominators = [sp.fraction(sp.nsimplify(c))[1] for c in v]
+    """v (rational entries) scaled to coprime integers with a positive first non-zero entry."""
+    denominators = [sp.Rational(c).q for c in v]   # exact: no float identification
     scale = sp.ilcm(1, *denominators)  # the leading 1: ilcm/igcd need two arguments (n = 1)
     w = v * scale
     g = sp.igcd(0, *[int(c) for c in w]) or 1

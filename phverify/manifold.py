@@ -24,6 +24,11 @@ from .numeric import to_casadi
 from .schemes.base import DiscreteModel
 
 
+ANCHOR_COUNT = 64       # points projected once to seed nearest-point solves on curved M
+ANCHOR_RADIUS = 5.0
+NEAREST_ANCHORS = 3
+
+
 @dataclass(frozen=True)
 class Manifold:
     """M = {x : e(x) = 0 for every e in ``equations``}; ``normal`` (rows) when M is a subspace."""
@@ -78,17 +83,38 @@ class Manifold:
         opts = {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-12}
         return ca.nlpsol("nearest", "ipopt", nlp, opts), len(self.equations)
 
-    def nearest_point(self, x: np.ndarray) -> np.ndarray:
-        """argmin ||y - x|| over y in M (IPOPT from the starts x and 0; the closer wins)."""
+    @cached_property
+    def _anchors(self) -> list:
+        """Known points of M that seed the nearest-point solves (IPOPT finds local minima of
+        ||y - x||): projections of a fixed set of points, grown by every solve."""
+        n = len(self.states)
+        seeds = np.random.default_rng(0).uniform(-ANCHOR_RADIUS, ANCHOR_RADIUS, size=(ANCHOR_COUNT, n))
+        anchors = [np.zeros(n)]
+        for p in seeds:
+            anchors.append(self._local_nearest(p, [p, np.zeros(n)]))
+        return [a for a in anchors if np.all(np.isfinite(a))]
+
+    def _local_nearest(self, x: np.ndarray, starts) -> np.ndarray:
         solver, ng = self._nearest_solver
         best = None
-        for start in (x, np.zeros_like(x)):
+        for start in starts:
             sol = solver(x0=start, p=x, lbg=np.zeros(ng), ubg=np.zeros(ng))
             if solver.stats()["success"]:
                 y = np.array(sol["x"]).ravel()
                 if best is None or np.linalg.norm(y - x) < np.linalg.norm(best - x):
                     best = y
         return best if best is not None else np.full_like(x, np.nan)
+
+    def nearest_point(self, x: np.ndarray) -> np.ndarray:
+        """argmin ||y - x|| over y in M: IPOPT from x and from the NEAREST_ANCHORS known points
+        of M closest to x; the closest result wins and becomes an anchor itself."""
+        anchors = self._anchors
+        A = np.array(anchors)
+        order = np.argsort(np.linalg.norm(A - x, axis=1))[:NEAREST_ANCHORS]
+        y = self._local_nearest(x, [x] + [A[i] for i in order])
+        if np.all(np.isfinite(y)):
+            anchors.append(y)
+        return y
 
     def equation_strings(self) -> list[str]:
         return [sp.sstr(e) for e in self.equations]

@@ -15,7 +15,9 @@ positive (beyond 1e-9 (1 + S)) and at least RATE_DECAY times the previous one
 (S ~ a + b N gives r_i -> b > 0; a bounded S gives r_i -> 0). Verdict: ``passed``
 when all solves converged, every sum with N >= k1 + k2 is <= C, and the rates decay;
 ``failed`` when they do not decay or a sum exceeds C; ``inconclusive`` when a solve
-fails or fewer than three horizons were given.
+fails or fewer than three horizons were given. The rule detects linear growth; slower
+(e.g. logarithmic) growth cannot be told from slow convergence on a few horizons, so
+give horizons that span at least a factor of 16.
 """
 from __future__ import annotations
 
