@@ -67,7 +67,6 @@ class TransitionOCP:
         if timeout:
             options["ipopt.max_wall_time"] = float(timeout)
         self.solver = ca.nlpsol("dtocp", "ipopt", {"x": w, "f": cost, "g": ca.vec(defects)}, options)
-        self.cost_function = ca.Function("J", [w], [cost])
         start = np.asarray(problem.x0 if x0 is None else x0, dtype=float)
         end = np.asarray(problem.xN if xN is None else xN, dtype=float)
         self.x0, self.xN = start, end

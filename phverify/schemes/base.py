@@ -29,7 +29,7 @@ class LinearMaps:
     W: sp.Matrix
     Fx: sp.Matrix
     normal: sp.Matrix | None
-    det_J_minus: sp.Rational | None = None
+    det_J_minus: sp.Rational
 
 
 @dataclass(frozen=True)
@@ -107,6 +107,14 @@ def j_minus_plus(system: PHSystem, h: sp.Rational) -> tuple[sp.Matrix, sp.Matrix
     KQ = (system.J - system.R) * system.Q
     eye = sp.eye(system.n)
     return eye - h / 2 * KQ, eye + h / 2 * KQ
+
+
+def exact_inverse(Jm: sp.Matrix) -> tuple[sp.Matrix, sp.Rational]:
+    """J_-^{-1} and det J_- of a constant rational J_-, in exact QQ arithmetic."""
+    from ..exact import qq, solve_qq
+    Jm_qq = qq(Jm)
+    inverse = solve_qq(Jm_qq, qq(sp.eye(Jm.rows))).to_Matrix()
+    return inverse, Jm_qq.domain.to_sympy(Jm_qq.det())
 
 
 def latex_matrix(M: sp.Matrix, limit: int = 8) -> str:

@@ -16,10 +16,10 @@ from __future__ import annotations
 import sympy as sp
 
 from ..errors import UnsupportedError
-from ..exact import linear_forms, mul_qq, qq, quadratic_form, solve_qq
+from ..exact import linear_forms, mul_qq, quadratic_form
 from ..factor import dissipation_factor, factor_times
 from ..model import PHSystem
-from .base import DiscreteModel, LinearMaps, input_symbols, j_minus_plus, latex_matrix
+from .base import DiscreteModel, LinearMaps, exact_inverse, input_symbols, j_minus_plus, latex_matrix
 
 NAME = "ddr"
 ADJUGATE_MAX_N = 6  # beyond this, solve J_-(x) w = x by LU instead of the adjugate
@@ -34,20 +34,19 @@ def discretize(system: PHSystem, h: sp.Rational) -> DiscreteModel:
     B, Q, R, n, m = system.B, system.Q, system.R, system.n, system.m
     x, u = system.x, sp.Matrix(input_symbols(m))
     linear = _linear_maps(system, h, Jm, factor) if system.is_linear else None
-    if linear is not None:
-        det = sp.Rational(linear.det_J_minus)
+    if linear is not None:   # exact matrices: build the expressions from them, no simplification needed
+        det = linear.det_J_minus
+        z = sp.Matrix.vstack(x, u)
         x_aut = linear_forms(linear.A, x)
-        output = linear_forms(sp.Matrix.hstack(linear.Cy, linear.Dy), sp.Matrix.vstack(x, u))
+        output = linear_forms(sp.Matrix.hstack(linear.Cy, linear.Dy), z)
+        dissipation = quadratic_form(linear.W, z)
+        F = linear_forms(linear.Fx, x)
     else:
         det = sp.factor(Jm.det(method="berkowitz"))
         w = (_adjugate(Jm) * x / det) if n <= ADJUGATE_MAX_N else Jm.LUsolve(x)
         w = w.applyfunc(sp.cancel)
         x_aut = 2 * w - x
         output = B.T * Q * x_aut + h / 2 * B.T * Q * B * u
-    if linear is not None:   # exact matrices: build the expressions from them, no simplification needed
-        dissipation = quadratic_form(linear.W, sp.Matrix.vstack(x, u))
-        F = linear_forms(linear.Fx, x)
-    else:
         Qw = Q * w
         dissipation = h * (Qw.T * R * Qw)[0, 0]
         F = (factor.G * Qw).applyfunc(sp.factor) if factor is not None else None
@@ -73,8 +72,7 @@ def _adjugate(M: sp.Matrix) -> sp.Matrix:
 
 def _linear_maps(system: PHSystem, h, Jm, factor) -> LinearMaps:
     B, Q, R, n = system.B, system.Q, system.R, system.n
-    Jm_qq = qq(Jm)
-    inv = solve_qq(Jm_qq, qq(sp.eye(n))).to_Matrix()
+    inv, det = exact_inverse(Jm)
     A = 2 * inv - sp.eye(n)
     QJi = mul_qq(Q, inv)
     Cy = mul_qq(B.T, Q, A)
@@ -82,4 +80,4 @@ def _linear_maps(system: PHSystem, h, Jm, factor) -> LinearMaps:
     P = sp.Matrix.hstack(QJi, sp.zeros(n, system.m))
     W = h * mul_qq(P.T, R, P)
     Fx, normal = factor_times(factor, QJi)
-    return LinearMaps(A, h * B, Cy, Dy, W, Fx, normal, Jm_qq.domain.to_sympy(Jm_qq.det()))
+    return LinearMaps(A, h * B, Cy, Dy, W, Fx, normal, det)

@@ -10,10 +10,10 @@ from __future__ import annotations
 import sympy as sp
 
 from ..errors import UnsupportedError
-from ..exact import linear_forms, mul_qq, qq, quadratic_form, solve_qq
+from ..exact import linear_forms, mul_qq, quadratic_form
 from ..factor import dissipation_factor, factor_times
 from ..model import PHSystem
-from .base import DiscreteModel, LinearMaps, input_symbols, j_minus_plus, latex_matrix
+from .base import DiscreteModel, LinearMaps, exact_inverse, input_symbols, j_minus_plus, latex_matrix
 
 NAME = "midpoint"
 
@@ -24,9 +24,8 @@ def discretize(system: PHSystem, h: sp.Rational) -> DiscreteModel:
                                "use --scheme ddr for state-dependent J(x), R(x)")
     Jm, Jp = j_minus_plus(system, h)
     B, Q, R, n, m = system.B, system.Q, system.R, system.n, system.m
-    Jm_qq = qq(Jm)
-    inv = solve_qq(Jm_qq, qq(sp.eye(n))).to_Matrix()               # J_-^{-1}, exact
-    A = (solve_qq(Jm_qq, qq(Jp))).to_Matrix()
+    inv, det = exact_inverse(Jm)
+    A = 2 * inv - sp.eye(n)                                           # J_-^{-1} J_+ = 2 J_-^{-1} - I
     Bd = h * mul_qq(inv, B)
     QJi = mul_qq(Q, inv)
     Cy = mul_qq(B.T, QJi)
@@ -35,7 +34,7 @@ def discretize(system: PHSystem, h: sp.Rational) -> DiscreteModel:
     W = h / 4 * mul_qq(P.T, R, P)
     factor = dissipation_factor(system)
     Fx, normal = factor_times(factor, QJi)
-    linear = LinearMaps(A, Bd, Cy, Dy, W, Fx, normal)
+    linear = LinearMaps(A, Bd, Cy, Dy, W, Fx, normal, det)
     x, u = system.x, sp.Matrix(input_symbols(m))
     z = sp.Matrix.vstack(x, u)
     equations = [
@@ -48,7 +47,7 @@ def discretize(system: PHSystem, h: sp.Rational) -> DiscreteModel:
     ]
     return DiscreteModel(
         scheme=NAME, system=system, step=h, inputs=tuple(u), J_minus=Jm, J_plus=Jp,
-        det_J_minus=Jm_qq.domain.to_sympy(Jm_qq.det()),
+        det_J_minus=det,
         next_state=linear_forms(sp.Matrix.hstack(A, Bd), z), output=linear_forms(sp.Matrix.hstack(Cy, Dy), z),
         dissipation=quadratic_form(W, z), manifold_map=linear_forms(Fx, x), factor=factor,
         linear=linear, equations=equations)
