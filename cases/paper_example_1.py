@@ -4,7 +4,7 @@ state (p1, p2, q), force on the first mass.
 RECONSTRUCTION: the original paper's matrices (from Schaller et al. 2021, Sec. 5.1)
 were not available; this system reproduces the paper's stated subspace
 M = {x1 - x2 + x3 = 0} at h = 1. The paper's claim: DDR shows the subspace turnpike,
-the implicit midpoint rule does not (Fig. 1); by Proposition 2 the midpoint OCP is
+the implicit midpoint rule does not (Fig. 1); by Proposition 4 the midpoint OCP is
 not strictly dissipative w.r.t. ker R^{1/2} Q J_-^{-1}.
 """
 import sympy as sp

@@ -1,4 +1,4 @@
-"""Paper, Example 2 with the states boxed to |x_i| <= 3 (the set X of Definition 1).
+"""Paper, Example 2 with the states boxed to |x_i| <= 3 (the set X of Definition 2).
 
 Without a state bound the optimum of Example 2 makes a one-step excursion to x1 ~ 50
 just before the end (see paper_example_2). Inside the box that excursion is excluded:

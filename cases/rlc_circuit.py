@@ -24,6 +24,6 @@ problem = phverify.TransitionProblem(x0=(1, 0.5), xN=(-0.5, 1), u_max=10, horizo
 
 step = 0.5
 
-# Proposition 2: the input acts on a damped port (ran B is not in ker R^(1/2) Q J_-^(-1)),
+# Proposition 4: the input acts on a damped port (ran B is not in ker R^(1/2) Q J_-^(-1)),
 # so the implicit midpoint OCP is not strictly dissipative; DDR is.
 expect = {"midpoint": {"strict_dissipativity": "failed", "turnpike": "failed"}}

@@ -36,9 +36,13 @@ class Finding:
     notes: list[str] = field(default_factory=list)
     figures: list[tuple[str, str]] = field(default_factory=list)  # (caption, path relative to report)
     artifacts: dict[str, Any] = field(default_factory=dict, repr=False)  # in-memory data for figures, not JSON
+    expected_by: str | None = None   # the paper's result that predicts this outcome, e.g. "Proposition 4"
 
     def to_json(self) -> dict[str, Any]:
-        return {"status": self.status.value, "evidence": self.evidence, **self.details}
+        out = {"status": self.status.value, "evidence": self.evidence, **self.details}
+        if self.expected_by:
+            out["expected_by"] = self.expected_by
+        return out
 
 
 def skipped(name: str, reason: str) -> Finding:

@@ -1,5 +1,5 @@
 """The conservative manifold M = {x : F(x) = 0}, F(x) = R(x)^{1/2} Q J_-(x)^{-1} x
-(paper, Assumption 1 and Proposition 2), in closed form where possible, and the
+(paper, Assumption 8 and Proposition 4), in closed form where possible, and the
 distance dist(x, M).
 
 * Constant J, R: M = ker(G Q J_-^{-1}) is a subspace; an exact rational basis of its

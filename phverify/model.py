@@ -259,7 +259,7 @@ class TransitionProblem:
 
     ``u_max=None`` means no input bound; otherwise |u_i| <= u_max componentwise.
     ``x_max=None`` means no state bound; otherwise |x_i| <= x_max for the states
-    x_1 .. x_{N-1} (the set X of the paper's Definition 1).
+    x_1 .. x_{N-1} (the set X of the paper's Definition 2).
     """
 
     x0: tuple

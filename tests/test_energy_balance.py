@@ -140,7 +140,7 @@ def test_wrong_step_map_is_reported_failed(system, h, data):
 
 @given(n=st.integers(1, 4), data=st.data(), h=steps())
 def test_lemma1_j_minus_invertible_for_psd_q(n, data, h):
-    """Lemma 1: det(I - (h/2)(J - R) Q) != 0 for J skew, R >= 0 and Q >= 0 (any rank,
+    """Lemma 3: det(I - (h/2)(J - R) Q) != 0 for J skew, R >= 0 and Q >= 0 (any rank,
     singular included). Decided by an exact determinant."""
     J = data.draw(skew_matrices(n), label="J")
     R = data.draw(psd_matrices(n), label="R")

@@ -1,5 +1,5 @@
-"""Manifold M, Assumption 1, strict dissipativity (Theorem 2, Proposition 2) and
-steady states (Proposition 4), asserted against truth computed independently here
+"""Manifold M, Assumption 8, strict dissipativity (Theorem 9, Proposition 4) and
+steady states (Proposition 11), asserted against truth computed independently here
 (numpy / exact sympy straight from J, R, Q, B, h), not from phverify's own maps."""
 import numpy as np
 import pytest
@@ -140,7 +140,7 @@ def test_example_1_ddr_strictly_dissipative_with_exact_c(example_1):
     # c is a certified rational lower bound of the smallest non-zero singular value
     assert c_true * (1 - 1e-8) <= sd.details["c"] <= c_true
     assert sd.details["counterexample"] is None
-    # Theorem 2's inequality, independently, at random points: ||F x|| >= c dist(x, M)
+    # Theorem 9's inequality, independently, at random points: ||F x|| >= c dist(x, M)
     rng = np.random.default_rng(1)
     X = rng.normal(size=(200, 3)) * 3
     n_unit = np.array([1.0, -1.0, 1.0]) / np.sqrt(3)

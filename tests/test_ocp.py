@@ -1,5 +1,5 @@
 """DT-OCP solutions against an independently built equality-constrained QP, the
-energy-balance sum along optimal solutions, and Theorem 3's bound on random systems."""
+energy-balance sum along optimal solutions, and Theorem 15's bound on random systems."""
 import numpy as np
 import pytest
 import sympy as sp
@@ -109,7 +109,7 @@ def test_energy_balance_sum_at_optimal_solution(scheme):
 @settings(max_examples=5, deadline=None, suppress_health_check=list(HealthCheck))
 @given(linear_ph_systems(n=st.integers(1, 3), m=st.integers(1, 2), dissipative=True),
        st.lists(st.integers(-2, 2), min_size=6, max_size=6))
-def test_turnpike_sums_respect_theorem_3_bound(monkeypatch, system, ends):
+def test_turnpike_sums_respect_theorem_15_bound(monkeypatch, system, ends):
     monkeypatch.setattr(strict_dissipativity, "SAMPLES", 2000)
     monkeypatch.setattr(strict_dissipativity, "HYPOTHESIS_EXAMPLES", 10)
     n = system.n
@@ -126,7 +126,7 @@ def test_turnpike_sums_respect_theorem_3_bound(monkeypatch, system, ends):
     bound = tp.details["bound"]
     assert len(tp.details["horizons"]) == len(tp.details["sum_dist2"]) == len(tp.details["costs"]) == 2
     construction = tp.details["construction"]
-    reach = construction["k1"] + construction["k2"]      # Theorem 3's C bounds horizons N >= k1 + k2
+    reach = construction["k1"] + construction["k2"]      # Theorem 15's C bounds horizons N >= k1 + k2
     for N, s in zip(tp.details["horizons"], tp.details["sum_dist2"]):
         if N < reach:
             continue
@@ -134,7 +134,7 @@ def test_turnpike_sums_respect_theorem_3_bound(monkeypatch, system, ends):
 
 
 def test_turnpike_bound_not_applied_below_construction_length():
-    """Theorem 3's C comes from a (k1 + k2)-step control and bounds only N >= k1 + k2 (regression)."""
+    """Theorem 15's C comes from a (k1 + k2)-step control and bounds only N >= k1 + k2 (regression)."""
     case = example_1()
     problem = phverify.TransitionProblem(x0=case.problem.x0, xN=case.problem.xN, u_max=None, horizons=(3, 4))
     model = phverify.discretize(case.system, scheme="ddr", step=case.step)

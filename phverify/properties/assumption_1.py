@@ -1,4 +1,4 @@
-"""Assumption 1 of the paper for F(x) = R(x)^{1/2} Q J_-(x)^{-1} x:
+"""Assumption 8 of the paper for F(x) = R(x)^{1/2} Q J_-(x)^{-1} x:
 
 1) F is C^2;  2) M != {} and dim ker DF(x) = s on a neighbourhood of M with 0 < s < n;
 3) the estimate c dist(x, M) <= ||F(x)|| on a region V (Lemma 5 of Karsai et al.).
@@ -164,4 +164,4 @@ def _paper_comparison(ctx: SchemeContext, s) -> list[str]:
         return [f"The paper states s = {claimed}, which agrees with dim ker DF = {s}."]
     return [f"The paper states s = {claimed}; the Assumption's own definition, s = dim ker DF(x), gives s = {s} "
             f"(the paper's value equals rank DF = codim M = {ctx.model.n - s}). Both satisfy 0 < s < n, so the "
-            "conclusion of Theorem 2 is unaffected."]
+            "conclusion of Theorem 9 is unaffected."]

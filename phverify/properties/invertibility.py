@@ -1,8 +1,8 @@
-"""J_-(x) = I - (h/2) K(x) Q is invertible for every x (paper, Lemmas 1 and 3).
+"""J_-(x) = I - (h/2) K(x) Q is invertible for every x (paper, Lemmas 3 and 6).
 
 Constant J_-: det J_- is an exact non-zero rational. State-dependent J_-: det J_-(x)
 is given in closed form; sympy is asked to show it positive, otherwise the sign
-is stated from Lemma 1 (det J_-(x) >= 1 for Q > 0, since every eigenvalue of
+is stated from Lemma 3 (det J_-(x) >= 1 for Q > 0, since every eigenvalue of
 I - (h/2)KQ has real part >= 1) and confirmed on samples.
 """
 from __future__ import annotations
@@ -41,7 +41,7 @@ def check(ctx: SchemeContext) -> Finding:
                        "J(x) or R(x) is singular there", {"det": str(det)}, formulas)
     status = Status.PASSED if values.min() > 0 else Status.FAILED
     return Finding(NAME, status,
-                   f"sympy could not sign det J_-(x); Lemma 1 gives det >= 1; min over {len(points)} samples of "
+                   f"sympy could not sign det J_-(x); Lemma 3 gives det >= 1; min over {len(points)} samples of "
                    f"{ctx.region.describe()} is {values.min():.6g}", {"det": str(det), "sampled_min": values.min()},
                    formulas)
 

@@ -1,5 +1,5 @@
 """The conservative manifold M = {x : R(x)^{1/2} Q J_-(x)^{-1} x = 0} in closed form,
-with the rank of the Jacobian DF on M (paper, Assumption 1(2), Proposition 2)."""
+with the rank of the Jacobian DF on M (paper, Assumption 8(2), Proposition 4)."""
 from __future__ import annotations
 
 import numpy as np

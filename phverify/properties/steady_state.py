@@ -1,8 +1,8 @@
-"""Steady states of the DT-OCP (paper, Proposition 4).
+"""Steady states of the DT-OCP (paper, Proposition 11).
 
 At a steady state x = f(x, u) the energy balance gives l(x, u) = d(x, u) >= 0 (for DDR
 d = h||F(x)||^2). The zero-cost steady states form
-S = {(x, u) : x = f(x, u), d(x, u) = 0}; for DDR this is Prop. 4's
+S = {(x, u) : x = f(x, u), d(x, u) = 0}; for DDR this is Proposition 11's
 S = {(x, u) in M x U : B u = -J(x) Q J_-(x)^{-1} x}; M_opt is its projection to x.
 
 Linear: steady pairs are ker [A - I, Bd]; the identity l = d is shown on an exact basis
@@ -47,7 +47,7 @@ def _linear(ctx: SchemeContext) -> Finding:
     if not identity:
         return Finding(NAME, Status.FAILED, "l(x, u) differs from the dissipation at a steady state (exact)", details)
     text = (f"the steady pairs form a subspace of dimension {len(T)}; on an exact basis of it l(x, u) equals the "
-            f"dissipated energy (Prop. 4, exact); zero-cost steady states S: dimension {len(S)}"
+            f"dissipated energy (Proposition 11, exact); zero-cost steady states S: dimension {len(S)}"
             + (f", basis (x; u) = {[b['x'] + b['u'] for b in basis]}" if basis else " (only the origin)")
             + "; M_opt contains 0, so it is non-empty")
     return Finding(NAME, Status.PROVED, text, details)

@@ -1,14 +1,14 @@
-"""Strict dissipativity of the DT-OCP (paper, Definition 1) with storage S = H and
+"""Strict dissipativity of the DT-OCP (paper, Definition 2) with storage S = H and
 alpha(s) = h c^2 s^2:
 
     H(x_{k+1}) - H(x_k) <= l(x_k, u_k) - h c^2 dist(x_k, M)^2.
 
-DDR (Theorem 2): by the energy balance the slack is h(||F(x)||^2 - c^2 dist^2) >= 0, so
+DDR (Theorem 9): by the energy balance the slack is h(||F(x)||^2 - c^2 dist^2) >= 0, so
 with an exact energy balance and an exact c (linear F) this is ``proved``; otherwise
 the inequality is evaluated at many (x, u) in V x U (vectorised) and Hypothesis
 searches for a violation -> ``passed`` with the numbers.
 
-Midpoint (Proposition 2): if ran B is not inside ker R^{1/2} Q J_-^{-1}, the paper's
+Midpoint (Proposition 4): if ran B is not inside ker R^{1/2} Q J_-^{-1}, the paper's
 counterexample N = 1, x0 in ran B outside the kernel, xN = -x0, h B u0 = -2 x0 has zero
 cost and zero dissipation but dist(x0, M) > 0, so no K_inf function alpha works: it
 is built and verified in exact arithmetic -> ``failed``. If ran B is inside the
@@ -127,7 +127,7 @@ def _ddr(ctx: SchemeContext) -> Finding:
     formulas = [("\\alpha(s)", f"h c^2 s^2,\\ c = {estimate.c:.6g}")]
     if exact:
         return Finding(NAME, Status.PROVED,
-                       "Theorem 2: the proved energy balance gives slack h(||F(x)||^2 - c^2 dist^2) >= 0 with the exact "
+                       "Theorem 9: the proved energy balance gives slack h(||F(x)||^2 - c^2 dist^2) >= 0 with the exact "
                        f"c = {estimate.c:.6g} of the linear F on R^n; confirmed on {where}",
                        _details(estimate, search), formulas, notes)
     return Finding(NAME, Status.PASSED, f"inequality holds with c = {estimate.c:.6g} on {where}",
@@ -135,19 +135,19 @@ def _ddr(ctx: SchemeContext) -> Finding:
 
 
 def _assumption_notes(ctx: SchemeContext, estimate) -> list[str]:
-    """Say when the inequality holds although Theorem 2's hypotheses do not."""
+    """Say when the inequality holds although Theorem 9's hypotheses do not."""
     notes = []
     a1 = ctx.findings.get("assumption_1")
     if a1 is not None and a1.status is Status.FAILED:
-        notes.append("Assumption 1 fails here (" + a1.evidence + "), so Theorem 2 does not apply; the inequality "
+        notes.append("Assumption 8 fails here (" + a1.evidence + "), so Theorem 9 does not apply; the inequality "
                      "was checked directly.")
     if estimate.c == 0:
         notes.append("M = R^n: dist(x, M) = 0 for every x, so the inequality holds for any alpha; it says nothing.")
     return notes
 
 
-def proposition_2_counterexample(ctx: SchemeContext) -> dict | None:
-    """Exact (x0, u0, xN) of Proposition 2's proof, or None when ran B is inside M."""
+def proposition_4_counterexample(ctx: SchemeContext) -> dict | None:
+    """Exact (x0, u0, xN) of Proposition 4's proof, or None when ran B is inside M."""
     model, M = ctx.model, manifold_of(ctx)
     h, B = model.step, model.system.B
     ub = input_bound(ctx)
@@ -175,22 +175,22 @@ def proposition_2_counterexample(ctx: SchemeContext) -> dict | None:
 def _midpoint(ctx: SchemeContext) -> Finding:
     estimate = manifold_constant(ctx)
     search = sampled_search(ctx, estimate.c)
-    ce = proposition_2_counterexample(ctx)
+    ce = proposition_4_counterexample(ctx)
     if ce is not None:
         verified = ce["xN_is_minus_x0"] and ce["cost"] == "0" and ce["dissipation"] == "0" and ce["dist_x0_M"] > 0
-        note = ("Proposition 2: with N = 1, x0 in ran B but not in M and xN = -x0, the only admissible control "
+        note = ("Proposition 4: with N = 1, x0 in ran B but not in M and xN = -x0, the only admissible control "
                 "h B u0 = -2 x0 has cost 0 and dissipates 0, while dist(x0, M) > 0; the dissipation inequality "
                 "would need alpha(dist(x0, M)) <= 0, which no K_inf function satisfies. Replay: apply u0 "
                 f"= {ce['exact']['u']} at x0 = {ce['exact']['x0']}; the midpoint step gives x1 = {ce['exact']['xN']}.")
         hyp = search["counterexample"]
         exact = ce["exact"]
-        evidence = (f"Proposition 2 counterexample (exact arithmetic): x0 = {exact['x0']}, u = {exact['u']}, "
+        evidence = (f"Proposition 4 counterexample (exact arithmetic): x0 = {exact['x0']}, u = {exact['u']}, "
                     f"xN = {exact['xN']}, cost {ce['cost']}, dissipation {ce['dissipation']}, dist(x0, M) = "
                     f"{ce['dist_x0_M']:.4g}" + (f"; Hypothesis also found a violation of the alpha = h c^2 s^2 "
                                                  f"inequality at x = {hyp['x0']}, u = {hyp['u']}" if hyp else ""))
         status = Status.FAILED if verified else Status.INCONCLUSIVE
         return Finding(NAME, status, evidence, {**_details(estimate, search, ce), "hypothesis_counterexample": hyp},
-                       notes=[note])
+                       notes=[note], expected_by="Proposition 4 (midpoint rule)" if verified else None)
     if search["counterexample"]:
         return Finding(NAME, Status.FAILED, f"the dissipation inequality fails at {search['counterexample']}",
                        _details(estimate, search, search["counterexample"]))
@@ -198,5 +198,5 @@ def _midpoint(ctx: SchemeContext) -> Finding:
     exact = energy is not None and energy.status is Status.PROVED
     return Finding(NAME, Status.PROVED if exact else Status.PASSED,
                    "ran B lies in ker R^(1/2) Q J_-^(-1) (exact), so the midpoint dissipation equals h||F(x)||^2 for "
-                   f"every u and the inequality holds with c = {estimate.c:.6g} (Proposition 2, 'if' direction); "
+                   f"every u and the inequality holds with c = {estimate.c:.6g} (Proposition 4, 'if' direction); "
                    f"confirmed on {search['samples']} samples", _details(estimate, search))

@@ -1,5 +1,5 @@
 """Energy-optimal transitions over growing horizons and the sum turnpike property
-(paper, Definition 3 and Theorem 3):
+(paper, Definition 12 and Theorem 15):
 
     sum_{k<N} dist^2(x*_k, M) <= C = (C_1 - (H(x_N) - H(x_0))) / (h c^2)   for all N,
 
@@ -104,8 +104,8 @@ def sums_grow(horizons, sums) -> bool | None:
     return bool(last > 1e-9 * (1 + abs(sums[-1])) and last >= RATE_DECAY * previous)
 
 
-def theorem_3_bound(ctx: SchemeContext, c: float) -> dict | None:
-    """C of Theorem 3 through the control construction with x_bar = 0 (a zero-cost steady state)."""
+def theorem_15_bound(ctx: SchemeContext, c: float) -> dict | None:
+    """C of Theorem 15 through the control construction with x_bar = 0 (a zero-cost steady state)."""
     if c <= 0:
         return None
     compiled, problem = ctx.compiled, ctx.problem
@@ -143,7 +143,7 @@ def check(ctx: SchemeContext) -> Finding:
     horizons = [r.N for r in results]
     sums = [r.sum_dist2 for r in results]
     is_ddr = ctx.model.scheme == "ddr"
-    bound = theorem_3_bound(ctx, estimate.c) if is_ddr and not failed else None
+    bound = theorem_15_bound(ctx, estimate.c) if is_ddr and not failed else None
     warnings = _warnings(ctx, results)
     grows = sums_grow(horizons, sums)
     details = {
@@ -195,7 +195,7 @@ def _verdict(results, failed, sums, grows, bound, estimate, is_ddr) -> tuple[Sta
     above = bound is not None and any(s > bound["C"] * (1 + 1e-9) for N, s in zip(horizons, sums)
                                       if N >= bound["k1"] + bound["k2"])   # C covers N >= k1 + k2 only
     if above:
-        return Status.FAILED, f"a sum exceeds the bound C = {bound['C']:.4g} of Theorem 3: {table}"
+        return Status.FAILED, f"a sum exceeds the bound C = {bound['C']:.4g} of Theorem 15: {table}"
     if grows:
         rates = increase_rates(horizons, sums)
         return Status.FAILED, (f"numerical trend: the per-step increase of sum_k dist^2(x*_k, M) does not decay "
@@ -203,9 +203,9 @@ def _verdict(results, failed, sums, grows, bound, estimate, is_ddr) -> tuple[Sta
     if grows is None:
         return Status.INCONCLUSIVE, f"at least three horizons are needed to judge whether the sums stay bounded: {table}"
     if bound is None and is_ddr:
-        return Status.INCONCLUSIVE, f"sums stay bounded ({table}) but the bound C of Theorem 3 could not be constructed"
+        return Status.INCONCLUSIVE, f"sums stay bounded ({table}) but the bound C of Theorem 15 could not be constructed"
     caveat = "" if estimate.exact else " (c is a sampled estimate, so C is numerical evidence)"
-    bound_text = (f"every sum with N >= k1 + k2 is <= C = {bound['C']:.4g} (Theorem 3, k1 = k2 = {bound['k1']}, "
+    bound_text = (f"every sum with N >= k1 + k2 is <= C = {bound['C']:.4g} (Theorem 15, k1 = k2 = {bound['k1']}, "
                   f"C1 = {bound['C1']:.4g}, c = {estimate.c:.4g}{caveat}); ") if bound else ""
     return Status.PASSED, (f"{bound_text}the per-step increase of the sums decays: {table}; all {len(results)} "
                            "horizons solved by IPOPT")

@@ -5,7 +5,7 @@
     x_{k+1} = x^aut_{k+1} + h B u_k
     Y_k = B^T Q x^aut_{k+1} + (h/2) B^T Q B u_k,   l = h u_k^T Y_k
     H(x_{k+1}) - H(x_k) = h u_k^T Y_k - h || R(x_k)^{1/2} Q w_k ||^2     (eq. DT-pH_energybal)
-    F(x) = R(x)^{1/2} Q J_-(x)^{-1} x,   M = {F = 0}                   (Theorem 2)
+    F(x) = R(x)^{1/2} Q J_-(x)^{-1} x,   M = {F = 0}                   (Theorem 9)
 
 The identity J_-^{-1} J_+ = 2 J_-^{-1} - I keeps one solve with J_- instead of a
 matrix inverse times a matrix. State-dependent J_- is solved through its adjugate

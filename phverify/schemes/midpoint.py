@@ -3,7 +3,7 @@
     J_- x_{k+1} = J_+ x_k + h B u_k
     y_k = 1/2 B^T Q J_-^{-1} (2 x_k + h B u_k),   l = h u_k^T y_k
     H(x_{k+1}) - H(x_k) = h u_k^T y_k - (h/4) || R^{1/2} Q J_-^{-1} (2 x_k + h B u_k) ||^2
-    M = ker R^{1/2} Q J_-^{-1}                                     (Proposition 2)
+    M = ker R^{1/2} Q J_-^{-1}                                     (Proposition 4)
 """
 from __future__ import annotations
 
