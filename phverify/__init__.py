@@ -1,15 +1,43 @@
 """phverify: strict dissipativity and turnpike verification for energy-optimal control
-of discrete-time port-Hamiltonian systems (Sarkar, Singh, Schaller, Worthmann)."""
-from .case import Case, load_case
-from .errors import (CaseError, DeclarationError, DimensionError, PHVerifyError, SolverError,
-                     StructureError, UnsupportedError)
-from .examples import mass_spring_damper_chain
-from .model import PHSystem, TransitionProblem
-from .ocp import OCPSolution, solve_ocp
-from .schemes import discretize
+of discrete-time port-Hamiltonian systems (Sarkar, Singh, Schaller, Worthmann).
 
-__version__ = "0.1.0"
+The public names are imported on first use (PEP 562), so that ``import phverify`` —
+and the pytest plugin that pytest loads in every run — stays cheap until sympy or
+CasADi are actually needed."""
+from __future__ import annotations
 
-__all__ = ["PHSystem", "TransitionProblem", "Case", "load_case", "discretize", "solve_ocp", "OCPSolution",
-           "mass_spring_damper_chain", "PHVerifyError", "CaseError", "DeclarationError", "DimensionError",
-           "StructureError", "UnsupportedError", "SolverError"]
+import importlib
+
+__version__ = "0.2.0"
+
+_EXPORTS = {
+    "PHSystem": "model", "TransitionProblem": "model",
+    "Case": "case", "load_case": "case",
+    "discretize": "schemes",
+    "solve_ocp": "ocp", "OCPSolution": "ocp",
+    "check": "api",
+    "CaseResult": "analysis", "SchemeResult": "analysis",
+    "Finding": "findings", "Status": "findings",
+    "mass_spring_damper_chain": "examples",
+    "PHVerifyError": "errors", "CaseError": "errors", "DeclarationError": "errors", "DimensionError": "errors",
+    "StructureError": "errors", "UnsupportedError": "errors", "SolverError": "errors",
+}
+
+__all__ = ["__version__", *_EXPORTS]
+
+
+def __getattr__(name: str):
+    if name in _EXPORTS:
+        value = getattr(importlib.import_module(f".{_EXPORTS[name]}", __name__), name)
+        globals()[name] = value
+        return value
+    try:   # submodules (phverify.strategies, phverify.testing, ...) as attributes
+        return importlib.import_module(f".{name}", __name__)
+    except ModuleNotFoundError as err:
+        if err.name != f"{__name__}.{name}":
+            raise
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_EXPORTS))

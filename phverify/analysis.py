@@ -5,6 +5,8 @@ in the report.
 """
 from __future__ import annotations
 
+import dataclasses
+import hashlib
 import time
 from dataclasses import dataclass, field
 
@@ -28,6 +30,9 @@ class Options:
     figure_dir: str | None = None
     timeout: float | None = None  # seconds per OCP solve
     progress: object = None      # callable(str) for progress lines, or None
+    horizons: tuple | None = None  # overrides the case's horizons when given
+    requested: str | None = None  # how the schemes were chosen explicitly ("--scheme", "schemes="), or None:
+                                  # an explicitly requested scheme that cannot analyse the case is refused
 
 
 @dataclass
@@ -37,6 +42,7 @@ class SchemeResult:
     findings: list[Finding] = field(default_factory=list)
     unsupported: str | None = None
     seconds: float = 0.0
+    unsupported_error: UnsupportedError | None = field(default=None, repr=False)
 
 
 @dataclass
@@ -45,6 +51,22 @@ class Contradiction:
     prop: str
     expected: str
     found: str
+
+
+@dataclass
+class Expectation:
+    """What a finding was measured against and why: the case's ``expect`` entry
+    (``source="case"``), the paper's result that predicts it (``source="theory"``, e.g.
+    Proposition 4 for the midpoint rule), or the default ``holds``."""
+
+    expected: str
+    source: str            # "case" | "theory" | "default"
+    by: str | None = None  # the predicting result when source == "theory"
+
+    def describe(self) -> str:
+        if self.source == "theory":
+            return f"expected: {self.by}"
+        return f"expected: {self.expected}" if self.expected != "holds" else ""
 
 
 @dataclass
@@ -60,6 +82,27 @@ class CaseResult:
     @property
     def name(self) -> str:
         return self.case.name
+
+    @property
+    def sha256(self) -> str:
+        """SHA-256 of the case file that produced this result."""
+        return file_sha256(self.case.path)
+
+    def finding(self, scheme: str, prop: str) -> Finding | None:
+        """The finding of property ``prop`` for ``scheme`` (None when it was not checked)."""
+        sr = self.schemes.get(scheme)
+        return next((f for f in sr.findings if f.name == prop), None) if sr else None
+
+    def findings(self):
+        """(scheme, finding) for every finding of every analysed scheme."""
+        return [(s, f) for s, sr in self.schemes.items() for f in sr.findings]
+
+    def expectation(self, scheme: str, finding: Finding) -> Expectation:
+        return expectation(self.case, scheme, finding)
+
+    @property
+    def ok(self) -> bool:
+        return self.exit_code == 0
 
     @property
     def exit_code(self) -> int:
@@ -80,15 +123,46 @@ def default_region(case: Case) -> Box:
     return Box.around(points, case.system.n, margin=1.0 if points else 2.0)
 
 
+def file_sha256(path) -> str:
+    return hashlib.sha256(open(path, "rb").read()).hexdigest()
+
+
+def with_horizons(case: Case, horizons) -> Case:
+    """The case with its transition problem's horizons replaced (``--horizons``)."""
+    if horizons is None:
+        return case
+    if case.problem is None:
+        raise DeclarationError(f"{case.path.name}: horizons were given but the case declares no `problem`",
+                               "add problem = phverify.TransitionProblem(...) to the case or drop the horizons")
+    from .model import TransitionProblem
+    p = case.problem
+    try:
+        problem = TransitionProblem(p.x0, p.xN, p.u_max, tuple(horizons), p.x_max)
+    except PHVerifyError as err:
+        raise type(err)(f"{case.path.name}: {err.problem}", err.fix) from None
+    return dataclasses.replace(case, problem=problem)
+
+
 def analyse_case(case: Case, options: Options) -> CaseResult:
+    case = with_horizons(case, options.horizons)
     step = exact_step(options.step if options.step is not None else case.step)
     region = default_region(case)
     result = CaseResult(case, step, region, checks=options.checks)
     result.structure = validate(case.system, region, options.seed)
     for scheme in options.schemes:
         result.schemes[scheme] = analyse_scheme(case, scheme, step, region, options)
+        if options.requested and result.schemes[scheme].unsupported:
+            _refuse_unsupported(case, scheme, result.schemes[scheme].unsupported_error, options.requested)
     result.contradictions = contradictions(case, result.schemes)
     return result
+
+
+def _refuse_unsupported(case: Case, scheme: str, err: UnsupportedError, requested: str) -> None:
+    """A scheme the user asked for by name that cannot analyse the case: exit 2 with the reason."""
+    others = [s for s in SCHEMES if s != scheme]
+    how = (f"drop --scheme {scheme}" if requested == "--scheme" else f"leave {scheme!r} out of schemes=")
+    raise UnsupportedError(f"{case.path.name}: the requested scheme {scheme} cannot analyse this case: "
+                           f"{err.problem}", how + (f" (or use {' or '.join(others)})" if others else ""))
 
 
 def analyse_scheme(case: Case, scheme: str, step, region: Box, options: Options) -> SchemeResult:
@@ -96,7 +170,7 @@ def analyse_scheme(case: Case, scheme: str, step, region: Box, options: Options)
     try:
         model = discretize(case.system, scheme, step)
     except UnsupportedError as err:
-        return SchemeResult(scheme, None, unsupported=str(err))
+        return SchemeResult(scheme, None, unsupported=str(err), unsupported_error=err)
     ctx = SchemeContext(model, case.problem, region, options.seed,
                         options.figure_dir and f"{options.figure_dir}/{scheme}", case.claims.get(scheme, {}),
                         options.timeout, options.progress)
@@ -132,11 +206,64 @@ def matches(expected: str, status: Status) -> bool:
     return status.value == expected
 
 
+def expectation(case: Case, scheme: str, finding: Finding) -> Expectation:
+    """The rule of default expectations from the theory (README, "Expectations"):
+
+    1. the case's own ``expect`` entry for (scheme, property), when there is one, decides;
+    2. otherwise a ``failed`` finding that carries ``expected_by`` (the paper's result that
+       predicts exactly this failure, e.g. Proposition 4 for the midpoint rule when
+       ran B is not inside ker R^{1/2} Q J_-^{-1}) is expected to fail;
+    3. otherwise the finding is expected to hold (``proved`` or ``passed``).
+
+    A failure without ``expected_by`` (e.g. DDR failing Theorem 9 or Theorem 15 whose
+    hypotheses were verified) therefore always contradicts the default."""
+    explicit = case.explicit(scheme, finding.name)
+    if explicit is not None:
+        return Expectation(explicit, "case")
+    if finding.expected_by and finding.status is Status.FAILED:
+        return Expectation("failed", "theory", finding.expected_by)
+    return Expectation("holds", "default")
+
+
 def contradictions(case: Case, schemes: dict[str, SchemeResult]) -> list[Contradiction]:
     found = []
     for scheme, result in schemes.items():
         for finding in result.findings:
-            expected = case.expected(scheme, finding.name)
+            expected = expectation(case, scheme, finding).expected
             if not matches(expected, finding.status):
                 found.append(Contradiction(scheme, finding.name, expected, finding.status.value))
     return found
+
+
+IPOPT_ADVICE = {
+    "infeasible": "IPOPT found no transition satisfying the constraints: x_N may be unreachable in N steps under the "
+                  "bounds; raise u_max (or x_max), drop the shortest horizons, or choose a reachable x_N",
+    "time": "the solves hit the --timeout wall-clock limit; raise --timeout or drop the largest horizons "
+            "(--horizons ...)",
+    "iterations": "IPOPT hit its iteration limit; drop the largest horizons (--horizons ...), bound the states "
+                  "(x_max=...) or scale the model so that its entries are of moderate size",
+    "numerical": "IPOPT broke down numerically (the model may be undefined or badly scaled along the iterates); "
+                 "bound the states (x_max=...) or change x0, xN, the horizons",
+}
+
+
+def failed_solves(finding: Finding) -> list[dict]:
+    return [s for s in finding.details.get("solves", []) if not s.get("success", True)]
+
+
+def solver_advice(finding: Finding) -> str | None:
+    """Advice that matches why the OCP solves of a turnpike finding failed, read from the
+    IPOPT return status in ``details["solves"]`` (infeasible vs time vs iteration limit)."""
+    statuses = [str(s.get("status", "")) for s in failed_solves(finding)]
+    if not statuses:
+        return None
+    text = " ".join(statuses).lower()
+    if "infeasible" in text:
+        kind = "infeasible"
+    elif "walltime" in text or "cputime" in text or "time" in text:
+        kind = "time"
+    elif "iteration" in text:
+        kind = "iterations"
+    else:
+        kind = "numerical"
+    return f"{IPOPT_ADVICE[kind]} (IPOPT: {', '.join(dict.fromkeys(statuses))})"

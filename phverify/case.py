@@ -34,7 +34,18 @@ class Case:
         return self.path.stem
 
     def expected(self, scheme: str, prop: str) -> str:
+        """The case's own expectation, ``holds`` when it states none (see also
+        :func:`phverify.analysis.expectation`, which adds the paper's predictions)."""
         return self.expect.get(scheme, {}).get(prop, "holds")
+
+    def explicit(self, scheme: str, prop: str) -> str | None:
+        """The outcome the case file's ``expect`` states for (scheme, prop), or None."""
+        return self.expect.get(scheme, {}).get(prop)
+
+    @property
+    def sha256(self) -> str:
+        import hashlib
+        return hashlib.sha256(self.path.read_bytes()).hexdigest()
 
 
 def load_case(path) -> Case:
@@ -103,20 +114,63 @@ def _expectations(path: Path, expect) -> dict:
     return expect
 
 
+def defines_system(path: Path) -> bool:
+    """Whether the file assigns a module-level name ``system`` (read with ``ast``, never
+    run): folder runs skip helper modules and test files that define no case. A file
+    that cannot be parsed, or that uses ``from ... import *``, counts as a case, so its
+    problem is reported instead of silently skipped."""
+    import ast
+    try:
+        tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+    except (SyntaxError, UnicodeDecodeError, ValueError):
+        return True
+    for node in tree.body:
+        targets = []
+        if isinstance(node, ast.Assign):
+            targets = node.targets
+        elif isinstance(node, (ast.AnnAssign, ast.AugAssign)):
+            targets = [node.target]
+        elif isinstance(node, (ast.FunctionDef, ast.ClassDef)) and node.name == "system":
+            return True
+        elif isinstance(node, (ast.Import, ast.ImportFrom)):
+            for alias in node.names:
+                if alias.name == "*" or (alias.asname or alias.name.split(".")[0]) == "system":
+                    return True
+        elif isinstance(node, (ast.If, ast.Try, ast.With)):
+            return True   # a conditional definition: let the loader decide
+        for target in targets:
+            for sub in ast.walk(target):
+                if isinstance(sub, ast.Name) and sub.id == "system":
+                    return True
+    return False
+
+
 def find_cases(paths) -> list[Path]:
     """Expand folders into their *.py case files (sorted); refuse missing paths."""
-    found = []
+    return discover(paths)[0]
+
+
+def discover(paths) -> tuple[list[Path], list[Path]]:
+    """(case files, skipped files): folders expand into their *.py files (sorted); a file
+    in a folder that defines no ``system`` is skipped (a helper module, a test file); a
+    file named explicitly is always a case. Missing paths and folders without any case
+    file are refused."""
+    found, skipped = [], []
     for p in map(Path, paths):
         if p.is_dir():
             files = sorted(f for f in p.glob("*.py") if not f.name.startswith("_"))
-            if not files:
-                raise CaseError(f"folder {p} holds no case files (*.py)", "point phverify at a case file or a folder of them")
-            found.extend(files)
+            cases = [f for f in files if defines_system(f)]
+            if not cases:
+                what = "no case files (*.py)" if not files else \
+                    f"no case files (*.py defining `system`; skipped {', '.join(f.name for f in files)})"
+                raise CaseError(f"folder {p} holds {what}", "point phverify at a case file or a folder of them")
+            found.extend(cases)
+            skipped.extend(f for f in files if f not in cases)
         elif p.is_file():
             found.append(p)
         else:
             raise CaseError(f"{p} does not exist", "check the path (a .py case file or a folder of them)")
-    return found
+    return found, skipped
 
 
 def check_defined(system: PHSystem, problem: TransitionProblem) -> None:

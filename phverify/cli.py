@@ -1,4 +1,4 @@
-"""Command line: ``phverify check PATH...`` and ``phverify bench``.
+"""Command line: ``phverify check PATH...``, ``phverify new NAME`` and ``phverify bench``.
 
 Exit codes: 0 every finding matches the case's expectations, 1 some finding
 contradicts them, 2 a case could not be analysed (one-line message on stderr).
@@ -16,7 +16,9 @@ from .schemes import SCHEMES
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from . import __version__
     parser = argparse.ArgumentParser(prog="phverify", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"phverify {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     check = sub.add_parser("check", help="verify case files or folders of them")
     check.add_argument("paths", nargs="+", metavar="PATH")
@@ -26,9 +28,13 @@ def build_parser() -> argparse.ArgumentParser:
     check.add_argument("--scheme", action="append", choices=sorted(SCHEMES), help="restrict schemes (repeatable)")
     check.add_argument("--seed", type=int, default=0, help="fixes all randomness (default 0)")
     check.add_argument("--checks", help=f"comma-separated subset of {','.join(GROUPS)}")
+    check.add_argument("--horizons", metavar="N1,N2,...", help="override the case's horizons, e.g. 10,20,40,80")
     check.add_argument("--timeout", type=float, help="seconds per OCP solve (a solve that hits it is inconclusive)")
     check.add_argument("--quiet", action="store_true", help="no progress lines")
     check.add_argument("--debug", action="store_true", help="show tracebacks")
+    new = sub.add_parser("new", help="write a commented template case file NAME.py that passes `phverify check`")
+    new.add_argument("name", metavar="NAME", help="file to write (NAME or NAME.py)")
+    new.add_argument("--force", action="store_true", help="overwrite an existing file")
     bench = sub.add_parser("bench", help="run the benchmarks and print their timings")
     bench.add_argument("--sizes", default="10,20,40", help="state dimensions of the chain benchmark")
     return parser
@@ -51,6 +57,11 @@ def main(argv=None) -> int:
         if args.command == "bench":
             from .bench import run_benchmarks
             return run_benchmarks(args)
+        if args.command == "new":
+            from .templates import write_template
+            path = write_template(args.name, force=args.force)
+            print(f"wrote {path}; run: phverify check {path}")
+            return 0
         return run_check(args)
     except PHVerifyError as err:
         if getattr(args, "debug", False):
@@ -68,24 +79,32 @@ def main(argv=None) -> int:
 
 
 def run_check(args) -> int:
-    from .analysis import Options, analyse_case
-    from .case import find_cases, load_case
+    from . import __version__
+    from .analysis import Options, analyse_case, solver_advice
+    from .api import parse_horizons
+    from .case import discover, load_case
     from .report import json_report, markdown
     from .report.io import write_atomic
 
+    began = time.perf_counter()
     checks = parse_checks(args.checks)
-    paths = find_cases(args.paths)
+    horizons = parse_horizons(args.horizons) if args.horizons is not None else None
+    paths, skipped = discover(args.paths)
+    folder_run = any(Path(p).is_dir() for p in args.paths)
     schemes = tuple(dict.fromkeys(args.scheme)) if args.scheme else tuple(SCHEMES)
     progress = None if args.quiet or not sys.stderr.isatty() else (
         lambda line: print(f"  … {line}", file=sys.stderr, flush=True))
     report_dir = Path(args.report_dir)
-    documents, worst = [], 0
+    documents, rows, worst = [], [], 0
+    for path in skipped:
+        print(f"{path.name}: skipped (defines no `system`, so it is not a case)")
     for path in paths:
         start = time.perf_counter()
         try:
             case = load_case(path)
             options = Options(schemes=schemes, checks=checks, step=args.step, seed=args.seed,
-                              figure_dir=str(report_dir / path.stem), timeout=args.timeout, progress=progress)
+                              figure_dir=str(report_dir / path.stem), timeout=args.timeout, progress=progress,
+                              horizons=horizons, requested="--scheme" if args.scheme else None)
             result = analyse_case(case, options)
             from .report import figures
             drawn = figures.draw(result, report_dir / result.name, report_dir)
@@ -99,10 +118,12 @@ def run_check(args) -> int:
                 err = internal_error(err)
             line = error_line(err, path)
             print(line, file=sys.stderr)
-            documents.append(json_report.error_json(path.stem, line.removeprefix("phverify: error: ")))
+            documents.append(json_report.error_json(path.stem, line.removeprefix("phverify: error: "), path))
+            rows.append({"name": path.stem, "exit_code": 2, "error": line.removeprefix("phverify: error: ")})
             worst = max(worst, 2)
             continue
         documents.append(document)
+        rows.append({"name": result.name, "exit_code": result.exit_code, "result": result})
         worst = max(worst, result.exit_code)
         print(summary_line(result, time.perf_counter() - start))
         for c in result.contradictions:
@@ -110,14 +131,32 @@ def run_check(args) -> int:
                 print(f"  contradiction: {c.scheme} {c.prop}: expected {c.expected}, found {c.found}")
         if result.unanalysed:
             first = result.unanalysed[0]
-            finding = next(f for f in result.schemes[first.scheme].findings if f.name == first.prop)
+            finding = result.finding(first.scheme, first.prop)
             others = f" (and {len(result.unanalysed) - 1} more)" if len(result.unanalysed) > 1 else ""
+            advice = solver_advice(finding) if finding.name == "turnpike" else None
+            evidence = " ".join(finding.evidence.split())
+            if advice:   # replace the finding's generic hint by advice that matches the IPOPT status
+                evidence = evidence.split("; raise --timeout")[0]
             print(f"phverify: error: {result.name}: {first.scheme} {first.prop} is inconclusive{others}: "
-                  f"{' '.join(finding.evidence.split())}; details in {report_dir / (result.name + '.md')}",
+                  f"{evidence}; {advice + '; ' if advice else ''}details in {report_dir / (result.name + '.md')}",
                   file=sys.stderr)
+    if folder_run:
+        write_atomic(report_dir / "index.md", markdown.render_index(rows, skipped, report_dir))
     if args.json:
-        write_atomic(args.json, json_report.dumps({"cases": documents}))
+        write_atomic(args.json, json_report.dumps(json_report.run_json(documents, worst, skipped)))
+    if folder_run or len(paths) > 1:
+        print(final_line(rows, skipped, worst, time.perf_counter() - began))
     return worst
+
+
+def final_line(rows, skipped, worst: int, seconds: float) -> str:
+    """One line that ends a folder run: how many cases, how they ended, what was skipped."""
+    counts = {code: sum(1 for r in rows if r["exit_code"] == code) for code in (0, 1, 2)}
+    words = {0: "as expected", 1: "contradicting expectations", 2: "not analysed"}
+    parts = [f"{counts[c]} {words[c]}" for c in (0, 1, 2) if counts[c]]
+    skip = f"; {len(skipped)} file{'s' if len(skipped) != 1 else ''} skipped (no `system`)" if skipped else ""
+    return (f"phverify: {len(rows)} case{'s' if len(rows) != 1 else ''}: {', '.join(parts) or 'none'}{skip}; "
+            f"exit {worst} ({seconds:.1f} s)")
 
 
 def internal_error(err: Exception) -> PHVerifyError:
@@ -140,8 +179,13 @@ def summary_line(result, seconds: float) -> str:
         if sr.unsupported:
             parts.append(f"{scheme}: n/a")
             continue
-        parts.append(f"{scheme}: " + " ".join(f"{f.name}={f.status.value}" for f in sr.findings))
+        parts.append(f"{scheme}: " + " ".join(f"{f.name}={_status_word(result, scheme, f)}" for f in sr.findings))
     return f"{result.name}: exit {result.exit_code} ({seconds:.1f} s) | " + " | ".join(parts)
+
+
+def _status_word(result, scheme, finding) -> str:
+    e = result.expectation(scheme, finding)
+    return finding.status.value + (f" (expected: {e.by})" if e.source == "theory" else "")
 
 
 if __name__ == "__main__":

@@ -19,10 +19,12 @@ def case_json(result: CaseResult) -> dict:
                                if p.GROUP in result.checks}
             models[scheme] = {"supported": False, "reason": sr.unsupported}
             continue
-        schemes[scheme] = {f.name: f.to_json() for f in sr.findings}
+        schemes[scheme] = {f.name: _finding_json(result, scheme, f) for f in sr.findings}
         models[scheme] = {"supported": True, "dissipation_factor": sr.model.factor_description}
     return {
         "name": result.name,
+        "file": str(result.case.path),
+        "sha256": result.sha256,
         "exit_code": result.exit_code,
         "step": str(result.step),
         "region": result.region.to_json() if result.region else None,
@@ -37,8 +39,39 @@ def case_json(result: CaseResult) -> dict:
     }
 
 
-def error_json(name: str, message: str) -> dict:
-    return {"name": name, "exit_code": 2, "error": message, "schemes": {}}
+def _finding_json(result: CaseResult, scheme: str, finding) -> dict:
+    """The finding plus what it was measured against: ``expected`` (holds / failed / ...)
+    and ``expected_source`` (case, theory, default); ``expected_by`` names the paper's result."""
+    out = finding.to_json()
+    e = result.expectation(scheme, finding)
+    out["expected"] = e.expected
+    out["expected_source"] = e.source
+    if finding.name == "turnpike":
+        from ..analysis import solver_advice
+        advice = solver_advice(finding)
+        if advice:
+            out["solver_advice"] = advice
+    return out
+
+
+def error_json(name: str, message: str, path=None) -> dict:
+    out = {"name": name, "exit_code": 2, "error": message, "schemes": {}}
+    if path is not None:
+        from ..analysis import file_sha256
+        out["file"] = str(path)
+        try:
+            out["sha256"] = file_sha256(path)
+        except OSError:
+            out["sha256"] = None
+    return out
+
+
+def run_json(documents: list, exit_code: int, skipped=()) -> dict:
+    """The top level of ``--json``: the run's exit code, the phverify version, the cases
+    and the files a folder run skipped (no ``system``)."""
+    from .. import __version__
+    return {"phverify_version": __version__, "exit_code": exit_code, "cases": documents,
+            "skipped": [{"file": str(p), "reason": "defines no `system`"} for p in skipped]}
 
 
 def _default(obj):
