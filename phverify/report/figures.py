@@ -1,6 +1,16 @@
-"""Figures of the turnpike sweep (matplotlib, PNG): optimal states and dist(x_k, M) at the
-largest horizon, the optimal input, sum dist^2 against N for every scheme (the paper's
-Fig. 1 side by side for midpoint and DDR), and for n = 2 the phase plane with M (Fig. 2)."""
+"""Figures of the turnpike sweep (matplotlib, PNG), each placed under the finding it supports:
+
+- per scheme, under its turnpike finding: the optimal states, dist(x_k, M) and the
+  optimal input at the largest horizon (the paper's Fig. 1 has one such column per
+  scheme), and for n = 2 the phase plane with M (the paper's Fig. 2): the trajectory
+  coloured by time k, start and end marked, with a zoomed panel on the part near M
+  where the trajectory rests (the turnpike segment);
+- under the turnpike comparison across schemes: sum_k dist^2 against N for every scheme
+  with the bound C of Theorem 15 (sum turnpike).
+
+Every axis is labelled. PNGs are written without metadata that changes between runs
+(no timestamp, no software string), so an unchanged case gives byte-identical files.
+"""
 from __future__ import annotations
 
 import io
@@ -11,11 +21,18 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from typing import TYPE_CHECKING  # noqa: E402
 
-from ..analysis import CaseResult  # noqa: E402
+from matplotlib.collections import LineCollection  # noqa: E402
+
 from .io import write_atomic  # noqa: E402
 
+if TYPE_CHECKING:
+    from ..analysis import CaseResult
+
 plt.rcParams.update({"figure.dpi": 100, "font.size": 9, "svg.hashsalt": "phverify"})
+
+REST_FRACTION = 0.05  # the turnpike segment: steps closer to M than this fraction of the ends' distance
 
 
 def _save(fig, path: Path) -> None:
@@ -28,73 +45,134 @@ def _save(fig, path: Path) -> None:
 def _turnpike(result: CaseResult):
     out = {}
     for scheme, sr in result.schemes.items():
-        f = next((f for f in sr.findings if f.name == "turnpike" and f.artifacts), None)
+        f = next((f for f in sr.findings if f.name == "turnpike" and f.artifacts.get("results")), None)
         if f is not None:
             out[scheme] = f
     return out
 
 
-def draw(result: CaseResult, figure_dir: Path, report_dir: Path) -> list[tuple[str, str]]:
-    """Draw the case's figures; returns (caption, path relative to the report) pairs."""
+def draw(result: CaseResult, figure_dir: Path, report_dir: Path) -> dict:
+    """Draw the case's figures; returns {(scheme, "turnpike") or "comparison": [(caption, path
+    relative to the report), ...]} for :func:`phverify.report.markdown.render`."""
     findings = _turnpike(result)
+    placed: dict = {}
     if not findings:
-        return []
+        return placed
     names = [str(s) for s in result.case.system.states]
-    figures = []
-    fig, axes = plt.subplots(2, len(findings), figsize=(5 * len(findings), 5.5), squeeze=False, sharex="col")
-    for col, (scheme, f) in enumerate(sorted(findings.items(), key=lambda kv: kv[0] != "midpoint")):
-        last = f.artifacts["results"][-1]
-        k = np.arange(last.N + 1)
-        for i, name in enumerate(names[:8]):
-            axes[0, col].plot(k, last.best.x[:, i], label=name)
-        axes[0, col].set_title(f"{scheme}: optimal states, N = {last.N}")
-        axes[0, col].legend(loc="best", fontsize=7)
-        axes[1, col].semilogy(k, np.maximum(last.dist, 1e-16))
-        axes[1, col].set_title(f"{scheme}: dist(x_k, M)")
-        axes[1, col].set_xlabel("k")
-    figures.append(("Optimal states and distance to M at the largest horizon (midpoint left, DDR right, as in the "
-                    "paper's Fig. 1)", _write(fig, figure_dir / "states_and_distance.png", report_dir)))
-    fig, ax = plt.subplots(figsize=(5, 3.5))
-    for scheme, f in findings.items():
+    for scheme, f in sorted(findings.items(), key=lambda kv: kv[0] != "midpoint"):
+        items = placed.setdefault((scheme, "turnpike"), [])
+        items.append(_sweep_panels(scheme, f, names, figure_dir, report_dir))
+        if len(names) == 2:
+            items.append(_phase_plane(scheme, f, names, figure_dir, report_dir))
+    placed["comparison"] = [_sums(findings, figure_dir, report_dir)]
+    return placed
+
+
+def _sweep_panels(scheme, f, names, figure_dir, report_dir):
+    last = f.artifacts["results"][-1]
+    k = np.arange(last.N + 1)
+    fig, axes = plt.subplots(3, 1, figsize=(6, 7), sharex=True, layout="constrained")
+    for i, name in enumerate(names[:8]):
+        axes[0].plot(k, last.best.x[:, i], label=name)
+    axes[0].set_title(f"{scheme}: optimal solution, N = {last.N}")
+    axes[0].set_ylabel("state x_k")
+    axes[0].legend(loc="best", fontsize=7, ncol=2 if len(names) > 4 else 1)
+    axes[1].semilogy(k, np.maximum(last.dist, 1e-16))
+    axes[1].set_ylabel("dist(x_k, M)")
+    for j in range(min(last.best.u.shape[1], 4)):
+        axes[2].step(np.arange(last.N), last.best.u[:, j], where="post", label=f"u_{j + 1}")
+    axes[2].set_ylabel("input u_k")
+    axes[2].set_xlabel("time step k")
+    if last.best.u.shape[1] > 1:
+        axes[2].legend(fontsize=7)
+    caption = (f"{scheme}: optimal states, distance to M and input at the largest horizon N = {last.N} "
+               "(one column of the paper's Fig. 1)")
+    return caption, _write(fig, figure_dir / f"{scheme}_solution.png", report_dir)
+
+
+def _sums(findings, figure_dir, report_dir):
+    fig, ax = plt.subplots(figsize=(5, 3.5), layout="constrained")
+    for scheme, f in sorted(findings.items()):
         ax.loglog(f.details["horizons"], np.maximum(f.details["sum_dist2"], 1e-16), "o-", label=scheme)
         if f.details.get("bound"):
-            ax.axhline(f.details["bound"], ls="--", color="gray", label=f"{scheme}: bound C")
-    ax.set_xlabel("N")
+            ax.axhline(f.details["bound"], ls="--", color="gray", label=f"{scheme}: bound C (Theorem 15)")
+    ax.set_xlabel("horizon N")
     ax.set_ylabel("sum_k dist^2(x*_k, M)")
     ax.legend(fontsize=7)
-    figures.append(("Sum turnpike: sum of squared distances to M against the horizon",
-                    _write(fig, figure_dir / "sum_dist2.png", report_dir)))
-    fig, ax = plt.subplots(figsize=(5, 3.5))
-    for scheme, f in findings.items():
-        last = f.artifacts["results"][-1]
-        ax.step(np.arange(last.N), last.best.u[:, 0], where="post", label=scheme)
-    ax.set_xlabel("k")
-    ax.set_ylabel("u_k")
-    ax.legend(fontsize=7)
-    figures.append(("Optimal input at the largest horizon", _write(fig, figure_dir / "input.png", report_dir)))
-    if len(names) == 2:
-        figures.append(_phase_plane(findings, names, figure_dir, report_dir))
-    return figures
+    return ("Sum turnpike: sum of squared distances to M against the horizon N, every scheme",
+            _write(fig, figure_dir / "sum_dist2.png", report_dir))
 
 
-def _phase_plane(findings, names, figure_dir, report_dir):
-    fig, ax = plt.subplots(figsize=(5, 4))
-    for scheme, f in findings.items():
-        last = f.artifacts["results"][-1]
-        ax.plot(last.best.x[:, 0], last.best.x[:, 1], ".-", ms=3, lw=0.8, label=f"{scheme}, N = {last.N}")
-        M = f.artifacts["manifold"]
-        lim = np.abs(last.best.x).max() * 1.1 + 0.5
-        grid = np.linspace(-lim, lim, 300)
-        G1, G2 = np.meshgrid(grid, grid)
-        D = M.distance(np.column_stack([G1.ravel(), G2.ravel()])).reshape(G1.shape) if M.is_subspace else None
-        if D is not None:
-            ax.contour(G1, G2, D, levels=[1e-9 + lim / 300], colors="k", linewidths=1)
-        ax.plot([], [], "k-", label="M: " + ", ".join(e + " = 0" for e in M.equation_strings()))
-    ax.set_xlabel(names[0])
-    ax.set_ylabel(names[1])
-    ax.legend(fontsize=7)
-    return ("Phase plane: optimal trajectory and the manifold M (as in the paper's Fig. 2)",
-            _write(fig, figure_dir / "phase_plane.png", report_dir))
+def rest_segment(dist: np.ndarray) -> np.ndarray:
+    """Indices k of the turnpike segment: the steps whose distance to M is at most
+    REST_FRACTION of the larger of dist(x_0, M) and dist(x_N, M) (of the largest
+    distance when both ends lie on M); at least the three closest steps."""
+    dist = np.asarray(dist, dtype=float)
+    scale = max(dist[0], dist[-1]) or dist.max()
+    near = np.flatnonzero(dist <= REST_FRACTION * max(scale, 1e-300))
+    if len(near) < min(3, len(dist)):
+        near = np.sort(np.argsort(dist, kind="stable")[:min(3, len(dist))])
+    return near
+
+
+def _window(points: np.ndarray, margin: float = 0.15, equal: bool = False):
+    """Axis limits around the points; ``equal``: the same span on both axes (so that M
+    is drawn with its true slope)."""
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    span = np.maximum(hi - lo, 1e-3 * (1 + np.abs(hi)))
+    if equal:
+        centre, span = (lo + hi) / 2, np.full_like(span, span.max())
+        lo, hi = centre - span / 2, centre + span / 2
+    return lo - margin * span, hi + margin * span
+
+
+def _phase_plane(scheme, f, names, figure_dir, report_dir):
+    last = f.artifacts["results"][-1]
+    X, N, M = last.best.x, last.N, f.artifacts["manifold"]
+    rest = rest_segment(last.dist)
+    k0, k1 = int(rest[0]), int(rest[-1])
+    panels = [(_window(X, 0.05), "whole trajectory"),
+              (_window(np.vstack([X[0], X[-1], X[rest]]), equal=True), "start, end and M"),
+              (_window(X[rest], 0.3, equal=True), f"close-up of the segment near M (k = {k0}..{k1})")]
+    fig, axes = plt.subplots(1, 3, figsize=(13, 4.4), layout="constrained")
+    for ax, ((lo, hi), title) in zip(axes, panels):
+        _manifold_curve(ax, M, lo, hi)
+        segments = np.stack([X[:-1], X[1:]], axis=1)
+        lines = LineCollection(segments, cmap="viridis", norm=plt.Normalize(0, N), linewidths=1.2)
+        lines.set_array(np.arange(N, dtype=float))
+        ax.add_collection(lines)
+        points = ax.scatter(X[:, 0], X[:, 1], c=np.arange(N + 1), cmap="viridis", vmin=0, vmax=N, s=9, zorder=3)
+        ax.plot(*X[0], marker="^", ms=9, color="tab:green", mec="k", ls="none", zorder=4, label="start x_0")
+        ax.plot(*X[-1], marker="s", ms=8, color="tab:red", mec="k", ls="none", zorder=4, label="end x_N")
+        ax.set_xlim(lo[0], hi[0])
+        ax.set_ylim(lo[1], hi[1])
+        ax.set_xlabel(names[0])
+        ax.set_ylabel(names[1])
+        ax.set_title(f"{scheme}, N = {N}: {title}", fontsize=9)
+    axes[1].legend(fontsize=7, loc="best")
+    fig.colorbar(points, ax=axes, label="time step k", shrink=0.9)
+    caption = (f"{scheme}: phase plane at N = {N} with M (as in the paper's Fig. 2), coloured by time step k, start "
+               f"and end marked; the middle panel shows x_0, x_N and M, the right one the {len(rest)} steps "
+               f"(k = {k0}..{k1}) closer to M than {REST_FRACTION:g} times the ends' distance to it: where the "
+               "trajectory reaches M, rests and leaves it for x_N")
+    return caption, _write(fig, figure_dir / f"{scheme}_phase_plane.png", report_dir)
+
+
+def _manifold_curve(ax, M, lo, hi) -> None:
+    """M within the window: the zero level of each of its equations e(x) = 0."""
+    import sympy as sp
+    g1 = np.linspace(lo[0], hi[0], 401)
+    g2 = np.linspace(lo[1], hi[1], 401)
+    G1, G2 = np.meshgrid(g1, g2)
+    for e in M.equations:
+        try:
+            with np.errstate(all="ignore"):
+                Z = np.broadcast_to(np.asarray(sp.lambdify(M.states, e, "numpy")(G1, G2), dtype=float), G1.shape)
+        except Exception:   # an equation numpy cannot evaluate: M is named in the legend only
+            continue
+        if np.nanmin(Z) < 0 < np.nanmax(Z):
+            ax.contour(G1, G2, Z, levels=[0.0], colors="k", linewidths=0.9)
+    ax.plot([], [], "k-", label="M: " + ", ".join(e + " = 0" for e in M.equation_strings()))
 
 
 def _write(fig, path: Path, report_dir: Path) -> str:

@@ -1,30 +1,100 @@
-"""The Markdown report of one case: model, validation, each scheme's derived maps and
-findings with their evidence, and (in one marked section at the end) the run's
-seed, versions and timings. LaTeX is written for GitHub's math renderer."""
+"""The Markdown report of one case, and the index of a folder run.
+
+Section order (tests/test_report_structure.py keeps it): title and the case file's
+docstring; Summary (exit code, one row per property, one column per scheme); Turnpike
+across schemes and horizons (one row per horizon and scheme: cost, sum dist^2, bound C,
+IPOPT status; the comparison figure beneath); Model; Structure validation; one section
+per scheme (derived maps, then each finding with its evidence, formulas, notes and the
+figures that support it); Contradictions (when any); Run (the only section that varies
+between identical runs: seed, versions, the case file's SHA-256, timings).
+
+Results are cited under the paper's own numbering (DESIGN.md, "Numbering"). Long exact
+rationals in prose get their decimal value beside them. LaTeX is written for GitHub's
+math renderer.
+"""
 from __future__ import annotations
 
+import math
 import platform
+import re
+from fractions import Fraction
 
 import sympy as sp
 
-from ..analysis import CaseResult
+from ..analysis import CaseResult, solver_advice
 from ..findings import Finding
 
 STATUS_MARK = {"proved": "proved", "passed": "passed", "failed": "**failed**", "inconclusive": "*inconclusive*",
                "skipped": "skipped", "error": "**error**"}
 
+# The paper's result behind each property, with its name (the paper's one-counter numbering).
+RESULTS = {
+    "invertibility": "Lemmas 3 and 6 (J_- invertible)",
+    "energy_balance": {"midpoint": "energy balance of the implicit midpoint rule (Section 3)",
+                       "ddr": "Definition 5 and Proposition 7 (DDR energy balance)",
+                       None: "discrete energy balance"},
+    "manifold": "the manifold M = {R^(1/2) Q J_-^(-1) x = 0}",
+    "assumption_1": "Assumption 8 (the manifold M)",
+    "strict_dissipativity": {"midpoint": "Definition 2, Proposition 4 (midpoint strict dissipativity)",
+                             "ddr": "Definition 2, Theorem 9 (DDR strictly dissipative w.r.t. M)",
+                             None: "Definition 2 (strict dissipativity)"},
+    "steady_state": "Proposition 11 (steady states)",
+    "turnpike": "Definition 12, Theorem 15 (sum turnpike)",
+}
+
+RUN_HEADING = "## Run (the only section that varies between identical runs)"
+TURNPIKE_HEADING = "## Turnpike across schemes and horizons"
+TURNPIKE_COLUMNS = ("N", "scheme", "optimal cost", "sum dist^2", "bound C (Theorem 15)", "IPOPT status")
+INDEX_COLUMNS = ("case", "exit", "schemes", "findings", "report")
+
+
+def result_name(prop: str, scheme: str | None = None) -> str:
+    entry = RESULTS.get(prop)
+    if isinstance(entry, dict):
+        return entry.get(scheme, entry[None])
+    return entry or prop
+
+
+# ---------------------------------------------------------------- rationals ---------
+
+_RATIONAL = re.compile(r"(?<![\w.\\/{])(-?\d+)/(\d+)(?![\w/.]|\s*\(≈)")
+
+
+def with_decimals(text: str) -> str:
+    """Put the decimal value beside every long exact rational p/q in prose (numerator or
+    denominator of five or more digits): '776161/1000000 (≈ 0.776161)'."""
+    def repl(m):
+        p, q = m.group(1), m.group(2)
+        if max(len(p.lstrip("-")), len(q)) < 5 or int(q) == 0:
+            return m.group(0)
+        return f"{p}/{q} (≈ {float(Fraction(int(p), int(q))):.6g})"
+    return _RATIONAL.sub(repl, text)
+
+
+def _prose(text: str) -> str:
+    """Decimals beside rationals outside $...$ math."""
+    parts = re.split(r"(\$[^$]*\$)", text)
+    return "".join(p if p.startswith("$") else with_decimals(p) for p in parts)
+
+
+# ---------------------------------------------------------------- the report ---------
 
 def render(result: CaseResult, seed: int, timings: bool = True, figures=()) -> str:
+    """The report. ``figures`` is what :func:`phverify.report.figures.draw` returned:
+    a dict {(scheme, property) or "comparison": [(caption, path), ...]} (a plain list of
+    (caption, path) is shown under the turnpike comparison)."""
+    placed = figures if isinstance(figures, dict) else {"comparison": list(figures)}
     case = result.case
     lines = [f"# phverify report: `{result.name}`", ""]
-    doc = (case.path.read_text(encoding="utf-8").split('"""')[1].strip()
-           if case.path.read_text(encoding="utf-8").lstrip().startswith('"""') else "")
+    text = case.path.read_text(encoding="utf-8")
+    doc = text.split('"""')[1].strip() if text.lstrip().startswith('"""') else ""
     if doc:
         lines += [f"> {line}" if line else ">" for line in doc.splitlines()] + [""]
     lines += _summary(result)
+    lines += _turnpike_comparison(result, placed.get("comparison", []))
     lines += _model(result)
     lines += ["## Structure validation", ""]
-    lines += [f"- **{f.name}**: {STATUS_MARK[f.status.value]} — {f.evidence}" for f in result.structure] + [""]
+    lines += [f"- **{f.name}**: {STATUS_MARK[f.status.value]} — {_prose(f.evidence)}" for f in result.structure] + [""]
     for scheme, sr in result.schemes.items():
         lines += [f"## Scheme: {scheme}", ""]
         if sr.unsupported:
@@ -34,11 +104,7 @@ def render(result: CaseResult, seed: int, timings: bool = True, figures=()) -> s
         for label, latex in sr.model.equations:
             lines += ["$$", f"{label} = {latex}" if latex else label, "$$", ""]
         for finding in sr.findings:
-            lines += _finding(finding)
-    if figures:
-        lines += ["## Figures", ""]
-        for caption, path in figures:
-            lines += [f"![{caption}]({path})", "", f"*{caption}*", ""]
+            lines += _finding(result, scheme, finding, placed.get((scheme, finding.name), []))
     if result.contradictions:
         lines += ["## Contradictions with the case's expectations", "",
                   "| scheme | property | expected | found |", "|---|---|---|---|"]
@@ -47,23 +113,68 @@ def render(result: CaseResult, seed: int, timings: bool = True, figures=()) -> s
     return "\n".join(lines) + "\n"
 
 
+def _cell(result: CaseResult, scheme: str, finding: Finding) -> str:
+    e = result.expectation(scheme, finding)
+    text = STATUS_MARK[finding.status.value]
+    return text + (f" ({e.describe()})" if e.describe() else "")
+
+
 def _summary(result: CaseResult) -> list[str]:
     names = []
     for sr in result.schemes.values():
         for f in sr.findings:
             if f.name not in names:
                 names.append(f.name)
-    lines = ["## Summary", "", f"Exit code **{result.exit_code}**; step h = {result.step}.", "",
-             "| property | " + " | ".join(result.schemes) + " |", "|---|" + "---|" * len(result.schemes)]
+    lines = ["## Summary", "", f"Exit code **{result.exit_code}**; step h = {result.step}"
+             + (f" (≈ {float(result.step):.6g})" if not sp.Rational(result.step).is_integer else "") + ".", "",
+             "| property | paper | " + " | ".join(result.schemes) + " |", "|---|---|" + "---|" * len(result.schemes)]
     for name in names:
         cells = []
         for scheme, sr in result.schemes.items():
             found = next((f for f in sr.findings if f.name == name), None)
-            cell = STATUS_MARK[found.status.value] if found else ("n/a" if sr.unsupported else "—")
-            expected = result.case.expected(scheme, name)
-            cells.append(cell + (f" (expected: {expected})" if expected != "holds" else ""))
-        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+            cells.append(_cell(result, scheme, found) if found else ("n/a" if sr.unsupported else "—"))
+        lines.append(f"| {name} | {result_name(name)} | " + " | ".join(cells) + " |")
+    if any(result.expectation(s, f).source == "theory" for s, f in result.findings()):
+        lines += ["", "A failure marked *expected: <result>* is what that result of the paper predicts for the scheme; "
+                  "it does not change the exit code (README, \"Expectations\")."]
     return lines + [""]
+
+
+def _fmt(value, spec=".8g") -> str:
+    if value is None:
+        return "—"
+    try:
+        if isinstance(value, float) and not math.isfinite(value):
+            return str(value)
+        return format(value, spec)
+    except (TypeError, ValueError):
+        return str(value)
+
+
+def _turnpike_comparison(result: CaseResult, figures) -> list[str]:
+    """One row per horizon and scheme, from each scheme's turnpike finding."""
+    found = {s: f for s, f in result.findings() if f.name == "turnpike" and f.details.get("horizons")}
+    if not found:
+        return []
+    lines = [TURNPIKE_HEADING, "", "From each scheme's turnpike finding (Theorem 15 (sum turnpike)); the bound C is "
+             "constructed for DDR only (it needs Theorem 9).", "",
+             "| " + " | ".join(TURNPIKE_COLUMNS) + " |", "|" + "---|" * len(TURNPIKE_COLUMNS)]
+    horizons = sorted({N for f in found.values() for N in f.details["horizons"]})
+    for N in horizons:
+        for scheme, f in found.items():
+            d = f.details
+            if N not in d["horizons"]:
+                continue
+            i = d["horizons"].index(N)
+            solves = d.get("solves") or []
+            status = solves[i].get("status", "—") if i < len(solves) else "—"
+            lines.append(f"| {N} | {scheme} | {_fmt(d['costs'][i])} | {_fmt(d['sum_dist2'][i], '.6g')} | "
+                         f"{_fmt(d.get('bound'), '.6g')} | {status} |")
+    lines.append("")
+    lines += [f"- {scheme}: turnpike {_cell(result, scheme, f)}" for scheme, f in found.items()] + [""]
+    for caption, path in figures:
+        lines += [f"![{caption}]({path})", "", f"*{caption}*", ""]
+    return lines
 
 
 def _model(result: CaseResult) -> list[str]:
@@ -87,12 +198,21 @@ def _model(result: CaseResult) -> list[str]:
     return lines
 
 
-def _finding(f: Finding) -> list[str]:
-    lines = [f"### {f.name}: {STATUS_MARK[f.status.value]}", "", f.evidence, ""]
+def _finding(result: CaseResult, scheme: str, f: Finding, figures) -> list[str]:
+    lines = [f"### {f.name} — {result_name(f.name, scheme)}: {_cell(result, scheme, f)}", "", _prose(f.evidence), ""]
+    if f.expected_by and f.status.value == "failed":
+        e = result.expectation(scheme, f)
+        lines += [f"This failure is predicted by {f.expected_by}" + (
+            "; it is not a contradiction." if e.source == "theory" else
+            f"; the case's own `expect` ({e.expected}) decides whether it is a contradiction."), ""]
+    if f.name == "turnpike":
+        advice = solver_advice(f)
+        if advice:
+            lines += [f"Solver advice: {advice}.", ""]
     for label, latex in f.formulas:
         lines += ["$$", f"{label} = {latex}", "$$", ""]
-    lines += [note for note in f.notes for note in (note, "")]
-    for caption, path in f.figures:
+    lines += [item for note in f.notes for item in (_prose(note), "")]
+    for caption, path in list(f.figures) + list(figures):
         lines += [f"![{caption}]({path})", "", f"*{caption}*", ""]
     return lines
 
@@ -104,11 +224,47 @@ def _run_section(result: CaseResult, seed: int, timings: bool) -> list[str]:
     import scipy
 
     from .. import __version__
-    lines = ["## Run (the only section that varies between identical runs)", "",
-             f"- seed: {seed}"]
+    lines = [RUN_HEADING, "", f"- seed: {seed}",
+             f"- case file: `{result.case.path.name}`, SHA-256 `{result.sha256}`"]
     if timings:
         lines += [f"- phverify {__version__}, Python {platform.python_version()}, sympy {sp.__version__}, "
                   f"numpy {numpy.__version__}, scipy {scipy.__version__}, casadi {casadi.__version__}, "
                   f"hypothesis {hypothesis.__version__}"]
         lines += [f"- {scheme}: {sr.seconds:.2f} s" for scheme, sr in result.schemes.items()]
     return lines + [""]
+
+
+# ---------------------------------------------------------------- the index ---------
+
+def render_index(rows, skipped, report_dir) -> str:
+    """``reports/index.md`` of a folder run: one row per case with its exit code, the
+    status of every finding per scheme and a link to its report."""
+    from .. import __version__
+    lines = ["# phverify reports", "", f"phverify {__version__}; one row per case of the run "
+             f"(exit 0: as expected, 1: contradicts the expectations, 2: not analysed).", "",
+             "| " + " | ".join(INDEX_COLUMNS) + " |", "|" + "---|" * len(INDEX_COLUMNS)]
+    for row in rows:
+        name = row["name"]
+        result = row.get("result")
+        if result is None:
+            error = row.get("error", "").replace("|", "\\|")
+            lines.append(f"| `{name}` | {row['exit_code']} | — | not analysed: {error} | — |")
+            continue
+        schemes, findings = [], []
+        for scheme, sr in result.schemes.items():
+            if sr.unsupported:
+                schemes.append(f"{scheme} (n/a)")
+                continue
+            schemes.append(scheme)
+            counts = {}
+            for f in sr.findings:
+                e = result.expectation(scheme, f)
+                key = f.status.value + (" as expected" if e.expected != "holds" and f.status.value == e.expected
+                                        else "")
+                counts[key] = counts.get(key, 0) + 1
+            findings.append(f"{scheme}: " + ", ".join(f"{v} {k}" for k, v in counts.items()))
+        lines.append(f"| `{name}` | {result.exit_code} | {', '.join(schemes)} | {'; '.join(findings)} | "
+                     f"[{name}.md]({name}.md) |")
+    if skipped:
+        lines += ["", "Skipped (no `system`, so not a case): " + ", ".join(f"`{p.name}`" for p in skipped) + "."]
+    return "\n".join(lines) + "\n"
