@@ -22,7 +22,7 @@ system = phverify.PHSystem(
     name="paper Example 1 (reconstruction): two masses, spring, damper",
 )
 
-problem = phverify.TransitionProblem(x0=(1, 1, 1), xN=(-1.2, -0.7, -1), u_max=50, horizons=(10, 20, 40, 80))
+problem = phverify.TransitionProblem(x0=(1, 1, 1), xN=(-1.2, -0.7, -1), u_max=50, horizons=(10, 20, 40, 80, 160))
 
 step = 1
 

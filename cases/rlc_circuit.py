@@ -20,7 +20,7 @@ system = phverify.PHSystem(
     name="series RLC circuit",
 )
 
-problem = phverify.TransitionProblem(x0=(1, 0.5), xN=(-0.5, 1), u_max=10, horizons=(10, 20, 40))
+problem = phverify.TransitionProblem(x0=(1, 0.5), xN=(-0.5, 1), u_max=10, horizons=(10, 20, 40, 80, 160))
 
 step = 0.5
 

@@ -9,13 +9,16 @@ several initial guesses; every :class:`OCPSolution` carries the solver's verdict
 """
 from __future__ import annotations
 
+import signal
+import threading
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 
-from .errors import DeclarationError
+from .errors import DeclarationError, SolverError
 from .model import TransitionProblem
 from .numeric import CompiledModel
 
@@ -46,6 +49,29 @@ class OCPSolution:
                 "start": self.start}   # wall time is reported in the run section, not here (reproducibility)
 
 
+@contextmanager
+def interruptible():
+    """Ctrl-C during an IPOPT solve: CasADi catches the KeyboardInterrupt and returns
+    'NonIpopt_Exception_Thrown' as if the solve had merely failed. Record the signal and
+    raise KeyboardInterrupt after the solve returns, so the run stops (exit 130)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    interrupted = []
+
+    def handler(signum, frame):
+        interrupted.append(signum)
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGINT, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if interrupted:
+        raise KeyboardInterrupt
+
+
 class TransitionOCP:
     """DT-OCP for one compiled model, one problem and one horizon N."""
 
@@ -61,11 +87,13 @@ class TransitionOCP:
         defects = X[:, 1:] - step(X[:, :-1], U)
         cost = ca.sum2(stage(X[:, :-1], U))
         w = ca.vertcat(ca.vec(X), ca.vec(U))
+        self.symbols = (X, U, w, cost, ca.vec(defects))   # kept for second-stage problems on the same data
         options = dict(IPOPT_OPTIONS, expand=compiled.model.linear is None)
         if compiled.model.linear is not None:   # a QP: constant Hessian and Jacobians
             options.update(LINEAR_QP_OPTIONS)
         if timeout:
             options["ipopt.max_wall_time"] = float(timeout)
+        self.options = options
         self.solver = ca.nlpsol("dtocp", "ipopt", {"x": w, "f": cost, "g": ca.vec(defects)}, options)
         start = np.asarray(problem.x0 if x0 is None else x0, dtype=float)
         end = np.asarray(problem.xN if xN is None else xN, dtype=float)
@@ -82,17 +110,18 @@ class TransitionOCP:
 
     def cold_start(self) -> tuple[np.ndarray, np.ndarray]:
         """States on the straight line from x0 to xN, zero input."""
-        s = np.linspace(0, 1, self.N + 1)[:, None]
-        return (1 - s) * self.x0 + s * self.xN, np.zeros((self.N, self.m))
+        from .starts import straight_line
+        return straight_line(self.N, self.x0, self.xN, self.m)
 
-    def solve(self, guess: tuple[np.ndarray, np.ndarray] | None = None, start: str = "cold") -> OCPSolution:
+    def solve(self, guess: tuple[np.ndarray, np.ndarray] | None = None, start: str = "straight-line") -> OCPSolution:
         X0, U0 = guess if guess is not None else self.cold_start()
         X0 = X0.copy()
         X0[0], X0[-1] = self.x0, self.xN
         w0 = np.concatenate([X0.T.ravel(order="F"), np.clip(U0.T.ravel(order="F"), self.lbw[-self.m * self.N:],
                                                                     self.ubw[-self.m * self.N:])])
         t = time.perf_counter()
-        sol = self.solver(x0=w0, lbx=self.lbw, ubx=self.ubw, lbg=np.zeros(self.ng), ubg=np.zeros(self.ng))
+        with interruptible():
+            sol = self.solver(x0=w0, lbx=self.lbw, ubx=self.ubw, lbg=np.zeros(self.ng), ubg=np.zeros(self.ng))
         seconds = time.perf_counter() - t
         stats = self.solver.stats()
         w = np.array(sol["x"]).ravel()
@@ -102,6 +131,42 @@ class TransitionOCP:
         violation = float(np.max(np.abs(np.array(sol["g"])))) if self.ng else 0.0
         return OCPSolution(x, u, float(sol["f"]), stats["return_status"], bool(stats["success"]),
                            int(stats.get("iter_count", -1)), violation, seconds, start)
+
+
+SECOND_STAGE_EPSILON = 1e-7     # relative: the eps-optimal set {cost <= J* + eps (1 + |J*|)}
+
+
+def sum_dist2_extremes(compiled: CompiledModel, problem: TransitionProblem, best: OCPSolution, manifold,
+                       timeout: float | None = None) -> tuple[float, float]:
+    """(min, max) of sum_{k<N} dist^2(x_k, M) over the eps-optimal set of a linear DT-OCP
+    (M a subspace). The min is a convex problem; the max is not, so it is the best of
+    IPOPT's local maxima from the optimum itself and from two perturbed starts — a lower
+    bound of the true max, which the caller states."""
+    N = best.horizon
+    ocp = TransitionOCP(compiled, problem, N, timeout)
+    X, U, w, cost, defects = ocp.symbols
+    P = ca.DM(manifold._normal_orthonormal)
+    s = ca.sumsqr(ca.mtimes(P.T, X[:, :-1]))
+    g = ca.vertcat(defects, cost)
+    J = best.cost + SECOND_STAGE_EPSILON * (1 + abs(best.cost))
+    lbg = np.concatenate([np.zeros(ocp.ng), [-np.inf]])
+    ubg = np.concatenate([np.zeros(ocp.ng), [J]])
+    opts = {k: v for k, v in ocp.options.items() if k not in LINEAR_QP_OPTIONS}   # g holds the quadratic cost
+    w0 = np.concatenate([best.x.ravel(), best.u.ravel()])
+    values = {}
+    for sense in (1, -1):
+        solver = ca.nlpsol("second_stage", "ipopt", {"x": w, "f": sense * s, "g": g}, opts)
+        found = []
+        rng = np.random.default_rng(0)
+        guesses = [w0] if sense > 0 else [w0, w0 + 1e-3 * rng.standard_normal(w0.size),
+                                          w0 + 1e-2 * rng.standard_normal(w0.size)]
+        for guess in guesses:
+            with interruptible():
+                sol = solver(x0=guess, lbx=ocp.lbw, ubx=ocp.ubw, lbg=lbg, ubg=ubg)
+            if solver.stats()["success"]:
+                found.append(sense * float(sol["f"]))
+        values[sense] = (min(found) if sense > 0 else max(found)) if found else float("nan")
+    return values[1], values[-1]
 
 
 class UnreachableError(DeclarationError):
@@ -139,39 +204,121 @@ def check_reachable(model, problem: TransitionProblem, N: int) -> None:
                                "raise u_max, lengthen the horizons or choose a reachable x_N")
 
 
-def solve_ocp(model, problem: TransitionProblem, horizon: int, guess=None, timeout: float | None = None) -> OCPSolution:
-    """Solve the DT-OCP of ``model`` (a DiscreteModel) for one horizon from a cold start or ``guess``."""
+class OCPFailure(SolverError):
+    """No start of the DT-OCP ended with IPOPT's success; ``solution`` is the least infeasible attempt."""
+
+    def __init__(self, problem: str, fix: str, solution: OCPSolution):
+        super().__init__(problem, fix)
+        self.solution = solution
+
+
+SOLVER_ADVICE = {
+    "Infeasible_Problem_Detected": "the target may be unreachable under the bounds: raise u_max or x_max, "
+                                   "lengthen the horizon, or move x_N",
+    "Maximum_Wall_Time_Exceeded": "raise --timeout",
+    "Maximum_Iterations_Exceeded": "the solve needs more iterations: try other horizons or scale the problem",
+}
+
+
+def advice(status: str) -> str:
+    return SOLVER_ADVICE.get(status, "try other horizons, bounds or --timeout")
+
+
+@dataclass
+class MultiStart:
+    """The best of K starts of one DT-OCP, with how the starts agreed and how far the best
+    is from the energy lower bound (so a nonlinear optimum is never silently 'the optimum')."""
+
+    best: OCPSolution
+    attempts: list
+    lower_bound: float
+    convex: bool                 # a linear model's QP: the optimum is global
+
+    COST_AGREEMENT = 1e-7        # relative: starts within this of the best 'reached the best'
+
+    @property
+    def converged(self) -> list:
+        return [a for a in self.attempts if a.success]
+
+    @property
+    def reached_best(self) -> int:
+        tol = self.COST_AGREEMENT * (1 + abs(self.best.cost))
+        return sum(1 for a in self.converged if a.cost <= self.best.cost + tol)
+
+    @property
+    def gap(self) -> float:
+        return self.best.cost - self.lower_bound
+
+    @property
+    def spread(self) -> float:
+        costs = [a.cost for a in self.converged]
+        return max(costs) - min(costs) if costs else float("nan")
+
+    def starts_summary(self) -> dict:
+        return {"tried": len(self.attempts), "converged": len(self.converged), "reached_best": self.reached_best,
+                "spread": self.spread, "best_start": self.best.start, "global": self.convex}
+
+    def describe(self) -> str:
+        if self.convex:
+            return "global optimum of a convex QP"
+        return (f"best of {len(self.attempts)} starts ({len(self.converged)} converged, {self.reached_best} reached "
+                f"the best cost), gap {self.gap:.3g} to the energy lower bound")
+
+
+def best_of(ocp: TransitionOCP, guesses: list, lower_bound: float) -> MultiStart:
+    """Solve from every (name, guess) and keep the lowest cost among IPOPT successes (the
+    least infeasible attempt when none succeeded)."""
+    attempts = [ocp.solve(g, name) for name, g in guesses]
+    good = [s for s in attempts if s.success]
+    best = min(good, key=lambda s: s.cost) if good else min(attempts, key=lambda s: s.constraint_violation)
+    return MultiStart(best, attempts, lower_bound, ocp.compiled.model.linear is not None)
+
+
+def energy_lower_bound(compiled: CompiledModel, x0, xN) -> float:
+    """J* >= H(x_N) - H(x_0) + min_u d(x_0, u): the energy balance sums to
+    cost = H(x_N) - H(x_0) + sum_k d(x_k, u_k) with d >= 0, and x_0 is fixed. For DDR
+    d does not depend on u (d(x_0) = h||F(x_0)||^2); for a quadratic d(x, u) = z^T W z the
+    minimum over u is a Schur complement; otherwise only d >= 0 is used."""
+    model = compiled.model
+    x0 = np.asarray(x0, dtype=float)
+    dH = float(compiled.H(np.asarray(xN, dtype=float))) - float(compiled.H(x0))
+    if not model.dissipation_depends_on_input:
+        return dH + float(compiled.dissipation(x0, np.zeros(model.m)))
+    if model.linear is not None:
+        W = np.array(model.linear.W, dtype=float)
+        n = model.n
+        Wxx, Wxu, Wuu = W[:n, :n], (W[:n, n:] + W[n:, :n].T) / 2, W[n:, n:]
+        u, *_ = np.linalg.lstsq(Wuu, -Wxu.T @ x0, rcond=None)
+        z = np.concatenate([x0, u])
+        return dH + max(0.0, float(z @ W @ z))
+    return dH
+
+
+def solve_ocp(model, problem: TransitionProblem, horizon: int, guess=None, timeout: float | None = None,
+              check: bool = True) -> OCPSolution:
+    """Solve the DT-OCP of ``model`` (a DiscreteModel) for one horizon.
+
+    Without ``guess``: the straight-line and zero starts (and, for a nonlinear model, the
+    manifold starts), keeping the lowest cost; the returned solution's ``start`` names the
+    winner. Raises :class:`OCPFailure` when no start succeeded, unless ``check=False``.
+    """
+    from .manifold import derive_manifold
+    from . import starts
     compiled = model if isinstance(model, CompiledModel) else CompiledModel(model)
-    return TransitionOCP(compiled, problem, horizon, timeout).solve(guess)
-
-
-def steady_input(compiled: CompiledModel, x: np.ndarray) -> np.ndarray:
-    """The input u minimising ||f(x, u) - x|| (f is affine in u for both schemes)."""
+    ocp = TransitionOCP(compiled, problem, horizon, timeout)
     m = compiled.model.m
-    f0 = np.array(compiled.step(x, np.zeros(m))).ravel()
-    cols = [np.array(compiled.step(x, e)).ravel() - f0 for e in np.eye(m)]
-    u, *_ = np.linalg.lstsq(np.column_stack(cols), x - f0, rcond=None)
-    return u
+    if guess is not None:
+        guesses = [("given", guess)]
+    else:
+        guesses = [("straight-line", starts.straight_line(horizon, ocp.x0, ocp.xN, m)),
+                   ("zero", starts.zero(horizon, ocp.x0, ocp.xN, m))]
+        if compiled.model.linear is None and compiled.model.manifold_map is not None:
+            project = derive_manifold(compiled.model).project
+            guesses += [("rest-on-M", starts.rest_on_manifold(compiled, horizon, ocp.x0, ocp.xN, project)),
+                        ("manifold-bridge", starts.manifold_bridge(horizon, ocp.x0, ocp.xN, m, project))]
+    result = best_of(ocp, guesses, energy_lower_bound(compiled, ocp.x0, ocp.xN))
+    if check and not result.best.success:
+        raise OCPFailure(f"IPOPT did not solve the DT-OCP with N = {horizon} ({result.best.status})",
+                         advice(result.best.status), result.best)
+    return result.best
 
-
-def extend_through_turnpike(compiled: CompiledModel, previous: OCPSolution, N: int, distance) -> tuple:
-    """Turnpike-aware continuation: hold the previous solution at its point nearest M
-    for the N - N_prev extra steps (a longer horizon may rest at a steady state)."""
-    extra = N - previous.horizon
-    k = int(np.argmin(distance(previous.x[1:-1]))) + 1 if previous.horizon > 1 else 0
-    x_rest = previous.x[k]
-    u_rest = steady_input(compiled, x_rest)
-    X = np.vstack([previous.x[:k + 1], np.repeat(x_rest[None], extra, axis=0), previous.x[k + 1:]])
-    U = np.vstack([previous.u[:k], np.repeat(u_rest[None], extra, axis=0), previous.u[k:]])
-    return X, U
-
-
-def manifold_bridge(ocp: TransitionOCP, project) -> tuple:
-    """Go straight to the point of M nearest x0 in a quarter of the horizon, rest, then go to xN."""
-    N = ocp.N
-    rest = project(ocp.x0[None])[0]
-    knots = [0, N / 4, 3 * N / 4, N]
-    points = np.array([ocp.x0, rest, rest, ocp.xN])
-    k = np.arange(N + 1)
-    X = np.column_stack([np.interp(k, knots, points[:, i]) for i in range(ocp.n)])
-    return X, np.zeros((N, ocp.m))

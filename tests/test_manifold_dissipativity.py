@@ -205,8 +205,15 @@ def test_example_2_manifold_and_dissipativity():
     x1, x2 = case.system.states
     assert same_linear_equations(found["manifold"].details["equations"], [2 * x1 + x2], case.system.states)
     sd = found["strict_dissipativity"]
-    assert sd.status is Status.PASSED                       # sampled c on a region: never "proved"
+    assert sd.status is Status.PROVED                       # proved on V: c certified by interval arithmetic
+    assert "certified on V" in sd.evidence
     assert sd.details["c"] > 0
+    # the certified c on V = [-1, 1]^2 against the closed form: ||F|| / dist = 2 sqrt(5) (4r + 1) / (16 r^2 + 8r + 7)
+    # with r = ||x||^2, decreasing in r for r >= 0 (derivative numerator -64 r^2 - 32 r + 20 < 0 for r > 0.4), so
+    # the minimum over the square sits at its corners, r = 2 (and 0 <= r <= 0.4 gives larger values)
+    exact = 2 * np.sqrt(5) * (4 * 2 + 1) / (16 * 4 + 8 * 2 + 7)
+    certified = found["assumption_1"].details["c_certified"]
+    assert 0.9 * exact <= certified <= exact
     # independent: c dist <= ||F|| at random points of the region V = [-1, 1]^2 the
     # constant was estimated on, with F(x) = G Q J_-(x)^{-1} x
     assert found["assumption_1"].details["region"] == {"lower": [-1.0, -1.0], "upper": [1.0, 1.0]}

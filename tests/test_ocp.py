@@ -140,6 +140,7 @@ def test_turnpike_bound_not_applied_below_construction_length():
     model = phverify.discretize(case.system, scheme="ddr", step=case.step)
     ctx = SchemeContext(model, problem, Box.around([problem.x0, problem.xN], 3), 0)
     ctx.findings["manifold"] = manifold.check(ctx)
+    ctx.findings["assumption_1"] = assumption_1.check(ctx)
     tp = turnpike.check(ctx)
     construction = tp.details["construction"]
     assert construction is not None

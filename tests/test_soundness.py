@@ -116,6 +116,9 @@ def test_turnpike_fails_for_a_rotated_manifold(example_1):
     problem = phverify.TransitionProblem(x0=example_1.problem.x0, xN=example_1.problem.xN, u_max=50,
                                          horizons=(10, 20, 40))
     ctx = context(model, problem)
+    run(ctx, manifold, assumption_1)
     finding = turnpike.check(ctx)
     assert finding.status is Status.FAILED
-    assert "exceeds the bound" in finding.evidence or "grow" in finding.evidence
+    assert "exceeds C" in finding.evidence
+    ce = finding.details["counterexample"]
+    assert ce["sum_dist2"] > ce["C"] and ce["N"] in problem.horizons

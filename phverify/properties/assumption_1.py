@@ -4,8 +4,11 @@
 3) the estimate c dist(x, M) <= ||F(x)|| on a region V (Lemma 5 of Karsai et al.).
 
 For linear F the estimate holds on all of R^n with c the smallest non-zero singular
-value of F's matrix; for nonlinear F, c is estimated from below on V by vectorised
-sampling plus local minimisation (numerical evidence).
+value of F's matrix, certified in exact arithmetic. For nonlinear F over a subspace M,
+F = A(x) N x and c is certified on V by interval branch-and-bound
+(:mod:`phverify.certify`); the sampled minimum of ||F(x)|| / dist(x, M) (samples plus
+local minimisation) is kept beside it as a cross-check. A ``failed`` finding always
+names a witness point; what cannot be decided either way is ``inconclusive``.
 """
 from __future__ import annotations
 
@@ -16,7 +19,9 @@ import scipy.optimize as so
 import sympy as sp
 
 from ..exact import charpoly_psd, mul_qq, qq
+from ..certify import certified_constant
 from ..findings import Finding, Status
+from ..positivity import positive
 from ..manifold import exact_gram
 from ..numeric import batch
 from ..region import Box
@@ -32,12 +37,21 @@ NON_SMOOTH = (sp.Abs, sp.sign, sp.Piecewise, sp.Min, sp.Max, sp.floor, sp.ceilin
 
 @dataclass(frozen=True)
 class ManifoldConstant:
-    """c with c dist(x, M) <= ||F(x)|| on ``region`` (all of R^n when ``exact``)."""
+    """c with c dist(x, M) <= ||F(x)|| on ``region`` (all of R^n when ``exact``).
+
+    ``c`` is the constant the checks use: the certified bound when there is one, else the
+    sampled estimate ``sampled`` (numerical evidence, an upper estimate of the true minimum)."""
 
     c: float
     exact: bool
     region: Box | None
     method: str
+    certified: float | None = None   # rigorous lower bound on ``region`` (None: not available)
+    sampled: float | None = None
+
+    @property
+    def rigorous(self) -> bool:
+        return self.exact or self.certified is not None
 
 
 def manifold_constant(ctx: SchemeContext, region: Box | None = None) -> ManifoldConstant:
@@ -66,8 +80,14 @@ def _manifold_constant(ctx: SchemeContext, region: Box | None) -> ManifoldConsta
         res = so.minimize(lambda x: ratio(x[None])[0], X[i], bounds=bounds, method="L-BFGS-B")
         if res.success or np.isfinite(res.fun):
             best = min(best, float(res.fun))
-    return ManifoldConstant(best, False, region, f"min of ||F(x)||/dist(x, M) over {len(X)} samples of "
-                            f"{region.describe()} refined by 5 L-BFGS-B local minimisations")
+    sampled = (f"min of ||F(x)||/dist(x, M) over {len(X)} samples of {region.describe()} refined by 5 L-BFGS-B "
+               "local minimisations")
+    certificate = certified_constant(model.manifold_map, M.normal, model.states, region) if M.is_subspace else None
+    if certificate is None or certificate.c <= 0:
+        return ManifoldConstant(best, False, region, sampled, None, best)
+    return ManifoldConstant(certificate.c, False, region,
+                            f"certified c = {certificate.c:.6g} on {region.describe()}: {certificate.method}; "
+                            f"sampled cross-check c = {best:.6g} ({sampled})", certificate.c, best)
 
 
 def _linear_constant(model, M) -> ManifoldConstant:
@@ -104,29 +124,46 @@ def _ratio_function(ctx: SchemeContext):
     return ratio
 
 
-def is_c2(model) -> tuple[bool, str]:
-    """F is C^2 on R^n if it has no non-smooth functions, its radicands are positive and
-    its denominators never vanish (all shown by sympy)."""
+@dataclass(frozen=True)
+class Smoothness:
+    """Whether F is C^2: ``verdict`` is "everywhere", "on V", "refuted" (with a witness) or "unknown"."""
+
+    verdict: str
+    reason: str
+    witness: dict | None = None
+
+
+def is_c2(model, region: Box, seed: int = 0) -> Smoothness:
+    """F is C^2 where it has no non-smooth functions, its radicands are positive and its
+    denominators do not vanish (:mod:`phverify.positivity`: sympy, sums of squares, intervals)."""
     if model.linear is not None:
-        return True, "F is linear"
+        return Smoothness("everywhere", "F is linear")
     F = model.manifold_map
     if any(F.has(f) for f in NON_SMOOTH):
-        return False, "F contains a non-smooth function (Abs, sign, Piecewise, Min/Max, ...)"
-    for p in F.atoms(sp.Pow):
-        if not p.exp.is_integer and not sp.expand(p.base).is_positive:
-            return False, f"the radicand {p.base} of F is not shown positive"
-    for entry in F:
-        _, den = sp.fraction(sp.factor(sp.together(entry)))
-        if not (den.is_number or sp.expand(den).is_positive or sp.factor(den).is_positive):
-            return False, f"the denominator {den} of F is not shown non-zero"
-    return True, "F is a composition of polynomials, positive radicands and denominators shown positive (C^infinity)"
+        return Smoothness("unknown", "F contains a function that may be non-smooth (Abs, sign, Piecewise, Min/Max, ...)")
+    checks = [(p.base, False, "radicand") for p in F.atoms(sp.Pow) if not p.exp.is_integer]
+    checks += [(den, True, "denominator") for entry in F
+               for den in [sp.fraction(sp.factor(sp.together(entry)))[1]] if not den.is_number]
+    on_region = False
+    for expr, nonzero, what in checks:
+        found = positive(expr, model.states, region, seed, nonzero_only=nonzero)
+        if found.verdict == "refuted":
+            return Smoothness("refuted", f"the {what} {expr} of F: {found.reason}", found.witness)
+        if not found.shown:
+            return Smoothness("unknown", f"the {what} {expr} of F: {found.reason}")
+        on_region |= found.verdict == "on V"
+    where = f"on V = {region.describe()}" if on_region else "on R^n"
+    return Smoothness("on V" if on_region else "everywhere",
+                      f"F is C^infinity {where}: polynomials and rational functions whose radicands are positive "
+                      "and denominators non-zero (shown by sympy, exact sums of squares or interval arithmetic)")
 
 
 def check(ctx: SchemeContext) -> Finding:
     model = ctx.model
     manifold_of(ctx)   # raises UnsupportedError when F is not available
     manifold = ctx.findings.get("manifold")
-    c2, c2_reason = is_c2(model)
+    smooth = is_c2(model, ctx.region, ctx.seed)
+    c2, c2_reason = smooth.verdict in ("everywhere", "on V"), smooth.reason
     nonempty = True   # F(0) = R(0)^{1/2} Q J_-(0)^{-1} 0 = 0, so 0 is in M
     s = manifold.details.get("kernel_dim") if manifold else None
     ranks = manifold.details.get("rank_range") if manifold else None
@@ -135,24 +172,35 @@ def check(ctx: SchemeContext) -> Finding:
     n = model.n
     details = {"C2": c2, "C2_reason": c2_reason, "nonempty": nonempty, "s": s, "n": n,
                "c": estimate.c, "c_exact": estimate.exact, "c_method": estimate.method,
+               "c_certified": estimate.c if estimate.exact else estimate.certified, "c_sampled": estimate.sampled,
                "region": estimate.region.to_json() if estimate.region else "R^n"}
-    problems = []
-    if not c2:
+    problems, witnesses, undecided = [], [], []
+    if smooth.verdict == "refuted":
         problems.append(c2_reason)
+        witnesses.append(smooth.witness)
+    elif not c2:
+        undecided.append(c2_reason)
     if s is not None and not 0 < s < n:
         problems.append(f"s = dim ker DF = {s} violates 0 < s < n = {n}"
                         + (" (R > 0 on the image: M = {0})" if s == 0 else " (F = 0: M = R^n)"))
     if not constant_s:
-        problems.append(f"dim ker DF is not constant near M (ranks {manifold.details['rank_range']})")
+        undecided.append(f"dim ker DF is not constant near M (numerical ranks {manifold.details['rank_range']})")
     if estimate.c <= 0 and s != n:
-        problems.append("no c > 0 found for the estimate c dist(x, M) <= ||F(x)||")
+        (problems if estimate.exact else undecided).append(
+            "no c > 0 exists for the estimate c dist(x, M) <= ||F(x)|| (exact)" if estimate.exact else
+            "no c > 0 found for the estimate c dist(x, M) <= ||F(x)||")
     notes = _paper_comparison(ctx, s)
+    details["witnesses"] = witnesses
     if problems:
         return Finding(NAME, Status.FAILED, "; ".join(problems), details, notes=notes)
-    exact = estimate.exact and model.linear is not None
+    if undecided:
+        return Finding(NAME, Status.INCONCLUSIVE, "; ".join(undecided), details, notes=notes)
+    rank_proved = manifold is not None and manifold.status is Status.PROVED
+    proved = rank_proved and estimate.rigorous and smooth.verdict in ("everywhere", "on V")
+    where = "" if estimate.exact and smooth.verdict == "everywhere" else f" on V = {ctx.region.describe()}"
     evidence = (f"(1) {c2_reason}; (2) 0 in M, s = {s} with 0 < s < n = {n}; (3) c = {estimate.c:.6g} "
-                f"({estimate.method})")
-    return Finding(NAME, Status.PROVED if exact else Status.PASSED, evidence, details,
+                f"({estimate.method})" + (f"; proved{where}" if proved else ""))
+    return Finding(NAME, Status.PROVED if proved else Status.PASSED, evidence, details,
                    [("c", f"{estimate.c:.6g}")], notes)
 
 

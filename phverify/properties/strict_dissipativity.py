@@ -101,13 +101,30 @@ def hypothesis_search(ctx: SchemeContext, c: float, ub: float, examples: int) ->
 
 
 def check(ctx: SchemeContext) -> Finding:
-    if ctx.model.scheme == "midpoint":
+    """Theorem 9 when the model's dissipation does not depend on u (DDR); Proposition 4's
+    decision when it does and the model is linear (midpoint); else sampled evidence only."""
+    if not ctx.model.dissipation_depends_on_input:
+        return _ddr(ctx)
+    if ctx.model.linear is not None:
         return _midpoint(ctx)
-    return _ddr(ctx)
+    return _sampled_only(ctx)
+
+
+def _sampled_only(ctx: SchemeContext) -> Finding:
+    estimate = manifold_constant(ctx)
+    search = sampled_search(ctx, estimate.c)
+    if search["counterexample"]:
+        ce = search["counterexample"]
+        return Finding(NAME, Status.FAILED, f"the dissipation inequality fails at x = {ce['x0']}, u = {ce['u']}",
+                       _details(estimate, search, ce))
+    return Finding(NAME, Status.PASSED, f"no violation on {search['samples']} samples and "
+                   f"{search['hypothesis_examples']} Hypothesis examples (no theorem of the paper covers a "
+                   "u-dependent dissipation of a nonlinear model)", _details(estimate, search))
 
 
 def _details(estimate, search, counterexample=None) -> dict:
-    return {"c": estimate.c, "alpha": "h c^2 s^2", "storage": "H", "c_method": estimate.method,
+    return {"c": estimate.c, "c_certified": estimate.c if estimate.exact else estimate.certified,
+            "alpha": "h c^2 s^2", "storage": "H", "c_method": estimate.method,
             "sampled": search, "counterexample": counterexample}
 
 
@@ -119,16 +136,18 @@ def _ddr(ctx: SchemeContext) -> Finding:
         return Finding(NAME, Status.FAILED, f"the dissipation inequality fails at x = {ce['x0']}, u = {ce['u']}",
                        _details(estimate, search, ce))
     energy = ctx.findings.get("energy_balance")
-    exact = estimate.exact and energy is not None and energy.status is Status.PROVED
+    exact = estimate.rigorous and energy is not None and energy.status is Status.PROVED
     notes = _assumption_notes(ctx, estimate)
     where = f"{search['samples']} fresh samples (independent of those that estimated c) of V x " \
             f"[-{search['input_bound']:g}, {search['input_bound']:g}]^m and {search['hypothesis_examples']} " \
             f"Hypothesis examples (worst relative slack {search['worst_slack']:.3g})"
     formulas = [("\\alpha(s)", f"h c^2 s^2,\\ c = {estimate.c:.6g}")]
     if exact:
+        region = "the exact c = {:.6g} of the linear F on R^n".format(estimate.c) if estimate.exact else \
+            f"c = {estimate.c:.6g} certified on V = {ctx.region.describe()} (interval arithmetic), so on V x R^m"
         return Finding(NAME, Status.PROVED,
-                       "Theorem 9: the proved energy balance gives slack h(||F(x)||^2 - c^2 dist^2) >= 0 with the exact "
-                       f"c = {estimate.c:.6g} of the linear F on R^n; confirmed on {where}",
+                       "Theorem 9 (DDR strictly dissipative w.r.t. M): the proved energy balance gives slack "
+                       f"h(||F(x)||^2 - c^2 dist^2) >= 0 with {region}; confirmed on {where}",
                        _details(estimate, search), formulas, notes)
     return Finding(NAME, Status.PASSED, f"inequality holds with c = {estimate.c:.6g} on {where}",
                    _details(estimate, search), formulas, notes)

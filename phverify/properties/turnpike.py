@@ -1,75 +1,165 @@
 """Energy-optimal transitions over growing horizons and the sum turnpike property
-(paper, Definition 12 and Theorem 15):
+(paper, Definition 12 and Theorem 15 (sum turnpike)):
 
     sum_{k<N} dist^2(x*_k, M) <= C = (C_1 - (H(x_N) - H(x_0))) / (h c^2)   for all N,
 
-where C_1 is the cost of the control of eq. ``control_construction``: reach a
-zero-cost steady state x_bar in M_opt from x0 in k_1 steps, rest there at zero cost,
-and reach xN from x_bar in k_2 steps (which also proves C(M_opt, x_N) != {}).
+where C_1 is the cost of the control of eq. ``control_construction``: reach the
+zero-cost steady state x_bar = 0 of M_opt from x0 in k_1 steps, rest there, and reach
+xN in k_2 steps (which also proves C(M_opt, x_N) != {}).
 
-Along every optimal solution the energy-balance sum (eq. energy-balance-sum) and the
-dissipation inequality are checked. Growth criterion (a numerical trend, stated as
-such): with S(N) the sums, the per-step increase r_i = (S(N_i) - S(N_{i-1})) /
-(N_i - N_{i-1}) must decay; the sums are called unbounded when the last rate is
-positive (beyond 1e-9 (1 + S)) and at least RATE_DECAY times the previous one
-(S ~ a + b N gives r_i -> b > 0; a bounded S gives r_i -> 0). Verdict: ``passed``
-when all solves converged, every sum with N >= k1 + k2 is <= C, and the rates decay;
-``failed`` when they do not decay or a sum exceeds C; ``inconclusive`` when a solve
-fails or fewer than three horizons were given. The rule detects linear growth; slower
-(e.g. logarithmic) growth cannot be told from slow convergence on a few horizons, so
-give horizons that span at least a factor of 16.
+Each horizon is solved from a portfolio of starts (:mod:`phverify.starts`; one start
+for a linear model, whose QP is convex); the best is reported with the energy lower
+bound and its gap. The rule that decides (written into the finding as ``rule``):
+
+* ``theorem-15-bound`` — the dissipation does not depend on u (Theorem 9), Assumption 8
+  holds and C is finite: ``failed`` when a sum with N >= k1 + k2 exceeds C (beyond an
+  absolute tolerance scaled to the problem), with that N as the counterexample;
+  ``passed`` when every such sum is <= C and the trend is not growth.
+* ``growth-fit`` — no bound applies (the midpoint rule, or C unavailable): S(N) = a + bN
+  is fitted over the horizons N >= N_max / 8; the sums grow when b N_max is at least half
+  of S(N_max), stay bounded when it is at most a tenth (or below the tolerance), and the
+  verdict is ``inconclusive`` in between or unless the horizons span at least 16x.
+  Growth is ``failed`` only for a linear model (global optima); along best-of-K nonlinear
+  optima it is ``inconclusive``.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
+from .. import starts
 from ..findings import Finding, Status
 from ..numeric import batch
-from ..ocp import OCPSolution, TransitionOCP, check_reachable, extend_through_turnpike, manifold_bridge
+from ..ocp import MultiStart, TransitionOCP, advice, best_of, check_reachable, energy_lower_bound
 from ..region import Box
-from .assumption_1 import manifold_constant
+from .assumption_1 import ManifoldConstant, manifold_constant
 from .base import SchemeContext, manifold_of
 
 NAME = "turnpike"
 GROUP = "turnpike"
-RATE_DECAY = 0.75         # r_last >= RATE_DECAY r_prev (and > 0): the sums grow without bound
-COST_TOLERANCE = 1e-6     # relative, for monotonicity and cost >= Delta H
-BALANCE_TOLERANCE = 1e-6  # relative, for the energy-balance sum along solutions
+BALANCE_TOLERANCE = 1e-6      # relative, for the energy-balance sum along solutions
+COST_TOLERANCE = 1e-7         # relative cost accuracy of IPOPT's optima (tol 1e-10), for the sum tolerance
+MIN_SPAN = 16                 # N_max / N_min needed for a verdict from the growth fit
+FIT_WINDOW = 8                # the fit uses the horizons N >= N_max / FIT_WINDOW
+GROWING_SHARE, BOUNDED_SHARE = 0.5, 0.1
 
 
 @dataclass
 class HorizonResult:
     N: int
-    best: OCPSolution
-    attempts: list = field(default_factory=list)
+    solve: MultiStart
     sum_dist2: float = float("nan")
-    dist: np.ndarray | None = None     # dist(x*_k, M), k = 0..N
+    sum_dist2_range: tuple | None = None     # (min, max) over the (eps-)optimal set, linear models
+    dist: np.ndarray | None = None           # dist(x*_k, M), k = 0..N
     balance_residual: float = float("nan")
     inequality_violations: int = 0
 
-
-def best_of(ocp: TransitionOCP, guesses: list) -> tuple[OCPSolution, list]:
-    attempts = [ocp.solve(g, name) for name, g in guesses]
-    good = [s for s in attempts if s.success]
-    best = min(good, key=lambda s: s.cost) if good else min(attempts, key=lambda s: s.constraint_violation)
-    return best, attempts
+    @property
+    def best(self):
+        return self.solve.best
 
 
-def sweep(ctx: SchemeContext, progress=None) -> list[HorizonResult]:
-    compiled, M = ctx.compiled, manifold_of(ctx)
+@dataclass(frozen=True)
+class TurnpikeBound:
+    """C of Theorem 15 (sum turnpike) from the control construction."""
+
+    k1: int
+    k2: int
+    x_bar: np.ndarray
+    u_bar: np.ndarray
+    C1: float
+    dH: float
+    step: float
+    legs: tuple
+
+    def C(self, c: float) -> float:
+        return (self.C1 - self.dH) / (self.step * c**2)
+
+    def to_json(self, c: float) -> dict:
+        return {"k1": self.k1, "k2": self.k2, "x_bar": self.x_bar.tolist(), "u_bar": self.u_bar.tolist(),
+                "C1": self.C1, "C": self.C(c), "c": c,
+                "reachability": "C(M_opt, x_N) is non-empty: x0 reaches x_bar and x_bar reaches x_N"}
+
+
+@dataclass(frozen=True)
+class Trend:
+    """The growth fit S(N) = a + b N over the largest horizons."""
+
+    kind: str          # "bounded", "growing", "undecided", "too-few"
+    slope: float
+    share: float       # b N_max / S(N_max)
+    used: tuple
+
+    def describe(self) -> str:
+        if self.kind == "too-few":
+            return "fewer than three horizons to fit"
+        return (f"fit S(N) = a + bN over N = {list(self.used)}: b = {self.slope:.3g}, b N_max / S(N_max) = "
+                f"{self.share:.3g} ({self.kind})")
+
+
+def growth_trend(horizons, sums, tolerance: float) -> Trend:
+    """Classify the sums by the linear share of the largest one (see the module docstring)."""
+    N_max = max(horizons)
+    used = [(N, S) for N, S in zip(horizons, sums) if N >= N_max / FIT_WINDOW]
+    if len(used) < 3:
+        return Trend("too-few", float("nan"), float("nan"), tuple(N for N, _ in used))
+    Ns, Ss = np.array(used, dtype=float).T
+    slope = float(np.polyfit(Ns, Ss, 1)[0])
+    rise = slope * N_max
+    share = rise / max(abs(Ss[-1]), tolerance)
+    if rise <= tolerance or share <= BOUNDED_SHARE:
+        kind = "bounded"
+    elif share >= GROWING_SHARE:
+        kind = "growing"
+    else:
+        kind = "undecided"
+    return Trend(kind, slope, float(share), tuple(int(N) for N in Ns))
+
+
+def _sum_tolerance(ctx: SchemeContext, c: float, dH: float, costs) -> float:
+    """An absolute tolerance for the sums: a cost error delta moves the sums by at most
+    delta / (h c^2) (Theorem 9's slack), plus round-off of the distances."""
+    scale = 1 + abs(dH) + max(abs(v) for v in costs)
+    h = float(ctx.model.step)
+    return COST_TOLERANCE * scale / (h * c**2) if c > 0 else COST_TOLERANCE * scale
+
+
+def horizon_starts(ctx, ocp, previous, bound, rng) -> list:
+    """The start portfolio of one horizon (one start for a linear model's convex QP)."""
+    compiled, M, N, m = ctx.compiled, manifold_of(ctx), ocp.N, ctx.model.m
+    line = ("straight-line", starts.straight_line(N, ocp.x0, ocp.xN, m))
+    if ctx.model.linear is not None:
+        return [line]
+    guesses = [line, ("zero", starts.zero(N, ocp.x0, ocp.xN, m)),
+               ("rest-on-M", starts.rest_on_manifold(compiled, N, ocp.x0, ocp.xN, M.project)),
+               ("manifold-bridge", starts.manifold_bridge(N, ocp.x0, ocp.xN, m, M.project))]
+    if previous is not None and previous.best.success:
+        guesses.append(("continuation", starts.continuation(compiled, previous.best.x, previous.best.u, N,
+                                                            M.distance)))
+    if bound is not None:
+        built = starts.construction(bound.legs, N, bound.x_bar, bound.u_bar)
+        if built is not None:
+            guesses.append(("construction", built))
+    u_bound = ctx.problem.u_max or 1.0
+    for i in range(starts.RANDOM_STARTS):
+        guesses.append((f"random-{i + 1}", starts.random_start(N, ocp.x0, ocp.xN, m, ctx.region.lower,
+                                                                ctx.region.upper, u_bound, rng)))
+    return guesses
+
+
+def sweep(ctx: SchemeContext, bound: TurnpikeBound | None, progress=None) -> list[HorizonResult]:
+    compiled, problem = ctx.compiled, ctx.problem
+    rng = np.random.default_rng(ctx.seed + 11)
+    lower = energy_lower_bound(compiled, problem.x0, problem.xN)
     results, previous = [], None
-    for N in ctx.problem.horizons:
+    for N in problem.horizons:
         if progress:
             progress(f"{ctx.model.scheme}: turnpike N = {N}")
-        ocp = TransitionOCP(compiled, ctx.problem, N, ctx.timeout)
-        guesses = [("cold", None), ("manifold-bridge", manifold_bridge(ocp, M.project))]
-        if previous is not None and previous.success:
-            guesses.append(("turnpike-continuation", extend_through_turnpike(compiled, previous, N, M.distance)))
-        best, attempts = best_of(ocp, guesses)
-        results.append(HorizonResult(N, best, attempts))
-        previous = best
+        ocp = TransitionOCP(compiled, problem, N, ctx.timeout)
+        solve = best_of(ocp, horizon_starts(ctx, ocp, previous, bound, rng), lower)
+        results.append(HorizonResult(N, solve))
+        previous = solve
     return results
 
 
@@ -89,45 +179,71 @@ def along_solution(ctx: SchemeContext, result: HorizonResult, c: float) -> None:
     result.inequality_violations = int(np.sum(dH - (cost - alpha) > 1e-7 * (1 + np.abs(cost) + np.abs(dH))))
 
 
-def increase_rates(horizons, sums) -> list[float]:
-    """r_i = (S(N_i) - S(N_{i-1})) / (N_i - N_{i-1}), the per-step increase of the sums."""
-    return [(b - a) / (m - n) for n, m, a, b in zip(horizons, horizons[1:], sums, sums[1:])]
-
-
-def sums_grow(horizons, sums) -> bool | None:
-    """True when the per-step increase does not decay (unbounded), False when it does,
-    None when fewer than three horizons make the trend undecidable."""
-    rates = increase_rates(horizons, sums)
-    if len(rates) < 2:
-        return None
-    last, previous = rates[-1], rates[-2]
-    return bool(last > 1e-9 * (1 + abs(sums[-1])) and last >= RATE_DECAY * previous)
-
-
-def theorem_15_bound(ctx: SchemeContext, c: float) -> dict | None:
-    """C of Theorem 15 through the control construction with x_bar = 0 (a zero-cost steady state)."""
-    if c <= 0:
-        return None
-    compiled, problem = ctx.compiled, ctx.problem
-    n, m = ctx.model.n, ctx.model.m
-    x_bar = np.zeros(n)
-    if np.linalg.norm(np.array(compiled.step(x_bar, np.zeros(m))).ravel()) > 1e-12:
+def theorem_15_bound(ctx: SchemeContext) -> TurnpikeBound | None:
+    """The control construction with x_bar = 0 (a zero-cost steady state in M_opt): the
+    shortest legs x0 -> 0 and 0 -> xN that IPOPT solves, each the best of its starts."""
+    compiled, problem, model = ctx.compiled, ctx.problem, ctx.model
+    n, m = model.n, model.m
+    x_bar, u_bar = np.zeros(n), np.zeros(m)
+    if np.linalg.norm(np.array(compiled.step(x_bar, u_bar)).ravel()) > 1e-12:
         return None
     M = manifold_of(ctx)
     shortest = -(-n // m)   # a k-step leg has m k free inputs for n terminal conditions
+    dH = float(compiled.H(problem.xN)) - float(compiled.H(problem.x0))
     for k in sorted({shortest, n, 2 * n, 4 * n, 8 * n, 16 * n}):
         legs = []
         for start, end in ((problem.x0, x_bar), (x_bar, problem.xN)):
             ocp = TransitionOCP(compiled, problem, k, ctx.timeout, x0=start, xN=end)
-            best, _ = best_of(ocp, [("cold", None), ("manifold-bridge", manifold_bridge(ocp, M.project))])
-            legs.append(best)
+            guesses = [("straight-line", ocp.cold_start()),
+                       ("manifold-bridge", starts.manifold_bridge(k, ocp.x0, ocp.xN, m, M.project))]
+            legs.append(best_of(ocp, guesses, energy_lower_bound(compiled, start, end)).best)
         if all(leg.success for leg in legs):
-            C1 = legs[0].cost + legs[1].cost
-            dH = float(compiled.H(problem.xN)) - float(compiled.H(problem.x0))
-            C = (C1 - dH) / (float(ctx.model.step) * c**2)
-            return {"k1": k, "k2": k, "x_bar": x_bar.tolist(), "u_bar": [0.0] * m, "C1": C1, "C": C, "c": c,
-                    "reachability": "C(M_opt, x_N) is non-empty: x0 reaches x_bar and x_bar reaches x_N"}
+            return TurnpikeBound(k, k, x_bar, u_bar, legs[0].cost + legs[1].cost, dH, float(model.step), tuple(legs))
     return None
+
+
+def theorem_applies(ctx: SchemeContext) -> str | None:
+    """None when Theorem 15's hypotheses hold as far as checked, else the reason they do not."""
+    if ctx.model.dissipation_depends_on_input:
+        return "the dissipation depends on u, so Theorem 9 (and with it Theorem 15) does not apply"
+    a8 = ctx.findings.get("assumption_1")
+    if a8 is None:
+        return "Assumption 8 was not checked (run --checks manifold too)"
+    if not a8.status.holds:
+        return f"Assumption 8 is {a8.status.value}"
+    return None
+
+
+def optimum_is_unique(model) -> str | None:
+    """Why sum dist^2 is the same at every optimum of a linear model's QP, or None.
+
+    On the dynamics the cost is Delta H + sum_k z_k^T W z_k (W >= 0), convex, so two
+    optima differ by a direction d with W-form zero at every step. DDR: W only sees
+    F dx_k, so dx_k lies in M and dist(x_k, M) is unchanged. Midpoint: the step-k term
+    is ||G Q J_-^{-1}(2 dx_k + h B du_k)||^2; when G Q J_-^{-1} B has full column rank,
+    dx_0 = 0 forces du_0 = 0, then dx_1 = 0, and so on: the optimum is a single point."""
+    from ..exact import rank_qq
+    if not model.dissipation_depends_on_input:
+        return "the sum is constant on the optimal set (optima differ only by directions in M)"
+    n, m = model.n, model.m
+    W = model.linear.W
+    if all(v.is_Rational for v in W) and rank_qq(W[n:, n:]) == m:
+        return "the optimum is unique (G Q J_-^{-1} B has full column rank, exact)"
+    return None
+
+
+def second_stage(ctx: SchemeContext, result: HorizonResult) -> None:
+    """Linear models: the range of sum dist^2 over the optimal set of the QP — a point
+    when :func:`optimum_is_unique` says so, else computed over the eps-optimal set
+    (min: convex; max: the best of IPOPT's local maxima, a lower bound of the max)."""
+    if ctx.model.linear is None or not result.best.success:
+        return
+    if optimum_is_unique(ctx.model):
+        result.sum_dist2_range = (result.sum_dist2, result.sum_dist2)
+        return
+    from ..ocp import sum_dist2_extremes
+    result.sum_dist2_range = sum_dist2_extremes(ctx.compiled, ctx.problem, result.best, manifold_of(ctx),
+                                                ctx.timeout)
 
 
 def check(ctx: SchemeContext) -> Finding:
@@ -135,94 +251,166 @@ def check(ctx: SchemeContext) -> Finding:
         return Finding(NAME, Status.SKIPPED, "the case declares no TransitionProblem")
     for N in ctx.problem.horizons:
         check_reachable(ctx.model, ctx.problem, N)
-    results = sweep(ctx, ctx.progress)
-    failed = [r for r in results if not r.best.success]
+    why_not = theorem_applies(ctx)
+    bound = theorem_15_bound(ctx) if why_not is None else None
+    results = sweep(ctx, bound, ctx.progress)
     estimate, notes = _constant_on_visited_region(ctx, results)
     for r in results:
         along_solution(ctx, r, estimate.c)
-    horizons = [r.N for r in results]
-    sums = [r.sum_dist2 for r in results]
-    is_ddr = ctx.model.scheme == "ddr"
-    bound = theorem_15_bound(ctx, estimate.c) if is_ddr and not failed else None
-    warnings = _warnings(ctx, results)
-    grows = sums_grow(horizons, sums)
-    details = {
-        "horizons": horizons, "sum_dist2": sums, "costs": [r.best.cost for r in results],
-        "bound": bound["C"] if bound else None, "construction": bound,
-        "increase_rates": increase_rates(horizons, sums), "rate_decay": RATE_DECAY, "c": estimate.c,
-        "c_exact": estimate.exact,
-        "solves": [dict(r.best.summary(), attempts=[a.summary() for a in r.attempts]) for r in results],
-        "energy_balance_residuals": [r.balance_residual for r in results],
-        "inequality_violations": [r.inequality_violations for r in results], "warnings": warnings,
-    }
-    finding = Finding(NAME, Status.PASSED, "", details, notes=[_table(results)] + notes + warnings)
+        second_stage(ctx, r)
+    verdict = decide(ctx, results, bound, estimate, why_not)
+    details = _details(ctx, results, bound, estimate, verdict)
+    finding = Finding(NAME, verdict.status, verdict.evidence, details,
+                      notes=[_table(results), f"Rule: {verdict.rule_text}"] + notes + _warnings(ctx, results))
     finding.artifacts = {"results": results, "manifold": manifold_of(ctx),
-                         "solve_seconds": [[a.seconds for a in r.attempts] for r in results]}
-    finding.status, finding.evidence = _verdict(results, failed, sums, grows, bound, estimate, is_ddr)
+                         "solve_seconds": [[a.seconds for a in r.solve.attempts] for r in results]}
     return finding
 
 
+@dataclass(frozen=True)
+class Verdict:
+    status: Status
+    evidence: str
+    rule: str
+    rule_text: str
+    trend: Trend | None = None
+    tolerance: float = 0.0
+    counterexample: dict | None = None
+
+
+RULE_BOUND = ("theorem-15-bound: Theorem 15 (sum turnpike) applies (dissipation independent of u, Assumption 8 "
+              "holds, C finite); passed when every sum with N >= k1 + k2 is <= C + tol and the sums do not grow, "
+              "failed when one exceeds C + tol")
+RULE_FIT = (f"growth-fit: no bound applies; S(N) = a + bN fitted over N >= N_max/{FIT_WINDOW}: growing when "
+            f"b N_max >= {GROWING_SHARE} S(N_max), bounded when <= {BOUNDED_SHARE} S(N_max) (or below tol); "
+            f"a verdict needs at least three horizons spanning >= {MIN_SPAN}x; growth is failed only for linear "
+            "models (global optima)")
+
+
+def decide(ctx, results, bound, estimate: ManifoldConstant, why_not) -> Verdict:
+    horizons = [r.N for r in results]
+    sums = [r.sum_dist2 for r in results]
+    table = ", ".join(f"N={N}: {S:.4g}" for N, S in zip(horizons, sums))
+    failed = [r for r in results if not r.best.success]
+    if failed:
+        status = failed[0].best.status
+        return Verdict(Status.INCONCLUSIVE, f"IPOPT did not solve N = {[r.N for r in failed]} from any start "
+                       f"({status}); {advice(status)}", "solver", "no verdict without converged solves")
+    dH = float(ctx.compiled.H(ctx.problem.xN)) - float(ctx.compiled.H(ctx.problem.x0))
+    c = estimate.c
+    tol = _sum_tolerance(ctx, c, dH, [r.best.cost for r in results])
+    trend = growth_trend(horizons, sums, tol)
+    linear = ctx.model.linear is not None
+    if why_not is None and bound is not None and c > 0:
+        return _by_bound(ctx, results, bound, estimate, trend, tol, table)
+    reason = why_not or ("the construction of Theorem 15's C failed (IPOPT solved no pair of legs)"
+                         if bound is None else "c = 0")
+    span = max(horizons) / min(horizons)
+    if trend.kind == "too-few" or span < MIN_SPAN or len(horizons) < 3:
+        wanted = [min(horizons) * 2**i for i in range(5)]
+        return Verdict(Status.INCONCLUSIVE, f"{reason}; the growth fit needs at least three horizons spanning "
+                       f">= {MIN_SPAN}x (these span {span:g}x): give e.g. horizons={tuple(wanted)}; sums {table}",
+                       "growth-fit", RULE_FIT, trend, tol)
+    if trend.kind == "growing":
+        ce = {"horizons": horizons, "sum_dist2": sums, "x0": list(ctx.problem.x0), "xN": list(ctx.problem.xN)}
+        if linear:
+            return Verdict(Status.FAILED, f"{reason}; the sums grow linearly along the global optima of the QP: "
+                           f"{trend.describe()}; {table}", "growth-fit", RULE_FIT, trend, tol, ce)
+        return Verdict(Status.INCONCLUSIVE, f"{reason}; the sums grow along the best optima found (best of K starts, "
+                       f"not proved global): {trend.describe()}; {table}", "growth-fit", RULE_FIT, trend, tol, ce)
+    if trend.kind == "undecided":
+        return Verdict(Status.INCONCLUSIVE, f"{reason}; the trend is undecided ({trend.describe()}); horizons up "
+                       f"to N = {16 * max(horizons)} would settle it; {table}", "growth-fit", RULE_FIT, trend, tol)
+    return Verdict(Status.PASSED, f"{reason}, so no bound C; the sums stay bounded: {trend.describe()}; {table}",
+                   "growth-fit", RULE_FIT, trend, tol)
+
+
+def _by_bound(ctx, results, bound, estimate, trend, tol, table) -> Verdict:
+    C = bound.C(estimate.c)
+    covered = [r for r in results if r.N >= bound.k1 + bound.k2]    # C covers N >= k1 + k2 only
+    above = [r for r in covered if r.sum_dist2 > C + tol]
+    how = "certified" if estimate.rigorous else "a sampled estimate, so C is numerical evidence"
+    if above:
+        r = above[0]
+        ce = {"N": r.N, "x0": list(ctx.problem.x0), "xN": list(ctx.problem.xN), "sum_dist2": r.sum_dist2, "C": C,
+              "cost": r.best.cost, "C1": bound.C1}
+        if r.best.cost > bound.C1 + COST_TOLERANCE * (1 + abs(bound.C1)):
+            return Verdict(Status.INCONCLUSIVE, f"at N = {r.N} the best optimum costs {r.best.cost:.8g} > C1 = "
+                           f"{bound.C1:.8g}, so it is not optimal (the construction is cheaper) and its sum "
+                           f"{r.sum_dist2:.4g} > C = {C:.4g} says nothing", "theorem-15-bound", RULE_BOUND, trend, tol)
+        return Verdict(Status.FAILED, f"at N = {r.N} the sum {r.sum_dist2:.6g} exceeds C + tol = {C:.6g} + {tol:.2g} "
+                       f"of Theorem 15 (sum turnpike) (c = {estimate.c:.6g}, {how}); {table}", "theorem-15-bound",
+                       RULE_BOUND, trend, tol, ce)
+    if trend.kind == "growing":
+        return Verdict(Status.INCONCLUSIVE, f"every sum is <= C = {C:.4g}, but they grow ({trend.describe()}), "
+                       f"which contradicts Theorem 15: horizons beyond N = {16 * max(r.N for r in results)} would "
+                       f"settle it; {table}", "theorem-15-bound", RULE_BOUND, trend, tol)
+    span = "" if covered else f" (no horizon reaches k1 + k2 = {bound.k1 + bound.k2}, so C bounds none)"
+    return Verdict(Status.PASSED if covered else Status.INCONCLUSIVE,
+                   f"every sum with N >= k1 + k2 = {bound.k1 + bound.k2} is <= C + tol = {C:.4g} + {tol:.2g} "
+                   f"(Theorem 15 (sum turnpike), C1 = {bound.C1:.6g}, c = {estimate.c:.6g}, {how}){span}; "
+                   f"trend: {trend.describe()}; {table}", "theorem-15-bound", RULE_BOUND, trend, tol)
+
+
+def _details(ctx, results, bound, estimate, verdict: Verdict) -> dict:
+    return {
+        "horizons": [r.N for r in results], "sum_dist2": [r.sum_dist2 for r in results],
+        "costs": [r.best.cost for r in results],
+        "bound": bound.C(estimate.c) if bound and estimate.c > 0 else None,
+        "construction": bound.to_json(estimate.c) if bound and estimate.c > 0 else None,
+        "rule": verdict.rule, "rule_text": verdict.rule_text, "tolerance": verdict.tolerance,
+        "trend": vars(verdict.trend) if verdict.trend else None, "counterexample": verdict.counterexample,
+        "lower_bounds": [r.solve.lower_bound for r in results], "gaps": [r.solve.gap for r in results],
+        "starts": [r.solve.starts_summary() for r in results],
+        "sum_dist2_range": [list(r.sum_dist2_range) if r.sum_dist2_range else None for r in results],
+        "c": estimate.c, "c_exact": estimate.exact, "c_certified": estimate.c if estimate.exact else estimate.certified,
+        "c_region": estimate.region.to_json() if estimate.region else "R^n",
+        "solves": [dict(r.best.summary(), attempts=[a.summary() for a in r.solve.attempts]) for r in results],
+        "energy_balance_residuals": [r.balance_residual for r in results],
+        "inequality_violations": [r.inequality_violations for r in results],
+    }
+
+
 def _table(results) -> str:
-    """Markdown table of the sweep: which start won, the solver's verdict, the sums."""
-    rows = ["| N | optimal cost | sum dist^2 | winning start | IPOPT status | iterations | max constraint violation | "
-            "energy-balance residual |", "|---|---|---|---|---|---|---|---|"]
+    """Markdown table of the sweep: the best start, how the starts agreed, the gap, the sums."""
+    rows = ["| N | best cost | lower bound | gap | sum dist^2 | starts (converged / reached best / tried) | "
+            "winning start | IPOPT status | energy-balance residual |", "|---|---|---|---|---|---|---|---|---|"]
     for r in results:
-        b = r.best
-        rows.append(f"| {r.N} | {b.cost:.8g} | {r.sum_dist2:.6g} | {b.start} (of {len(r.attempts)}) | {b.status} | "
-                    f"{b.iterations} | {b.constraint_violation:.2g} | {r.balance_residual:.2g} |")
+        b, s = r.best, r.solve
+        rng = f" [{r.sum_dist2_range[0]:.6g}, {r.sum_dist2_range[1]:.6g}]" if r.sum_dist2_range and \
+            r.sum_dist2_range[0] != r.sum_dist2_range[1] else ""
+        rows.append(f"| {r.N} | {b.cost:.8g} | {s.lower_bound:.8g} | {s.gap:.3g} | {r.sum_dist2:.6g}{rng} | "
+                    f"{len(s.converged)} / {s.reached_best} / {len(s.attempts)}{' (convex QP)' if s.convex else ''} | "
+                    f"{b.start} | {b.status} | {r.balance_residual:.2g} |")
     return "\n".join(rows)
 
 
 def _constant_on_visited_region(ctx: SchemeContext, results):
-    """c for the trajectories: on R^n for linear F, else on V or on the box they visited."""
+    """c for the trajectories (Assumption 14: they stay in a compact K in V): on R^n for
+    linear F, on V when the best optima stay in V, else on the box they visit."""
     visited = np.vstack([r.best.x for r in results if r.best.success] or [np.zeros((1, ctx.model.n))])
-    if ctx.region.contains(visited).all() or ctx.model.linear is not None:
-        note = [] if ctx.region.contains(visited).all() else [
+    inside = bool(ctx.region.contains(visited).all())
+    if inside or ctx.model.linear is not None:
+        note = [] if inside else [
             f"The optimal trajectories leave V = {ctx.region.describe()}; c holds on all of R^n (linear F)."]
         return manifold_constant(ctx), note
     region = Box.around(list(visited) + [ctx.region.lower, ctx.region.upper], ctx.model.n, margin=0.1, scale=1.0)
     return manifold_constant(ctx, region), [
-        f"The optimal trajectories leave V = {ctx.region.describe()}; c was re-estimated on the visited box "
+        f"The best optima leave V = {ctx.region.describe()}; c and C were recomputed on the box they visit, "
         f"{region.describe()}."]
-
-
-def _verdict(results, failed, sums, grows, bound, estimate, is_ddr) -> tuple[Status, str]:
-    table = ", ".join(f"N={r.N}: {s:.4g}" for r, s in zip(results, sums))
-    if failed:
-        return Status.INCONCLUSIVE, (f"IPOPT did not converge for N = {[r.N for r in failed]} "
-                                     f"({failed[0].best.status}); raise --timeout or change the horizons")
-    horizons = [r.N for r in results]
-    above = bound is not None and any(s > bound["C"] * (1 + 1e-9) for N, s in zip(horizons, sums)
-                                      if N >= bound["k1"] + bound["k2"])   # C covers N >= k1 + k2 only
-    if above:
-        return Status.FAILED, f"a sum exceeds the bound C = {bound['C']:.4g} of Theorem 15: {table}"
-    if grows:
-        rates = increase_rates(horizons, sums)
-        return Status.FAILED, (f"numerical trend: the per-step increase of sum_k dist^2(x*_k, M) does not decay "
-                               f"(last rates {rates[-2]:.3g}, {rates[-1]:.3g}), so the sums grow with N: {table}")
-    if grows is None:
-        return Status.INCONCLUSIVE, f"at least three horizons are needed to judge whether the sums stay bounded: {table}"
-    if bound is None and is_ddr:
-        return Status.INCONCLUSIVE, f"sums stay bounded ({table}) but the bound C of Theorem 15 could not be constructed"
-    caveat = "" if estimate.exact else " (c is a sampled estimate, so C is numerical evidence)"
-    bound_text = (f"every sum with N >= k1 + k2 is <= C = {bound['C']:.4g} (Theorem 15, k1 = k2 = {bound['k1']}, "
-                  f"C1 = {bound['C1']:.4g}, c = {estimate.c:.4g}{caveat}); ") if bound else ""
-    return Status.PASSED, (f"{bound_text}the per-step increase of the sums decays: {table}; all {len(results)} "
-                           "horizons solved by IPOPT")
 
 
 def _warnings(ctx: SchemeContext, results) -> list[str]:
     out = []
-    dH = float(ctx.compiled.H(ctx.problem.xN)) - float(ctx.compiled.H(ctx.problem.x0))
-    for a, b in zip(results, results[1:]):
-        if b.best.cost > a.best.cost + COST_TOLERANCE * (1 + abs(a.best.cost)):
-            out.append(f"Warning: the optimal cost rises from N = {a.N} ({a.best.cost:.8g}) to N = {b.N} "
-                       f"({b.best.cost:.8g}) although a longer horizon can rest at a zero-cost steady state: "
-                       "a local minimum was found.")
     for r in results:
-        if r.best.cost - dH < -COST_TOLERANCE * (1 + abs(dH)):
-            out.append(f"Warning: at N = {r.N} the cost {r.best.cost:.8g} is below H(xN) - H(x0) = {dH:.8g}, "
-                       "which the energy balance forbids.")
+        s = r.solve
+        if r.best.cost < s.lower_bound - COST_TOLERANCE * (1 + abs(s.lower_bound)):
+            out.append(f"Warning: at N = {r.N} the cost {r.best.cost:.8g} is below the energy lower bound "
+                       f"{s.lower_bound:.8g}, which the energy balance forbids.")
+        if not s.convex and s.reached_best < len(s.converged):
+            out.append(f"At N = {r.N}, {len(s.converged) - s.reached_best} of {len(s.converged)} converged starts "
+                       f"ended at local minima above the best cost (spread {s.spread:.3g}); the best came from "
+                       f"'{r.best.start}'.")
         if r.balance_residual > BALANCE_TOLERANCE:
             out.append(f"Warning: the energy-balance sum misses by {r.balance_residual:.3g} (relative) at N = {r.N}.")
         if r.inequality_violations:

@@ -71,6 +71,12 @@ class DiscreteModel:
         return sp.Matrix(self.inputs)
 
     @property
+    def dissipation_depends_on_input(self) -> bool:
+        """False for DDR (the dissipated energy h||F(x_k)||^2 does not involve u_k), True for
+        the midpoint rule: the fact that decides between Theorem 9 and Proposition 4."""
+        return bool(self.dissipation.free_symbols & set(self.inputs))
+
+    @property
     def stage_cost(self) -> sp.Expr:
         """l(x, u) = h u^T y (the supplied energy over one step)."""
         return self.step * (self.u.T * self.output)[0, 0]
@@ -110,11 +116,10 @@ def j_minus_plus(system: PHSystem, h: sp.Rational) -> tuple[sp.Matrix, sp.Matrix
 
 
 def exact_inverse(Jm: sp.Matrix) -> tuple[sp.Matrix, sp.Rational]:
-    """J_-^{-1} and det J_- of a constant rational J_-, in exact QQ arithmetic."""
-    from ..exact import qq, solve_qq
-    Jm_qq = qq(Jm)
-    inverse = solve_qq(Jm_qq, qq(sp.eye(Jm.rows))).to_Matrix()
-    return inverse, Jm_qq.domain.to_sympy(Jm_qq.det())
+    """J_-^{-1} and det J_- of a constant rational J_-, in exact QQ arithmetic
+    (fraction-free elimination for the inverse, sparse exact LU for the determinant)."""
+    from ..exact import inverse_det_qq
+    return inverse_det_qq(Jm)
 
 
 def latex_matrix(M: sp.Matrix, limit: int = 8) -> str:

@@ -1,0 +1,103 @@
+"""Initial guesses for the DT-OCP: the start portfolio of a nonlinear solve.
+
+IPOPT finds local minima; which one depends on the start. Each function here returns
+a guess (X of shape (N + 1, n), U of shape (N, m)) built from what is known about the
+problem's geometry: the manifold M, a zero-cost steady state, the previous horizon's
+optimum, the control construction of Theorem 15 (sum turnpike), or seeded random data.
+A linear model's QP is convex, so one start suffices there (see :func:`portfolio`).
+"""
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+
+from .numeric import CompiledModel
+
+Guess = tuple[np.ndarray, np.ndarray]
+RANDOM_STARTS = 2          # seeded random starts per horizon (nonlinear models)
+
+
+def affine_input(compiled: CompiledModel, x: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """The input u minimising ||f(x, u) - target|| (both schemes' steps are affine in u)."""
+    m = compiled.model.m
+    f0 = np.array(compiled.step(x, np.zeros(m))).ravel()
+    cols = [np.array(compiled.step(x, e)).ravel() - f0 for e in np.eye(m)]
+    u, *_ = np.linalg.lstsq(np.column_stack(cols), target - f0, rcond=None)
+    return u
+
+
+def steady_input(compiled: CompiledModel, x: np.ndarray) -> np.ndarray:
+    """The input that holds x best: argmin_u ||f(x, u) - x||."""
+    return affine_input(compiled, x, x)
+
+
+def straight_line(N: int, x0: np.ndarray, xN: np.ndarray, m: int) -> Guess:
+    """States on the straight line from x0 to xN, zero input."""
+    s = np.linspace(0, 1, N + 1)[:, None]
+    return (1 - s) * x0 + s * xN, np.zeros((N, m))
+
+
+def zero(N: int, x0: np.ndarray, xN: np.ndarray, m: int) -> Guess:
+    """All interior states and inputs zero (the origin is a zero-cost steady state)."""
+    X = np.zeros((N + 1, x0.size))
+    X[0], X[-1] = x0, xN
+    return X, np.zeros((N, m))
+
+
+def rest_on_manifold(compiled: CompiledModel, N: int, x0, xN, project: Callable) -> Guess:
+    """Jump from x0 to its nearest point p of M in one step, hold p by the steady input
+    u_bar, leave for xN in the last step (the turnpike shape of Definition 12)."""
+    m = compiled.model.m
+    p = project(np.asarray(x0)[None])[0]
+    if not np.all(np.isfinite(p)):
+        p = np.zeros_like(x0)
+    X = np.repeat(p[None], N + 1, axis=0)
+    X[0], X[-1] = x0, xN
+    U = np.repeat(steady_input(compiled, p)[None], N, axis=0)
+    U[0] = affine_input(compiled, x0, p)
+    U[-1] = affine_input(compiled, p, xN)
+    return X, U
+
+
+def manifold_bridge(N: int, x0, xN, m: int, project: Callable) -> Guess:
+    """Go straight to the point of M nearest x0 in a quarter of the horizon, rest, then go to xN."""
+    rest = project(np.asarray(x0)[None])[0]
+    if not np.all(np.isfinite(rest)):
+        rest = np.zeros_like(x0)
+    knots = [0, N / 4, 3 * N / 4, N]
+    points = np.array([x0, rest, rest, xN])
+    k = np.arange(N + 1)
+    X = np.column_stack([np.interp(k, knots, points[:, i]) for i in range(len(x0))])
+    return X, np.zeros((N, m))
+
+
+def continuation(compiled: CompiledModel, previous_x, previous_u, N: int, distance: Callable) -> Guess:
+    """Hold the previous horizon's optimum at its point nearest M for the N - N_prev extra steps."""
+    extra = N - len(previous_u)
+    k = int(np.argmin(distance(previous_x[1:-1]))) + 1 if len(previous_u) > 1 else 0
+    x_rest = previous_x[k]
+    u_rest = steady_input(compiled, x_rest)
+    X = np.vstack([previous_x[:k + 1], np.repeat(x_rest[None], extra, axis=0), previous_x[k + 1:]])
+    U = np.vstack([previous_u[:k], np.repeat(u_rest[None], extra, axis=0), previous_u[k:]])
+    return X, U
+
+
+def construction(legs, N: int, x_bar: np.ndarray, u_bar: np.ndarray) -> Guess | None:
+    """The control of eq. control_construction (Theorem 15): the first leg x0 -> x_bar,
+    rest at x_bar, the second leg x_bar -> xN. Feasible whenever both legs are, so the
+    best optimum of a horizon N >= k1 + k2 costs at most C_1."""
+    first, second = legs
+    rest = N - len(first.u) - len(second.u)
+    if rest < 0:
+        return None
+    X = np.vstack([first.x, np.repeat(x_bar[None], rest, axis=0), second.x[1:]])
+    U = np.vstack([first.u, np.repeat(u_bar[None], rest, axis=0), second.u])
+    return X, U
+
+
+def random_start(N: int, x0, xN, m: int, lower, upper, u_bound: float, rng: np.random.Generator) -> Guess:
+    """Seeded random interior states in the box [lower, upper] and inputs in [-u_bound, u_bound]."""
+    X = rng.uniform(lower, upper, size=(N + 1, len(x0)))
+    X[0], X[-1] = x0, xN
+    return X, rng.uniform(-u_bound, u_bound, size=(N, m))
