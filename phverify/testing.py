@@ -76,8 +76,9 @@ def verdict(result, scheme: str, prop: str) -> tuple[str, str]:
     if finding.status.value == "skipped":
         return "skip", " ".join(finding.evidence.split())
     if not finding.status.holds:
-        return "xfail", (f"expected: {e.by}" if e.by else f"expected {e.expected} (case)") + \
-            f": {' '.join(finding.evidence.split())[:300]}"
+        why = f"expected: {e.by}" if e.by else f"expected {e.expected} (case)" + (
+            f", predicted by {finding.expected_by}" if finding.expected_by else "")
+        return "xfail", f"{why}: {' '.join(finding.evidence.split())[:300]}"
     return "pass", text
 
 
