@@ -176,6 +176,7 @@ class PHSystem:
         object.__setattr__(self, "R", prepare(_matrix("R", R, n, n)))
         object.__setattr__(self, "Q", prepare(_matrix("Q", Q, n, n)))
         object.__setattr__(self, "B", prepare(_matrix("B", B, n, None, allow_vector=True)))
+        _check_input_rank(self.B)
         sqrt = None if R_sqrt is None else prepare(_factor_matrix(R_sqrt, n))
         object.__setattr__(self, "R_sqrt", sqrt)
         object.__setattr__(self, "params", dict(values))
@@ -243,6 +244,17 @@ class PHSystem:
         return (x.T * self.Q * x)[0, 0] / 2
 
 
+def _check_input_rank(B: sp.Matrix) -> None:
+    """A constant B must have full column rank m: dependent columns make the inputs
+    redundant (the steady input and the reachability argument need B^T B invertible)."""
+    if B.free_symbols:
+        return   # a state-dependent B is refused by validation with its own message
+    rank = B.rank()
+    if rank < B.cols:
+        raise DimensionError(f"B has {B.cols} columns but rank {rank}: its columns are linearly dependent, so some "
+                             "inputs are redundant", f"drop the dependent columns of B (keep {rank} independent ones)")
+
+
 def _factor_matrix(value, n) -> sp.Matrix:
     if isinstance(value, sp.MatrixBase):
         rows = value.rows
@@ -289,9 +301,16 @@ class TransitionProblem:
 
 
 def _bound(name, value, symbol, kind) -> float | None:
-    """A positive finite bound |symbol| <= value, or None for no bound."""
+    """A positive finite bound |symbol| <= value, or None for no bound. Exact numbers of any
+    kind (sympy Rational, Fraction, numpy scalars) are accepted."""
     if value is None:
         return None
+    if not isinstance(value, (bool, str, int, float)):
+        try:
+            exact = to_exact(value)
+            value = value if exact.free_symbols else float(exact)
+        except (TypeError, ValueError):
+            pass
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0:
         raise DeclarationError(f"{name} = {value!r} must be a positive number (the bound |{symbol}| <= {name})",
                                f"give {name} > 0, e.g. {name}=10, or {name}=None for no {kind} bound")

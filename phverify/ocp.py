@@ -215,7 +215,8 @@ class OCPFailure(SolverError):
 SOLVER_ADVICE = {
     "Infeasible_Problem_Detected": "the target may be unreachable under the bounds: raise u_max or x_max, "
                                    "lengthen the horizon, or move x_N",
-    "Maximum_Wall_Time_Exceeded": "raise --timeout",
+    "Maximum_WallTime_Exceeded": "raise --timeout",
+    "Maximum_CpuTime_Exceeded": "raise --timeout",
     "Maximum_Iterations_Exceeded": "the solve needs more iterations: try other horizons or scale the problem",
 }
 

@@ -1,5 +1,9 @@
 """Long runs (issue 5): --timeout per solve, Ctrl-C leaves earlier reports intact."""
 import json
+import signal
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import phverify.properties.turnpike as turnpike
@@ -14,7 +18,8 @@ def test_timeout_makes_the_turnpike_inconclusive(tmp_path, capsys):
                  "--timeout", "1e-9", "--quiet", "--report-dir", str(out), "--json", str(out / "r.json")])
     tp = json.loads((out / "r.json").read_text())["cases"][0]["schemes"]["ddr"]["turnpike"]
     assert tp["status"] == "inconclusive"
-    assert "did not converge" in tp["evidence"] and "WallTime" in tp["evidence"]
+    assert "did not solve" in tp["evidence"] and "WallTime" in tp["evidence"]
+    assert "raise --timeout" in tp["evidence"]       # the advice matches the failure
     assert code == 2   # a solver that gave up: the case could not be analysed (DESIGN.md exit codes)
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "turnpike is inconclusive" in err[0]
@@ -35,3 +40,30 @@ def test_interrupt_leaves_the_previous_report_untouched(tmp_path, monkeypatch, c
     assert previous.read_text() == "earlier report\n"
     assert sorted(p.name for p in out.iterdir()) == ["paper_example_1.md"]   # no temporary files left
     assert "interrupted" in capsys.readouterr().err
+
+
+LONG_SOLVES = """
+import phverify
+from pathlib import Path
+system = phverify.load_case(Path({example!r})).system
+problem = phverify.TransitionProblem(x0=(2, 1), xN=(1, 1), u_max=50, horizons=(4000, 8000, 16000))
+"""
+
+
+def test_ctrl_c_during_an_ipopt_solve_exits_130_quickly(tmp_path):
+    """CasADi swallows KeyboardInterrupt inside IPOPT; phverify must still stop (exit 130)."""
+    case = tmp_path / "long_solves.py"
+    case.write_text(LONG_SOLVES.format(example=str(CASES / "paper_example_2.py")))
+    out = tmp_path / "rep"
+    proc = subprocess.Popen([sys.executable, "-m", "phverify", "check", str(case), "--checks", "turnpike",
+                             "--report-dir", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    time.sleep(6)          # loading and discretising take ~2 s; the N = 4000 sweep takes far longer
+    assert proc.poll() is None, proc.communicate()
+    sent = time.perf_counter()
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=30)
+    assert time.perf_counter() - sent < 5, err
+    assert proc.returncode == 130, err
+    assert "interrupted" in err
+    assert not (out / "long_solves.md").exists()
