@@ -57,10 +57,10 @@ def test_new_refuses_an_existing_file_unless_forced(tmp_path, capsys):
 
 def test_horizons_override_the_case(tmp_path):
     main(["new", str(tmp_path / "h")])
-    code = main(["check", str(tmp_path / "h.py"), "--scheme", "ddr", "--checks", "turnpike", "--horizons", "5,10,20",
+    code = main(["check", str(tmp_path / "h.py"), "--scheme", "ddr", "--checks", "turnpike", "--horizons", "5,10,20,40,80",
                  "--quiet", "--report-dir", str(tmp_path / "r"), "--json", str(tmp_path / "r.json")])
     turnpike = json.loads((tmp_path / "r.json").read_text())["cases"][0]["schemes"]["ddr"]["turnpike"]
-    assert code == 0 and turnpike["horizons"] == [5, 10, 20] and len(turnpike["costs"]) == 3
+    assert code == 0 and turnpike["horizons"] == [5, 10, 20, 40, 80] and len(turnpike["costs"]) == 5
 
 
 @pytest.mark.parametrize("bad", ["5,x", "0,10", ","])
@@ -142,7 +142,7 @@ def test_solver_advice_matches_the_ipopt_status(status, words):
 
 def test_timeout_advice_on_the_command_line(tmp_path, capsys):
     code = main(["check", str(CASES / "paper_example_1.py"), "--scheme", "ddr", "--checks", "turnpike",
-                 "--horizons", "5,10,20", "--timeout", "1e-9", "--quiet", "--report-dir", str(tmp_path)])
+                 "--horizons", "5,10,20,40,80", "--timeout", "1e-9", "--quiet", "--report-dir", str(tmp_path)])
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1
     assert "raise --timeout" in err[0] and "Maximum_WallTime_Exceeded" in err[0]

@@ -30,7 +30,7 @@ def test_sources_use_the_papers_numbering(path):
 
 def test_a_generated_report_uses_the_papers_numbering(tmp_path, capsys):
     main(["new", str(tmp_path / "numbering")])
-    main(["check", str(tmp_path / "numbering.py"), "--horizons", "5,10,20", "--quiet",
+    main(["check", str(tmp_path / "numbering.py"), "--horizons", "5,10,20,40,80", "--quiet",
           "--report-dir", str(tmp_path / "r"), "--json", str(tmp_path / "r.json")])
     output = capsys.readouterr()
     for text in ((tmp_path / "r" / "numbering.md").read_text(), (tmp_path / "r.json").read_text(),

@@ -18,7 +18,7 @@ CHEAP = ["--phverify-checks", "structure,energy,manifold,dissipativity"]
 
 def _case(expect: str | None = None, horizons=(10, 20, 40)) -> str:
     from pathlib import Path
-    text = template_text(Path("small_case.py")).replace("horizons=(10, 20, 40)", f"horizons={tuple(horizons)}")
+    text = template_text(Path("small_case.py")).replace("horizons=(10, 20, 40, 80, 160)", f"horizons={tuple(horizons)}")
     if expect is not None:
         text = text.replace('expect = {"midpoint": {"turnpike": "failed"}}', f"expect = {expect}")
     return text
@@ -85,7 +85,7 @@ def test_expect_overrides_and_failure_shows_evidence_and_counterexample(pytester
 
 def test_case_expect_failed_is_xfail(pytester):
     cases = pytester.mkdir("cases")
-    (cases / "turn.py").write_text(_case(horizons=(5, 10, 20)))
+    (cases / "turn.py").write_text(_case(horizons=(5, 10, 20, 40, 80)))
     result = pytester.runpytest("--phverify", str(cases), "--phverify-scheme", "midpoint", "-k", "turnpike", "-rx")
     result.assert_outcomes(xfailed=1)
     result.stdout.fnmatch_lines(["*XFAIL*midpoint::turnpike*expected failed (case)*"])

@@ -16,7 +16,7 @@ def report(tmp_path_factory):
     main(["new", str(out / "two_states")])
     case = out / "two_states.py"
     reports = out / "reports"
-    code = main(["check", str(case), "--horizons", "5,10,20", "--quiet", "--report-dir", str(reports)])
+    code = main(["check", str(case), "--horizons", "5,10,20,40,80", "--quiet", "--report-dir", str(reports)])
     assert code == 0
     return code, case, reports, (reports / "two_states.md").read_text()
 
@@ -53,7 +53,7 @@ def test_table_columns(report):
     turnpike = _section(text, TURNPIKE_HEADING)
     assert _table_header(turnpike) == "| " + " | ".join(TURNPIKE_COLUMNS) + " |"
     rows = [line for line in turnpike.splitlines() if re.match(r"\| \d+ \|", line)]
-    assert [r.split(" | ")[1] for r in rows] == ["ddr", "midpoint"] * 3   # one row per horizon and scheme
+    assert [r.split(" | ")[1] for r in rows] == ["ddr", "midpoint"] * 5   # one row per horizon and scheme
     assert all(len(r.split("|")) == len(TURNPIKE_COLUMNS) + 2 for r in rows)
 
 
@@ -86,7 +86,7 @@ def test_run_section_has_the_case_hash(report):
 def test_figures_are_byte_identical_on_regeneration(report, tmp_path):
     _, case, reports, _ = report
     again = tmp_path / "again"
-    main(["check", str(case), "--horizons", "5,10,20", "--quiet", "--report-dir", str(again)])
+    main(["check", str(case), "--horizons", "5,10,20,40,80", "--quiet", "--report-dir", str(again)])
     first = {p.name: p.read_bytes() for p in (reports / "two_states").glob("*.png")}
     second = {p.name: p.read_bytes() for p in (again / "two_states").glob("*.png")}
     assert first and first == second
