@@ -5,12 +5,13 @@ sympy's ``DomainMatrix`` over the rationals keeps the arithmetic exact and fast.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
 from fractions import Fraction
 from numbers import Number
 
 import numpy as np
 import sympy as sp
-from sympy.polys.domains import QQ
+from sympy.polys.domains import QQ, ZZ
 from sympy.polys.matrices import DomainMatrix
 
 
@@ -57,18 +58,209 @@ def qq(M: sp.Matrix) -> DomainMatrix:
 
 
 def solve_qq(A: DomainMatrix, B: DomainMatrix) -> DomainMatrix:
-    """Exact solution X of A X = B over QQ (A square and invertible)."""
-    return A.lu_solve(B)
+    """Exact solution X of A X = B over QQ (A square and invertible), by fraction-free
+    elimination (``solve_den``: Bareiss-type RREF over ZZ, one division at the end)."""
+    num, den = A.convert_to(QQ).solve_den(B.convert_to(QQ))
+    return num.to_field() * (QQ.one / QQ.convert(den))
+
+
+def inverse_det_qq(M: sp.Matrix) -> tuple[sp.Matrix, sp.Rational]:
+    """M^{-1} and det M of a square invertible rational matrix, exactly: the inverse by
+    fraction-free elimination (``inv_den``), the determinant by :func:`det_qq`."""
+    det = det_qq(M)
+    if det == 0:
+        raise ZeroDivisionError("the matrix is singular")
+    num, den = qq(M).inv_den()
+    return (num.to_field() * (QQ.one / QQ.convert(den))).to_Matrix(), det
+
+
+def _sparse_rows(M: sp.Matrix) -> dict:
+    """Row i -> {j: M[i, j] != 0} with QQ elements (gmpy2's mpq when installed)."""
+    rows = {i: {} for i in range(M.rows)}
+    for i, row in qq(M).to_sdm().items():
+        rows[i] = dict(row)
+    return rows
+
+
+def det_qq(M: sp.Matrix) -> sp.Rational:
+    """det M exactly, by Gaussian elimination over QQ on sparse rows (pivot: the candidate
+    row with the fewest non-zeros, so banded matrices stay banded)."""
+    n = M.rows
+    if n != M.cols:
+        raise ValueError("det_qq needs a square matrix")
+    rows = _sparse_rows(M)
+    det = QQ.one
+    remaining = set(range(n))
+    pivot_row = []
+    for col in range(n):
+        candidates = [i for i in remaining if col in rows[i]]
+        if not candidates:
+            return sp.Integer(0)
+        p = min(candidates, key=lambda i: (len(rows[i]), i))
+        remaining.discard(p)
+        pivot_row.append(p)
+        prow = rows[p]
+        pivot = prow[col]
+        det *= pivot
+        for i in candidates:
+            if i != p:
+                _axpy(rows[i], -(rows[i][col] / pivot), prow)
+    return QQ.to_sympy(det) * _permutation_sign(pivot_row)
+
+
+def _axpy(row: dict, factor, other: dict) -> None:
+    """row += factor * other on sparse rows, dropping exact zeros."""
+    for j, v in other.items():
+        new = row.get(j, QQ.zero) + factor * v
+        if new:
+            row[j] = new
+        else:
+            row.pop(j, None)
+
+
+def _permutation_sign(perm: list) -> int:
+    seen, sign = [False] * len(perm), 1
+    for start in range(len(perm)):
+        length, i = 0, start
+        while not seen[i]:
+            seen[i] = True
+            i = perm[i]
+            length += 1
+        if length and length % 2 == 0:
+            sign = -sign
+    return sign
+
+
+@dataclass(frozen=True)
+class LDLResult:
+    """Outcome of :func:`ldl_psd` for a symmetric rational n x n matrix M.
+
+    ``pivots``: the positive pivots d_k of M = sum_k d_k l_k l_k^T found before the
+    elimination stopped; ``psd``: M >= 0 (then ``rank`` = len(pivots) is its rank);
+    ``witness``: when not psd, an exact rational v with v^T M v = ``value`` < 0."""
+
+    psd: bool
+    rank: int
+    n: int
+    pivots: tuple
+    witness: sp.Matrix | None = None
+    value: sp.Rational | None = None
+
+    @property
+    def positive_definite(self) -> bool:
+        return self.psd and self.rank == self.n
+
+
+def ldl_psd(M: sp.Matrix) -> LDLResult:
+    """Decide exactly whether the symmetric rational M is positive semidefinite, by one
+    LDL^T elimination over QQ with symmetric (diagonal) pivoting.
+
+    Each step picks a positive diagonal entry d = S[k, k] of the current Schur complement
+    S (the one with the fewest off-diagonal non-zeros, to limit fill-in) and replaces S
+    by S - s s^T / d restricted to the other indices (s = S[:, k]). M >= 0 iff every
+    Schur complement is: the elimination stops when no diagonal entry is positive; then
+    M >= 0 iff the remaining block is zero. A negative diagonal entry, or a zero
+    diagonal pair with S[i, j] != 0, gives a direction of negative curvature of the
+    block, lifted back through the eliminated steps to an exact witness v with
+    v^T M v < 0 (checked by a separate exact evaluation). O(n^3) rational operations in
+    the worst case, far fewer on sparse matrices."""
+    n = M.rows
+    if n != M.cols:
+        raise ValueError("ldl_psd needs a square matrix")
+    rows = _sparse_rows(M)
+    for i in range(n):   # exact symmetry, so that working on rows is working on columns
+        for j, v in rows[i].items():
+            if rows[j].get(i) != v:
+                raise ValueError(f"ldl_psd needs a symmetric matrix: M[{i},{j}] != M[{j},{i}]")
+    active = set(range(n))
+    steps, pivots = [], []
+    while active:
+        positive = [i for i in active if rows[i].get(i, QQ.zero) > 0]
+        if not positive:
+            break
+        k = min(positive, key=lambda i: (len(rows[i]), i))
+        active.discard(k)
+        prow = rows.pop(k)
+        d = prow.pop(k)
+        s = {i: v for i, v in prow.items() if i in active}
+        for i, si in s.items():     # rows[i] -= (s_i / d) s  (symmetric Schur complement)
+            rows[i].pop(k, None)
+            _axpy(rows[i], -(si / d), s)
+        for i in active:
+            rows[i].pop(k, None)
+        steps.append((k, d, s))
+        pivots.append(QQ.to_sympy(d))
+    w = _negative_direction_of_block(rows, active)
+    if w is None:
+        return LDLResult(True, len(pivots), n, tuple(pivots))
+    for k, d, s in reversed(steps):   # lift: v_k = -(s^T w) / d keeps v^T S v = w^T S' w
+        w[k] = -sum((v * w[i] for i, v in s.items() if i in w), QQ.zero) / d
+    v = sp.Matrix([QQ.to_sympy(w.get(i, QQ.zero)) for i in range(n)])
+    value = quadratic_value_qq(M, v)
+    if not value < 0:   # cannot happen; refuse to claim anything rather than trust the lift
+        raise ArithmeticError("LDL^T witness lift failed")
+    return LDLResult(False, len(pivots), n, tuple(pivots), v, value)
+
+
+def _negative_direction_of_block(rows: dict, active: set) -> dict | None:
+    """A w (sparse, QQ) with w^T S w < 0 on the remaining block S (no positive diagonal),
+    or None when S = 0 (then S is PSD)."""
+    for i in sorted(active):
+        if rows[i].get(i, QQ.zero) < 0:
+            return {i: QQ.one}
+    for i in sorted(active):
+        for j, v in rows[i].items():
+            if j in active and j != i and v:
+                return {i: QQ.one, j: -QQ.one if v > 0 else QQ.one}   # S_ii = S_jj = 0: -2|S_ij|
+    return None
+
+
+def quadratic_value_qq(M: sp.Matrix, v: sp.Matrix) -> sp.Rational:
+    """v^T M v exactly (rational M and v)."""
+    V = qq(v)
+    return QQ.to_sympy((V.transpose() * qq(M) * V).to_list_flat()[0])
+
+
+def first_nonpositive_leading_minor(M: sp.Matrix) -> tuple[int, sp.Rational] | None:
+    """(k, det M[:k, :k]) for the first leading principal minor of the symmetric rational M
+    that is <= 0, or None when all are positive (Sylvester: M > 0). One elimination in the
+    natural order: while the minors are positive, minor_k = d_1 ... d_k with the pivots d_i."""
+    rows = _sparse_rows(M)
+    minor = QQ.one
+    for k in range(M.rows):
+        d = rows[k].get(k, QQ.zero)
+        if d <= 0:
+            if d == 0:
+                return k + 1, sp.Integer(0)
+            return k + 1, QQ.to_sympy(minor * d)
+        minor *= d
+        prow = {j: v for j, v in rows[k].items() if j > k}
+        for i, si in prow.items():
+            _axpy(rows[i], -(si / d), prow)
+    return None
+
+
+def is_positive_definite_qq(M: sp.Matrix) -> bool:
+    """M = M^T > 0 exactly (one LDL^T elimination: n positive pivots)."""
+    return ldl_psd(M).positive_definite
 
 
 def charpoly_psd(M: sp.Matrix) -> tuple[bool, list]:
     """Decide exactly whether the symmetric rational matrix M is positive semidefinite.
 
-    p(t) = det(t I + M) = prod (t + mu_i) over the real eigenvalues mu_i of M. All
+    Kept for its callers; it now runs one exact LDL^T elimination (:func:`ldl_psd`)
+    instead of the characteristic polynomial (O(n^3) instead of O(n^4) and far smaller
+    numbers). Returns (is_psd, pivots): the positive LDL^T pivots d_k found. The old
+    criterion (coefficients of det(tI + M)) is :func:`charpoly_coefficients_psd`."""
+    result = ldl_psd(M)
+    return result.psd, list(result.pivots)
+
+
+def charpoly_coefficients_psd(M: sp.Matrix) -> tuple[bool, list]:
+    """p(t) = det(t I + M) = prod (t + mu_i) over the real eigenvalues mu_i of M. All
     coefficients of p are >= 0 iff all mu_i >= 0: if some mu_i < 0, p has the
     positive root -mu_i, impossible for a monic polynomial with non-negative
-    coefficients. Returns (is_psd, coefficients).
-    """
+    coefficients. Returns (is_psd, coefficients). Slow (O(n^4)); an independent check."""
     coeffs = qq(-M).charpoly()  # det(t I - (-M)) = det(t I + M)
     coeffs = [QQ.to_sympy(c) for c in coeffs]
     return all(c >= 0 for c in coeffs), coeffs
@@ -90,18 +282,34 @@ def negative_direction(M: sp.Matrix) -> tuple[sp.Matrix, sp.Rational] | None:
     return None
 
 
+def zz(M: sp.Matrix) -> tuple[int, DomainMatrix]:
+    """(d, Z) with M = Z / d, Z an integer DomainMatrix over ZZ (d the lcm of M's denominators).
+    Integer arithmetic skips the gcd of every rational operation: products and eliminations
+    over ZZ are 10-30x faster than over QQ for the matrices of the chain benchmark."""
+    den, Z = qq(M).clear_denoms()
+    den = den.element if hasattr(den, "element") else den
+    return int(den), Z.convert_to(ZZ)
+
+
 def nullspace_qq(M: sp.Matrix) -> list[sp.Matrix]:
-    """An exact rational basis of ker M, scaled to integer vectors with gcd 1."""
+    """An exact rational basis of ker M, scaled to integer vectors with gcd 1
+    (fraction-free elimination over ZZ: ``rref_den``)."""
     if M.cols == 0:
         return []
-    rows = qq(M).nullspace().to_Matrix()  # one basis vector per row
+    if M.rows == 0:
+        return [primitive(sp.eye(M.cols).col(i)) for i in range(M.cols)]
+    rows = zz(M)[1].nullspace().to_Matrix()  # one basis vector per row
     return [primitive(rows.row(i).T) for i in range(rows.rows)]
 
 
 def rowspace_qq(M: sp.Matrix) -> list[sp.Matrix]:
-    """An exact rational basis of the row space of M (as integer column vectors)."""
-    rref, pivots = M.rref()
-    return [primitive(rref.row(i).T) for i in range(len(pivots))]
+    """An exact rational basis of the row space of M (as integer column vectors): the non-zero
+    rows of its reduced row echelon form, by fraction-free elimination over ZZ."""
+    if M.rows == 0 or M.cols == 0:
+        return []
+    rref, den, pivots = zz(M)[1].rref_den()
+    R = rref.to_Matrix()
+    return [primitive(R.row(i).T) for i in range(len(pivots))]
 
 
 def primitive(v: sp.Matrix) -> sp.Matrix:
@@ -116,16 +324,19 @@ def primitive(v: sp.Matrix) -> sp.Matrix:
 
 
 def rank_qq(M: sp.Matrix) -> int:
-    """Exact rank of a rational matrix."""
-    return qq(M).rank() if M.rows and M.cols else 0
+    """Exact rank of a rational matrix (fraction-free elimination over ZZ)."""
+    return zz(M)[1].rank() if M.rows and M.cols else 0
 
 
 def mul_qq(*matrices: sp.Matrix) -> sp.Matrix:
-    """Exact product of rational matrices through QQ (much faster than sympy's Matrix product)."""
-    out = qq(matrices[0])
+    """Exact product of rational matrices: denominators cleared, the product taken over ZZ,
+    one exact division at the end (much faster than sympy's Matrix or QQ products)."""
+    den, out = zz(matrices[0])
     for M in matrices[1:]:
-        out = out * qq(M)
-    return out.to_Matrix()
+        d, Z = zz(M)
+        den *= d
+        out = out * Z
+    return (out.convert_to(QQ) * (QQ.one / QQ(den))).to_Matrix() if den != 1 else out.convert_to(QQ).to_Matrix()
 
 
 def scaled_rows(scales, M: sp.Matrix) -> sp.Matrix:

@@ -1,8 +1,12 @@
 """Numeric twins of a discrete model: sympy compiled once to CasADi Functions.
 
 Every sampled check and every OCP evaluates these Functions; nothing is
-re-derived inside a loop. ``batch`` evaluates a Function column-wise over many
-points through ``Function.map`` (one call, vectorised in C).
+re-derived inside a loop. ``batch`` evaluates a Function at many points at once: through
+the Function's closed-form NumPy twin when the model has one (linear models: the exact
+matrices as floats; state-dependent models: the sympy expressions lambdified to NumPy,
+built once per model), else through ``Function.map`` (one call, vectorised in C).
+The twins compute the same formulas as the CasADi Functions (tests compare them);
+converting large arrays to CasADi's DM costs more than the arithmetic itself.
 """
 from __future__ import annotations
 
@@ -72,7 +76,28 @@ class CompiledModel:
     def _function(self, name: str, key: str, with_u: bool = True) -> ca.Function:
         x, u = self._symbols
         args = [x, u] if with_u else [x]
-        return ca.Function(name, args, [self._expressions[key]])
+        function = ca.Function(name, args, [self._expressions[key]])
+        twin = self.numpy.get(key)
+        if twin is not None:
+            _TWINS[id(function)] = (function, twin)
+        return function
+
+    @cached_property
+    def numpy(self) -> dict:
+        """Closed-form NumPy twins of the Functions: key -> f(X[, U]) with X (count, n),
+        U (count, m), returning (count, out_dim). Built once per model; {} if unavailable."""
+        try:
+            return _numpy_twins(self.model)
+        except Exception:   # an expression NumPy cannot evaluate: the CasADi path stays
+            return {}
+
+    def balance_terms(self, X: np.ndarray, U: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(H(f(x, u)) - H(x), l(x, u)) at each row of X, U: the two sides of the dissipation
+        inequality in one vectorised pass (NumPy twins when available)."""
+        X, U = np.asarray(X, dtype=float), np.asarray(U, dtype=float)
+        Xn = batch(self.step, X, U)
+        dH = (batch(self.H, Xn) - batch(self.H, X)).ravel()
+        return dH, batch(self.stage_cost, X, U).ravel()
 
     @cached_property
     def step(self) -> ca.Function:
@@ -95,12 +120,68 @@ class CompiledModel:
         return self._function("H", "H", with_u=False)
 
 
+def _numpy_twins(model: DiscreteModel) -> dict:
+    Q = _np(model.system.Q)
+
+    def H(X):
+        return 0.5 * np.einsum("ij,ij->i", X @ Q, X)[:, None]
+
+    if model.linear is not None:
+        L = model.linear
+        A, Bd, Cy, Dy, W, Fx = (_np(M) for M in (L.A, L.Bd, L.Cy, L.Dy, L.W, L.Fx))
+        h, n = float(model.step), model.n
+
+        def step(X, U):
+            return X @ A.T + U @ Bd.T
+
+        def stage(X, U):
+            return h * np.einsum("ij,ij->i", U, X @ Cy.T + U @ Dy.T)[:, None]
+
+        def diss(X, U):
+            Z = np.hstack([X, U])
+            return np.einsum("ij,ij->i", Z @ W, Z)[:, None]
+
+        def F(X):
+            return X @ Fx.T
+        return {"next": step, "stage": stage, "diss": diss, "F": F, "H": H}
+    symbols = list(model.states) + list(model.inputs)
+    n = model.n
+    out = {"next": _lambdified(model.next_state, symbols, n), "stage": _lambdified([model.stage_cost], symbols, n),
+           "diss": _lambdified([model.dissipation], symbols, n), "H": H}
+    if model.manifold_map is not None:
+        out["F"] = _lambdified(model.manifold_map, list(model.states), n, with_u=False)
+    return out
+
+
+def _np(M: sp.Matrix) -> np.ndarray:
+    return np.array(M.evalf(17), dtype=float).reshape(M.rows, M.cols) if M.rows and M.cols else np.zeros(M.shape)
+
+
+def _lambdified(exprs, symbols, n: int, with_u: bool = True):
+    """Column of sympy expressions -> f(X[, U]) -> (count, len(exprs)), evaluated by NumPy."""
+    exprs = list(exprs)
+    f = sp.lambdify(symbols, exprs, modules="numpy", cse=True)
+
+    def twin(X, U=None):
+        cols = [X[:, i] for i in range(n)] + ([U[:, j] for j in range(U.shape[1])] if with_u else [])
+        with np.errstate(all="ignore"):
+            values = f(*cols)
+        count = X.shape[0]
+        return np.column_stack([np.broadcast_to(np.asarray(v, dtype=float), (count,)) for v in values]) \
+            if exprs else np.zeros((count, 0))
+    return twin
+
+
 _MAPPED: dict = {}
+_TWINS: dict = {}   # id(Function) -> (Function, NumPy twin); the Function is kept alive with its id
 
 
 def batch(function: ca.Function, *arrays: np.ndarray) -> np.ndarray:
     """Evaluate ``function`` at many points: each array has shape (count, dim);
     returns shape (count, out_dim). The mapped Function is built once per (function, count)."""
+    twin = _TWINS.get(id(function))
+    if twin is not None and twin[0] is function:
+        return twin[1](*[np.asarray(a, dtype=float) for a in arrays])
     count = arrays[0].shape[0]
     key = (id(function), count)
     if key not in _MAPPED:

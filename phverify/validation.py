@@ -8,10 +8,9 @@ from __future__ import annotations
 
 import numpy as np
 import sympy as sp
-from sympy.polys.domains import QQ
 
 from .errors import DeclarationError, StructureError
-from .exact import charpoly_psd, is_rational_matrix, negative_direction, qq
+from .exact import first_nonpositive_leading_minor, is_rational_matrix, ldl_psd
 from .findings import Finding, Status
 from .model import PHSystem
 from .region import Box
@@ -91,29 +90,40 @@ def check_symmetric(M: sp.Matrix, name: str) -> Finding:
 
 
 def check_positive_definite(Q: sp.Matrix) -> Finding:
-    """Sylvester's criterion: all leading principal minors > 0, decided exactly."""
-    rational = is_rational_matrix(Q)
+    """Q > 0 decided exactly: one LDL^T elimination over QQ with symmetric pivoting
+    (n positive pivots); symbolic Q (no state dependence, but e.g. radicals) by
+    Sylvester's criterion with sympy."""
+    if is_rational_matrix(Q):
+        result = ldl_psd(Q)
+        if not result.positive_definite:
+            k, minor = first_nonpositive_leading_minor(Q)   # Sylvester's criterion names the failing minor
+            what = "Q is singular" if minor == 0 else "Q is indefinite or negative"
+            detail = f"; v = {list(result.witness)} gives v^T Q v = {result.value}" if result.witness is not None else ""
+            raise StructureError(f"Q is not positive definite: leading principal minor {k} = {minor} ({what}{detail})",
+                                 "give a symmetric positive definite Q (H must be a positive definite quadratic form)")
+        return Finding("Q_positive_definite", Status.PROVED,
+                       f"exact LDL^T elimination of Q (symmetric pivoting over QQ) has {Q.rows} positive pivots")
     for k in range(1, Q.rows + 1):
-        minor = QQ.to_sympy(qq(Q[:k, :k]).det()) if rational else sp.simplify(Q[:k, :k].det())
+        minor = sp.simplify(Q[:k, :k].det())
         if not minor.is_positive:
             what = "Q is singular" if minor == 0 else "Q is indefinite or negative"
             raise StructureError(f"Q is not positive definite: leading principal minor {k} = {minor} ({what})",
                                  "give a symmetric positive definite Q (H must be a positive definite quadratic form)")
     return Finding("Q_positive_definite", Status.PROVED,
-                   f"all {Q.rows} leading principal minors are positive (exact arithmetic)")
+                   f"all {Q.rows} leading principal minors are positive (sympy)")
 
 
 def check_psd(R: sp.Matrix, states, region: Box, seed: int) -> Finding:
     """R(x) >= 0: exactly for rational R, symbolically where sympy can, else on samples."""
     if is_rational_matrix(R):
-        ok, coeffs = charpoly_psd(R)
-        if not ok:
-            witness = negative_direction(R)
-            detail = f" (v = {list(witness[0])} gives v^T R v = {witness[1]})" if witness else ""
-            raise StructureError(f"R is not positive semidefinite: det(tI + R) has a negative coefficient{detail}",
+        result = ldl_psd(R)
+        if not result.psd:
+            raise StructureError(f"R is not positive semidefinite: v = {list(result.witness)} gives v^T R v = "
+                                 f"{result.value} < 0 (exact LDL^T elimination)",
                                  "give a symmetric positive semidefinite R (it models dissipation)")
         return Finding("R_positive_semidefinite", Status.PROVED,
-                       "all coefficients of det(tI + R) are >= 0 (exact arithmetic), so every eigenvalue is >= 0")
+                       f"exact LDL^T elimination of R (symmetric pivoting over QQ): {result.rank} positive pivots "
+                       "and a zero remaining block, so R >= 0")
     if symbolic_psd(R):
         return Finding("R_positive_semidefinite", Status.PROVED,
                        "every principal minor of R(x) is non-negative for all real x (sympy)")

@@ -18,8 +18,9 @@ from __future__ import annotations
 import random
 
 import sympy as sp
+from sympy.polys.domains import QQ
 
-from ..exact import linear_forms, qq, quadratic_form
+from ..exact import linear_forms, mul_qq, qq, quadratic_form
 from ..findings import Finding, Status
 from .base import SchemeContext
 
@@ -38,32 +39,101 @@ def check(ctx: SchemeContext) -> Finding:
 
 
 def quadratic_residual_matrix(model) -> sp.Matrix:
-    """Symmetric W_r with r(x, u) = z^T W_r z, z = (x, u), from the exact maps."""
+    """Symmetric W_r with r(x, u) = z^T W_r z, z = (x, u), from the exact maps (QQ arithmetic)."""
     L, m = model.linear, model.m
     Q = model.system.Q
     step = sp.Matrix.hstack(L.A, L.Bd)                        # x+ = [A Bd] z
     old = sp.diag(Q, sp.zeros(m, m)) if m else Q
-    Wr = (qq(step.T) * qq(Q) * qq(step)).to_Matrix() / 2 - old / 2 - model.stage_cost_matrix() + (L.W + L.W.T) / 2
-    return Wr
+    half = QQ(1, 2)
+    Wr = qq(mul_qq(step.T, Q, step)) * half - qq(old) * half - qq(model.stage_cost_matrix()) \
+        + (qq(L.W) + qq(L.W).transpose()) * half
+    return Wr.to_Matrix()
+
+
+def _coefficients(expr, z, degree: int) -> dict | None:
+    """{monomial exponent tuple: coefficient} of a polynomial in z read off its terms, or None
+    when a term is not a rational times a monomial of the given degree (then use Poly)."""
+    expr = sp.sympify(expr)
+    if expr == 0:
+        return {}
+    index = {s: i for i, s in enumerate(z)}
+    out: dict = {}
+    for term, coeff in expr.as_coefficients_dict().items():
+        if not coeff.is_Rational:
+            return None
+        exps = [0] * len(z)
+        for factor in sp.Mul.make_args(term):
+            base, e = factor.as_base_exp()
+            if base not in index or not e.is_Integer or e <= 0:
+                return None
+            exps[index[base]] += int(e)
+        if sum(exps) != degree:
+            return None
+        key = tuple(exps)
+        out[key] = out.get(key, 0) + coeff
+    return {k: v for k, v in out.items() if v != 0}
+
+
+def _linear_mismatch(exprs, M: sp.Matrix, z) -> bool | None:
+    """True when some expression differs from the row of M (as linear forms in z), False when
+    all agree, None when the expressions are not in expanded form (caller falls back)."""
+    for i, e in enumerate(exprs):
+        coeffs = _coefficients(e, z, 1)
+        if coeffs is None:
+            return None
+        expected = {tuple(int(j == k) for k in range(len(z))): M[i, j] for j in range(M.cols) if M[i, j] != 0}
+        if coeffs != expected:
+            return True
+    return False
+
+
+def _quadratic_mismatch(expr, W: sp.Matrix, z) -> bool | None:
+    coeffs = _coefficients(expr, z, 2)
+    if coeffs is None:
+        return None
+    expected = {}
+    for i in range(W.rows):
+        for j in range(W.cols):
+            if W[i, j] != 0:
+                key = [0] * len(z)
+                key[i] += 1
+                key[j] += 1
+                key = tuple(key)
+                expected[key] = expected.get(key, 0) + W[i, j]
+    return coeffs != {k: v for k, v in expected.items() if v != 0}
 
 
 def maps_mismatch(model) -> str | None:
     """Which symbolic map of a linear model differs from its exact matrices (or None).
 
     The proof runs on the matrices; this ties it to the expressions the report shows
-    and the numerics compile."""
+    and the numerics compile: the coefficients of each expression are read off its terms
+    and compared exactly with the matrix entries (sympy's Poly when not in expanded form)."""
     L = model.linear
     z = list(model.states) + list(model.inputs)
+    checks = {
+        "next_state": lambda: _linear_mismatch(model.next_state, sp.Matrix.hstack(L.A, L.Bd), z),
+        "output": lambda: _linear_mismatch(model.output, sp.Matrix.hstack(L.Cy, L.Dy), z),
+        "dissipation": lambda: _quadratic_mismatch(model.dissipation, L.W, z),
+    }
+    for name, fast in checks.items():
+        verdict = fast()
+        if verdict is None:
+            verdict = _poly_mismatch(model, name, z)
+        if verdict:
+            return name
+    return None
+
+
+def _poly_mismatch(model, name, z) -> bool:
+    L = model.linear
     expected = {
         "next_state": linear_forms(sp.Matrix.hstack(L.A, L.Bd), z),
         "output": linear_forms(sp.Matrix.hstack(L.Cy, L.Dy), z),
         "dissipation": sp.Matrix([quadratic_form(L.W, z)]),
-    }
+    }[name]
     actual = {"next_state": model.next_state, "output": model.output, "dissipation": sp.Matrix([model.dissipation])}
-    for name, value in expected.items():
-        if any(not sp.Poly(a - e, *z).is_zero for a, e in zip(actual[name], value)):
-            return name
-    return None
+    return any(not sp.Poly(a - e, *z).is_zero for a, e in zip(actual[name], expected))
 
 
 def _linear(model, formula) -> Finding:

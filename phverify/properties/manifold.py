@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import sympy as sp
+from sympy.polys.domains import QQ
 
-from ..exact import rank_qq
+from ..exact import is_rational_matrix, qq, rank_qq
 from ..manifold import exact_gram
 from ..findings import Finding, Status
+from ..schemes.base import latex_matrix
 from .base import SchemeContext, manifold_of
 
 NAME = "manifold"
@@ -24,8 +26,13 @@ def dissipation_mismatch(model) -> str | None:
     if model.linear is not None:
         L, n = model.linear, model.n
         gram = exact_gram(model)
-        diff = (L.W[:n, :n] + L.W[:n, :n].T) / 2 - h * gram
-        bad = [(i, j) for i in range(n) for j in range(n) if sp.simplify(diff[i, j]) != 0]
+        Wxx = L.W[:n, :n]
+        if is_rational_matrix(Wxx) and is_rational_matrix(gram):   # exact QQ comparison
+            diff = ((qq(Wxx) + qq(Wxx).transpose()) * QQ(1, 2) - qq(gram) * QQ.from_sympy(h)).to_sdm()
+            bad = sorted((i, j) for i, row in diff.items() for j, v in row.items() if v)
+        else:
+            diff = (Wxx + Wxx.T) / 2 - h * gram
+            bad = [(i, j) for i in range(n) for j in range(n) if sp.simplify(diff[i, j]) != 0]
         return f"W_xx - h F^T F has the non-zero entry [{bad[0][0]},{bad[0][1]}]" if bad else None
     zero_u = {u: 0 for u in model.inputs}
     residual = model.dissipation.xreplace(zero_u) - h * sum(f**2 for f in model.manifold_map)
@@ -40,7 +47,8 @@ def check(ctx: SchemeContext) -> Finding:
                        "{F = 0} is not where the scheme dissipates no energy",
                        {"equations": M.equation_strings(), "jacobian_rank": None, "kernel_dim": None})
     details = {"equations": M.equation_strings(), "subspace": M.is_subspace}
-    formulas = [("F(x)", sp.latex(model.manifold_map)), ("\\mathcal{M}", M.latex())]
+    formulas = [("F(x)", latex_matrix(model.manifold_map)), ("\\mathcal{M}", M.latex() if len(M.equations) <= 8
+                else rf"\text{{({len(M.equations)} linear equations, listed in the JSON)}}")]
     if model.linear is not None:
         rank = rank_qq(M.normal)
         details.update(jacobian_rank=rank, kernel_dim=model.n - rank, dimension=model.n - rank,

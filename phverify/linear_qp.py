@@ -1,0 +1,350 @@
+"""The DT-OCP of a linear model solved by its structure (no NLP transcription):
+
+    min sum_{k<N} z_k^T S z_k,  z_k = (x_k, u_k),  S = model.stage_cost_matrix()
+    s.t. x_{k+1} = A x_k + Bd u_k,  x_0 = x0,  x_N = xN,  |u_k,i| <= u_max,  |x_k,i| <= x_max (0 < k < N).
+
+S may be indefinite off the dynamics. On the dynamics, sum_k E(z_k) with
+E(z) = 1/2 (A x + Bd u)^T Q (A x + Bd u) - 1/2 x^T Q x telescopes to H(x_N) - H(x_0), a
+constant, so the problem has the same minimisers as  min sum_k z_k^T W z_k  with
+W = S - E (computed from A, Bd, Q, S alone; by the proved energy balance W is the
+model's dissipation form, PSD): a convex QP. W is checked PSD numerically; an indefinite W
+(a model whose balance does not hold) is refused.
+
+Each Newton step is one solve of the banded KKT system (variables ordered stage by stage
+[x_k, u_k, lambda_k], bandwidth 2n + m - 1) by LAPACK's banded LU (dgbtrf/dgbtrs), with a
+tiny primal-dual regularisation removed again by iterative refinement against the exact
+KKT matrix (dgbmv). Bounds are handled by a Mehrotra predictor-corrector primal-dual
+interior-point loop around that step; when the equality-constrained optimum already
+satisfies all bounds it is optimal (convexity) and returned after one factorisation.
+The reported cost is sum_k z_k^T S z_k on the returned trajectory.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import blas, lapack
+
+from .errors import UnsupportedError
+from .ocp import OCPSolution
+
+MAX_ITERATIONS = 80
+FRACTION_TO_BOUNDARY = 0.995
+REGULARIZATION = 1e-11       # relative to the largest Hessian entry
+REFINEMENT_STEPS = 4
+TOLERANCE = 1e-10            # relative residuals and complementarity
+
+
+def _np(M) -> np.ndarray:
+    return np.array(M.evalf(17), dtype=float).reshape(M.rows, M.cols)
+
+
+@dataclass(frozen=True)
+class _Pattern:
+    """Band storage positions of the KKT matrix for one horizon N (cheap index arithmetic)."""
+
+    size: int
+    flat: np.ndarray          # indices into the (2kl+ku+1, size) band storage (Fortran order)
+    source: np.ndarray        # which template entry each position takes
+    stage: np.ndarray         # which stage each position belongs to
+
+
+class LinearQP:
+    """Structured solver of the linear DT-OCP for one linear model; build once, solve many."""
+
+    def __init__(self, model):
+        if model.linear is None:
+            raise UnsupportedError("the structured QP solver needs a linear model (constant J, R)",
+                                   "use phverify.solve_ocp (IPOPT) for state-dependent J(x), R(x)")
+        L = model.linear
+        self.model = model
+        self.A, self.Bd = _np(L.A), _np(L.Bd)
+        self.Q = _np(model.system.Q)
+        self.S = _np(model.stage_cost_matrix())
+        n, m = self.A.shape[0], self.Bd.shape[1]
+        self.n, self.m = n, m
+        AB = np.hstack([self.A, self.Bd])
+        E = 0.5 * AB.T @ self.Q @ AB
+        E[:n, :n] -= 0.5 * self.Q
+        W = self.S - E
+        W = (W + W.T) / 2
+        scale = max(1.0, np.abs(self.S).max(), np.abs(E).max())
+        if np.linalg.eigvalsh(W).min() < -1e-9 * scale:
+            raise UnsupportedError("the reduced stage cost S - E is not positive semidefinite (the model's energy "
+                                   "balance does not hold), so the QP is not convex",
+                                   "use phverify.solve_ocp (IPOPT)")
+        self.W = W
+        self.hessian = 2 * W                                  # of z^T W z
+        b = 2 * n + m
+        self.block = b
+        self.kl = self.ku = b - 1 + 0                         # coupling lambda_k <-> x_{k+1} stays inside b - 1
+        self.reg = REGULARIZATION * max(1.0, np.abs(self.hessian).max())
+        # local template on [x_k, u_k, lambda_k, x_{k+1}] (stage k owns everything except x_{k+1}'s Hessian)
+        T = np.zeros((b + n, b + n))
+        T[:n + m, :n + m] = self.hessian
+        T[n + m:b, :n] = -self.A
+        T[n + m:b, n:n + m] = -self.Bd
+        T[n + m:b, b:] = np.eye(n)
+        T[:n, n + m:b] = -self.A.T
+        T[n:n + m, n + m:b] = -self.Bd.T
+        T[b:, n + m:b] = np.eye(n)
+        self.template = T
+        self._patterns: dict = {}
+
+    # ---- structure -------------------------------------------------------------------------------------------
+    def _pattern(self, N: int) -> _Pattern:
+        if N in self._patterns:
+            return self._patterns[N]
+        n, b, kl, ku = self.n, self.block, self.kl, self.ku
+        r, c = np.nonzero(np.ones_like(self.template))
+        keep = ~((r >= b) & (c >= b))                        # x_{k+1} x x_{k+1}: the next stage's
+        r, c = r[keep], c[keep]
+        k = np.arange(N)[:, None]
+        rows = (k * b + r[None]).ravel()
+        cols = (k * b + c[None]).ravel()
+        size = N * b + n
+        ldab = 2 * kl + ku + 1
+        flat = (kl + ku + rows - cols) + cols * ldab
+        source = np.tile(r * (b + n) + c, N)
+        stage = np.repeat(np.arange(N), len(r))
+        pattern = _Pattern(size, flat, source, stage)
+        if len(self._patterns) > 8:
+            self._patterns.clear()
+        self._patterns[N] = pattern
+        return pattern
+
+    def _assemble(self, N: int, diag_x: np.ndarray, diag_u: np.ndarray, fixed: np.ndarray, regularize: bool):
+        """Band storage of the KKT matrix with barrier diagonals diag_x (N+1, n), diag_u (N, m).
+        ``fixed`` (flat indices) get identity rows/columns (x_0, x_N: their steps are 0)."""
+        p = self._pattern(N)
+        n, m, b, kl, ku = self.n, self.m, self.block, self.kl, self.ku
+        ldab = 2 * kl + ku + 1
+        ab = np.zeros(ldab * p.size)
+        ab[p.flat] = self.template.ravel()[p.source]
+        ab = ab.reshape(p.size, ldab).T.copy(order="F")      # column j holds K[:, j] in band rows
+        dpos = kl + ku                                       # band row of the diagonal
+        idx = np.arange(p.size)
+        extra = np.zeros(p.size)
+        st = idx[:N * b].reshape(N, b)
+        extra[st[:, :n].ravel()] += diag_x[:N].ravel()
+        extra[st[:, n:n + m].ravel()] += diag_u.ravel()
+        extra[N * b:] += diag_x[N]
+        if regularize:
+            extra[st[:, :n + m].ravel()] += self.reg
+            extra[st[:, n + m:].ravel()] -= self.reg
+        ab[dpos, :] += extra
+        if len(fixed):
+            for j in fixed:   # zero row j and column j, unit diagonal
+                lo, hi = max(0, j - ku), min(p.size, j + kl + 1)
+                ab[dpos + j - np.arange(lo, hi), np.arange(lo, hi)] = 0.0   # row j: K[j, c] at (dpos + j - c, c)
+                ab[dpos - ku:dpos + kl + 1, j] = 0.0                          # column j
+                ab[dpos, j] = 1.0
+        return ab
+
+    # ---- solve -----------------------------------------------------------------------------------------------
+    def solve(self, problem, N: int, x0=None, xN=None, start: str = "structured") -> OCPSolution:
+        t0 = time.perf_counter()
+        n, m, b = self.n, self.m, self.block
+        x0 = np.asarray(problem.x0 if x0 is None else x0, dtype=float)
+        xN = np.asarray(problem.xN if xN is None else xN, dtype=float)
+        ub = problem.u_max if problem.u_max is not None else np.inf
+        xb = getattr(problem, "x_max", None)
+        xb = xb if xb is not None else np.inf
+        size = N * b + n
+        fixed = np.concatenate([np.arange(n), N * b + np.arange(n)])
+        bounded_u = np.isfinite(ub)
+        bounded_x = np.isfinite(xb) and N > 1
+        # primal start: the straight line, zero input, multipliers zero
+        s = np.linspace(0, 1, N + 1)[:, None]
+        X = (1 - s) * x0 + s * xN
+        U = np.zeros((N, m))
+        Lam = np.zeros((N, n))
+        zeros_x, zeros_u = np.zeros((N + 1, n)), np.zeros((N, m))
+
+        # 1) equality-constrained optimum (one factorisation); optimal if it satisfies the bounds
+        ab_true = self._assemble(N, zeros_x, zeros_u, fixed, regularize=False)
+        factor = self._factor(N, zeros_x, zeros_u, fixed)
+        rX, rU, rL = self._residuals(X, U, Lam, x0, None, None)
+        step = self._newton(N, factor, ab_true, rX, rU, rL)
+        X, U, Lam = X + step[0], U + step[1], Lam + step[2]
+        iterations = 1
+        inside = (not bounded_u or np.abs(U).max(initial=0) <= ub) and \
+                 (not bounded_x or np.abs(X[1:N]).max(initial=0) <= xb)
+        if not inside:
+            X, U, Lam, iterations, status = self._interior_point(N, problem, x0, xN, ub, xb, X, U, Lam, fixed,
+                                                                  ab_true, bounded_u, bounded_x)
+        else:
+            status = "Solve_Succeeded"
+        violation = float(np.abs(X[1:] - X[:-1] @ self.A.T - U @ self.Bd.T).max(initial=0.0))
+        bound_violation = max(float(np.abs(U).max(initial=0) - ub) if bounded_u else 0.0,
+                              float(np.abs(X[1:N]).max(initial=0) - xb) if bounded_x else 0.0, 0.0)
+        Z = np.hstack([X[:-1], U])
+        cost = float(np.einsum("ij,ij->", Z @ self.S, Z))
+        scale = 1.0 + np.abs(X).max() + np.abs(U).max(initial=0)
+        success = status == "Solve_Succeeded" and violation <= 1e-8 * scale and bound_violation <= 1e-8 * scale
+        if status == "Solve_Succeeded" and not success:
+            status = "Residual_Too_Large"
+        return OCPSolution(X, U, cost, status, success, iterations, max(violation, bound_violation),
+                           time.perf_counter() - t0, start)
+
+    def _factor(self, N, diag_x, diag_u, fixed):
+        ab = self._assemble(N, diag_x, diag_u, fixed, regularize=True)
+        lu, piv, info = lapack.dgbtrf(np.asfortranarray(ab), self.kl, self.ku)
+        if info != 0:
+            raise np.linalg.LinAlgError(f"banded KKT factorisation failed (dgbtrf info {info})")
+        return lu, piv
+
+    def _flat(self, X, U, Lam) -> np.ndarray:
+        N = U.shape[0]
+        return np.concatenate([np.hstack([X[:N], U, Lam]).ravel(), X[N]])
+
+    def _unflat(self, v, N):
+        n, m, b = self.n, self.m, self.block
+        D = v[:N * b].reshape(N, b)
+        X = np.vstack([D[:, :n], v[N * b:][None]])
+        return X, D[:, n:n + m], D[:, n + m:]
+
+    def _newton(self, N, factor, ab_true, rX, rU, rL):
+        """Solve K d = -(rX, rU, rL) with the regularised factors, refined against the exact K (ab_true)."""
+        lu, piv = factor
+        rhs = -self._flat(rX, rU, rL)
+        rhs[:self.n] = 0.0
+        rhs[N * self.block:] = 0.0
+        d, info = lapack.dgbtrs(lu, self.kl, self.ku, rhs, piv)
+        size = len(rhs)
+        ab_band = ab_true[self.kl:, :]                        # the (kl + ku + 1)-row band without LU fill rows
+        for _ in range(REFINEMENT_STEPS):
+            r = rhs - blas.dgbmv(size, size, self.kl, self.ku, 1.0, ab_band, d)
+            if np.abs(r).max() <= 1e-15 * (1.0 + np.abs(rhs).max()):
+                break
+            dd, info = lapack.dgbtrs(lu, self.kl, self.ku, r, piv)
+            d = d + dd
+        return self._unflat(d, N)
+
+    def _residuals(self, X, U, Lam, x0, ZX, ZU):
+        """Gradient of the Lagrangian (rX (N+1, n), rU (N, m)) and the dynamics defects rL (N, n).
+        ZX, ZU: net bound multipliers (z_upper - z_lower) added to the gradient, or None."""
+        n, m = self.n, self.m
+        Z = np.hstack([X[:-1], U])
+        G = Z @ self.hessian
+        rX = np.zeros_like(X)
+        rX[:-1] = G[:, :n] - Lam @ self.A
+        rX[1:] += Lam
+        rU = G[:, n:] - Lam @ self.Bd
+        if ZX is not None:
+            rX = rX + ZX
+        if ZU is not None:
+            rU = rU + ZU
+        rX[0] = 0.0
+        rX[-1] = 0.0
+        rL = X[1:] - X[:-1] @ self.A.T - U @ self.Bd.T
+        return rX, rU, rL
+
+    def _interior_point(self, N, problem, x0, xN, ub, xb, X, U, Lam, fixed, ab_true, bounded_u, bounded_x):
+        """Mehrotra predictor-corrector on the box bounds (inputs; states 0 < k < N)."""
+        n, m = self.n, self.m
+        mask_x = np.zeros((N + 1, n), dtype=bool)
+        if bounded_x:
+            mask_x[1:N] = True
+        mask_u = np.full((N, m), bounded_u)
+        lo_u, hi_u = (-ub, ub) if bounded_u else (-1.0, 1.0)
+        lo_x, hi_x = (-xb, xb) if bounded_x else (-1.0, 1.0)
+        # start strictly inside the box
+        margin_u = 1e-2 * (hi_u - lo_u)
+        margin_x = 1e-2 * (hi_x - lo_x)
+        U = np.where(mask_u, np.clip(U, lo_u + margin_u, hi_u - margin_u), U)
+        X = np.where(mask_x, np.clip(X, lo_x + margin_x, hi_x - margin_x), X)
+        scale = 1.0 + np.abs(self.hessian).max() * (1.0 + np.abs(U).max() + np.abs(X).max())
+        zlu = np.where(mask_u, scale * 1e-2, 0.0)
+        zuu = zlu.copy()
+        zlx = np.where(mask_x, scale * 1e-2, 0.0)
+        zux = zlx.copy()
+        count = mask_u.sum() + mask_x.sum()
+        status = "Maximum_Iterations_Exceeded"
+        iteration = 0
+        # slacks are variables of their own (s_l = w - l up to rounding): recomputing them from w
+        # would cancel catastrophically next to a bound
+        slu = np.where(mask_u, U - lo_u, 1.0)
+        suu = np.where(mask_u, hi_u - U, 1.0)
+        slx = np.where(mask_x, X - lo_x, 1.0)
+        sux = np.where(mask_x, hi_x - X, 1.0)
+        for iteration in range(1, MAX_ITERATIONS + 1):
+            rX, rU, rL = self._residuals(X, U, Lam, x0, zux - zlx, zuu - zlu)
+            gap = float((slu * zlu).sum() + (suu * zuu).sum() + (slx * zlx).sum() + (sux * zux).sum())
+            mu = gap / max(count, 1)
+            res_d = max(np.abs(rX).max(), np.abs(rU).max())
+            res_p = np.abs(rL).max()
+            cost_scale = 1.0 + abs(float(np.einsum("ij,ij->", np.hstack([X[:-1], U]) @ self.W,
+                                                   np.hstack([X[:-1], U]))))
+            if res_p <= TOLERANCE * (1 + np.abs(X).max()) and res_d <= TOLERANCE * scale and \
+                    gap <= TOLERANCE * 1e-2 * cost_scale:
+                status = "Solve_Succeeded"
+                break
+            Sx = np.where(mask_x, zlx / slx + zux / sux, 0.0)
+            Su = np.where(mask_u, zlu / slu + zuu / suu, 0.0)
+            factor = self._factor(N, Sx, Su, fixed)
+            ab_it = self._assemble(N, Sx, Su, fixed, regularize=False)
+
+            def direction(sig_mu, corr_lu, corr_uu, corr_lx, corr_ux):
+                # (H + Sigma) dw + C^T dl = -r_d + (sig_mu - c_l)/s_l - z_l - (sig_mu - c_u)/s_u + z_u
+                bu = np.where(mask_u, (sig_mu - corr_lu) / slu - zlu - (sig_mu - corr_uu) / suu + zuu, 0.0)
+                bx = np.where(mask_x, (sig_mu - corr_lx) / slx - zlx - (sig_mu - corr_ux) / sux + zux, 0.0)
+                dX, dU, dL = self._newton(N, factor, ab_it, rX - bx, rU - bu, rL)
+                dzlu = np.where(mask_u, (sig_mu - corr_lu - slu * zlu - zlu * dU) / slu, 0.0)
+                dzuu = np.where(mask_u, (sig_mu - corr_uu - suu * zuu + zuu * dU) / suu, 0.0)
+                dzlx = np.where(mask_x, (sig_mu - corr_lx - slx * zlx - zlx * dX) / slx, 0.0)
+                dzux = np.where(mask_x, (sig_mu - corr_ux - sux * zux + zux * dX) / sux, 0.0)
+                return dX, dU, dL, dzlu, dzuu, dzlx, dzux
+
+            def step_lengths(dX, dU, dzlu, dzuu, dzlx, dzux):
+                ap = min(_max_step(slu, dU, mask_u), _max_step(suu, -dU, mask_u),
+                         _max_step(slx, dX, mask_x), _max_step(sux, -dX, mask_x))
+                ad = min(_max_step(zlu, dzlu, mask_u), _max_step(zuu, dzuu, mask_u),
+                         _max_step(zlx, dzlx, mask_x), _max_step(zux, dzux, mask_x))
+                return ap, ad
+
+            zero_u, zero_x = np.zeros_like(U), np.zeros_like(X)
+            aff = direction(0.0, zero_u, zero_u, zero_x, zero_x)
+            ap, ad = step_lengths(aff[0], aff[1], *aff[3:])
+            gap_aff = float(((slu + ap * aff[1]) * (zlu + ad * aff[3]))[mask_u].sum()
+                            + ((suu - ap * aff[1]) * (zuu + ad * aff[4]))[mask_u].sum()
+                            + ((slx + ap * aff[0]) * (zlx + ad * aff[5]))[mask_x].sum()
+                            + ((sux - ap * aff[0]) * (zux + ad * aff[6]))[mask_x].sum())
+            sigma = (gap_aff / gap) ** 3 if gap > 0 else 0.0
+            cen = direction(sigma * mu, aff[1] * aff[3], -aff[1] * aff[4], aff[0] * aff[5], -aff[0] * aff[6])
+            dX, dU, dL, dzlu, dzuu, dzlx, dzux = cen
+            ap, ad = step_lengths(dX, dU, dzlu, dzuu, dzlx, dzux)
+            ap, ad = min(1.0, FRACTION_TO_BOUNDARY * ap), min(1.0, FRACTION_TO_BOUNDARY * ad)
+            X, U, Lam = X + ap * dX, U + ap * dU, Lam + ad * dL
+            slu, suu = np.where(mask_u, slu + ap * dU, 1.0), np.where(mask_u, suu - ap * dU, 1.0)
+            slx, sux = np.where(mask_x, slx + ap * dX, 1.0), np.where(mask_x, sux - ap * dX, 1.0)
+            zlu, zuu, zlx, zux = zlu + ad * dzlu, zuu + ad * dzuu, zlx + ad * dzlx, zux + ad * dzux
+            X[0], X[N] = x0, xN
+        return X, U, Lam, iteration + 1, status
+
+
+def _max_step(s, ds, mask) -> float:
+    """Largest a with s + a ds >= 0 on mask (inf if no component decreases)."""
+    neg = mask & (ds < 0)
+    if not np.any(neg):
+        return np.inf
+    return float(np.min(-s[neg] / ds[neg]))
+
+
+_SOLVERS: dict = {}   # id(model) -> (model, LinearQP); the model is kept alive with its id
+
+
+def _cached_solver(model) -> LinearQP:
+    entry = _SOLVERS.get(id(model))
+    if entry is None or entry[0] is not model:
+        if len(_SOLVERS) >= 32:
+            _SOLVERS.clear()
+        entry = _SOLVERS[id(model)] = (model, LinearQP(model))
+    return entry[1]
+
+
+def solve_linear_ocp(model, problem, horizon: int, x0=None, xN=None) -> OCPSolution:
+    """Drop-in for phverify.solve_ocp on linear models: the structured interior-point QP solve.
+    The solver (float matrices, reduced Hessian, KKT template) is built once per model."""
+    return _cached_solver(model).solve(problem, horizon, x0, xN)
