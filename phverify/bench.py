@@ -121,9 +121,126 @@ def bench_ocp(horizons=(100, 1000, 10000), baseline_max: int = 10000) -> None:
         print(line)
 
 
+def calibration() -> float:
+    """Seconds of the pure-Python calibration loop of issue 12 (the baseline of the exact rows)."""
+    return _timed(lambda: sum(i * i for i in range(10**7)))[1]
+
+
+def direct_ipopt(model, problem, N: int):
+    """Baseline: a direct IPOPT transcription of the same QP (Function.map dynamics, nlpsol)."""
+    L = model.linear
+    A, Bd = ca.DM(np.array(L.A, dtype=float)), ca.DM(np.array(L.Bd, dtype=float))
+    S = ca.DM(np.array(model.stage_cost_matrix(), dtype=float))
+    n, m = model.n, model.m
+    x, u = ca.SX.sym("x", n), ca.SX.sym("u", m)
+    z = ca.vertcat(x, u)
+    f = ca.Function("f", [x, u], [ca.mtimes(A, x) + ca.mtimes(Bd, u)]).map(N)
+    l = ca.Function("l", [x, u], [ca.mtimes([z.T, S, z])]).map(N)
+    X, U = ca.MX.sym("X", n, N + 1), ca.MX.sym("U", m, N)
+    nlp = {"x": ca.vertcat(ca.vec(X), ca.vec(U)), "f": ca.sum2(l(X[:, :-1], U)), "g": ca.vec(X[:, 1:] - f(X[:, :-1], U))}
+    opts = {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-10,
+            "ipopt.hessian_constant": "yes", "ipopt.jac_c_constant": "yes", "ipopt.jac_d_constant": "yes"}
+    solver = ca.nlpsol("direct", "ipopt", nlp, opts)
+    lbx = np.full((n, N + 1), -np.inf)
+    ubx = np.full((n, N + 1), np.inf)
+    lbx[:, 0] = ubx[:, 0] = problem.x0
+    lbx[:, N] = ubx[:, N] = problem.xN
+    ub = problem.u_max if problem.u_max is not None else np.inf
+    sol = solver(x0=0, lbx=np.concatenate([lbx.ravel(order="F"), np.full(m * N, -ub)]),
+                 ubx=np.concatenate([ubx.ravel(order="F"), np.full(m * N, ub)]), lbg=0, ubg=0)
+    return float(sol["f"]), solver.stats()["return_status"]
+
+
+def bench_linear_qp(horizons) -> None:
+    print("== linear OCP, Example 1 (DDR): phverify.linear_qp vs a direct IPOPT transcription (same run)")
+    from .linear_qp import LinearQP
+    case = load_case(CASES / "paper_example_1.py")
+    model = discretize(case.system, "ddr", 1)
+    solver, t_build = _timed(lambda: LinearQP(model))
+    for N in horizons:
+        ours, t_ours = _timed(lambda: solver.solve(case.problem, N))
+        (cost, status), t_ipopt = _timed(lambda: direct_ipopt(model, case.problem, N))
+        print(f"N = {N:6d}: structured {t_ours:7.3f} s ({ours.status}, {ours.iterations} it, cost {ours.cost:.12f}); "
+              f"direct IPOPT {t_ipopt:7.3f} s ({status}, cost {cost:.12f}); ratio {t_ipopt / t_ours:6.1f}x; "
+              f"relative cost difference {abs(ours.cost - cost) / max(1e-300, abs(cost)):.1e}")
+    print(f"(solver built once per model in {t_build:.4f} s)")
+
+
+def bench_chain(n: int, calib: float) -> None:
+    from .analysis import Options, analyse_case
+    import tempfile
+    print(f"== chain n = {n}: check --checks structure,energy,manifold,dissipativity vs the calibration loop")
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / f"chain_{n}.py"
+        path.write_text("import phverify\n"
+                        f"system = phverify.mass_spring_damper_chain({(n + 1) // 2}, wall={n % 2 == 0})\n"
+                        f"x0 = [0.0] * {n}; x0[0] = 1.0\n"
+                        f"problem = phverify.TransitionProblem(x0=x0, xN=[0.0] * {n}, u_max=20, horizons=(20,))\n")
+        case = load_case(path)
+        result, t = _timed(lambda: analyse_case(case, Options(checks=("structure", "energy", "manifold",
+                                                                        "dissipativity"))))
+    proved = sum(f.status.value == "proved" for r in result.schemes.values() for f in r.findings)
+    print(f"n = {n}: {t:.2f} s = {t / calib:.1f}x the calibration loop ({calib:.2f} s); {proved} proved findings")
+
+
+def bench_sampling(points: int = 1_000_000) -> None:
+    print("== dissipation inequality sampling (strict_dissipativity.slack), warm, vs a CasADi map without twins")
+    from .numeric import _TWINS
+    for name, scheme in (("paper_example_2.py", "ddr"), ("paper_example_1.py", "ddr")):
+        case = load_case(CASES / name)
+        model = discretize(case.system, scheme, 1)
+        ctx = SchemeContext(model, case.problem, Box.around([case.problem.x0, case.problem.xN], model.n), 0)
+        manifold_of(ctx)
+        rng = np.random.default_rng(0)
+        X = ctx.region.sample(points, rng)
+        U = rng.uniform(-50, 50, size=(len(X), model.m))
+        slack(ctx, 0.05, X[:10], U[:10])
+        _, t_fast = _timed(lambda: slack(ctx, 0.05, X, U))
+        f = ctx.compiled
+        saved = {k: _TWINS.pop(k) for k in [id(f.step), id(f.H), id(f.stage_cost)] if k in _TWINS}
+        few = min(points, 200_000)
+        slack(ctx, 0.05, X[:few], U[:few])
+        _, t_map = _timed(lambda: slack(ctx, 0.05, X[:few], U[:few]))
+        _TWINS.update(saved)
+        print(f"{name} ({scheme}): {points / t_fast:,.0f} points/s (NumPy twins); CasADi map {few / t_map:,.0f} "
+              f"points/s; ratio {(points / t_fast) / (few / t_map):.1f}x")
+
+
+def bench_cases(calib: float) -> None:
+    import subprocess
+    import sys
+    import tempfile
+    print("== phverify check cases/ vs the calibration loop")
+    with tempfile.TemporaryDirectory() as tmp:
+        _, t = _timed(lambda: subprocess.run([sys.executable, "-m", "phverify", "check", str(CASES), "--quiet",
+                                              "--report-dir", tmp], capture_output=True))
+    print(f"check cases/: {t:.1f} s = {t / calib:.1f}x the calibration loop ({calib:.2f} s)")
+
+
 def run_benchmarks(args) -> int:
+    """Full suite, or ``--quick`` (or ``--sizes quick``): the issue-12 rows in under a minute."""
+    quick = bool(getattr(args, "quick", False)) or getattr(args, "sizes", "") == "quick"
+    calib = calibration()
+    print(f"calibration loop sum(i*i for i in range(10**7)): {calib:.3f} s")
+    if quick:
+        bench_linear_qp((10_000,))
+        bench_chain(40, calib)
+        bench_sampling(200_000)
+        return 0
+    bench_linear_qp((10_000, 100_000))
+    for n in (80, 160):
+        bench_chain(n, calib)
+    bench_sampling()
+    bench_cases(calib)
     sizes = [int(s) for s in args.sizes.split(",")]
     bench_foundation(sizes)
-    bench_dissipation()
     bench_ocp()
     return 0
+
+
+if __name__ == "__main__":   # python -m phverify.bench [--quick]
+    import argparse
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--sizes", default="10,20,40")
+    raise SystemExit(run_benchmarks(parser.parse_args()))

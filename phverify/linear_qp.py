@@ -32,7 +32,7 @@ from .ocp import OCPSolution
 MAX_ITERATIONS = 80
 FRACTION_TO_BOUNDARY = 0.995
 REGULARIZATION = 1e-11       # relative to the largest Hessian entry
-REFINEMENT_STEPS = 4
+REFINEMENT_STEPS = 20
 TOLERANCE = 1e-10            # relative residuals and complementarity
 
 
@@ -171,6 +171,13 @@ class LinearQP:
         iterations = 1
         inside = (not bounded_u or np.abs(U).max(initial=0) <= ub) and \
                  (not bounded_x or np.abs(X[1:N]).max(initial=0) <= xb)
+        # a (nearly) singular reduced Hessian (e.g. DDR: no u-term in W) leaves the regularised step
+        # short of the optimum; then the barrier of the bounds makes the IPM steps well posed
+        gX, gU, gL = self._residuals(X, U, Lam, x0, None, None)
+        kkt = max(np.abs(gX).max(), np.abs(gU).max())
+        hscale = 1.0 + np.abs(self.hessian).max() * (1.0 + np.abs(X).max() + np.abs(U).max(initial=0))
+        if kkt > TOLERANCE * hscale and (bounded_u or bounded_x):
+            inside = False
         if not inside:
             X, U, Lam, iterations, status = self._interior_point(N, problem, x0, xN, ub, xb, X, U, Lam, fixed,
                                                                   ab_true, bounded_u, bounded_x)
