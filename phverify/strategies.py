@@ -109,11 +109,14 @@ def pd_matrices(draw, n) -> sp.Matrix:
 
 @st.composite
 def input_matrices(draw, n, m) -> sp.Matrix:
-    """An exact n x m sympy input matrix B with small integer entries, never all zero."""
-    n, m = _size(draw, n), _size(draw, m)
+    """An exact n x m sympy input matrix B of full column rank with small integer entries
+    (m is capped at n: a pH system refuses dependent input columns)."""
+    n = _size(draw, n)
+    m = min(_size(draw, m), n)
     B = sp.Matrix(n, m, lambda i, j: draw(st.integers(-2, 2)))
-    if B.is_zero_matrix:
-        B[draw(st.integers(0, n - 1)), draw(st.integers(0, m - 1))] = 1
+    if B.rank() < m:   # make the top m x m block strictly diagonally dominant, hence invertible
+        for j in range(m):
+            B[j, j] += (2 * m + 1) * (1 if B[j, j] >= 0 else -1)
     return B
 
 
