@@ -27,6 +27,7 @@ from .schemes.base import DiscreteModel
 ANCHOR_COUNT = 64       # points projected once to seed nearest-point solves on curved M
 ANCHOR_RADIUS = 5.0
 NEAREST_ANCHORS = 3
+STACK_FROM = 8          # from this many points on, nearest-point problems are solved stacked
 
 
 @dataclass(frozen=True)
@@ -65,14 +66,49 @@ class Manifold:
         X = np.atleast_2d(np.asarray(X, dtype=float))
         if self.is_subspace:
             return np.linalg.norm(X @ self._normal_orthonormal, axis=1)
-        return np.array([np.linalg.norm(x - self.nearest_point(x)) for x in X])
+        return np.linalg.norm(X - self.nearest_points(X), axis=1)
 
     def project(self, X: np.ndarray) -> np.ndarray:
         X = np.atleast_2d(np.asarray(X, dtype=float))
         if self.is_subspace:
             U = self._normal_orthonormal
             return X - (X @ U) @ U.T
-        return np.array([self.nearest_point(x) for x in X])
+        return self.nearest_points(X)
+
+    def nearest_points(self, X: np.ndarray) -> np.ndarray:
+        """The nearest point of M for every row of X. The K separable problems are stacked
+        into one IPOPT solve per start (x itself and its NEAREST_ANCHORS nearest anchors), the
+        closest feasible result per point wins; a stacked solve that fails falls back to
+        :meth:`nearest_point` point by point."""
+        K, n = X.shape
+        if K <= STACK_FROM:
+            return np.array([self.nearest_point(x) for x in X])
+        A = np.array(self._anchors)
+        nearest = np.argsort(np.linalg.norm(A[None] - X[:, None], axis=2), axis=1)[:, :NEAREST_ANCHORS]
+        solver, ng = self._stacked_solver(K)
+        best, best_d = np.full_like(X, np.nan), np.full(K, np.inf)
+        for start in [X] + [A[nearest[:, j]] for j in range(nearest.shape[1])]:
+            sol = solver(x0=start.ravel(), p=X.ravel(), lbg=np.zeros(ng), ubg=np.zeros(ng))
+            if not solver.stats()["success"]:
+                return np.array([self.nearest_point(x) for x in X])
+            Y = np.array(sol["x"]).reshape(K, n)
+            d = np.linalg.norm(Y - X, axis=1)
+            better = d < best_d
+            best[better], best_d[better] = Y[better], d[better]
+        self._anchors.extend(best[np.all(np.isfinite(best), axis=1)][:: max(1, K // 16)])
+        return best
+
+    def _stacked_solver(self, K: int):
+        cache = self.__dict__.setdefault("_stacked", {})
+        if K not in cache:
+            n = len(self.states)
+            y, p = ca.SX.sym("y", n), ca.SX.sym("p", n)
+            g = ca.Function("g", [y], [to_casadi(self.equations, list(self.states), [y[i] for i in range(n)])])
+            Y, P = ca.SX.sym("Y", n, K), ca.SX.sym("P", n, K)
+            nlp = {"x": ca.vec(Y), "p": ca.vec(P), "f": ca.sumsqr(Y - P), "g": ca.vec(g.map(K)(Y))}
+            opts = {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-12}
+            cache[K] = ca.nlpsol("nearest_stacked", "ipopt", nlp, opts), K * len(self.equations)
+        return cache[K]
 
     @cached_property
     def _nearest_solver(self):
