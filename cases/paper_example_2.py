@@ -6,12 +6,14 @@ F(x) = h1/h2 (2 x1 + x2, 0) with h1 = 8||x||^2 + 2, h2 = 16||x||^4 + 8||x||^2 + 
 and turnpike behaviour w.r.t. M = {2 x1 + x2 = 0} (Fig. 2). The implicit midpoint rule
 of the paper is defined for linear systems only.
 
-What to look for in the turnpike section and figures: the optimal trajectories reach M
-within a step or two and rest on it, so sum_k dist^2 stays bounded in N; but with
-|u| <= 50 and no state bound the optimum also makes a one-step excursion far from the
-origin just before the end, where the dissipation ||F(x)||^2 ~ 1/||x||^2 is small. That
-excursion lowers the cost and dominates the sums. The case paper_example_2_state_bound
-solves the same problem with |x_i| <= 3: compare its costs and sums with these.
+What to look for in the turnpike section and figures (the paper's Fig. 2): the best
+optimum found jumps from x0 onto M in one step, rests on M near the origin for almost
+the whole horizon, and leaves for xN in the last step, so sum_k dist^2 hardly changes
+with N. Its cost approaches the energy lower bound H(xN) - H(x0) + h||F(x0)||^2, the gap
+shrinking roughly like 1/N (the "gap" column). Other starts end at worse local minima,
+some of which make an excursion to |x1| ~ u_max (where ||F(x)||^2 ~ 1/||x||^2 is small)
+at a *higher* cost and with far larger sums; an earlier version of phverify reported those. The case
+paper_example_2_state_bound adds |x_i| <= 3: that box is inactive at the best optimum.
 """
 import sympy as sp
 

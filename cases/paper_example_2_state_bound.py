@@ -1,9 +1,9 @@
 """Paper, Example 2 with the states boxed to |x_i| <= 3 (the set X of Definition 2).
 
-Without a state bound the optimum of Example 2 makes a one-step excursion to x1 ~ 50
-just before the end (see paper_example_2). Inside the box that excursion is excluded:
-the optimal trajectories rest on M = {2 x1 + x2 = 0} and the sum turnpike holds with a
-smaller sum, at a higher optimal cost.
+The box excludes the worse local minima of Example 2 that make an excursion to
+|x1| ~ 50 (see paper_example_2). The best optimum found without the box stays inside
+it (|x_i| <= 2), so the costs and sums here must equal those of paper_example_2: the
+box is inactive, and the sum turnpike holds on M = {2 x1 + x2 = 0} with sums ~ 5.
 """
 from pathlib import Path
 
