@@ -75,49 +75,40 @@ class Manifold:
             return X - (X @ U) @ U.T
         return self.nearest_points(X)
 
-    def nearest_points(self, X: np.ndarray) -> np.ndarray:
-        """The nearest point of M for every row of X. The K separable problems are stacked
-        into one IPOPT solve per start (x itself and its NEAREST_ANCHORS nearest anchors), the
-        closest feasible result per point wins; a stacked solve that fails falls back to
-        :meth:`nearest_point` point by point."""
-        K, n = X.shape
-        if K <= STACK_FROM:
-            return np.array([self.nearest_point(x) for x in X])
-        A = np.array(self._anchors)
-        nearest = np.argsort(np.linalg.norm(A[None] - X[:, None], axis=2), axis=1)[:, :NEAREST_ANCHORS]
-        solver, ng = self._stacked_solver(K)
-        best, best_d = np.full_like(X, np.nan), np.full(K, np.inf)
-        for start in [X] + [A[nearest[:, j]] for j in range(nearest.shape[1])]:
-            sol = solver(x0=start.ravel(), p=X.ravel(), lbg=np.zeros(ng), ubg=np.zeros(ng))
-            if not solver.stats()["success"]:
-                return np.array([self.nearest_point(x) for x in X])
-            Y = np.array(sol["x"]).reshape(K, n)
-            d = np.linalg.norm(Y - X, axis=1)
-            better = d < best_d
-            best[better], best_d[better] = Y[better], d[better]
-        self._anchors.extend(best[np.all(np.isfinite(best), axis=1)][:: max(1, K // 16)])
-        return best
-
-    def _stacked_solver(self, K: int):
-        cache = self.__dict__.setdefault("_stacked", {})
-        if K not in cache:
-            n = len(self.states)
-            y, p = ca.SX.sym("y", n), ca.SX.sym("p", n)
-            g = ca.Function("g", [y], [to_casadi(self.equations, list(self.states), [y[i] for i in range(n)])])
-            Y, P = ca.SX.sym("Y", n, K), ca.SX.sym("P", n, K)
-            nlp = {"x": ca.vec(Y), "p": ca.vec(P), "f": ca.sumsqr(Y - P), "g": ca.vec(g.map(K)(Y))}
-            opts = {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-12}
-            cache[K] = ca.nlpsol("nearest_stacked", "ipopt", nlp, opts), K * len(self.equations)
-        return cache[K]
+    @property
+    def aux(self) -> int:
+        """Auxiliary variables of the nearest-point problems (an implicit M has x^aut)."""
+        return 0
 
     @cached_property
-    def _nearest_solver(self):
+    def _constraints(self) -> ca.Function:
+        """g(y, a) with M = {y : g(y, a) = 0 for some a} (here a is empty)."""
         n = len(self.states)
-        y, p = ca.SX.sym("y", n), ca.SX.sym("p", n)
+        y, a = ca.SX.sym("y", n), ca.SX.sym("a", self.aux)
         g = to_casadi(self.equations, list(self.states), [y[i] for i in range(n)])
-        nlp = {"x": y, "p": p, "f": ca.sumsqr(y - p), "g": g}
-        opts = {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-12}
-        return ca.nlpsol("nearest", "ipopt", nlp, opts), len(self.equations)
+        return ca.Function("g", [y, a], [g])
+
+    def _solver(self, K: int):
+        """IPOPT for K stacked problems min ||y_i - p_i||^2 s.t. g(y_i, a_i) = 0, built once per K."""
+        cache = self.__dict__.setdefault("_solvers", {})
+        if K not in cache:
+            n, k = len(self.states), self.aux
+            Y, A, P = ca.SX.sym("Y", n, K), ca.SX.sym("A", k, K), ca.SX.sym("P", n, K)
+            g = self._constraints.map(K)(Y, A)
+            nlp = {"x": ca.vertcat(ca.vec(Y), ca.vec(A)), "p": ca.vec(P), "f": ca.sumsqr(Y - P), "g": ca.vec(g)}
+            opts = {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-12}
+            cache[K] = ca.nlpsol("nearest", "ipopt", nlp, opts), int(g.numel())
+        return cache[K]
+
+    def _solve(self, starts: np.ndarray, X: np.ndarray) -> np.ndarray | None:
+        """Nearest points of the rows of X from the rows of ``starts`` (a = y at the start); None on failure."""
+        K, n = X.shape
+        solver, ng = self._solver(K)
+        z0 = np.concatenate([starts.ravel(), starts[:, : self.aux].ravel()])
+        sol = solver(x0=z0, p=X.ravel(), lbg=np.zeros(ng), ubg=np.zeros(ng))
+        if not solver.stats()["success"]:
+            return None
+        return np.array(sol["x"]).ravel()[: K * n].reshape(K, n)
 
     @cached_property
     def _anchors(self) -> list:
@@ -125,32 +116,56 @@ class Manifold:
         ||y - x||): projections of a fixed set of points, grown by every solve."""
         n = len(self.states)
         seeds = np.random.default_rng(0).uniform(-ANCHOR_RADIUS, ANCHOR_RADIUS, size=(ANCHOR_COUNT, n))
-        anchors = [np.zeros(n)]
+        anchors = [np.zeros(n)] if self._on_manifold(np.zeros(n)) else []
         for p in seeds:
             anchors.append(self._local_nearest(p, [p, np.zeros(n)]))
         return [a for a in anchors if np.all(np.isfinite(a))]
 
+    def _on_manifold(self, x: np.ndarray) -> bool:
+        y = self._solve(x[None], x[None])
+        return y is not None and np.linalg.norm(y[0] - x) < 1e-9
+
     def _local_nearest(self, x: np.ndarray, starts) -> np.ndarray:
-        solver, ng = self._nearest_solver
         best = None
         for start in starts:
-            sol = solver(x0=start, p=x, lbg=np.zeros(ng), ubg=np.zeros(ng))
-            if solver.stats()["success"]:
-                y = np.array(sol["x"]).ravel()
-                if best is None or np.linalg.norm(y - x) < np.linalg.norm(best - x):
-                    best = y
+            y = self._solve(np.asarray(start, dtype=float)[None], x[None])
+            if y is not None and (best is None or np.linalg.norm(y[0] - x) < np.linalg.norm(best - x)):
+                best = y[0]
         return best if best is not None else np.full_like(x, np.nan)
 
     def nearest_point(self, x: np.ndarray) -> np.ndarray:
         """argmin ||y - x|| over y in M: IPOPT from x and from the NEAREST_ANCHORS known points
         of M closest to x; the closest result wins and becomes an anchor itself."""
         anchors = self._anchors
-        A = np.array(anchors)
-        order = np.argsort(np.linalg.norm(A - x, axis=1))[:NEAREST_ANCHORS]
-        y = self._local_nearest(x, [x] + [A[i] for i in order])
+        starts = [x]
+        if anchors:
+            A = np.array(anchors)
+            starts += [A[i] for i in np.argsort(np.linalg.norm(A - x, axis=1))[:NEAREST_ANCHORS]]
+        y = self._local_nearest(x, starts)
         if np.all(np.isfinite(y)):
             anchors.append(y)
         return y
+
+    def nearest_points(self, X: np.ndarray) -> np.ndarray:
+        """The nearest point of M for every row of X. The K separable problems are stacked
+        into one IPOPT solve per start (x itself and its NEAREST_ANCHORS nearest anchors), the
+        closest feasible result per point wins; a stacked solve that fails falls back to
+        :meth:`nearest_point` point by point."""
+        K, n = X.shape
+        if K <= STACK_FROM or not self._anchors:
+            return np.array([self.nearest_point(x) for x in X])
+        A = np.array(self._anchors)
+        nearest = np.argsort(np.linalg.norm(A[None] - X[:, None], axis=2), axis=1)[:, :NEAREST_ANCHORS]
+        best, best_d = np.full_like(X, np.nan), np.full(K, np.inf)
+        for start in [X] + [A[nearest[:, j]] for j in range(nearest.shape[1])]:
+            Y = self._solve(start, X)
+            if Y is None:
+                return np.array([self.nearest_point(x) for x in X])
+            d = np.linalg.norm(Y - X, axis=1)
+            better = d < best_d
+            best[better], best_d[better] = Y[better], d[better]
+        self._anchors.extend(best[np.all(np.isfinite(best), axis=1)][:: max(1, K // 16)])
+        return best
 
     def equation_strings(self) -> list[str]:
         return [sp.sstr(e) for e in self.equations]
@@ -159,6 +174,33 @@ class Manifold:
         if not self.equations:
             return "\\mathbb{R}^{%d}" % len(self.states)
         return "\\{x : " + ",\\ ".join(f"{sp.latex(e)} = 0" for e in self.equations) + "\\}"
+
+
+@dataclass(frozen=True)
+class ImplicitManifold(Manifold):
+    """M = {x : F(x, a) = 0 where r(x, a) = 0}, F = R(x)^{1/2} grad_bar H|_x^a and a = x^aut(x)
+    (Definition 5's DDR for a general H): no closed form in x alone, so M is traced
+    numerically; the nearest-point problems carry a as auxiliary variables."""
+
+    model: DiscreteModel | None = None
+
+    @property
+    def aux(self) -> int:
+        return len(self.states)
+
+    @cached_property
+    def _constraints(self) -> ca.Function:
+        from .implicit import implicit_expressions
+        n = len(self.states)
+        y, a = ca.SX.sym("y", n), ca.SX.sym("a", n)
+        e = implicit_expressions(self.model, y, a, ca.SX(self.model.m, 1))
+        return ca.Function("g", [y, a], [ca.vertcat(e["residual"], e["F"])])
+
+    def equation_strings(self) -> list[str]:
+        return [f"{sp.sstr(e)}  (with a = x^aut(x))" for e in self.equations]
+
+    def latex(self) -> str:
+        return ("\\{x : R(x)^{1/2}\\bar\\nabla H|_x^{a} = 0,\\ a = x + h(J(x) - R(x))\\bar\\nabla H|_x^{a}\\}")
 
 
 def exact_gram(model: DiscreteModel) -> sp.Matrix:
@@ -174,6 +216,9 @@ def exact_gram(model: DiscreteModel) -> sp.Matrix:
 
 def derive_manifold(model: DiscreteModel) -> Manifold:
     states = model.states
+    if model.implicit:
+        return ImplicitManifold(states, tuple(model.manifold_map), None, model=model,
+                                notes=("a = x^aut(x) solves the implicit step; M is traced numerically",))
     if model.linear is not None:
         normal = _linear_normal(model)
         x = sp.Matrix(states)

@@ -139,7 +139,8 @@ def _states(states: Any) -> tuple[sp.Symbol, ...]:
 
 @dataclass(frozen=True)
 class PHSystem:
-    """A continuous-time pH system with quadratic Hamiltonian H(x) = 1/2 x^T Q x.
+    """A continuous-time pH system x' = (J(x) - R(x)) grad H(x) + B u. With ``Q=`` (or a
+    quadratic ``H=``) H(x) = 1/2 x^T Q x and ``Q`` is set; a general ``H=`` leaves Q None.
 
     ``states`` are replaced internally by *real* symbols of the same names, so sympy
     may use real-variable facts (x1**2 >= 0). ``params`` are substituted exactly.
@@ -150,10 +151,11 @@ class PHSystem:
     J: sp.Matrix
     R: sp.Matrix
     B: sp.Matrix
-    Q: sp.Matrix
+    Q: sp.Matrix | None
     name: str = "system"
     R_sqrt: sp.Matrix | None = None
     params: Mapping = field(default_factory=dict)
+    H: sp.Expr = None
 
     def __init__(self, states, J, R, B, Q=None, H=None, params=None, R_sqrt=None, name=None):
         user_states = _states(states)
@@ -168,13 +170,16 @@ class PHSystem:
         if (Q is None) == (H is None):
             raise DeclarationError("give exactly one of Q= (H = 1/2 x^T Q x) or H= (a scalar expression)",
                                    "remove one of them" if Q is not None else "add Q=[[...]]")
+        H_expr = None
         if H is not None:
-            Q = self._quadratic_form(H, user_states, real_states, values)
-        _check_state_count(user_states, J=J, R=R, Q=Q)
+            Q, H_expr = self._hamiltonian(H, user_states, real_states, values)
+        _check_state_count(user_states, J=J, R=R, **({"Q": Q} if Q is not None else {}))
         object.__setattr__(self, "states", real_states)
         object.__setattr__(self, "J", prepare(_matrix("J", J, n, n)))
         object.__setattr__(self, "R", prepare(_matrix("R", R, n, n)))
-        object.__setattr__(self, "Q", prepare(_matrix("Q", Q, n, n)))
+        object.__setattr__(self, "Q", prepare(_matrix("Q", Q, n, n)) if Q is not None else None)
+        x = sp.Matrix(real_states)
+        object.__setattr__(self, "H", H_expr if H_expr is not None else sp.expand((x.T * self.Q * x)[0, 0] / 2))
         object.__setattr__(self, "B", prepare(_matrix("B", B, n, None, allow_vector=True)))
         _check_input_rank(self.B)
         sqrt = None if R_sqrt is None else prepare(_factor_matrix(R_sqrt, n))
@@ -207,19 +212,18 @@ class PHSystem:
         return values
 
     @staticmethod
-    def _quadratic_form(H, user_states, real_states, values) -> sp.Matrix:
-        """Q = Hessian of H, accepted only if H == 1/2 x^T Q x with Q constant."""
+    def _hamiltonian(H, user_states, real_states, values) -> tuple[sp.Matrix | None, sp.Expr]:
+        """(Q, H) with Q the Hessian when H = 1/2 x^T Q x (Q constant), else (None, H): a general
+        Hamiltonian, for which the DDR of Definition 5 uses a discrete gradient."""
+        from .gradients import is_quadratic_form
         try:
             H = to_exact(H)
         except TypeError as err:
             raise DeclarationError(f"H is {err}, not a sympy expression", "write H = x1**2/2 + ...") from None
+        if not isinstance(H, sp.Expr) or isinstance(H, sp.MatrixBase):
+            raise DeclarationError("H must be a scalar sympy expression", "write H = x1**2/2 + ...")
         H = H.xreplace(values).xreplace(dict(zip(user_states, real_states)))
-        x = sp.Matrix(real_states)
-        Q = sp.hessian(H, real_states)
-        if any(e.free_symbols & set(real_states) for e in Q) or sp.simplify(H - (x.T * Q * x)[0] / 2) != 0:
-            raise UnsupportedError(f"H = {H} is not a quadratic form 1/2 x^T Q x",
-                                   "phverify supports quadratic Hamiltonians only; give Q= or a quadratic H")
-        return Q
+        return is_quadratic_form(H, real_states), H
 
     @property
     def n(self) -> int:
@@ -234,14 +238,20 @@ class PHSystem:
         return sp.Matrix(self.states)
 
     @property
+    def is_quadratic(self) -> bool:
+        """H = 1/2 x^T Q x with a constant Q (the paper's Sections 3 and 5)."""
+        return self.Q is not None
+
+    @property
     def is_linear(self) -> bool:
         """J and R constant (the setting of the paper's Section 3)."""
         xs = set(self.states)
         return not any(e.free_symbols & xs for e in list(self.J) + list(self.R))
 
     def hamiltonian(self, x: sp.Matrix | None = None) -> sp.Expr:
-        x = self.x if x is None else x
-        return (x.T * self.Q * x)[0, 0] / 2
+        if x is None:
+            return self.H
+        return self.H.xreplace(dict(zip(self.states, list(x))))
 
 
 def _check_input_rank(B: sp.Matrix) -> None:

@@ -82,12 +82,8 @@ class TransitionOCP:
         self.n, self.m = n, m
         X = ca.MX.sym("X", n, N + 1)
         U = ca.MX.sym("U", m, N)
-        step = compiled.step.map(N, "serial")
-        stage = compiled.stage_cost.map(N, "serial")
-        defects = X[:, 1:] - step(X[:, :-1], U)
-        cost = ca.sum2(stage(X[:, :-1], U))
-        w = ca.vertcat(ca.vec(X), ca.vec(U))
-        self.symbols = (X, U, w, cost, ca.vec(defects))   # kept for second-stage problems on the same data
+        w, cost, defects = self._transcribe(compiled, X, U, N)
+        self.symbols = (X, U, w, cost, defects)   # kept for second-stage problems on the same data
         options = dict(IPOPT_OPTIONS, expand=compiled.model.linear is None)
         if compiled.model.linear is not None:   # a QP: constant Hessian and Jacobians
             options.update(LINEAR_QP_OPTIONS)
@@ -104,9 +100,26 @@ class TransitionOCP:
         lbx[:, 0] = ubx[:, 0] = start
         lbx[:, N] = ubx[:, N] = end
         bound = problem.u_max if problem.u_max is not None else np.inf
-        self.lbw = np.concatenate([lbx.ravel(order="F"), np.full(m * N, -bound)])
-        self.ubw = np.concatenate([ubx.ravel(order="F"), np.full(m * N, bound)])
-        self.ng = n * N
+        aut = n * N if self.implicit else 0          # x^aut_k variables of an implicit scheme, unbounded
+        self.lbw = np.concatenate([lbx.ravel(order="F"), np.full(m * N, -bound), np.full(aut, -np.inf)])
+        self.ubw = np.concatenate([ubx.ravel(order="F"), np.full(m * N, bound), np.full(aut, np.inf)])
+        self.ng = int(defects.numel())
+
+    def _transcribe(self, compiled, X, U, N: int):
+        """(w, cost, defects): multiple shooting x_{k+1} = f(x_k, u_k) for an explicit scheme;
+        for an implicit one (Definition 5's DDR) the autonomous states A_k = x^aut_{k+1} are
+        decision variables too, with r(x_k, A_k) = 0 and x_{k+1} = A_k + h B u_k as equality
+        constraints (no Newton solve nested in the NLP)."""
+        self.implicit = bool(getattr(compiled.model, "implicit", False))
+        if not self.implicit:
+            defects = X[:, 1:] - compiled.step.map(N, "serial")(X[:, :-1], U)
+            cost = ca.sum2(compiled.stage_cost.map(N, "serial")(X[:, :-1], U))
+            return ca.vertcat(ca.vec(X), ca.vec(U)), cost, ca.vec(defects)
+        A = ca.MX.sym("A", self.n, N)
+        residual = compiled.residual.map(N, "serial")(X[:, :-1], A)
+        defects = X[:, 1:] - compiled.next_from_aut.map(N, "serial")(A, U)
+        cost = ca.sum2(compiled.stage_from_aut.map(N, "serial")(A, U))
+        return ca.vertcat(ca.vec(X), ca.vec(U), ca.vec(A)), cost, ca.vertcat(ca.vec(residual), ca.vec(defects))
 
     def cold_start(self) -> tuple[np.ndarray, np.ndarray]:
         """States on the straight line from x0 to xN, zero input."""
@@ -117,17 +130,20 @@ class TransitionOCP:
         X0, U0 = guess if guess is not None else self.cold_start()
         X0 = X0.copy()
         X0[0], X0[-1] = self.x0, self.xN
-        w0 = np.concatenate([X0.T.ravel(order="F"), np.clip(U0.T.ravel(order="F"), self.lbw[-self.m * self.N:],
-                                                                    self.ubw[-self.m * self.N:])])
+        nx, nu = self.n * (self.N + 1), self.m * self.N
+        U0 = np.clip(U0, self.lbw[nx:nx + nu].reshape(self.N, self.m), self.ubw[nx:nx + nu].reshape(self.N, self.m))
+        w0 = np.concatenate([X0.ravel(), U0.ravel()])
+        if self.implicit:     # x^aut_{k+1} = x_{k+1} - h B u_k is consistent with the second constraint
+            B = np.array(self.compiled.model.system.B, dtype=float)
+            w0 = np.concatenate([w0, (X0[1:] - float(self.compiled.model.step) * U0 @ B.T).ravel()])
         t = time.perf_counter()
         with interruptible():
             sol = self.solver(x0=w0, lbx=self.lbw, ubx=self.ubw, lbg=np.zeros(self.ng), ubg=np.zeros(self.ng))
         seconds = time.perf_counter() - t
         stats = self.solver.stats()
         w = np.array(sol["x"]).ravel()
-        nx = self.n * (self.N + 1)
         x = w[:nx].reshape(self.N + 1, self.n)
-        u = w[nx:].reshape(self.N, self.m)
+        u = w[nx:nx + nu].reshape(self.N, self.m)
         violation = float(np.max(np.abs(np.array(sol["g"])))) if self.ng else 0.0
         return OCPSolution(x, u, float(sol["f"]), stats["return_status"], bool(stats["success"]),
                            int(stats.get("iter_count", -1)), violation, seconds, start)
@@ -303,9 +319,10 @@ def solve_ocp(model, problem: TransitionProblem, horizon: int, guess=None, timeo
     manifold starts), keeping the lowest cost; the returned solution's ``start`` names the
     winner. Raises :class:`OCPFailure` when no start succeeded, unless ``check=False``.
     """
+    from .implicit import ImplicitCompiledModel, compile_model
     from .manifold import derive_manifold
     from . import starts
-    compiled = model if isinstance(model, CompiledModel) else CompiledModel(model)
+    compiled = model if isinstance(model, (CompiledModel, ImplicitCompiledModel)) else compile_model(model)
     ocp = TransitionOCP(compiled, problem, horizon, timeout)
     m = compiled.model.m
     if guess is not None:

@@ -22,22 +22,37 @@ PSD_TOLERANCE = 1e-12   # smallest eigenvalue accepted as >= 0 on samples (relat
 def validate(system: PHSystem, region: Box, seed: int = 0) -> list[Finding]:
     """All structure checks of DESIGN.md step 1, in order; raises on the first violation."""
     check_free_symbols(system)
-    findings = [
-        check_constant(system.Q, "Q", "phverify needs a constant Q, i.e. H = 1/2 x^T Q x"),
-        check_constant(system.B, "B", "the paper's setting has a constant input matrix B"),
-        check_skew(system.J),
-        check_symmetric(system.R, "R"),
-        check_symmetric(system.Q, "Q"),
-        check_positive_definite(system.Q),
-        check_psd(system.R, system.states, region, seed),
-    ]
+    findings = [check_constant(system.B, "B", "the paper's setting has a constant input matrix B"),
+                check_skew(system.J), check_symmetric(system.R, "R")]
+    if system.Q is not None:
+        findings = [check_constant(system.Q, "Q", "phverify needs a constant Q, i.e. H = 1/2 x^T Q x")] + findings
+        findings += [check_symmetric(system.Q, "Q"), check_positive_definite(system.Q)]
+    else:
+        findings.append(check_hamiltonian(system))
+    findings.append(check_psd(system.R, system.states, region, seed))
     if system.R_sqrt is not None:
         findings.append(check_factor(system.R_sqrt, system.R))
     return findings
 
 
+def check_hamiltonian(system: PHSystem) -> Finding:
+    """A general H must be smooth of the form the discrete gradients handle: a polynomial
+    plus terms g(l(x)) (raises UnsupportedError otherwise)."""
+    from .gradients import split_hamiltonian
+    from .properties.assumption_1 import NON_SMOOTH
+    if any(system.H.has(f) for f in NON_SMOOTH):
+        raise StructureError(f"H = {system.H} contains a non-smooth function", "give a smooth Hamiltonian")
+    polynomial, terms = split_hamiltonian(system.H, system.states)
+    return Finding("H_smooth", Status.PROVED, f"H = {system.H} is a polynomial plus {len(terms)} smooth term(s) "
+                   "g(l(x)) of linear forms: its discrete gradients exist in closed form (Definition 5)")
+
+
 def check_free_symbols(system: PHSystem) -> None:
     allowed = set(system.states)
+    extra = sorted(s.name for s in system.H.free_symbols - allowed)
+    if extra:
+        raise DeclarationError(f"H = {system.H} contains the symbol {extra[0]}, which is neither a state nor a param",
+                               f"add {extra[0]} to states or give its value with params={{{extra[0]}: value}}")
     for name in ("J", "R", "Q", "B", "R_sqrt"):
         M = getattr(system, name)
         if M is None:

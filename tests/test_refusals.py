@@ -29,7 +29,7 @@ EXPECTED = {
     "q_state_dependent.py": "Q depends on the state: Q[0,0] = x1**2 + 1",
     "b_state_dependent.py": "B depends on the state: B[0,0] = x1",
     "b_dependent_columns.py": "B has 2 columns but rank 1: its columns are linearly dependent",
-    "h_not_quadratic.py": "is not a quadratic form 1/2 x^T Q x",
+    "h_not_smooth.py": "contains a non-smooth function",
     "q_and_h.py": "give exactly one of Q=",
     "r_sqrt_not_factor.py": "R_sqrt is not a factor of R",
     # shapes, symbols, params

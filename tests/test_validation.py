@@ -160,12 +160,21 @@ def test_state_dependent_B_is_refused():
         run(declare(B=[[x2], [0]]))
 
 
-def test_non_quadratic_H_is_unsupported():
+def test_non_quadratic_H_is_a_general_hamiltonian():
     data = {k: v for k, v in GOOD.items() if k != "Q"}
-    with pytest.raises(UnsupportedError, match="is not a quadratic form"):
-        PHSystem(**data, H=x1**4 / 4 + x2**2 / 2)
-    with pytest.raises(UnsupportedError, match="is not a quadratic form"):
-        PHSystem(**data, H=x1**2 / 2 + x2)  # affine term
+    system = PHSystem(**data, H=x1**4 / 4 + x2**2 / 2)
+    assert system.Q is None and not system.is_quadratic
+    assert sp.expand(system.H - (system.states[0]**4 / 4 + system.states[1]**2 / 2)) == 0
+    affine = PHSystem(**data, H=x1**2 / 2 + x2)
+    assert affine.Q is None
+    quadratic = PHSystem(**data, H=x1**2 + x1 * x2 + x2**2)
+    assert quadratic.Q == sp.Matrix([[2, 1], [1, 2]])
+
+
+def test_term_the_discrete_gradients_cannot_handle_is_unsupported():
+    data = {k: v for k, v in GOOD.items() if k != "Q"}
+    with pytest.raises(UnsupportedError, match="neither polynomial nor a function of one linear form"):
+        run(PHSystem(**data, H=x1**2 * sp.cos(x2) + x2**2))
 
 
 def test_quadratic_H_gives_its_hessian():

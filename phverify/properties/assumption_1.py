@@ -138,6 +138,8 @@ def is_c2(model, region: Box, seed: int = 0) -> Smoothness:
     denominators do not vanish (:mod:`phverify.positivity`: sympy, sums of squares, intervals)."""
     if model.linear is not None:
         return Smoothness("everywhere", "F is linear")
+    if model.implicit:
+        return _implicit_smoothness(model, region, seed)
     F = model.manifold_map
     if any(F.has(f) for f in NON_SMOOTH):
         return Smoothness("unknown", "F contains a function that may be non-smooth (Abs, sign, Piecewise, Min/Max, ...)")
@@ -156,6 +158,26 @@ def is_c2(model, region: Box, seed: int = 0) -> Smoothness:
     return Smoothness("on V" if on_region else "everywhere",
                       f"F is C^infinity {where}: polynomials and rational functions whose radicands are positive "
                       "and denominators non-zero (shown by sympy, exact sums of squares or interval arithmetic)")
+
+
+def _implicit_smoothness(model, region: Box, seed: int) -> Smoothness:
+    """F(x) = G(x) grad_bar H|_x^{a(x)}: the discrete gradient of a smooth H is smooth (its
+    divided differences have removable singularities only), G(x) must be smooth (its
+    radicands and denominators shown positive), and a(x) is as smooth as r by the implicit
+    function theorem where d r / d a is invertible (Newton converged at the samples)."""
+    G = model.factor.G
+    checks = [(p.base, False, "radicand") for p in G.atoms(sp.Pow) if not p.exp.is_integer]
+    checks += [(den, True, "denominator") for entry in G
+               for den in [sp.fraction(sp.factor(sp.together(entry)))[1]] if not den.is_number]
+    for expr, nonzero, what in checks:
+        found = positive(expr, model.states, region, seed, nonzero_only=nonzero)
+        if found.verdict == "refuted":
+            return Smoothness("refuted", f"the {what} {expr} of R^(1/2): {found.reason}", found.witness)
+        if not found.shown:
+            return Smoothness("unknown", f"the {what} {expr} of R^(1/2): {found.reason}")
+    return Smoothness("on V", "F(x) = R(x)^(1/2) grad_bar H|_x^(x^aut(x)) is C^2 on V: H and R^(1/2) are smooth, the "
+                      "discrete gradient's divided differences have removable singularities only, and x^aut(x) is "
+                      "smooth by the implicit function theorem (the implicit step was solved at the samples)")
 
 
 def check(ctx: SchemeContext) -> Finding:

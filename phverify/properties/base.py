@@ -28,7 +28,8 @@ class SchemeContext:
 
     @cached_property
     def compiled(self) -> CompiledModel:
-        return CompiledModel(self.model)
+        from ..implicit import compile_model
+        return compile_model(self.model)
 
 
 def manifold_of(ctx: SchemeContext):

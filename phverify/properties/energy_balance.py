@@ -35,6 +35,8 @@ def check(ctx: SchemeContext) -> Finding:
     formula = [("H(x_{k+1}) - H(x_k) - l(x_k,u_k) + d(x_k,u_k)", "0")]
     if model.linear is not None:
         return _linear(model, formula)
+    if model.implicit:
+        return _implicit(ctx, formula)
     return _nonlinear(model, formula, ctx.seed)
 
 
@@ -210,3 +212,51 @@ def _sampled_exact(model, r, formula, seed) -> Finding:
                    f"symbolic expansion skipped (numerator beyond {SYMBOLIC_BUDGET} operations); the residual "
                    f"is exactly 0 at {EXACT_SAMPLES} random rational points (exact arithmetic, sampled)",
                    {"method": "exact rational sampling", "samples": EXACT_SAMPLES}, formula)
+
+
+IMPLICIT_SAMPLES = 2000
+
+
+def _implicit(ctx, formula) -> Finding:
+    """Definition 5's energy balance (eq. DT-pH_energybal) for any H: with g = grad_bar H|_x^a,
+
+        H(a + hBu) - H(x) - l + d - r(x, a)^T g == 0   identically in (x, a, u),
+
+    which is the discrete-gradient property twice plus the skew-symmetry of J, and gives the
+    balance wherever r = 0. Shown symbolically (sympy); otherwise evaluated numerically at
+    Newton solutions near and far from the diagonal -> passed."""
+    model = ctx.model
+    system = model.system
+    g = model.gradient.symbolic(list(system.states), list(model.aut))
+    identity = (system.hamiltonian(model.next_state) - system.hamiltonian() - model.stage_cost + model.dissipation
+                - (model.residual.T * g)[0, 0])
+    formulas = formula + [("H(a + hBu) - H(x) - l + d - r(x, a)^\\top \\bar\\nabla H|_x^a", "0")]
+    try:
+        proved = sp.cancel(sp.together(sp.expand(identity))) == 0
+    except (TypeError, ValueError, RecursionError):
+        proved = False
+    if proved:
+        return Finding(NAME, Status.PROVED, "H(x_{k+1}) - H(x_k) - l + d = r(x, a)^T grad_bar H|_x^a holds identically "
+                       "in (x, a, u) (sympy), so the energy balance holds at every solution a = x^aut of the implicit "
+                       f"step ({model.gradient.kind} discrete gradient)", {"method": "symbolic identity"}, formulas)
+    return _implicit_sampled(ctx, formulas)
+
+
+def _implicit_sampled(ctx, formulas) -> Finding:
+    import numpy as np
+    from ..numeric import batch
+    f = ctx.compiled
+    rng = np.random.default_rng(ctx.seed + 5)
+    X = ctx.region.sample(IMPLICIT_SAMPLES, rng)
+    U = np.vstack([rng.uniform(-1, 1, (len(X) // 2, ctx.model.m)),
+                   rng.uniform(-1e-9, 1e-9, (len(X) - len(X) // 2, ctx.model.m))])   # near the diagonal too
+    Xn = batch(f.step, X, U)
+    r = (batch(f.H, Xn) - batch(f.H, X)).ravel() - batch(f.stage_cost, X, U).ravel() + batch(f.dissipation, X, U).ravel()
+    worst = float(np.nanmax(np.abs(r))) if np.isfinite(r).all() else float("nan")
+    details = {"method": "numerical", "samples": len(X), "max_residual": worst}
+    if np.isfinite(worst) and worst <= 1e-9:
+        return Finding(NAME, Status.PASSED, f"sympy could not simplify the identity; |H(x+) - H(x) - l + d| <= "
+                       f"{worst:.2g} at {len(X)} Newton solutions of the step in V x U (half with |u| <= 1e-9)",
+                       details, formulas)
+    return Finding(NAME, Status.INCONCLUSIVE, f"the energy balance misses by up to {worst:.3g} at samples",
+                   details, formulas)

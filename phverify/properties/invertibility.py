@@ -20,6 +20,8 @@ SAMPLES = 4000
 
 def check(ctx: SchemeContext) -> Finding:
     model = ctx.model
+    if model.implicit:
+        return _implicit_step(ctx)
     det = model.det_J_minus
     formulas = [("\\det J_-(x)", sp.latex(det))]
     if not det.free_symbols:
@@ -49,3 +51,25 @@ def check(ctx: SchemeContext) -> Finding:
 def _sympy_positive(expr: sp.Expr) -> bool:
     num, den = sp.fraction(sp.factor(expr))
     return bool(sp.expand(num).is_positive and sp.expand(den).is_positive) or bool(expr.is_positive)
+
+
+NEWTON_TOLERANCE = 1e-9
+
+
+def _implicit_step(ctx: SchemeContext) -> Finding:
+    """Definition 5's implicit step r(x, a) = 0: Lemma 6 (J_-(x) invertible) covers quadratic H
+    only; here Newton's method must solve it at every sample of V (numerical evidence)."""
+    points = ctx.region.sample(SAMPLES // 4, np.random.default_rng(ctx.seed))
+    residuals = ctx.compiled.aut_residual(points)
+    bad = ~(residuals <= NEWTON_TOLERANCE)
+    details = {"samples": len(points), "max_residual": float(np.nanmax(residuals)) if np.isfinite(residuals).any()
+               else None, "unsolved": int(bad.sum())}
+    if bad.any():
+        at = points[int(np.argmax(bad))].tolist()
+        return Finding(NAME, Status.INCONCLUSIVE, f"Newton's method did not solve the implicit DDR step at "
+                       f"{int(bad.sum())} of {len(points)} samples of {ctx.region.describe()} (e.g. x = {at}); "
+                       "Lemma 6 covers quadratic H only", details)
+    return Finding(NAME, Status.PASSED, f"the implicit step x^aut = x + h(J - R)(x) grad_bar H|_x^(x^aut) was solved "
+                   f"by Newton's method at all {len(points)} samples of {ctx.region.describe()} (residual <= "
+                   f"{details['max_residual']:.2g}); Lemma 6 covers quadratic H only, so this is numerical evidence",
+                   details)

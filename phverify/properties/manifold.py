@@ -40,6 +40,8 @@ def dissipation_mismatch(model) -> str | None:
 
 
 def check(ctx: SchemeContext) -> Finding:
+    if ctx.model.implicit:
+        return _implicit(ctx)
     model, M = ctx.model, manifold_of(ctx)
     mismatch = dissipation_mismatch(model)
     if mismatch:
@@ -124,3 +126,39 @@ def jacobian_ranks(ctx: SchemeContext):
         s = np.linalg.svd(np.atleast_2d(np.array(f(p), dtype=float)), compute_uv=False)
         ranks.append(int(np.sum(s > RANK_TOLERANCE * max(1.0, s.max() if s.size else 1.0))))
     return np.array(ranks), points
+
+
+def _implicit(ctx: SchemeContext) -> Finding:
+    """Definition 5's DDR for a general H: F(x) = R(x)^{1/2} grad_bar H|_x^{x^aut(x)} with x^aut
+    implicit. That F is the dissipation factor (d = h||F||^2 with G^T G = R) is shown
+    symbolically in (x, a); M = {F = 0} is traced numerically (nearest points with a as
+    auxiliary variables) and the rank of DF (implicit function theorem through CasADi's
+    rootfinder) is taken by SVD at points on and near M."""
+    import casadi as ca
+    model, M = ctx.model, manifold_of(ctx)
+    F = model.manifold_map
+    mismatch = sp.cancel(sp.together(model.dissipation - model.step * sum(f**2 for f in F))) != 0
+    details = {"equations": M.equation_strings(), "subspace": False, "implicit": True}
+    if mismatch:
+        return Finding(NAME, Status.FAILED, "d(x, a) - h||F(x, a)||^2 does not vanish: F is not the dissipation "
+                       "factor of this model", dict(details, jacobian_rank=None, kernel_dim=None))
+    x = ca.MX.sym("x", model.n)
+    DF = ca.Function("DF", [x], [ca.jacobian(ctx.compiled.F(x), x)])
+    points = points_on_and_near(ctx, RANK_SAMPLES // 4)
+    ranks = []
+    for p in points:
+        J = np.atleast_2d(np.array(DF(p), dtype=float))
+        sv = np.linalg.svd(J, compute_uv=False)
+        ranks.append(int(np.sum(sv > RANK_TOLERANCE * max(1.0, sv.max() if sv.size else 1.0))))
+    ranks = np.array(ranks)
+    details.update(jacobian_rank=int(ranks.max()) if len(ranks) else None,
+                   kernel_dim=int(model.n - ranks.max()) if len(ranks) else None,
+                   rank_range=[int(ranks.min()), int(ranks.max())] if len(ranks) else None,
+                   rank_method=f"numerical SVD (tol {RANK_TOLERANCE:g}) of DF at {len(points)} points on and near M")
+    return Finding(NAME, Status.PASSED,
+                   "F is the dissipation factor (d = h||F||^2, sympy); M = {x : R(x)^(1/2) grad_bar H|_x^(x^aut(x)) = 0} "
+                   f"traced numerically (no closed form in x alone); rank DF = {details['jacobian_rank']} at "
+                   f"{len(points)} points on and near M", details,
+                   [("F(x, a)", sp.latex(F)), ("\\mathcal{M}", M.latex())],
+                   ["Definition 5's DDR with a non-quadratic H: the paper's Theorems 9 and 15 are proved for "
+                    "quadratic H, so the findings below are numerical evidence."])

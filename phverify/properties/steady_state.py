@@ -28,7 +28,31 @@ SAMPLES = 200
 def check(ctx: SchemeContext) -> Finding:
     if ctx.model.linear is not None:
         return _linear(ctx)
+    if ctx.model.implicit:
+        return _implicit(ctx)
     return _nonlinear(ctx)
+
+
+def _implicit(ctx: SchemeContext) -> Finding:
+    """Definition 5's DDR: x is a steady state with input u iff x = x^aut(x) + h B u, i.e.
+    x - x^aut(x) in ran(hB); on M it costs d = h||F||^2 = 0. Checked at sampled points of M."""
+    from ..numeric import batch
+    model, M = ctx.model, manifold_of(ctx)
+    B = float(model.step) * np.array(model.system.B, dtype=float)
+    rng = np.random.default_rng(ctx.seed + 3)
+    points = M.project(ctx.region.sample(SAMPLES // 4, rng))
+    points = points[np.all(np.isfinite(points), axis=1)]
+    if not len(points):
+        return Finding(NAME, Status.INCONCLUSIVE, "no point of M was found in V", {"M_opt_nonempty": None})
+    gap = points - batch(ctx.compiled.aut, points)
+    u, *_ = np.linalg.lstsq(B, gap.T, rcond=None)
+    ok = np.linalg.norm(B @ u - gap.T, axis=0) <= 1e-8 * (1 + np.linalg.norm(gap, axis=1))
+    count = int(ok.sum())
+    status = Status.PASSED if count else Status.INCONCLUSIVE
+    return Finding(NAME, status, f"{count} of {len(points)} sampled points of M are zero-cost steady states "
+                   "(x - x^aut(x) in ran(hB) to 1e-8)" + ("; M_opt is non-empty" if count else
+                                                          "; no point of M_opt found"),
+                   {"sampled_points": len(points), "zero_cost_points": count, "M_opt_nonempty": bool(count)})
 
 
 def _linear(ctx: SchemeContext) -> Finding:

@@ -162,6 +162,9 @@ def _assumption_notes(ctx: SchemeContext, estimate) -> list[str]:
                      "was checked directly.")
     if estimate.c == 0:
         notes.append("M = R^n: dist(x, M) = 0 for every x, so the inequality holds for any alpha; it says nothing.")
+    if not ctx.model.theorems_apply:
+        notes.append("Theorem 9 is proved for quadratic H (Proposition 7's DDR); for this Hamiltonian the "
+                     "inequality is numerical evidence on samples.")
     return notes
 
 

@@ -206,6 +206,8 @@ def theorem_applies(ctx: SchemeContext) -> str | None:
     """None when Theorem 15's hypotheses hold as far as checked, else the reason they do not."""
     if ctx.model.dissipation_depends_on_input:
         return "the dissipation depends on u, so Theorem 9 (and with it Theorem 15) does not apply"
+    if not ctx.model.theorems_apply:
+        return "Theorem 15 (sum turnpike) is proved for quadratic H (Proposition 7's DDR), not for this Hamiltonian"
     a8 = ctx.findings.get("assumption_1")
     if a8 is None:
         return "Assumption 8 was not checked (run --checks manifold too)"

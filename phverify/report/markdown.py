@@ -181,11 +181,15 @@ def _model(result: CaseResult) -> list[str]:
     s = result.case.system
     lines = ["## Model", "", f"System `{s.name}` with n = {s.n} states "
              f"$({', '.join(sp.latex(x) for x in s.states)})$ and m = {s.m} input(s); "
-             "$\\dot x = (J(x) - R(x))Qx + Bu$, $H(x) = \\tfrac12 x^\\top Q x$.", ""]
+             + ("$\\dot x = (J(x) - R(x))Qx + Bu$, $H(x) = \\tfrac12 x^\\top Q x$." if s.is_quadratic else
+                f"$\\dot x = (J(x) - R(x))\\nabla H(x) + Bu$, $H(x) = {sp.latex(s.H)}$ (not quadratic: the DDR of "
+                "Definition 5 with a discrete gradient; Theorems 9 and 15 are proved for quadratic H only)."), ""]
     if s.params:
         lines += ["Parameters: " + ", ".join(f"${sp.latex(k)} = {sp.latex(v)}$" for k, v in s.params.items()), ""]
     for name in ("J", "R", "Q", "B"):
         M = getattr(s, name)
+        if M is None:
+            continue
         body = sp.latex(M) if M.rows <= 8 else f"\\text{{({M.rows}\\times{M.cols})}}"
         lines += ["$$", f"{name} = {body}", "$$", ""]
     if result.case.problem:

@@ -8,11 +8,15 @@ from .base import DiscreteModel, LinearMaps, exact_step
 SCHEMES = {ddr.NAME: ddr, midpoint.NAME: midpoint}
 
 
-def discretize(system, scheme: str = "ddr", step=1) -> DiscreteModel:
-    """The discrete-time model of ``system`` under ``scheme`` with step size ``step``."""
+def discretize(system, scheme: str = "ddr", step=1, gradient: str = "mean") -> DiscreteModel:
+    """The discrete-time model of ``system`` under ``scheme`` with step size ``step``;
+    ``gradient`` (mean or coordinate) chooses the DDR's discrete gradient."""
     if scheme not in SCHEMES:
         raise DeclarationError(f"unknown scheme {scheme!r}", f"use one of {', '.join(SCHEMES)}")
-    return SCHEMES[scheme].discretize(system, exact_step(step))
+    from ..gradients import GRADIENTS
+    if gradient not in GRADIENTS:
+        raise DeclarationError(f"unknown discrete gradient {gradient!r}", f"use one of {', '.join(GRADIENTS)}")
+    return SCHEMES[scheme].discretize(system, exact_step(step), gradient)
 
 
 __all__ = ["SCHEMES", "DiscreteModel", "LinearMaps", "discretize", "exact_step"]

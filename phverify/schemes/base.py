@@ -49,6 +49,21 @@ class DiscreteModel:
     linear: LinearMaps | None = None
     equations: list = field(default_factory=list)  # (label, LaTeX) for the report
     factor_problem: str | None = None              # why there is no factor (and so no F)
+    aut: tuple = ()                                # implicit schemes: the symbols a of x^aut
+    residual: sp.Matrix | None = None              # implicit schemes: r(x, a) = 0 defines a = x^aut(x)
+    gradient: object = None                        # the discrete gradient (phverify.gradients), if any
+
+    @property
+    def implicit(self) -> bool:
+        """True when the step is given by a residual r(x, a) = 0 (no closed-form next state):
+        next_state, output and stage cost are then expressions in (a, u), the dissipation
+        and F in (x, a)."""
+        return self.residual is not None
+
+    @property
+    def theorems_apply(self) -> bool:
+        """The paper's Theorems 9 and 15 are proved for quadratic H (Proposition 7's DDR)."""
+        return self.system.is_quadratic and not self.implicit
 
     @property
     def factor_description(self) -> str:

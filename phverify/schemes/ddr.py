@@ -25,7 +25,12 @@ NAME = "ddr"
 ADJUGATE_MAX_N = 6  # beyond this, solve J_-(x) w = x by LU instead of the adjugate
 
 
-def discretize(system: PHSystem, h: sp.Rational) -> DiscreteModel:
+def discretize(system: PHSystem, h: sp.Rational, gradient: str = "mean") -> DiscreteModel:
+    """Proposition 7's explicit DDR for quadratic H with the mean-value gradient 1/2 Q (v + w);
+    otherwise the implicit DDR of Definition 5 (:mod:`phverify.schemes.ddr_general`)."""
+    if not system.is_quadratic or gradient != "mean":
+        from .ddr_general import discretize as general
+        return general(system, h, gradient, NAME)
     Jm, Jp = j_minus_plus(system, h)
     try:
         factor, factor_problem = dissipation_factor(system), None

@@ -18,7 +18,19 @@ from .base import DiscreteModel, LinearMaps, exact_inverse, input_symbols, j_min
 NAME = "midpoint"
 
 
-def discretize(system: PHSystem, h: sp.Rational) -> DiscreteModel:
+def supports(system: PHSystem) -> str | None:
+    """None when the implicit midpoint rule of Section 3 applies, else the reason."""
+    if not system.is_quadratic:
+        return "the implicit midpoint rule of the paper (Section 3) is defined for quadratic H = 1/2 x^T Q x"
+    if not system.is_linear:
+        return "the implicit midpoint rule of the paper (Section 3) is defined for constant J and R"
+    return None
+
+
+def discretize(system: PHSystem, h: sp.Rational, gradient: str = "mean") -> DiscreteModel:
+    reason = supports(system)
+    if reason:
+        raise UnsupportedError(reason, "analyse this system with the DDR scheme")
     if not system.is_linear:
         raise UnsupportedError("the implicit midpoint rule of the paper (Section 3) is defined for constant J and R",
                                "use --scheme ddr for state-dependent J(x), R(x)")

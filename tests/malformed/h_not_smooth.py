@@ -1,4 +1,4 @@
-"""H is quartic, not a quadratic form."""
+"""A Hamiltonian with a kink at x1 = 0: discrete gradients need a smooth H."""
 import sympy as sp
 
 import phverify
@@ -10,7 +10,7 @@ system = phverify.PHSystem(
     J=[[0, 1], [-1, 0]],
     R=[[1, 0], [0, 0]],
     B=[[1], [0]],
-    H=x1**4 / 4 + x2**2 / 2,
+    H=sp.Abs(x1) + x2**2 / 2,
 )
 
 problem = phverify.TransitionProblem(x0=(1, 0), xN=(0, 1), u_max=10, horizons=(5, 10))
