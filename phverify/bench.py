@@ -148,22 +148,30 @@ def direct_ipopt(model, problem, N: int):
     ub = problem.u_max if problem.u_max is not None else np.inf
     sol = solver(x0=0, lbx=np.concatenate([lbx.ravel(order="F"), np.full(m * N, -ub)]),
                  ubx=np.concatenate([ubx.ravel(order="F"), np.full(m * N, ub)]), lbg=0, ubg=0)
-    return float(sol["f"]), solver.stats()["return_status"]
+    w = np.array(sol["x"]).ravel()
+    X = w[:n * (N + 1)].reshape(N + 1, n)
+    U = w[n * (N + 1):].reshape(N, m)
+    return float(sol["f"]), solver.stats()["return_status"], X, U
 
 
-def bench_linear_qp(horizons) -> None:
-    print("== linear OCP, Example 1 (DDR): phverify.linear_qp vs a direct IPOPT transcription (same run)")
+def bench_linear_qp(horizons, schemes=("ddr",)) -> None:
+    print("== linear OCP, Example 1: phverify.linear_qp vs a direct IPOPT transcription (same run)")
+    print("   (objectives: IPOPT's reported sum z^T S z, and both trajectories evaluated stably as "
+          "H(x_N) - H(x_0) + sum ||G z_k||^2, G^T G = W)")
     from .linear_qp import LinearQP
     case = load_case(CASES / "paper_example_1.py")
-    model = discretize(case.system, "ddr", 1)
-    solver, t_build = _timed(lambda: LinearQP(model))
-    for N in horizons:
-        ours, t_ours = _timed(lambda: solver.solve(case.problem, N))
-        (cost, status), t_ipopt = _timed(lambda: direct_ipopt(model, case.problem, N))
-        print(f"N = {N:6d}: structured {t_ours:7.3f} s ({ours.status}, {ours.iterations} it, cost {ours.cost:.12f}); "
-              f"direct IPOPT {t_ipopt:7.3f} s ({status}, cost {cost:.12f}); ratio {t_ipopt / t_ours:6.1f}x; "
-              f"relative cost difference {abs(ours.cost - cost) / max(1e-300, abs(cost)):.1e}")
-    print(f"(solver built once per model in {t_build:.4f} s)")
+    for scheme in schemes:
+        model = discretize(case.system, scheme, 1)
+        solver, t_build = _timed(lambda: LinearQP(model))
+        for N in horizons:
+            ours, t_ours = _timed(lambda: solver.solve(case.problem, N))
+            (cost, status, X, U), t_ipopt = _timed(lambda: direct_ipopt(model, case.problem, N))
+            theirs = solver._reduced_cost(X, U)
+            print(f"{scheme} N = {N:6d}: structured {t_ours:7.3f} s ({ours.status}, {ours.iterations} it, "
+                  f"cost {ours.cost:.12f}); direct IPOPT {t_ipopt:7.3f} s ({status}, reported {cost:.12f}, "
+                  f"its trajectory {theirs:.12f}); ratio {t_ipopt / t_ours:6.1f}x; relative difference "
+                  f"{(ours.cost - theirs) / abs(theirs):+.1e} (vs reported {(ours.cost - cost) / abs(cost):+.1e})")
+        print(f"({scheme} solver built once per model in {t_build:.4f} s)")
 
 
 def bench_chain(n: int, calib: float) -> None:
@@ -228,6 +236,7 @@ def run_benchmarks(args) -> int:
         bench_sampling(200_000)
         return 0
     bench_linear_qp((10_000, 100_000))
+    bench_linear_qp((10_000,), ("midpoint",))
     for n in (80, 160):
         bench_chain(n, calib)
     bench_sampling()

@@ -37,6 +37,8 @@ def build_parser() -> argparse.ArgumentParser:
     new.add_argument("--force", action="store_true", help="overwrite an existing file")
     bench = sub.add_parser("bench", help="run the benchmarks and print their timings")
     bench.add_argument("--sizes", default="10,20,40", help="state dimensions of the chain benchmark")
+    bench.add_argument("--quick", action="store_true",
+                       help="only the issue-12 rows at their smaller sizes (under a minute)")
     return parser
 
 

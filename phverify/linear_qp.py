@@ -6,17 +6,24 @@
 S may be indefinite off the dynamics. On the dynamics, sum_k E(z_k) with
 E(z) = 1/2 (A x + Bd u)^T Q (A x + Bd u) - 1/2 x^T Q x telescopes to H(x_N) - H(x_0), a
 constant, so the problem has the same minimisers as  min sum_k z_k^T W z_k  with
-W = S - E (computed from A, Bd, Q, S alone; by the proved energy balance W is the
-model's dissipation form, PSD): a convex QP. W is checked PSD numerically; an indefinite W
-(a model whose balance does not hold) is refused.
+W = S - E, the model's dissipation form (model.linear.W, exact; PSD): a convex QP. S = E + W
+and W PSD are checked numerically; a model whose balance does not hold is refused.
 
-Each Newton step is one solve of the banded KKT system (variables ordered stage by stage
-[x_k, u_k, lambda_k], bandwidth 2n + m - 1) by LAPACK's banded LU (dgbtrf/dgbtrs), with a
-tiny primal-dual regularisation removed again by iterative refinement against the exact
-KKT matrix (dgbmv). Bounds are handled by a Mehrotra predictor-corrector primal-dual
-interior-point loop around that step; when the equality-constrained optimum already
-satisfies all bounds it is optimal (convexity) and returned after one factorisation.
-The reported cost is sum_k z_k^T S z_k on the returned trajectory.
+The minimisers need not be unique (DDR: W has no u-block, and M may carry zero-cost
+motions), so the KKT matrix of the QP can be singular. Every Newton step is therefore a
+proximal-point step (proximal method of multipliers): the Hessian gets rho I on the inputs
+and the multipliers' block -rho I (rho = PROXIMAL relative to the Hessian's scale), which
+makes the KKT matrix nonsingular (the Hessian is then positive definite on the null space
+of the constraints, and rank-deficient dynamics are regularised), while the right-hand side is the exact
+KKT residual, so the iterates converge to a minimiser of the unregularised QP (the
+proximal term vanishes at a fixed point). One banded LU (LAPACK dgbtrf, variables ordered
+stage by stage [x_k, u_k, lambda_k], bandwidth 2n + m - 1) per matrix, each solve refined
+against the same matrix (dgbmv). Without active bounds the equality-constrained problem
+is solved by proximal steps on one factorisation (its optimum is optimal for the bounded
+problem when it satisfies the bounds: convexity); otherwise a Mehrotra predictor-corrector
+primal-dual interior-point loop runs around the same step, one factorisation per iteration.
+The reported cost is sum_k z_k^T S z_k evaluated on the dynamics as H(x_N) - H(x_0) + sum_k z_k^T W z_k
+(see _reduced_cost: the same value, without the S-form's cancellation).
 """
 from __future__ import annotations
 
@@ -31,8 +38,11 @@ from .ocp import OCPSolution
 
 MAX_ITERATIONS = 80
 FRACTION_TO_BOUNDARY = 0.995
-REGULARIZATION = 1e-11       # relative to the largest Hessian entry
-REFINEMENT_STEPS = 20
+PROXIMAL = 1e-11             # rho on the inputs, relative to the largest Hessian entry
+REFINEMENT_STEPS = 1         # iterative refinement of each banded solve against its own matrix
+PROXIMAL_STEPS = 40          # proximal Newton steps of the equality-constrained problem at most
+STEP_TOLERANCE = 1e-10       # relative size of the last proximal step that ends them
+COST_TOLERANCE = 1e-11       # or: two steps in a row changed the objective by less (relative to 1 + H(x0) + H(xN))
 TOLERANCE = 1e-10            # relative residuals and complementarity
 
 
@@ -64,22 +74,30 @@ class LinearQP:
         self.S = _np(model.stage_cost_matrix())
         n, m = self.A.shape[0], self.Bd.shape[1]
         self.n, self.m = n, m
+        # W: the model's exact dissipation form (correctly rounded: its structural zeros stay zero, which
+        # matters because the optimum drifts to |x| ~ N along M); the balance S = E + W is re-checked here
         AB = np.hstack([self.A, self.Bd])
         E = 0.5 * AB.T @ self.Q @ AB
         E[:n, :n] -= 0.5 * self.Q
-        W = self.S - E
+        W = _np(L.W)
         W = (W + W.T) / 2
         scale = max(1.0, np.abs(self.S).max(), np.abs(E).max())
-        if np.linalg.eigvalsh(W).min() < -1e-9 * scale:
-            raise UnsupportedError("the reduced stage cost S - E is not positive semidefinite (the model's energy "
-                                   "balance does not hold), so the QP is not convex",
+        if np.abs(self.S - E - W).max() > 1e-9 * scale or np.linalg.eigvalsh(W).min() < -1e-9 * scale:
+            raise UnsupportedError("the stage cost is not H(x+) - H(x) + a positive semidefinite dissipation form "
+                                   "(the model's energy balance does not hold), so the QP is not convex",
                                    "use phverify.solve_ocp (IPOPT)")
         self.W = W
+        # the objective is evaluated as sum_k ||G z_k||^2 with G^T G = W (rank r rows): the quadratic form
+        # z^T W z itself cancels catastrophically when |z| is large and G z small (on M)
+        lam, V = np.linalg.eigh(W)
+        r = _exact_rank(L.W, lam)
+        keep = np.argsort(lam)[::-1][:r]
+        self.G = (np.sqrt(np.maximum(lam[keep], 0.0))[:, None] * V[:, keep].T)
         self.hessian = 2 * W                                  # of z^T W z
         b = 2 * n + m
         self.block = b
         self.kl = self.ku = b - 1 + 0                         # coupling lambda_k <-> x_{k+1} stays inside b - 1
-        self.reg = REGULARIZATION * max(1.0, np.abs(self.hessian).max())
+        self.rho = PROXIMAL * max(1.0, np.abs(self.hessian).max())
         # local template on [x_k, u_k, lambda_k, x_{k+1}] (stage k owns everything except x_{k+1}'s Hessian)
         T = np.zeros((b + n, b + n))
         T[:n + m, :n + m] = self.hessian
@@ -114,37 +132,62 @@ class LinearQP:
         self._patterns[N] = pattern
         return pattern
 
-    def _assemble(self, N: int, diag_x: np.ndarray, diag_u: np.ndarray, fixed: np.ndarray, regularize: bool):
-        """Band storage of the KKT matrix with barrier diagonals diag_x (N+1, n), diag_u (N, m).
-        ``fixed`` (flat indices) get identity rows/columns (x_0, x_N: their steps are 0)."""
+    def _band_small(self, N: int) -> np.ndarray:
         p = self._pattern(N)
-        n, m, b, kl, ku = self.n, self.m, self.block, self.kl, self.ku
-        ldab = 2 * kl + ku + 1
+        ldab = 2 * self.kl + self.ku + 1
         ab = np.zeros(ldab * p.size)
         ab[p.flat] = self.template.ravel()[p.source]
-        ab = ab.reshape(p.size, ldab).T.copy(order="F")      # column j holds K[:, j] in band rows
+        return ab.reshape(p.size, ldab).T.copy(order="F")    # column j holds K[:, j] in band rows
+
+    def _band(self, N: int) -> np.ndarray:
+        """Band storage (LAPACK dgbtrf layout, Fortran order) of the KKT matrix without barrier terms.
+        The matrix is block-Toeplitz, so its band columns repeat with period b = 2n + m: the columns of
+        stage 0, of an interior stage, of stage N - 1 and of x_N are taken from the N = 3 matrix."""
+        if N <= 3:
+            return self._band_small(N)
+        b, n = self.block, self.n
+        if not hasattr(self, "_periodic"):
+            small = self._band_small(3)
+            self._periodic = (small[:, :b], small[:, b:2 * b], small[:, 2 * b:])
+        first, interior, last = self._periodic
+        ldab, size = first.shape[0], N * b + n
+        out = np.empty((size, ldab))                         # out.T is the band, Fortran-ordered
+        out[:b] = first.T
+        out[b:(N - 1) * b].reshape(N - 2, b, ldab)[:] = interior.T[None]
+        out[(N - 1) * b:] = last.T
+        return out.T
+
+    def _assemble(self, N: int, diag_x: np.ndarray, diag_u: np.ndarray, fixed: np.ndarray):
+        """Band storage of the KKT matrix with barrier diagonals diag_x (N+1, n), diag_u (N, m).
+        ``fixed`` (flat indices) get identity rows/columns (x_0, x_N: their steps are 0)."""
+        n, m, b, kl, ku = self.n, self.m, self.block, self.kl, self.ku
+        size = N * b + n
+        ab = self._band(N)
         dpos = kl + ku                                       # band row of the diagonal
-        idx = np.arange(p.size)
-        extra = np.zeros(p.size)
+        idx = np.arange(size)
+        extra = np.zeros(size)
         st = idx[:N * b].reshape(N, b)
         extra[st[:, :n].ravel()] += diag_x[:N].ravel()
         extra[st[:, n:n + m].ravel()] += diag_u.ravel()
-        extra[N * b:] += diag_x[N]
-        if regularize:
-            extra[st[:, :n + m].ravel()] += self.reg
-            extra[st[:, n + m:].ravel()] -= self.reg
+        extra[st[:, n + m:].ravel()] -= self.rho                # proximal on the multipliers too: rank-
+        extra[N * b:] += diag_x[N]                              # deficient dynamics (uncontrollable parts)
         ab[dpos, :] += extra
         if len(fixed):
             for j in fixed:   # zero row j and column j, unit diagonal
-                lo, hi = max(0, j - ku), min(p.size, j + kl + 1)
+                lo, hi = max(0, j - ku), min(size, j + kl + 1)
                 ab[dpos + j - np.arange(lo, hi), np.arange(lo, hi)] = 0.0   # row j: K[j, c] at (dpos + j - c, c)
                 ab[dpos - ku:dpos + kl + 1, j] = 0.0                          # column j
                 ab[dpos, j] = 1.0
         return ab
 
     # ---- solve -----------------------------------------------------------------------------------------------
-    def solve(self, problem, N: int, x0=None, xN=None, start: str = "structured") -> OCPSolution:
+    def solve(self, problem, N: int, x0=None, xN=None, start: str = "structured",
+              timeout: float | None = None) -> OCPSolution:
+        """The optimum for horizon N (x0, xN default to the problem's). ``timeout`` (seconds, wall time):
+        checked between steps; when exceeded the solution is returned unsuccessful with IPOPT's status
+        name Maximum_WallTime_Exceeded."""
         t0 = time.perf_counter()
+        deadline = t0 + timeout if timeout else np.inf
         n, m, b = self.n, self.m, self.block
         x0 = np.asarray(problem.x0 if x0 is None else x0, dtype=float)
         xN = np.asarray(problem.xN if xN is None else xN, dtype=float)
@@ -162,32 +205,43 @@ class LinearQP:
         Lam = np.zeros((N, n))
         zeros_x, zeros_u = np.zeros((N + 1, n)), np.zeros((N, m))
 
-        # 1) equality-constrained optimum (one factorisation); optimal if it satisfies the bounds
-        ab_true = self._assemble(N, zeros_x, zeros_u, fixed, regularize=False)
-        factor = self._factor(N, zeros_x, zeros_u, fixed)
-        rX, rU, rL = self._residuals(X, U, Lam, x0, None, None)
-        step = self._newton(N, factor, ab_true, rX, rU, rL)
-        X, U, Lam = X + step[0], U + step[1], Lam + step[2]
-        iterations = 1
+        # 1) equality-constrained optimum: proximal steps on one factorisation; optimal if inside the bounds
+        factor = self._factor(N, zeros_x, zeros_u + self.rho, fixed)
+        iterations, previous, settled = 0, np.inf, 0
+        cost_scale = 1.0 + 0.5 * abs(float(x0 @ self.Q @ x0)) + 0.5 * abs(float(xN @ self.Q @ xN))
+        for iterations in range(1, PROXIMAL_STEPS + 1):
+            if time.perf_counter() > deadline:
+                break
+            rX, rU, rL = self._residuals(X, U, Lam, x0, None, None)
+            dX, dU, dL = self._newton(N, factor, rX, rU, rL, refine=0)   # the next step corrects it
+            X, U, Lam = X + dX, U + dU, Lam + dL
+            X[0], X[N] = x0, xN
+            if np.abs(dX).max() <= STEP_TOLERANCE * (1.0 + np.abs(X).max()) and \
+                    np.abs(dU).max(initial=0) <= STEP_TOLERANCE * (1.0 + np.abs(U).max(initial=0)):
+                break
+            # the proximal steps decrease the (convex) objective; once rounding in the gradient
+            # (|x| |W| eps) keeps the steps from shrinking further, the objective has settled
+            value = self._reduced_cost(X, U)
+            settled = settled + 1 if abs(previous - value) <= COST_TOLERANCE * cost_scale else 0
+            previous = value
+            if settled >= 2:
+                break
+        converged = iterations < PROXIMAL_STEPS or settled >= 2
+        timed_out = time.perf_counter() > deadline
         inside = (not bounded_u or np.abs(U).max(initial=0) <= ub) and \
                  (not bounded_x or np.abs(X[1:N]).max(initial=0) <= xb)
-        # a (nearly) singular reduced Hessian (e.g. DDR: no u-term in W) leaves the regularised step
-        # short of the optimum; then the barrier of the bounds makes the IPM steps well posed
-        gX, gU, gL = self._residuals(X, U, Lam, x0, None, None)
-        kkt = max(np.abs(gX).max(), np.abs(gU).max())
-        hscale = 1.0 + np.abs(self.hessian).max() * (1.0 + np.abs(X).max() + np.abs(U).max(initial=0))
-        if kkt > TOLERANCE * hscale and (bounded_u or bounded_x):
-            inside = False
-        if not inside:
-            X, U, Lam, iterations, status = self._interior_point(N, problem, x0, xN, ub, xb, X, U, Lam, fixed,
-                                                                  ab_true, bounded_u, bounded_x)
+        if timed_out:
+            status = "Maximum_WallTime_Exceeded"
+        elif not inside:
+            X, U, Lam, more, status = self._interior_point(N, problem, x0, xN, ub, xb, X, U, Lam, fixed,
+                                                             bounded_u, bounded_x, deadline)
+            iterations += more
         else:
-            status = "Solve_Succeeded"
-        violation = float(np.abs(X[1:] - X[:-1] @ self.A.T - U @ self.Bd.T).max(initial=0.0))
+            status = "Solve_Succeeded" if converged else "Maximum_Iterations_Exceeded"
+        violation = float(np.abs(X[1:] - _mul(X[:-1], self.A.T) - _mul(U, self.Bd.T)).max(initial=0.0))
         bound_violation = max(float(np.abs(U).max(initial=0) - ub) if bounded_u else 0.0,
                               float(np.abs(X[1:N]).max(initial=0) - xb) if bounded_x else 0.0, 0.0)
-        Z = np.hstack([X[:-1], U])
-        cost = float(np.einsum("ij,ij->", Z @ self.S, Z))
+        cost = self._reduced_cost(X, U)
         scale = 1.0 + np.abs(X).max() + np.abs(U).max(initial=0)
         success = status == "Solve_Succeeded" and violation <= 1e-8 * scale and bound_violation <= 1e-8 * scale
         if status == "Solve_Succeeded" and not success:
@@ -195,12 +249,22 @@ class LinearQP:
         return OCPSolution(X, U, cost, status, success, iterations, max(violation, bound_violation),
                            time.perf_counter() - t0, start)
 
+    def _reduced_cost(self, X, U) -> float:
+        """H(x_N) - H(x_0) + sum_k z_k^T W z_k: the objective sum_k z_k^T S z_k on the dynamics, evaluated
+        without the cancellation of the S-form (whose terms telescope only up to the dynamics' rounding,
+        |x| eps per step; at N = 10^4 that costs ~1e-6 relative, the W-form ~1e-12)."""
+        Z = np.hstack([X[:-1], U])
+        dH = 0.5 * float(X[-1] @ self.Q @ X[-1]) - 0.5 * float(X[0] @ self.Q @ X[0])
+        return dH + float(np.square(_mul(Z, self.G.T)).sum())
+
     def _factor(self, N, diag_x, diag_u, fixed):
-        ab = self._assemble(N, diag_x, diag_u, fixed, regularize=True)
-        lu, piv, info = lapack.dgbtrf(np.asfortranarray(ab), self.kl, self.ku)
+        """LU factors of the KKT matrix with Hessian diagonals diag_x, diag_u added, and its band."""
+        ab = self._assemble(N, diag_x, diag_u, fixed)
+        band = np.asfortranarray(ab[self.kl:, :])            # the (kl + ku + 1)-row band without LU fill rows
+        lu, piv, info = lapack.dgbtrf(ab, self.kl, self.ku, overwrite_ab=1)
         if info != 0:
             raise np.linalg.LinAlgError(f"banded KKT factorisation failed (dgbtrf info {info})")
-        return lu, piv
+        return lu, piv, band
 
     def _flat(self, X, U, Lam) -> np.ndarray:
         N = U.shape[0]
@@ -210,20 +274,20 @@ class LinearQP:
         n, m, b = self.n, self.m, self.block
         D = v[:N * b].reshape(N, b)
         X = np.vstack([D[:, :n], v[N * b:][None]])
-        return X, D[:, n:n + m], D[:, n + m:]
+        return X, np.ascontiguousarray(D[:, n:n + m]), np.ascontiguousarray(D[:, n + m:])
 
-    def _newton(self, N, factor, ab_true, rX, rU, rL):
-        """Solve K d = -(rX, rU, rL) with the regularised factors, refined against the exact K (ab_true)."""
-        lu, piv = factor
+    def _newton(self, N, factor, rX, rU, rL, refine: int = REFINEMENT_STEPS):
+        """Solve K d = -(rX, rU, rL) for the factored (proximally regularised) K, refined against K."""
+        lu, piv, band = factor
         rhs = -self._flat(rX, rU, rL)
         rhs[:self.n] = 0.0
         rhs[N * self.block:] = 0.0
         d, info = lapack.dgbtrs(lu, self.kl, self.ku, rhs, piv)
         size = len(rhs)
-        ab_band = ab_true[self.kl:, :]                        # the (kl + ku + 1)-row band without LU fill rows
-        for _ in range(REFINEMENT_STEPS):
-            r = rhs - blas.dgbmv(size, size, self.kl, self.ku, 1.0, ab_band, d)
-            if np.abs(r).max() <= 1e-15 * (1.0 + np.abs(rhs).max()):
+        floor = 1e-15 * (1.0 + np.abs(rhs).max())
+        for _ in range(refine):
+            r = rhs - blas.dgbmv(size, size, self.kl, self.ku, 1.0, band, d)
+            if np.abs(r).max() <= floor:
                 break
             dd, info = lapack.dgbtrs(lu, self.kl, self.ku, r, piv)
             d = d + dd
@@ -234,21 +298,21 @@ class LinearQP:
         ZX, ZU: net bound multipliers (z_upper - z_lower) added to the gradient, or None."""
         n, m = self.n, self.m
         Z = np.hstack([X[:-1], U])
-        G = Z @ self.hessian
+        G = _mul(Z, self.hessian)
         rX = np.zeros_like(X)
-        rX[:-1] = G[:, :n] - Lam @ self.A
+        rX[:-1] = G[:, :n] - _mul(Lam, self.A)
         rX[1:] += Lam
-        rU = G[:, n:] - Lam @ self.Bd
+        rU = G[:, n:] - _mul(Lam, self.Bd)
         if ZX is not None:
             rX = rX + ZX
         if ZU is not None:
             rU = rU + ZU
         rX[0] = 0.0
         rX[-1] = 0.0
-        rL = X[1:] - X[:-1] @ self.A.T - U @ self.Bd.T
+        rL = X[1:] - _mul(X[:-1], self.A.T) - _mul(U, self.Bd.T)
         return rX, rU, rL
 
-    def _interior_point(self, N, problem, x0, xN, ub, xb, X, U, Lam, fixed, ab_true, bounded_u, bounded_x):
+    def _interior_point(self, N, problem, x0, xN, ub, xb, X, U, Lam, fixed, bounded_u, bounded_x, deadline=np.inf):
         """Mehrotra predictor-corrector on the box bounds (inputs; states 0 < k < N)."""
         n, m = self.n, self.m
         mask_x = np.zeros((N + 1, n), dtype=bool)
@@ -277,12 +341,15 @@ class LinearQP:
         slx = np.where(mask_x, X - lo_x, 1.0)
         sux = np.where(mask_x, hi_x - X, 1.0)
         for iteration in range(1, MAX_ITERATIONS + 1):
+            if time.perf_counter() > deadline:
+                status = "Maximum_WallTime_Exceeded"
+                break
             rX, rU, rL = self._residuals(X, U, Lam, x0, zux - zlx, zuu - zlu)
             gap = float((slu * zlu).sum() + (suu * zuu).sum() + (slx * zlx).sum() + (sux * zux).sum())
             mu = gap / max(count, 1)
             res_d = max(np.abs(rX).max(), np.abs(rU).max())
             res_p = np.abs(rL).max()
-            cost_scale = 1.0 + abs(float(np.einsum("ij,ij->", np.hstack([X[:-1], U]) @ self.W,
+            cost_scale = 1.0 + abs(float(np.einsum("ij,ij->", _mul(np.hstack([X[:-1], U]), self.W),
                                                    np.hstack([X[:-1], U]))))
             if res_p <= TOLERANCE * (1 + np.abs(X).max()) and res_d <= TOLERANCE * scale and \
                     gap <= TOLERANCE * 1e-2 * cost_scale:
@@ -290,14 +357,13 @@ class LinearQP:
                 break
             Sx = np.where(mask_x, zlx / slx + zux / sux, 0.0)
             Su = np.where(mask_u, zlu / slu + zuu / suu, 0.0)
-            factor = self._factor(N, Sx, Su, fixed)
-            ab_it = self._assemble(N, Sx, Su, fixed, regularize=False)
+            factor = self._factor(N, Sx, Su + self.rho, fixed)   # proximal on the inputs: nonsingular
 
             def direction(sig_mu, corr_lu, corr_uu, corr_lx, corr_ux):
                 # (H + Sigma) dw + C^T dl = -r_d + (sig_mu - c_l)/s_l - z_l - (sig_mu - c_u)/s_u + z_u
                 bu = np.where(mask_u, (sig_mu - corr_lu) / slu - zlu - (sig_mu - corr_uu) / suu + zuu, 0.0)
                 bx = np.where(mask_x, (sig_mu - corr_lx) / slx - zlx - (sig_mu - corr_ux) / sux + zux, 0.0)
-                dX, dU, dL = self._newton(N, factor, ab_it, rX - bx, rU - bu, rL)
+                dX, dU, dL = self._newton(N, factor, rX - bx, rU - bu, rL)
                 dzlu = np.where(mask_u, (sig_mu - corr_lu - slu * zlu - zlu * dU) / slu, 0.0)
                 dzuu = np.where(mask_u, (sig_mu - corr_uu - suu * zuu + zuu * dU) / suu, 0.0)
                 dzlx = np.where(mask_x, (sig_mu - corr_lx - slx * zlx - zlx * dX) / slx, 0.0)
@@ -331,6 +397,20 @@ class LinearQP:
         return X, U, Lam, iteration + 1, status
 
 
+def _exact_rank(W, eigenvalues) -> int:
+    """rank of the exact W (rational: fraction-free elimination), else by a relative tolerance."""
+    from .exact import is_rational_matrix, rank_qq
+    if is_rational_matrix(W):
+        return rank_qq(W)
+    return int(np.sum(eigenvalues > 1e-12 * max(1.0, float(np.abs(eigenvalues).max()))))
+
+
+def _mul(Z: np.ndarray, M: np.ndarray) -> np.ndarray:
+    """Z @ M for a tall (N, k) Z and a small M, single-threaded (a threaded BLAS call on this shape
+    stalls when the cores are shared)."""
+    return np.einsum("ij,jk->ik", Z, M)
+
+
 def _max_step(s, ds, mask) -> float:
     """Largest a with s + a ds >= 0 on mask (inf if no component decreases)."""
     neg = mask & (ds < 0)
@@ -351,7 +431,7 @@ def _cached_solver(model) -> LinearQP:
     return entry[1]
 
 
-def solve_linear_ocp(model, problem, horizon: int, x0=None, xN=None) -> OCPSolution:
+def solve_linear_ocp(model, problem, horizon: int, x0=None, xN=None, timeout: float | None = None) -> OCPSolution:
     """Drop-in for phverify.solve_ocp on linear models: the structured interior-point QP solve.
     The solver (float matrices, reduced Hessian, KKT template) is built once per model."""
-    return _cached_solver(model).solve(problem, horizon, x0, xN)
+    return _cached_solver(model).solve(problem, horizon, x0, xN, timeout=timeout)

@@ -13,7 +13,7 @@ import signal
 import threading
 import time
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import casadi as ca
 import numpy as np
@@ -76,8 +76,13 @@ class TransitionOCP:
     """DT-OCP for one compiled model, one problem and one horizon N."""
 
     def __init__(self, compiled: CompiledModel, problem: TransitionProblem, N: int, timeout: float | None = None,
-                 x0=None, xN=None):
+                 x0=None, xN=None, solver: str = "auto"):
+        """``solver``: "auto" solves a linear model's QP by its structure (phverify.linear_qp), falling
+        back to IPOPT when that does not report success; "ipopt" always uses IPOPT."""
+        if solver not in ("auto", "ipopt"):
+            raise ValueError(f"solver must be 'auto' or 'ipopt', not {solver!r}")
         self.compiled, self.N = compiled, N
+        self.problem, self.timeout = problem, timeout
         n, m = compiled.model.n, compiled.model.m
         self.n, self.m = n, m
         X = ca.MX.sym("X", n, N + 1)
@@ -90,7 +95,8 @@ class TransitionOCP:
         if timeout:
             options["ipopt.max_wall_time"] = float(timeout)
         self.options = options
-        self.solver = ca.nlpsol("dtocp", "ipopt", {"x": w, "f": cost, "g": ca.vec(defects)}, options)
+        self._nlp = {"x": w, "f": cost, "g": ca.vec(defects)}
+        self._ipopt = None                         # built on first use (a linear model may never need it)
         start = np.asarray(problem.x0 if x0 is None else x0, dtype=float)
         end = np.asarray(problem.xN if xN is None else xN, dtype=float)
         self.x0, self.xN = start, end
@@ -104,6 +110,15 @@ class TransitionOCP:
         self.lbw = np.concatenate([lbx.ravel(order="F"), np.full(m * N, -bound), np.full(aut, -np.inf)])
         self.ubw = np.concatenate([ubx.ravel(order="F"), np.full(m * N, bound), np.full(aut, np.inf)])
         self.ng = int(defects.numel())
+        self.structured = solver == "auto" and compiled.model.linear is not None and not self.implicit
+        self._structured_solution = None
+
+    @property
+    def solver(self):
+        """The IPOPT nlpsol of this DT-OCP (built on first access)."""
+        if self._ipopt is None:
+            self._ipopt = ca.nlpsol("dtocp", "ipopt", self._nlp, self.options)
+        return self._ipopt
 
     def _transcribe(self, compiled, X, U, N: int):
         """(w, cost, defects): multiple shooting x_{k+1} = f(x_k, u_k) for an explicit scheme;
@@ -127,6 +142,25 @@ class TransitionOCP:
         return straight_line(self.N, self.x0, self.xN, self.m)
 
     def solve(self, guess: tuple[np.ndarray, np.ndarray] | None = None, start: str = "straight-line") -> OCPSolution:
+        """Solve from ``guess``. A linear model's QP (convex: the optimum does not depend on the start) is
+        solved once by phverify.linear_qp, status "linear_qp: optimal"; when that solve does not report
+        success, IPOPT decides and the status is IPOPT's own return status."""
+        if self.structured:
+            if self._structured_solution is None:
+                from .errors import UnsupportedError
+                from .linear_qp import solve_linear_ocp
+                try:
+                    sol = solve_linear_ocp(self.compiled.model, self.problem, self.N, self.x0, self.xN,
+                                           timeout=self.timeout)
+                except (np.linalg.LinAlgError, FloatingPointError, ValueError, UnsupportedError):
+                    sol = None
+                if sol is not None and sol.success:
+                    self._structured_solution = replace(sol, status="linear_qp: optimal")
+                else:
+                    self.structured = False            # IPOPT decides, for this and later starts
+            if self._structured_solution is not None:
+                best = self._structured_solution
+                return replace(best, x=best.x.copy(), u=best.u.copy(), start=start)
         X0, U0 = guess if guess is not None else self.cold_start()
         X0 = X0.copy()
         X0[0], X0[-1] = self.x0, self.xN

@@ -14,11 +14,19 @@ from phverify import discretize, load_case
 from phverify.errors import PHVerifyError
 from phverify.linear_qp import LinearQP, solve_linear_ocp
 from phverify.model import TransitionProblem
-from phverify.ocp import OCPSolution, solve_ocp
+from phverify.implicit import compile_model
+from phverify.ocp import OCPSolution, TransitionOCP
 from phverify.strategies import linear_ph_systems
 from pathlib import Path
 
 CASES = Path(__file__).resolve().parent.parent / "cases"
+
+
+def solve_ocp(model, problem, N):
+    """IPOPT on phverify's transcription (solver="ipopt": without the structured dispatch)."""
+    sol = TransitionOCP(compile_model(model), problem, N, solver="ipopt").solve()
+    assert sol.success, sol.status
+    return sol
 
 
 def dense_kkt(model, problem, N, fixed_u=None):
@@ -112,9 +120,8 @@ def test_state_bounds_are_respected_and_match_ipopt():
     free = solve_linear_ocp(model, dataclasses.replace(c.problem, u_max=None), N)
     x_max = 0.9 * float(np.abs(free.x[1:-1]).max())
     problem = dataclasses.replace(c.problem, u_max=None, x_max=x_max)
-    try:
-        ipopt = solve_ocp(model, problem, N)
-    except PHVerifyError:
+    ipopt = TransitionOCP(compile_model(model), problem, N, solver="ipopt").solve()
+    if not ipopt.success:
         pytest.skip("IPOPT finds this state bound infeasible")
     ours = solve_linear_ocp(model, problem, N)
     assert ours.success and np.abs(ours.x[1:-1]).max() <= x_max * (1 + 1e-12)
@@ -143,3 +150,75 @@ def test_nonlinear_models_are_refused():
     c = load_case(CASES / "paper_example_2.py")
     with pytest.raises(PHVerifyError):
         LinearQP(discretize(c.system, "ddr", 1))
+
+
+def reduced_cost(model, X, U):
+    """H(x_N) - H(x_0) + sum_k z_k^T W z_k with W = S - E built here exactly from A, Bd, Q, S: the objective on
+    the dynamics, evaluated without the cancellation of sum_k z_k^T S z_k (see phverify.linear_qp)."""
+    AB = sp.Matrix.hstack(model.linear.A, model.linear.Bd)
+    Qs = model.system.Q
+    W = model.stage_cost_matrix() - AB.T * Qs * AB / 2
+    W[:model.n, :model.n] += Qs / 2                  # exact: structural zeros stay zero
+    r = W.rank()
+    lam, V = np.linalg.eigh(np.array(W.evalf(17), dtype=float))
+    G = np.sqrt(lam[-r:])[:, None] * V[:, -r:].T     # W = G^T G: sum ||G z||^2 does not cancel
+    Q = np.array(Qs.evalf(17), dtype=float)
+    Z = np.hstack([X[:-1], U])
+    return 0.5 * X[-1] @ Q @ X[-1] - 0.5 * X[0] @ Q @ X[0] + float(np.sum((Z @ G.T) ** 2))
+
+
+@pytest.mark.parametrize("scheme, fraction", [("ddr", None), ("midpoint", 0.99)])
+def test_long_horizon_matches_ipopt(scheme, fraction):
+    """N = 10^4, Example 1: the optimum drifts along M's undamped mode to |x| ~ 2500, so sum z^T S z on a
+    trajectory that meets the dynamics to 1e-12 |x| carries ~1e-7 of cancellation; the exact comparison
+    evaluates IPOPT's own trajectory in the stable reduced form. With an active bound, IPOPT's bound
+    relaxation (1e-8 relative) is matched by relaxing ours the same way."""
+    c = load_case(CASES / "paper_example_1.py")
+    model = discretize(c.system, scheme, c.step)
+    N = 10_000
+    solver = LinearQP(model)
+    problem = dataclasses.replace(c.problem, u_max=None)
+    if fraction is not None:
+        bound = fraction * float(np.abs(solver.solve(problem, N).u).max())
+        problem = dataclasses.replace(problem, u_max=bound)
+    ours = solver.solve(problem, N)
+    assert ours.success, ours.status
+    assert ours.cost == pytest.approx(reduced_cost(model, ours.x, ours.u), rel=1e-10)
+    ipopt = solve_ocp(model, problem, N)
+    assert ipopt.success
+    # IPOPT's own objective is sum z^T S z on its trajectory: ~1e-6 relative of cancellation at this N
+    assert ours.cost == pytest.approx(ipopt.cost, rel=1e-6 if fraction is None else 1e-5)
+    if fraction is None:
+        assert np.abs(ours.u).max() < 50
+        assert ours.cost == pytest.approx(reduced_cost(model, ipopt.x, ipopt.u), rel=1e-8)
+    else:
+        assert np.abs(ours.u).max() <= problem.u_max * (1 + 1e-12)
+        assert np.sum(np.abs(ours.u) >= problem.u_max * (1 - 1e-6)) >= 1     # the bound is active
+        relaxed = solver.solve(dataclasses.replace(problem, u_max=problem.u_max * (1 + 1e-8)), N)
+        assert relaxed.cost == pytest.approx(reduced_cost(model, ipopt.x, ipopt.u), rel=1e-8)
+        assert relaxed.cost <= ours.cost
+
+
+def test_transition_ocp_dispatches_linear_models_and_falls_back_to_ipopt(monkeypatch):
+    c = load_case(CASES / "paper_example_1.py")
+    model = discretize(c.system, "ddr", c.step)
+    compiled = compile_model(model)
+    N = 15
+    ocp = TransitionOCP(compiled, c.problem, N)
+    first, second = ocp.solve(start="straight-line"), ocp.solve(ocp.cold_start(), "zero")
+    assert first.status == second.status == "linear_qp: optimal" and first.success
+    assert (first.start, second.start) == ("straight-line", "zero") and first.cost == second.cost
+    ipopt = solve_ocp(model, c.problem, N)
+    assert first.cost == pytest.approx(ipopt.cost, rel=1e-8)
+    X, U, w, cost, defects = ocp.symbols          # the second-stage problems still find the transcription
+    assert w.numel() == model.n * (N + 1) + model.m * N
+
+    import phverify.linear_qp as lq
+    monkeypatch.setattr(lq, "solve_linear_ocp", lambda *a, **k: dataclasses.replace(first, success=False,
+                                                                                    status="Residual_Too_Large"))
+    fallback = TransitionOCP(compiled, c.problem, N).solve()
+    assert fallback.status == "Solve_Succeeded" and fallback.success       # IPOPT's own status: IPOPT decided
+    assert fallback.cost == pytest.approx(ipopt.cost, rel=1e-12)
+    nonlinear = load_case(CASES / "paper_example_2.py")
+    sol = TransitionOCP(compile_model(discretize(nonlinear.system, "ddr", 1)), nonlinear.problem, 10).solve()
+    assert not sol.status.startswith("linear_qp")
