@@ -31,6 +31,7 @@ class Options:
     timeout: float | None = None  # seconds per OCP solve
     progress: object = None      # callable(str) for progress lines, or None
     horizons: tuple | None = None  # overrides the case's horizons when given
+    gradient: str | None = None    # overrides the case's discrete gradient (mean or coordinate) when given
     requested: str | None = None  # how the schemes were chosen explicitly ("--scheme", "schemes="), or None:
                                   # an explicitly requested scheme that cannot analyse the case is refused
 
@@ -168,7 +169,7 @@ def _refuse_unsupported(case: Case, scheme: str, err: UnsupportedError, requeste
 def analyse_scheme(case: Case, scheme: str, step, region: Box, options: Options) -> SchemeResult:
     start = time.perf_counter()
     try:
-        model = discretize(case.system, scheme, step)
+        model = discretize(case.system, scheme, step, options.gradient or case.gradient)
     except UnsupportedError as err:
         return SchemeResult(scheme, None, unsupported=str(err), unsupported_error=err)
     ctx = SchemeContext(model, case.problem, region, options.seed,

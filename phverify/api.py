@@ -24,7 +24,7 @@ def _names(value, allowed, what: str, argument: str) -> tuple | None:
 
 
 def check(path_or_case, *, schemes=None, checks=None, step=None, seed: int = 0, horizons=None,
-          timeout: float | None = None, figure_dir=None):
+          timeout: float | None = None, figure_dir=None, gradient: str | None = None):
     """Verify one case and return its :class:`~phverify.analysis.CaseResult`.
 
     ``path_or_case``: a case file path (str or Path) or a :class:`~phverify.Case` from
@@ -33,7 +33,8 @@ def check(path_or_case, *, schemes=None, checks=None, step=None, seed: int = 0, 
     :class:`~phverify.UnsupportedError`, while by default it is reported as not analysed).
     ``checks``: groups ``structure, energy, manifold, dissipativity, turnpike`` (default:
     all). ``step`` overrides the case's step h, ``horizons`` its horizons, ``timeout``
-    limits each OCP solve (seconds). ``seed`` fixes all randomness. ``figure_dir``, when
+    limits each OCP solve (seconds), ``gradient`` (mean or coordinate) the DDR's discrete
+    gradient for a general H. ``seed`` fixes all randomness. ``figure_dir``, when
     given, is where the turnpike sweep may write its files (default: none).
 
     The result has ``.exit_code`` (0/1/2 as on the command line), ``.ok``,
@@ -64,7 +65,7 @@ def check(path_or_case, *, schemes=None, checks=None, step=None, seed: int = 0, 
         horizons = tuple(horizons)
     options = Options(schemes=chosen or tuple(SCHEMES), checks=groups or GROUPS, step=step, seed=seed,
                       figure_dir=str(figure_dir) if figure_dir else None, timeout=timeout, horizons=horizons,
-                      requested="schemes=" if chosen else None)
+                      requested="schemes=" if chosen else None, gradient=gradient)
     return analyse_case(case, options)
 
 

@@ -28,6 +28,7 @@ class Case:
     step: object = 1
     expect: dict = field(default_factory=dict)
     claims: dict = field(default_factory=dict)   # the paper's stated values per scheme, shown beside ours
+    gradient: str = "mean"                        # the DDR's discrete gradient (Definition 5): mean or coordinate
 
     @property
     def name(self) -> str:
@@ -93,7 +94,12 @@ def load_case(path) -> Case:
     claims = namespace.get("claims", {})
     if not isinstance(claims, dict):
         raise CaseError(f"{path.name}: `claims` is not a dict", 'write claims = {"ddr": {"kernel_dim": 1}}')
-    return Case(path, system, problem, step, expect, claims)
+    from .gradients import GRADIENTS
+    gradient = namespace.get("gradient", "mean")
+    if gradient not in GRADIENTS:
+        raise CaseError(f"{path.name}: gradient = {gradient!r} is not a discrete gradient",
+                        f"write gradient = {GRADIENTS[0]!r} (or {GRADIENTS[1]!r})")
+    return Case(path, system, problem, step, expect, claims, gradient)
 
 
 def _expectations(path: Path, expect) -> dict:

@@ -30,6 +30,8 @@ def build_parser() -> argparse.ArgumentParser:
     check.add_argument("--checks", help=f"comma-separated subset of {','.join(GROUPS)}")
     check.add_argument("--horizons", metavar="N1,N2,...", help="override the case's horizons, e.g. 10,20,40,80")
     check.add_argument("--timeout", type=float, help="seconds per OCP solve (a solve that hits it is inconclusive)")
+    check.add_argument("--gradient", choices=("mean", "coordinate"),
+                       help="the DDR's discrete gradient for a general H (default: the case's, else mean)")
     check.add_argument("--quiet", action="store_true", help="no progress lines")
     check.add_argument("--debug", action="store_true", help="show tracebacks")
     new = sub.add_parser("new", help="write a commented template case file NAME.py that passes `phverify check`")
@@ -106,7 +108,8 @@ def run_check(args) -> int:
             case = load_case(path)
             options = Options(schemes=schemes, checks=checks, step=args.step, seed=args.seed,
                               figure_dir=str(report_dir / path.stem), timeout=args.timeout, progress=progress,
-                              horizons=horizons, requested="--scheme" if args.scheme else None)
+                              horizons=horizons, requested="--scheme" if args.scheme else None,
+                              gradient=args.gradient)
             result = analyse_case(case, options)
             from .report import figures
             drawn = figures.draw(result, report_dir / result.name, report_dir)

@@ -28,6 +28,7 @@ ANCHOR_COUNT = 64       # points projected once to seed nearest-point solves on 
 ANCHOR_RADIUS = 5.0
 NEAREST_ANCHORS = 3
 STACK_FROM = 8          # from this many points on, nearest-point problems are solved stacked
+STACK_MAX = 128         # at most this many per stacked solve
 
 
 @dataclass(frozen=True)
@@ -96,7 +97,8 @@ class Manifold:
             Y, A, P = ca.SX.sym("Y", n, K), ca.SX.sym("A", k, K), ca.SX.sym("P", n, K)
             g = self._constraints.map(K)(Y, A)
             nlp = {"x": ca.vertcat(ca.vec(Y), ca.vec(A)), "p": ca.vec(P), "f": ca.sumsqr(Y - P), "g": ca.vec(g)}
-            opts = {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-12}
+            opts = {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-12, "ipopt.max_iter": 150,
+                    "show_eval_warnings": False}   # trial steps may leave the domain (e.g. cosh overflow)
             cache[K] = ca.nlpsol("nearest", "ipopt", nlp, opts), int(g.numel())
         return cache[K]
 
@@ -148,22 +150,27 @@ class Manifold:
 
     def nearest_points(self, X: np.ndarray) -> np.ndarray:
         """The nearest point of M for every row of X. The K separable problems are stacked
-        into one IPOPT solve per start (x itself and its NEAREST_ANCHORS nearest anchors), the
-        closest feasible result per point wins; a stacked solve that fails falls back to
-        :meth:`nearest_point` point by point."""
+        into one IPOPT solve per start (the NEAREST_ANCHORS nearest anchors, then x itself); the
+        closest converged result per point wins. A start whose stacked solve fails is dropped;
+        when all fail, the points are halved, down to :meth:`nearest_point` for single points."""
         K, n = X.shape
         if K <= STACK_FROM or not self._anchors:
             return np.array([self.nearest_point(x) for x in X])
+        if K > STACK_MAX:
+            return np.vstack([self.nearest_points(X[i:i + STACK_MAX]) for i in range(0, K, STACK_MAX)])
         A = np.array(self._anchors)
         nearest = np.argsort(np.linalg.norm(A[None] - X[:, None], axis=2), axis=1)[:, :NEAREST_ANCHORS]
         best, best_d = np.full_like(X, np.nan), np.full(K, np.inf)
-        for start in [X] + [A[nearest[:, j]] for j in range(nearest.shape[1])]:
+        for start in [A[nearest[:, j]] for j in range(nearest.shape[1])] + [X]:
             Y = self._solve(start, X)
-            if Y is None:
-                return np.array([self.nearest_point(x) for x in X])
+            if Y is None:      # this start failed for some point: the other starts still count
+                continue
             d = np.linalg.norm(Y - X, axis=1)
             better = d < best_d
             best[better], best_d[better] = Y[better], d[better]
+        if not np.isfinite(best_d).all():   # every start failed: halve, down to single points
+            half = K // 2
+            return np.vstack([self.nearest_points(X[:half]), self.nearest_points(X[half:])])
         self._anchors.extend(best[np.all(np.isfinite(best), axis=1)][:: max(1, K // 16)])
         return best
 

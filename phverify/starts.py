@@ -16,7 +16,7 @@ from .numeric import CompiledModel
 
 Guess = tuple[np.ndarray, np.ndarray]
 RANDOM_STARTS = 6          # seeded random starts per horizon N <= RANDOM_STARTS_UP_TO (nonlinear models)
-RANDOM_STARTS_UP_TO = 40   # beyond it, 2: continuation from the previous horizon carries what they found
+RANDOM_STARTS_UP_TO = 40   # beyond it, 1: continuation from the previous horizon carries what they found
 
 
 def affine_input(compiled: CompiledModel, x: np.ndarray, target: np.ndarray) -> np.ndarray:

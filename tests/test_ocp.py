@@ -160,5 +160,5 @@ def test_python_api_contract():
     model = phverify.discretize(case.system, scheme="ddr", step=1.0)
     sol = phverify.solve_ocp(model, case.problem, horizon=12)
     assert sol.x.shape == (13, 3) and sol.u.shape == (12, 1)
-    assert sol.status == "Solve_Succeeded" and np.isfinite(sol.cost)
+    assert sol.success and sol.status in ("Solve_Succeeded", "linear_qp: optimal") and np.isfinite(sol.cost)
     assert np.allclose(sol.x[0], case.problem.x0) and np.allclose(sol.x[-1], case.problem.xN)

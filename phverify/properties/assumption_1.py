@@ -31,6 +31,7 @@ NAME = "assumption_1"
 GROUP = "manifold"
 C_SAMPLES = 20000          # samples of V for c when M is a subspace (cheap distances)
 C_SAMPLES_NONLINEAR = 400  # samples when dist needs a nearest-point solve
+CURVED_REFINEMENT_ITERATIONS = 5   # L-BFGS-B iterations per refinement on a curved M (each needs nearest points)
 MIN_DISTANCE = 1e-6        # points closer to M are left out of the ratio ||F|| / dist
 NON_SMOOTH = (sp.Abs, sp.sign, sp.Piecewise, sp.Min, sp.Max, sp.floor, sp.ceiling, sp.Heaviside)
 
@@ -77,7 +78,8 @@ def _manifold_constant(ctx: SchemeContext, region: Box | None) -> ManifoldConsta
     best = float(values[order[0]]) if np.isfinite(values[order[0]]) else np.inf
     bounds = list(zip(region.lower, region.upper))
     for i in order:
-        res = so.minimize(lambda x: ratio(x[None])[0], X[i], bounds=bounds, method="L-BFGS-B")
+        res = so.minimize(lambda x: ratio(x[None])[0], X[i], bounds=bounds, method="L-BFGS-B",
+                          options={} if M.is_subspace else {"maxiter": CURVED_REFINEMENT_ITERATIONS})
         if res.success or np.isfinite(res.fun):
             best = min(best, float(res.fun))
     sampled = (f"min of ||F(x)||/dist(x, M) over {len(X)} samples of {region.describe()} refined by 5 L-BFGS-B "
@@ -92,22 +94,33 @@ def _manifold_constant(ctx: SchemeContext, region: Box | None) -> ManifoldConsta
 
 def _linear_constant(model, M) -> ManifoldConstant:
     """c = a rational lower bound of the smallest non-zero singular value of F's matrix,
-    certified exactly: F^T F - c^2 P >= 0 with P the orthogonal projector onto the normal
-    space of M, i.e. ||F x||^2 >= c^2 dist(x, M)^2 for every x in R^n."""
-    gram = exact_gram(model)
+    certified exactly: ||F x||^2 >= c^2 dist(x, M)^2 for every x in R^n.
+
+    With N the exact normal basis of M = ker F (r x n, full row rank), write x = N^T y + m,
+    m in M: F m = 0, so ||F x||^2 = y^T (N F^T F N^T) y, and dist(x, M)^2 = ||P x||^2 =
+    y^T (N N^T) y (P = N^T (N N^T)^{-1} N the projector onto M's normal space). Hence
+    F^T F - c^2 P >= 0 on R^n iff the r x r matrix N F^T F N^T - c^2 N N^T >= 0: decided by one
+    exact LDL^T (no inverse of N N^T, smaller matrix, smaller numbers)."""
+    from scipy.linalg import eigh
+    from ..exact import ldl_psd
     N = M.normal
     if N.rows == 0:
         return ManifoldConstant(0.0, True, None, "F = 0, M = R^n: dist(x, M) = 0 for every x")
-    values = np.linalg.eigvalsh(np.array(gram.evalf(), dtype=float))
-    positive = values[values > 1e-12 * max(1.0, values.max())]
-    estimate = float(np.sqrt(positive.min()))
-    P = mul_qq(N.T, qq(mul_qq(N, N.T)).inv().to_Matrix(), N)
+    gram = exact_gram(model)
+    G = mul_qq(N, gram, N.T)
+    K = mul_qq(N, N.T)
+    try:
+        values = eigh(np.array(G.evalf(), dtype=float), np.array(K.evalf(), dtype=float), eigvals_only=True)
+        estimate = float(np.sqrt(max(values.min(), 0.0)))
+    except np.linalg.LinAlgError:
+        estimate = 0.0
     for shrink in (1e-9, 1e-6, 1e-3, 1e-1):
         c = sp.Rational(int(estimate * (1 - shrink) * 10**12), 10**12)
-        if c > 0 and charpoly_psd(gram - c**2 * P)[0]:
+        if c > 0 and ldl_psd(G - c**2 * K).psd:
             return ManifoldConstant(float(c), True, None,
                                     f"c = {c} <= smallest non-zero singular value of R^(1/2) Q J_-^(-1); "
-                                    "F^T F - c^2 P_normal >= 0 verified in exact arithmetic (holds on R^n)")
+                                    "N F^T F N^T - c^2 N N^T >= 0 (N the exact normal basis of M = ker F, so "
+                                    "F^T F - c^2 P_normal >= 0) verified by an exact LDL^T (holds on R^n)")
     return ManifoldConstant(0.0, True, None, "no rational c > 0 could be certified")
 
 

@@ -56,13 +56,21 @@ def _implicit(ctx: SchemeContext) -> Finding:
 
 
 def _linear(ctx: SchemeContext) -> Finding:
+    from ..exact import is_rational_matrix, mul_qq, primitive
     model = ctx.model
     L, n = model.linear, model.n
     steady = sp.Matrix.hstack(L.A - sp.eye(n), L.Bd)
+    # ker [A - I, Bd] = ker J_- [A - I, Bd] (J_- invertible, det exact and non-zero): the product has
+    # the small entries of J_+ - J_- and J_- Bd where A's carry det J_- as denominator, so the
+    # fraction-free kernel is thousands of times cheaper at n = 80
+    if L.det_J_minus != 0 and model.J_minus.shape == (n, n) and is_rational_matrix(model.J_minus):
+        steady = mul_qq(model.J_minus, steady)
     T = nullspace_qq(steady)
     difference = model.stage_cost_matrix() - (L.W + L.W.T) / 2
-    identity = all((a.T * difference * b)[0, 0] == 0 for a in T for b in T)
-    S = nullspace_qq(sp.Matrix.vstack(steady, L.W))
+    basis_T = sp.Matrix.hstack(*T) if T else sp.zeros(n + model.m, 0)
+    identity = (not T) or all(v == 0 for v in mul_qq(basis_T.T, difference, basis_T))
+    # S = ker [[A - I, Bd], [W]] = {T c : W T c = 0}, T a basis of the steady pairs
+    S = [primitive(basis_T * c) for c in nullspace_qq(mul_qq(L.W, basis_T))] if T else []
     basis = [{"x": [str(v) for v in z[:n]], "u": [str(v) for v in z[n:]]} for z in S]
     m_opt = [z[:n, 0] for z in S]
     details = {"steady_state_dim": len(T), "zero_cost_basis": basis, "zero_cost_dim": len(S),

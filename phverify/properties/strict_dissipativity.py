@@ -30,6 +30,8 @@ NAME = "strict_dissipativity"
 GROUP = "dissipativity"
 SAMPLES = 100_000
 HYPOTHESIS_EXAMPLES = 300
+CURVED_SAMPLES = 500              # on a curved M every distance is a nearest-point solve
+CURVED_HYPOTHESIS_EXAMPLES = 25
 TOLERANCE = 1e-9          # relative to the size of the terms
 DEFAULT_INPUT_BOUND = 10.0
 
@@ -53,12 +55,12 @@ def sampled_search(ctx: SchemeContext, c: float) -> dict:
     """Vectorised samples of V x U, then a Hypothesis search (shrinking) for a violation."""
     rng = np.random.default_rng(ctx.seed + 2)
     ub = input_bound(ctx)
-    count = SAMPLES if manifold_of(ctx).is_subspace else 500
+    count = SAMPLES if manifold_of(ctx).is_subspace else CURVED_SAMPLES
     X = ctx.region.sample(count - 1, rng)
     U = rng.uniform(-ub, ub, size=(len(X), ctx.model.m))
     values = slack(ctx, c, X, U)
     worst = int(np.argmin(values))
-    examples = HYPOTHESIS_EXAMPLES if manifold_of(ctx).is_subspace else 60
+    examples = HYPOTHESIS_EXAMPLES if manifold_of(ctx).is_subspace else CURVED_HYPOTHESIS_EXAMPLES
     result = {"samples": len(X), "worst_slack": float(values[worst]), "input_bound": ub,
               "counterexample": None, "hypothesis_examples": examples}
     if values[worst] < -TOLERANCE:

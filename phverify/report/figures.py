@@ -161,6 +161,9 @@ def _phase_plane(scheme, f, names, figure_dir, report_dir):
 def _manifold_curve(ax, M, lo, hi) -> None:
     """M within the window: the zero level of each of its equations e(x) = 0."""
     import sympy as sp
+    if getattr(M, "aux", 0):     # an implicit M (Definition 5, general H): zero levels of F(x) on a coarser grid
+        _implicit_manifold_curve(ax, M, lo, hi)
+        return
     g1 = np.linspace(lo[0], hi[0], 401)
     g2 = np.linspace(lo[1], hi[1], 401)
     G1, G2 = np.meshgrid(g1, g2)
@@ -173,6 +176,19 @@ def _manifold_curve(ax, M, lo, hi) -> None:
         if np.nanmin(Z) < 0 < np.nanmax(Z):
             ax.contour(G1, G2, Z, levels=[0.0], colors="k", linewidths=0.9)
     ax.plot([], [], "k-", label="M: " + ", ".join(e + " = 0" for e in M.equation_strings()))
+
+
+def _implicit_manifold_curve(ax, M, lo, hi) -> None:
+    """F(x) = R(x)^{1/2} grad_bar H|_x^{x^aut(x)} on a 121 x 121 grid (Newton per point), zero levels."""
+    from ..implicit import compile_model
+    from ..numeric import batch
+    G1, G2 = np.meshgrid(np.linspace(lo[0], hi[0], 121), np.linspace(lo[1], hi[1], 121))
+    F = batch(compile_model(M.model).F, np.column_stack([G1.ravel(), G2.ravel()]))
+    for j in range(F.shape[1]):
+        Z = F[:, j].reshape(G1.shape)
+        if np.nanmin(Z) < 0 < np.nanmax(Z):
+            ax.contour(G1, G2, Z, levels=[0.0], colors="k", linewidths=0.9)
+    ax.plot([], [], "k-", label="M: R(x)^(1/2) grad_bar H|_x^(x_aut(x)) = 0")
 
 
 def _write(fig, path: Path, report_dir: Path) -> str:
