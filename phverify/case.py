@@ -80,7 +80,7 @@ def load_case(path) -> Case:
                         "define problem = phverify.TransitionProblem(x0=..., xN=..., u_max=..., horizons=...)")
     if problem is not None:
         try:
-            problem.check_dimension(system.n)
+            problem.check_dimension(system.n, system.m)
             check_free_symbols(system)   # before evaluating at x0, xN: a stray symbol has no value there
             check_defined(system, problem)
         except PHVerifyError as err:

@@ -12,6 +12,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
+import numpy as np
 import sympy as sp
 
 from .errors import DeclarationError, DimensionError, UnsupportedError
@@ -279,35 +280,82 @@ def _factor_matrix(value, n) -> sp.Matrix:
 class TransitionProblem:
     """Energy-optimal transition x0 -> xN over a sweep of horizons (paper, DT-OCP).
 
-    ``u_max=None`` means no input bound; otherwise |u_i| <= u_max componentwise.
-    ``x_max=None`` means no state bound; otherwise |x_i| <= x_max for the states
-    x_1 .. x_{N-1} (the set X of the paper's Definition 2).
+    ``u_max=None`` means no input bound; a number bounds every input, |u_i| <= u_max, and
+    a sequence bounds each input on its own, |u_i| <= u_max[i]. ``x_max`` likewise bounds
+    the states x_1 .. x_{N-1} (the set X of the paper's Definition 2), one number or one
+    per state.
     """
 
     x0: tuple
     xN: tuple
-    u_max: float | None = None
+    u_max: float | tuple | None = None
     horizons: tuple = (10, 20, 40, 80)
-    x_max: float | None = None
+    x_max: float | tuple | None = None
 
     def __init__(self, x0, xN, u_max=None, horizons=(10, 20, 40, 80), x_max=None):
         object.__setattr__(self, "x0", _vector("x0", x0))
         object.__setattr__(self, "xN", _vector("xN", xN))
-        object.__setattr__(self, "u_max", _bound("u_max", u_max, "u_i", "input"))
+        object.__setattr__(self, "u_max", _bounds("u_max", u_max, "u_i", "input"))
         object.__setattr__(self, "horizons", _horizons(horizons))
-        object.__setattr__(self, "x_max", _bound("x_max", x_max, "x_i", "state"))
+        object.__setattr__(self, "x_max", _bounds("x_max", x_max, "x_i", "state"))
         if self.x_max is not None:
-            outside = [v for v in self.x0 + self.xN if abs(v) > self.x_max]
+            limit = self.state_bounds(len(self.x0)) if isinstance(self.x_max, tuple) and \
+                len(self.x_max) == len(self.x0) else np.full(len(self.x0), np.max(self.x_max))
+            outside = [(v, b) for point in (self.x0, self.xN) for v, b in zip(point, limit) if abs(v) > b]
             if outside:
-                raise DeclarationError(f"x0 or xN has the entry {outside[0]:g} outside the state bound "
-                                       f"|x_i| <= x_max = {self.x_max:g}", "raise x_max or move x0, xN inside it")
+                raise DeclarationError(f"x0 or xN has the entry {outside[0][0]:g} outside the state bound "
+                                       f"|x_i| <= {outside[0][1]:g}", "raise x_max or move x0, xN inside it")
 
-    def check_dimension(self, n: int) -> None:
+    def check_dimension(self, n: int, m: int | None = None) -> None:
         for label, vec in (("x0", self.x0), ("xN", self.xN)):
             if len(vec) != n:
                 entries = "1 entry" if len(vec) == 1 else f"{len(vec)} entries"
                 raise DimensionError(f"problem.{label} has {entries}, the system has {_count(n, 'state')}",
                                      f"give {label} exactly {n} entries")
+        for label, bound, size, what in (("x_max", self.x_max, n, "state"), ("u_max", self.u_max, m, "input")):
+            if isinstance(bound, tuple) and size is not None and len(bound) != size:
+                raise DimensionError(f"problem.{label} has {len(bound)} entries, the system has {_count(size, what)}",
+                                     f"give {label} one number, or exactly {size} (one per {what})")
+
+    def input_bounds(self, m: int) -> np.ndarray:
+        """The bound of each input (inf where unbounded)."""
+        return _per_entry(self.u_max, m)
+
+    def state_bounds(self, n: int) -> np.ndarray:
+        """The bound of each state (inf where unbounded)."""
+        return _per_entry(self.x_max, n)
+
+    def describe_bounds(self) -> str:
+        """The bounds as a reader writes them, e.g. '|u_1| <= 5, |u_2| <= 2; |x_i| <= 3'."""
+        parts = []
+        for symbol, bound in (("u", self.u_max), ("x", self.x_max)):
+            if bound is None:
+                continue
+            if isinstance(bound, tuple):
+                parts.append(", ".join(f"|{symbol}_{i + 1}| <= {b:g}" for i, b in enumerate(bound)))
+            else:
+                parts.append(f"|{symbol}_i| <= {bound:g}")
+        return "; ".join(parts) or "no bounds"
+
+
+def _per_entry(bound, size: int) -> np.ndarray:
+    if bound is None:
+        return np.full(size, np.inf)
+    if isinstance(bound, tuple):
+        return np.array(bound, dtype=float)
+    return np.full(size, float(bound))
+
+
+def _bounds(name, value, symbol, kind):
+    """One bound (a number, or None) or one per entry (a tuple of positive numbers)."""
+    if isinstance(value, (list, tuple)) or (hasattr(value, "__len__") and not isinstance(value, (str, bytes))
+                                            and not isinstance(value, sp.Basic)):
+        entries = tuple(_bound(f"{name}[{i}]", v, symbol, kind) for i, v in enumerate(value))
+        if not entries or any(e is None for e in entries):
+            raise DeclarationError(f"{name} = {value!r} must hold one positive number per {kind}",
+                                   f"write {name}=(5, 2), or one number, or {name}=None for no {kind} bound")
+        return entries
+    return _bound(name, value, symbol, kind)
 
 
 def _bound(name, value, symbol, kind) -> float | None:

@@ -100,17 +100,18 @@ class TransitionOCP:
         start = np.asarray(problem.x0 if x0 is None else x0, dtype=float)
         end = np.asarray(problem.xN if xN is None else xN, dtype=float)
         self.x0, self.xN = start, end
-        state_bound = problem.x_max if problem.x_max is not None else np.inf
-        lbx = np.full((n, N + 1), -state_bound)
-        ubx = np.full((n, N + 1), state_bound)
+        state_bound = problem.state_bounds(n)[:, None]
+        lbx = np.repeat(-state_bound, N + 1, axis=1)
+        ubx = np.repeat(state_bound, N + 1, axis=1)
         lbx[:, 0] = ubx[:, 0] = start
         lbx[:, N] = ubx[:, N] = end
-        bound = problem.u_max if problem.u_max is not None else np.inf
+        bound = np.tile(problem.input_bounds(m), N)
         aut = n * N if self.implicit else 0          # x^aut_k variables of an implicit scheme, unbounded
-        self.lbw = np.concatenate([lbx.ravel(order="F"), np.full(m * N, -bound), np.full(aut, -np.inf)])
-        self.ubw = np.concatenate([ubx.ravel(order="F"), np.full(m * N, bound), np.full(aut, np.inf)])
+        self.lbw = np.concatenate([lbx.ravel(order="F"), -bound, np.full(aut, -np.inf)])
+        self.ubw = np.concatenate([ubx.ravel(order="F"), bound, np.full(aut, np.inf)])
         self.ng = int(defects.numel())
-        self.structured = solver == "auto" and compiled.model.linear is not None and not self.implicit
+        uniform = not isinstance(problem.u_max, tuple) and not isinstance(problem.x_max, tuple)   # linear_qp: one bound each
+        self.structured = solver == "auto" and compiled.model.linear is not None and not self.implicit and uniform
         self._structured_solution = None
 
     @property
@@ -242,15 +243,15 @@ def check_reachable(model, problem: TransitionProblem, N: int) -> None:
     inputs = -sps.kron(sps.identity(N), sps.csr_matrix(Bd))
     A_eq = sps.hstack([dyn, inputs]).tocsr()
     b_eq = np.zeros(n * N)
-    ub = problem.u_max if problem.u_max is not None else None
-    xb = problem.x_max
-    bounds = [(v, v) for v in problem.x0] + [(-xb if xb else None, xb)] * (n * (N - 1)) + [(v, v) for v in problem.xN] \
-        + [(-ub if ub else None, ub)] * (m * N)
+    ub = [b if np.isfinite(b) else None for b in problem.input_bounds(m)]
+    xb = [b if np.isfinite(b) else None for b in problem.state_bounds(n)]
+    interior = [(-b if b else None, b) for b in xb] * (N - 1)     # x_1 .. x_{N-1}, state by state
+    inputs = [(-b if b else None, b) for b in ub] * N
+    bounds = [(v, v) for v in problem.x0] + interior + [(v, v) for v in problem.xN] + inputs
     res = so.linprog(np.zeros(A_eq.shape[1]), A_eq=A_eq, b_eq=b_eq, bounds=bounds, method="highs")
     if res.status == 2:
         raise UnreachableError(f"x_N = {list(problem.xN)} cannot be reached from x_0 = {list(problem.x0)} in "
-                               f"{N} steps of the {model.scheme} model with |u| <= {problem.u_max}"
-                               + (f" and |x| <= {problem.x_max}" if problem.x_max else ""),
+                               f"{N} steps of the {model.scheme} model with {problem.describe_bounds()}",
                                "raise u_max, lengthen the horizons or choose a reachable x_N")
 
 

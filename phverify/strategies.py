@@ -32,7 +32,7 @@ from hypothesis.strategies import SearchStrategy
 
 from .model import PHSystem
 
-__all__ = ["small_rationals", "skew_matrices", "psd_matrices", "pd_matrices", "input_matrices",
+__all__ = ["small_rationals", "skew_matrices", "psd_matrices", "pd_matrices", "input_matrices", "hamiltonians",
            "linear_ph_systems", "states", "inputs", "steps"]
 
 _DENOMINATORS = (1, 2, 3, 4)
@@ -162,6 +162,26 @@ def nonlinear_ph_systems(draw, n=st.integers(2, 3), m=st.just(1)) -> PHSystem:
     R = draw(psd_matrices(n)) + sp.diag(*[w * xs[draw(st.integers(0, n - 1))] ** 2 for w in weights])
     return PHSystem(states=xs, J=J, R=R, Q=draw(pd_matrices(n)), B=draw(input_matrices(n, m)),
                     name=f"random nonlinear pH system (n={n}, m={m})")
+
+
+@st.composite
+def hamiltonians(draw, states, transcendental: bool = False) -> sp.Expr:
+    """A random smooth Hamiltonian in ``states``: 1/2 x^T Q x (Q PD) plus quartic and mixed
+    quartic terms with small non-negative rational weights, and with ``transcendental`` also
+    terms c (1 - cos(l(x))) of a random linear form l (the shapes Definition 5's discrete
+    gradients handle)."""
+    n = len(states)
+    x = sp.Matrix(states)
+    H = (x.T * draw(pd_matrices(n)) * x)[0, 0] / 2
+    for i in range(n):
+        H += draw(st.sampled_from([0, sp.Rational(1, 4), sp.Rational(1, 2)])) * states[i] ** 4
+        j = draw(st.integers(0, n - 1))
+        H += draw(st.sampled_from([0, sp.Rational(1, 3)])) * states[i] ** 2 * states[j] ** 2
+    if transcendental:
+        coeffs = [draw(st.integers(-1, 1)) for _ in range(n)]
+        if any(coeffs):
+            H += draw(st.sampled_from([sp.Rational(1, 2), 1])) * (1 - sp.cos(sum(c * s for c, s in zip(coeffs, states))))
+    return sp.expand(H)
 
 
 def _vector(length: int, bound, exact: bool) -> SearchStrategy:

@@ -36,8 +36,11 @@ TOLERANCE = 1e-9          # relative to the size of the terms
 DEFAULT_INPUT_BOUND = 10.0
 
 
-def input_bound(ctx: SchemeContext) -> float:
-    return ctx.problem.u_max if ctx.problem and ctx.problem.u_max else DEFAULT_INPUT_BOUND
+def input_bound(ctx: SchemeContext) -> np.ndarray:
+    """The sampled input box: the problem's bound of each input, DEFAULT_INPUT_BOUND where it has none."""
+    m = ctx.model.m
+    bounds = ctx.problem.input_bounds(m) if ctx.problem else np.full(m, np.inf)
+    return np.where(np.isfinite(bounds), bounds, DEFAULT_INPUT_BOUND)
 
 
 def slack(ctx: SchemeContext, c: float, X: np.ndarray, U: np.ndarray) -> np.ndarray:
@@ -61,7 +64,7 @@ def sampled_search(ctx: SchemeContext, c: float) -> dict:
     values = slack(ctx, c, X, U)
     worst = int(np.argmin(values))
     examples = HYPOTHESIS_EXAMPLES if manifold_of(ctx).is_subspace else CURVED_HYPOTHESIS_EXAMPLES
-    result = {"samples": len(X), "worst_slack": float(values[worst]), "input_bound": ub,
+    result = {"samples": len(X), "worst_slack": float(values[worst]), "input_bound": ub.tolist(),
               "counterexample": None, "hypothesis_examples": examples}
     if values[worst] < -TOLERANCE:
         result["counterexample"] = one_step(ctx, X[worst], U[worst])
@@ -79,10 +82,10 @@ def one_step(ctx: SchemeContext, x0: np.ndarray, u: np.ndarray) -> dict:
     return {"x0": x0.tolist(), "u": u.tolist(), "xN": xN.tolist(), "N": 1}
 
 
-def hypothesis_search(ctx: SchemeContext, c: float, ub: float, examples: int) -> dict | None:
+def hypothesis_search(ctx: SchemeContext, c: float, ub: np.ndarray, examples: int) -> dict | None:
     lo, hi = ctx.region.lower, ctx.region.upper
     xs = st.tuples(*[st.floats(a, b, allow_nan=False) for a, b in zip(lo, hi)])
-    us = st.tuples(*[st.floats(-ub, ub, allow_nan=False)] * ctx.model.m)
+    us = st.tuples(*[st.floats(-float(b), float(b), allow_nan=False) for b in ub])
     failures = []
 
     @seed(ctx.seed)
@@ -141,7 +144,7 @@ def _ddr(ctx: SchemeContext) -> Finding:
     exact = estimate.rigorous and energy is not None and energy.status is Status.PROVED
     notes = _assumption_notes(ctx, estimate)
     where = f"{search['samples']} fresh samples (independent of those that estimated c) of V x " \
-            f"[-{search['input_bound']:g}, {search['input_bound']:g}]^m and {search['hypothesis_examples']} " \
+            f"{_input_box(search['input_bound'])} and {search['hypothesis_examples']} " \
             f"Hypothesis examples (worst relative slack {search['worst_slack']:.3g})"
     formulas = [("\\alpha(s)", f"h c^2 s^2,\\ c = {estimate.c:.6g}")]
     if exact:
@@ -153,6 +156,12 @@ def _ddr(ctx: SchemeContext) -> Finding:
                        _details(estimate, search), formulas, notes)
     return Finding(NAME, Status.PASSED, f"inequality holds with c = {estimate.c:.6g} on {where}",
                    _details(estimate, search), formulas, notes)
+
+
+def _input_box(bounds) -> str:
+    if len(set(bounds)) == 1:
+        return f"[-{bounds[0]:g}, {bounds[0]:g}]^m"
+    return " x ".join(f"[-{b:g}, {b:g}]" for b in bounds)
 
 
 def _assumption_notes(ctx: SchemeContext, estimate) -> list[str]:
@@ -180,7 +189,7 @@ def proposition_4_counterexample(ctx: SchemeContext) -> dict | None:
         if all(v == 0 for v in M.normal * b):
             continue
         scale = sp.Rational(1)
-        while 2 * scale / h > ub:      # keep |u0| = 2 scale / h within the input bound
+        while 2 * scale / h > ub[j]:   # keep |u0| = 2 scale / h within the input's bound
             scale /= 2
         x0 = scale * b
         u0 = sp.zeros(model.m, 1)

@@ -141,7 +141,8 @@ def horizon_starts(ctx, ocp, previous, bound, rng) -> list:
         built = starts.construction(bound.legs, N, bound.x_bar, bound.u_bar)
         if built is not None:
             guesses.append(("construction", built))
-    u_bound = ctx.problem.u_max or 1.0
+    bounds = ctx.problem.input_bounds(m)
+    u_bound = np.where(np.isfinite(bounds), bounds, 1.0)
     for i in range(starts.RANDOM_STARTS if N <= starts.RANDOM_STARTS_UP_TO else 1):
         guesses.append((f"random-{i + 1}", starts.random_start(N, ocp.x0, ocp.xN, m, ctx.region.lower,
                                                                 ctx.region.upper, u_bound, rng)))

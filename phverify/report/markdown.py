@@ -194,10 +194,9 @@ def _model(result: CaseResult) -> list[str]:
         lines += ["$$", f"{name} = {body}", "$$", ""]
     if result.case.problem:
         p = result.case.problem
-        bound = f"{p.u_max:g}" if p.u_max is not None else "\\infty"
-        lines += [f"Transition problem: $x_0 = {list(p.x0)}$, $x_N = {list(p.xN)}$, "
-                  f"$|u| \\le {bound}$" + (f", $|x_i| \\le {p.x_max:g}$" if p.x_max is not None else "")
-                  + f", horizons {list(p.horizons)}.", ""]
+        bounds = p.describe_bounds().replace("<=", "\\le")
+        lines += [f"Transition problem: $x_0 = {list(p.x0)}$, $x_N = {list(p.xN)}$, bounds: ${bounds}$"
+                  f", horizons {list(p.horizons)}.", ""]
     lines += [f"Sampled checks use the box V = {result.region.describe()}.", ""]
     return lines
 
