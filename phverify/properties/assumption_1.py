@@ -103,10 +103,11 @@ def _linear_constant(model, M) -> ManifoldConstant:
     exact LDL^T (no inverse of N N^T, smaller matrix, smaller numbers)."""
     from scipy.linalg import eigh
     from ..exact import ldl_psd
+    from .manifold import gram_of
     N = M.normal
     if N.rows == 0:
         return ManifoldConstant(0.0, True, None, "F = 0, M = R^n: dist(x, M) = 0 for every x")
-    gram = exact_gram(model)
+    gram = gram_of(model)           # exact_gram(model), shared with the manifold check
     G = mul_qq(N, gram, N.T)
     K = mul_qq(N, N.T)
     try:
@@ -200,9 +201,9 @@ def check(ctx: SchemeContext) -> Finding:
     smooth = is_c2(model, ctx.region, ctx.seed)
     c2, c2_reason = smooth.verdict in ("everywhere", "on V"), smooth.reason
     nonempty = True   # F(0) = R(0)^{1/2} Q J_-(0)^{-1} 0 = 0, so 0 is in M
-    s = manifold.details.get("kernel_dim") if manifold else None
-    ranks = manifold.details.get("rank_range") if manifold else None
-    constant_s = ranks is None or ranks[0] == ranks[1]
+    rank = manifold.artifacts.get("rank") if manifold else None
+    s = rank.kernel_dim if rank else None
+    constant_s = rank is None or rank.constant
     estimate = manifold_constant(ctx)
     n = model.n
     details = {"C2": c2, "C2_reason": c2_reason, "nonempty": nonempty, "s": s, "n": n,
@@ -219,7 +220,7 @@ def check(ctx: SchemeContext) -> Finding:
         problems.append(f"s = dim ker DF = {s} violates 0 < s < n = {n}"
                         + (" (R > 0 on the image: M = {0})" if s == 0 else " (F = 0: M = R^n)"))
     if not constant_s:
-        undecided.append(f"dim ker DF is not constant near M (numerical ranks {manifold.details['rank_range']})")
+        undecided.append(f"dim ker DF is not constant near M (numerical ranks {list(rank.rank_range)})")
     if estimate.c <= 0 and s != n:
         (problems if estimate.exact else undecided).append(
             "no c > 0 exists for the estimate c dist(x, M) <= ||F(x)|| (exact)" if estimate.exact else
@@ -230,7 +231,7 @@ def check(ctx: SchemeContext) -> Finding:
         return Finding(NAME, Status.FAILED, "; ".join(problems), details, notes=notes)
     if undecided:
         return Finding(NAME, Status.INCONCLUSIVE, "; ".join(undecided), details, notes=notes)
-    rank_proved = manifold is not None and manifold.status is Status.PROVED
+    rank_proved = rank is not None and rank.proved
     proved = rank_proved and estimate.rigorous and smooth.verdict in ("everywhere", "on V")
     where = "" if estimate.exact and smooth.verdict == "everywhere" else f" on V = {ctx.region.describe()}"
     evidence = (f"(1) {c2_reason}; (2) 0 in M, s = {s} with 0 < s < n = {n}; (3) c = {estimate.c:.6g} "

@@ -2,6 +2,8 @@
 with the rank of the Jacobian DF on M (paper, Assumption 8(2), Proposition 4)."""
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import sympy as sp
 from sympy.polys.domains import QQ
@@ -18,6 +20,19 @@ RANK_SAMPLES = 400
 RANK_TOLERANCE = 1e-9
 
 
+_GRAMS: dict = {}   # id(model) -> (model, F^T F): the manifold and Assumption 8 checks share one product
+
+
+def gram_of(model) -> sp.Matrix:
+    """exact_gram(model), computed once per model (the model is kept alive with its id)."""
+    entry = _GRAMS.get(id(model))
+    if entry is None or entry[0] is not model:
+        if len(_GRAMS) >= 16:
+            _GRAMS.clear()
+        entry = _GRAMS[id(model)] = (model, exact_gram(model))
+    return entry[1]
+
+
 def dissipation_mismatch(model) -> str | None:
     """M is only the conservative manifold if F is the scheme's dissipation factor:
     d(x, 0) = h ||F(x)||^2 identically (both schemes, eqs. energy_balance_linear_DTpH and
@@ -25,10 +40,11 @@ def dissipation_mismatch(model) -> str | None:
     h = model.step
     if model.linear is not None:
         L, n = model.linear, model.n
-        gram = exact_gram(model)
+        gram = gram_of(model)
         Wxx = L.W[:n, :n]
         if is_rational_matrix(Wxx) and is_rational_matrix(gram):   # exact QQ comparison
-            diff = ((qq(Wxx) + qq(Wxx).transpose()) * QQ(1, 2) - qq(gram) * QQ.from_sympy(h)).to_sdm()
+            W = qq(Wxx)
+            diff = ((W + W.transpose()) * QQ(1, 2) - qq(gram) * QQ.from_sympy(h)).to_sdm()
             bad = sorted((i, j) for i, row in diff.items() for j, v in row.items() if v)
         else:
             diff = (Wxx + Wxx.T) / 2 - h * gram
@@ -39,9 +55,31 @@ def dissipation_mismatch(model) -> str | None:
     return None if sp.cancel(sp.together(residual)) == 0 else "d(x, 0) - h||F(x)||^2 does not vanish"
 
 
+@dataclass(frozen=True)
+class JacobianRank:
+    """The rank of DF on and near M (Assumption 8 (2)), for the checks that follow."""
+
+    rank: int | None
+    kernel_dim: int | None
+    rank_range: tuple | None     # (min, max) over sampled points; None when decided exactly
+    proved: bool
+
+    @property
+    def constant(self) -> bool:
+        return self.rank_range is None or self.rank_range[0] == self.rank_range[1]
+
+
 def check(ctx: SchemeContext) -> Finding:
-    if ctx.model.implicit:
-        return _implicit(ctx)
+    """The manifold finding, with its typed rank facts in ``artifacts["rank"]``."""
+    finding = (_implicit if ctx.model.implicit else _explicit)(ctx)
+    d = finding.details
+    rank_range = tuple(d["rank_range"]) if d.get("rank_range") else None
+    finding.artifacts["rank"] = JacobianRank(d.get("jacobian_rank"), d.get("kernel_dim"), rank_range,
+                                             finding.status is Status.PROVED)
+    return finding
+
+
+def _explicit(ctx: SchemeContext) -> Finding:
     model, M = ctx.model, manifold_of(ctx)
     mismatch = dissipation_mismatch(model)
     if mismatch:

@@ -33,7 +33,7 @@ def case_json(result: CaseResult) -> dict:
         "models": models,
         "contradictions": [vars(c) for c in result.contradictions],
         # the only part that varies between identical runs: wall-clock times
-        "run": {"scheme_seconds": {s: round(sr.seconds, 3) for s, sr in result.schemes.items()},
+        "run": {"tunables": _tunables(), "scheme_seconds": {s: round(sr.seconds, 3) for s, sr in result.schemes.items()},
                 "solve_seconds": {s: f.artifacts.get("solve_seconds") for s, sr in result.schemes.items()
                                   for f in sr.findings if f.name == "turnpike" and f.artifacts}},
     }
@@ -52,6 +52,11 @@ def _finding_json(result: CaseResult, scheme: str, finding) -> dict:
         if advice:
             out["solver_advice"] = advice
     return out
+
+
+def _tunables() -> dict:
+    from ..tunables import tunables
+    return tunables()
 
 
 def error_json(name: str, message: str, path=None) -> dict:
