@@ -5,7 +5,7 @@ import phverify
 system = phverify.mass_spring_damper_chain(5)
 
 problem = phverify.TransitionProblem(x0=(1, 0, 0, 0, 0, 0.5, 0, 0, 0),
-                                     xN=(0, 0, 0, 0, 0, 0, 0, 0, 0.5), u_max=20, horizons=(20, 40, 80, 160, 320))
+                                     xN=(0, 0, 0, 0, 0, 0, 0, 0, 0.5), u_max=20, horizons=(20, 40, 80, 160, 320, 640))
 
 # Proposition 4: the input acts on a damped port (ran B is not in ker R^(1/2) Q J_-^(-1)),
 # so the implicit midpoint OCP is not strictly dissipative; DDR is.

@@ -43,6 +43,7 @@ COST_TOLERANCE = 1e-7         # relative cost accuracy of IPOPT's optima (tol 1e
 MIN_SPAN = 16                 # N_max / N_min needed for a verdict from the growth fit
 FIT_WINDOW = 8                # the fit uses the horizons N >= N_max / FIT_WINDOW
 GROWING_SHARE, BOUNDED_SHARE = 0.5, 0.1
+RATE_HOLD = 0.75              # r_last >= RATE_HOLD r_prev > 0: the per-step rate holds steady (linear growth)
 
 
 @dataclass
@@ -99,7 +100,14 @@ class Trend:
 
 
 def growth_trend(horizons, sums, tolerance: float) -> Trend:
-    """Classify the sums by the linear share of the largest one (see the module docstring)."""
+    """Classify the sums over the fit window (the horizons N >= N_max / FIT_WINDOW):
+
+    * bounded — the fitted rise b N_max is below the tolerance, or at most BOUNDED_SHARE of
+      S(N_max) while the per-step rates do not hold steady;
+    * growing — the last two per-step rates r = dS/dN are positive and the later one is at
+      least RATE_HOLD times the earlier (S ~ a + bN: r -> b; a convergent S: r decays by 2x
+      or more per doubling of N), or the rise is at least GROWING_SHARE of S(N_max);
+    * undecided — anything else (e.g. logarithmic growth, whose rate halves per doubling)."""
     N_max = max(horizons)
     used = [(N, S) for N, S in zip(horizons, sums) if N >= N_max / FIT_WINDOW]
     if len(used) < 3:
@@ -108,10 +116,14 @@ def growth_trend(horizons, sums, tolerance: float) -> Trend:
     slope = float(np.polyfit(Ns, Ss, 1)[0])
     rise = slope * N_max
     share = rise / max(abs(Ss[-1]), tolerance)
-    if rise <= tolerance or share <= BOUNDED_SHARE:
+    rates = np.diff(Ss) / np.diff(Ns)
+    steady = rates[-2] > 0 and rates[-1] >= RATE_HOLD * rates[-2] and rates[-1] * N_max > tolerance
+    if rise <= tolerance:
         kind = "bounded"
-    elif share >= GROWING_SHARE:
+    elif steady or share >= GROWING_SHARE:
         kind = "growing"
+    elif share <= BOUNDED_SHARE:
+        kind = "bounded"
     else:
         kind = "undecided"
     return Trend(kind, slope, float(share), tuple(int(N) for N in Ns))
@@ -284,8 +296,9 @@ class Verdict:
 RULE_BOUND = ("theorem-15-bound: Theorem 15 (sum turnpike) applies (dissipation independent of u, Assumption 8 "
               "holds, C finite); passed when every sum with N >= k1 + k2 is <= C + tol and the sums do not grow, "
               "failed when one exceeds C + tol")
-RULE_FIT = (f"growth-fit: no bound applies; S(N) = a + bN fitted over N >= N_max/{FIT_WINDOW}: growing when "
-            f"b N_max >= {GROWING_SHARE} S(N_max), bounded when <= {BOUNDED_SHARE} S(N_max) (or below tol); "
+RULE_FIT = (f"growth-fit: no bound applies; over N >= N_max/{FIT_WINDOW}, growing when the last two per-step rates "
+            f"dS/dN are positive and the later is >= {RATE_HOLD} times the earlier, or the fitted rise b N_max is >= "
+            f"{GROWING_SHARE} S(N_max); bounded when the rise is <= {BOUNDED_SHARE} S(N_max) (or below tol); "
             f"a verdict needs at least three horizons spanning >= {MIN_SPAN}x; growth is failed only for linear "
             "models (global optima)")
 

@@ -1,4 +1,9 @@
-"""Discretisation schemes. Each module exposes NAME and ``discretize(system, h)``."""
+"""Discretisation schemes. Each module exposes NAME, ``supports(system) -> reason | None`` and
+``discretize(system, h, gradient)`` returning a :class:`DiscreteModel` that declares what it
+is: ``linear`` (exact maps), ``implicit`` (a step residual instead of a closed-form next
+state), ``dissipation_depends_on_input`` (Proposition 4 instead of Theorem 9) and
+``theorems_apply`` (quadratic H, Proposition 7). Properties decide from these facts, never
+from a scheme's name."""
 from __future__ import annotations
 
 from ..errors import DeclarationError

@@ -25,6 +25,11 @@ NAME = "ddr"
 ADJUGATE_MAX_N = 6  # beyond this, solve J_-(x) w = x by LU instead of the adjugate
 
 
+def supports(system: PHSystem) -> str | None:
+    """The DDR applies to every pH system phverify accepts (Definition 5; Proposition 7 when H is quadratic)."""
+    return None
+
+
 def discretize(system: PHSystem, h: sp.Rational, gradient: str = "mean") -> DiscreteModel:
     """Proposition 7's explicit DDR for quadratic H with the mean-value gradient 1/2 Q (v + w);
     otherwise the implicit DDR of Definition 5 (:mod:`phverify.schemes.ddr_general`)."""
