@@ -152,6 +152,11 @@ class LDLResult:
 
 
 def ldl_psd(M: sp.Matrix) -> LDLResult:
+    """See :func:`_ldl_psd` (results cached by the matrix's entries)."""
+    return _LDLS.get(M, _ldl_psd)
+
+
+def _ldl_psd(M: sp.Matrix) -> LDLResult:
     """Decide exactly whether the symmetric rational M is positive semidefinite, by one
     LDL^T elimination over QQ with symmetric (diagonal) pivoting.
 
@@ -302,11 +307,39 @@ def nullspace_qq(M: sp.Matrix) -> list[sp.Matrix]:
     return [primitive(rows.row(i).T) for i in range(rows.rows)]
 
 
+class _ContentCache:
+    """Results of exact eliminations keyed by the matrix's entries (not its identity): the DDR and
+    midpoint models of one system share F's row space and the Assumption 8 matrix, and at n = 160
+    each elimination costs seconds. The few most recent matrices are kept."""
+
+    def __init__(self, size: int = 8):
+        self.size, self.entries = size, {}
+
+    def get(self, M: sp.Matrix, compute):
+        key = (M.shape, tuple(M))
+        if key not in self.entries:
+            if len(self.entries) >= self.size:
+                self.entries.pop(next(iter(self.entries)))
+            self.entries[key] = compute(M)
+        return self.entries[key]
+
+
+_ROWSPACES = _ContentCache()
+_LDLS = _ContentCache()
+
+
 def rowspace_qq(M: sp.Matrix) -> list[sp.Matrix]:
     """An exact rational basis of the row space of M (as integer column vectors): the non-zero
-    rows of its reduced row echelon form, by fraction-free elimination over ZZ."""
+    rows of its reduced row echelon form, by fraction-free elimination over ZZ (each row first
+    scaled to coprime integers, which leaves the RREF unchanged and keeps the integers small)."""
     if M.rows == 0 or M.cols == 0:
         return []
+    return [v.copy() for v in _ROWSPACES.get(M, _rowspace)]
+
+
+def _rowspace(M: sp.Matrix) -> list[sp.Matrix]:
+    if is_rational_matrix(M):
+        M = sp.Matrix.vstack(*[primitive(M.row(i).T).T for i in range(M.rows)])
     rref, den, pivots = zz(M)[1].rref_den()
     R = rref.to_Matrix()
     return [primitive(R.row(i).T) for i in range(len(pivots))]
@@ -344,18 +377,66 @@ def scaled_rows(scales, M: sp.Matrix) -> sp.Matrix:
     return sp.Matrix([[s * M[i, j] for j in range(M.cols)] for i, s in enumerate(scales)]) if M.rows else M
 
 
+def _term(c, *factors) -> sp.Expr:
+    """c * prod(factors) for a non-zero sympy number c and factors already in Mul's canonical order,
+    built without Mul.flatten (the construction of the chain's forms was dominated by it)."""
+    if c == 1:
+        return factors[0] if len(factors) == 1 else sp.Mul._from_args(factors)
+    return sp.Mul._from_args((c,) + factors)
+
+
+def _canonical(variables) -> list:
+    """The variables with their rank in Mul's canonical order of factors (sympy's _args_sortkey)."""
+    from sympy.core.basic import _args_sortkey
+    ranked = sorted(range(len(variables)), key=lambda i: _args_sortkey(variables[i]))
+    rank = [0] * len(variables)
+    for r, i in enumerate(ranked):
+        rank[i] = r
+    return rank
+
+
+def _sum(terms: list) -> sp.Expr:
+    """Add(*terms) for distinct monomials (no two alike, no number among them): Add's canonical
+    order (its _addsort) without Add.flatten's collection of like terms."""
+    from sympy.core.basic import _args_sortkey
+    if not terms:
+        return sp.Integer(0)
+    if len(terms) == 1:
+        return terms[0]
+    return sp.Add._from_args(sorted(terms, key=_args_sortkey))
+
+
+def _plain(variables) -> bool:
+    return all(isinstance(v, sp.Symbol) and v.is_commutative for v in variables)
+
+
 def linear_forms(M: sp.Matrix, variables) -> sp.Matrix:
     """The column M v as expressions, built term by term (no symbolic matrix product)."""
     v = list(variables)
-    return sp.Matrix([sp.Add(*[c * s for c, s in zip(M.row(i), v) if c != 0]) for i in range(M.rows)])
+    rows = M.tolist()
+    if not (_plain(v) and all(c.is_Number for row in rows for c in row)):
+        return sp.Matrix([sp.Add(*[c * s for c, s in zip(row, v) if c != 0]) for row in rows])
+    if len(set(v)) != len(v):
+        return sp.Matrix([sp.Add(*[c * s for c, s in zip(row, v) if c != 0]) for row in rows])
+    return sp.Matrix([_sum([_term(c, s) for c, s in zip(row, v) if c != 0]) for row in rows])
 
 
 def quadratic_form(W: sp.Matrix, variables) -> sp.Expr:
-    """v^T W v as an expanded expression."""
+    """v^T W v as an expanded expression (W need not be symmetric: W_ij + W_ji per pair i < j)."""
     v = list(variables)
+    rows = W.tolist()
+    n = len(rows)
+    if not (_plain(v) and len(set(v)) == n and all(c.is_Number for row in rows for c in row)):
+        terms = [rows[i][j] * v[i] * v[j] for i in range(n) for j in range(n) if rows[i][j] != 0]
+        return sp.Add(*terms)
+    rank = _canonical(v)
     terms = []
-    for i in range(W.rows):
-        for j in range(W.cols):
-            if W[i, j] != 0:
-                terms.append(W[i, j] * v[i] * v[j])
-    return sp.Add(*terms)
+    for i in range(n):
+        if rows[i][i] != 0:
+            terms.append(_term(rows[i][i], v[i] ** 2))
+        for j in range(i + 1, n):
+            c = rows[i][j] + rows[j][i]
+            if c != 0:
+                a, b = (v[i], v[j]) if rank[i] < rank[j] else (v[j], v[i])
+                terms.append(_term(c, a, b))
+    return _sum(terms)

@@ -47,7 +47,8 @@ TOLERANCE = 1e-10            # relative residuals and complementarity
 
 
 def _np(M) -> np.ndarray:
-    return np.array(M.evalf(17), dtype=float).reshape(M.rows, M.cols)
+    from .numeric import _np as exact_floats
+    return exact_floats(M)
 
 
 @dataclass(frozen=True)

@@ -37,7 +37,7 @@ def to_casadi(exprs, symbols, casadi_args) -> ca.SX:
 
 
 def _dm(M: sp.Matrix) -> ca.DM:
-    return ca.DM(np.array(M.evalf(17), dtype=float)) if M.rows and M.cols else ca.DM(M.rows, M.cols)
+    return ca.DM(_np(M)) if M.rows and M.cols else ca.DM(M.rows, M.cols)
 
 
 @dataclass(frozen=True)
@@ -154,7 +154,25 @@ def _numpy_twins(model: DiscreteModel) -> dict:
 
 
 def _np(M: sp.Matrix) -> np.ndarray:
-    return np.array(M.evalf(17), dtype=float).reshape(M.rows, M.cols) if M.rows and M.cols else np.zeros(M.shape)
+    """M as floats. Rational entries p/q by Python's correctly rounded integer division (an 80 x 80
+    matrix with 23-digit denominators: 20 ms, where evalf takes 0.1-0.3 s); others by evalf(17)."""
+    if not (M.rows and M.cols):
+        return np.zeros(M.shape)
+    rows = M.tolist()
+    if all(e.is_Rational for row in rows for e in row):
+        return np.array([[int(e.p) / int(e.q) for e in row] for row in rows], dtype=float)
+    if not M.free_symbols:    # e.g. c sqrt(3): the rational c exactly, each irrational factor evaluated once
+        factors: dict = {}
+
+        def value(e):
+            if e.is_Rational:
+                return int(e.p) / int(e.q)
+            c, rest = e.as_coeff_Mul()
+            if rest not in factors:
+                factors[rest] = float(rest.evalf(17))
+            return (int(c.p) / int(c.q)) * factors[rest] if c.is_Rational else float(e.evalf(17))
+        return np.array([[value(e) for e in row] for row in rows], dtype=float)
+    return np.array(M.evalf(17), dtype=float).reshape(M.rows, M.cols)
 
 
 def _lambdified(exprs, symbols, n: int, with_u: bool = True):

@@ -97,3 +97,69 @@ def test_numpy_twins_match_casadi():
                          (compiled.F, (X,)), (compiled.H, (X,))):
             reference = np.array(fn.map(50)(*[ca.DM(a.T) for a in args])).T
             np.testing.assert_allclose(batch(fn, *args), reference, rtol=1e-12, atol=1e-12)
+
+
+symbol_names = st.lists(st.sampled_from(["x1", "x2", "x10", "u", "u1", "q", "p1", "p10", "a", "B", "x_2"]),
+                        min_size=1, max_size=6, unique=True)
+
+
+@settings(max_examples=60)
+@given(symbol_names, st.data())
+def test_forms_are_the_canonical_sympy_expressions(names, data):
+    """linear_forms / quadratic_form build their terms without Mul/Add flattening: the result must be
+    the very expression sympy's own arithmetic builds (same structure, same hash)."""
+    from phverify.exact import linear_forms, quadratic_form
+    v = [sp.Symbol(s, real=True) for s in names]
+    n = len(v)
+    entries = st.one_of(rationals, st.sampled_from([sp.Integer(0), sp.Integer(1), sp.Integer(-1)]))
+    W = data.draw(matrices(n, n, entries))
+    naive = sp.expand((sp.Matrix([v]) * W * sp.Matrix(v))[0, 0])
+    form = quadratic_form(W, v)
+    assert form == naive and hash(form) == hash(naive) and sp.srepr(form) == sp.srepr(naive)
+    M = data.draw(matrices(2, n, entries))
+    forms = linear_forms(M, v)
+    assert list(forms) == [sp.expand(e) for e in M * sp.Matrix(v)]
+
+
+def test_float_conversion_is_correctly_rounded():
+    from fractions import Fraction
+    from phverify.numeric import _np
+    M = sp.Matrix([[sp.Rational(10**30 + 1, 3 * 10**29 + 7), sp.Rational(-2, 3)],
+                   [sp.sqrt(3) * sp.Rational(5, 10**25 + 3), 0]])
+    values = _np(M)
+    assert values[0, 0] == float(Fraction(10**30 + 1, 3 * 10**29 + 7)) and values[0, 1] == -2 / 3
+    # c sqrt(3): the rational and the irrational factor each rounded once, then their product
+    assert abs(values[1, 0] - float(M[1, 0].evalf(40))) <= 4e-16 * abs(values[1, 0])
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(1, 4), st.integers(1, 2), st.sampled_from(["ddr", "midpoint"]), st.data())
+def test_steady_states_and_the_constant_c_against_sympy(n, m, scheme, data):
+    """Proposition 11's kernels (computed after multiplying by J_-) and Assumption 8's c (an r x r
+    LDL^T on M's normal basis) against sympy's nullspace and singular values of F's matrix."""
+    from phverify import discretize
+    from phverify.manifold import derive_manifold
+    from phverify.properties import steady_state
+    from phverify.properties.assumption_1 import _linear_constant
+    from phverify.properties.base import SchemeContext
+    from phverify.region import Box
+    from phverify.strategies import linear_ph_systems
+    system = data.draw(linear_ph_systems(n=st.just(n), m=st.just(m)))
+    model = discretize(system, scheme, sp.Rational(1, 2))
+    L, m = model.linear, model.m
+    finding = steady_state._linear(SchemeContext(model, None, Box.around([], n), 0))
+    steady = sp.Matrix.hstack(L.A - sp.eye(n), L.Bd)
+    assert finding.details["steady_state_dim"] == len(steady.nullspace())
+    zero_cost = sp.Matrix.vstack(steady, L.W).nullspace()
+    assert finding.details["zero_cost_dim"] == len(zero_cost)
+    for b in finding.details["zero_cost_basis"]:
+        z = sp.Matrix([sp.Rational(s) for s in b["x"] + b["u"]])
+        assert steady * z == sp.zeros(n, 1) and L.W * z == sp.zeros(n + m, 1)
+    M = derive_manifold(model)
+    constant = _linear_constant(model, M)
+    F = np.array(L.Fx.evalf(30), dtype=float)
+    singular = np.linalg.svd(F, compute_uv=False) if F.size else np.zeros(0)
+    positive = singular[singular > 1e-9]
+    if positive.size:
+        assert constant.exact and 0 < constant.c <= positive.min() * (1 + 1e-9)
+        assert constant.c >= positive.min() * (1 - 1e-6)

@@ -47,8 +47,9 @@ def quadratic_residual_matrix(model) -> sp.Matrix:
     step = sp.Matrix.hstack(L.A, L.Bd)                        # x+ = [A Bd] z
     old = sp.diag(Q, sp.zeros(m, m)) if m else Q
     half = QQ(1, 2)
+    W = qq(L.W)
     Wr = qq(mul_qq(step.T, Q, step)) * half - qq(old) * half - qq(model.stage_cost_matrix()) \
-        + (qq(L.W) + qq(L.W).transpose()) * half
+        + (W + W.transpose()) * half
     return Wr.to_Matrix()
 
 

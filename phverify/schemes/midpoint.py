@@ -49,17 +49,19 @@ def discretize(system: PHSystem, h: sp.Rational, gradient: str = "mean") -> Disc
     linear = LinearMaps(A, Bd, Cy, Dy, W, Fx, normal, det)
     x, u = system.x, sp.Matrix(input_symbols(m))
     z = sp.Matrix.vstack(x, u)
+    output = linear_forms(sp.Matrix.hstack(Cy, Dy), z)
+    F = linear_forms(Fx, x)
     equations = [
         ("J_-", latex_matrix(Jm)), ("J_+", latex_matrix(Jp)),
         ("x_{k+1} = J_-^{-1} J_+ x_k + h J_-^{-1} B u_k,\\ J_-^{-1}J_+", latex_matrix(A)),
         ("h J_-^{-1} B", latex_matrix(Bd)),
-        ("y_k = \\tfrac12 B^\\top Q J_-^{-1}(2x_k + hBu_k)", latex_matrix(linear_forms(sp.Matrix.hstack(Cy, Dy), z))),
+        ("y_k = \\tfrac12 B^\\top Q J_-^{-1}(2x_k + hBu_k)", latex_matrix(output)),
         ("\\text{dissipated} = \\tfrac{h}{4}\\|R^{1/2}QJ_-^{-1}(2x_k+hBu_k)\\|^2", "z^\\top W z,\\ W = " + latex_matrix(W)),
-        ("F(x) = R^{1/2} Q J_-^{-1} x", latex_matrix(linear_forms(Fx, x))),
+        ("F(x) = R^{1/2} Q J_-^{-1} x", latex_matrix(F)),
     ]
     return DiscreteModel(
         scheme=NAME, system=system, step=h, inputs=tuple(u), J_minus=Jm, J_plus=Jp,
         det_J_minus=det,
-        next_state=linear_forms(sp.Matrix.hstack(A, Bd), z), output=linear_forms(sp.Matrix.hstack(Cy, Dy), z),
-        dissipation=quadratic_form(W, z), manifold_map=linear_forms(Fx, x), factor=factor,
+        next_state=linear_forms(sp.Matrix.hstack(A, Bd), z), output=output,
+        dissipation=quadratic_form(W, z), manifold_map=F, factor=factor,
         linear=linear, equations=equations)
