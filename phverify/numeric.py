@@ -124,7 +124,7 @@ def _numpy_twins(model: DiscreteModel) -> dict:
     Q = _np(model.system.Q)
 
     def H(X):
-        return 0.5 * np.einsum("ij,ij->i", X @ Q, X)[:, None]
+        return 0.5 * np.einsum("ij,jk,ik->i", X, Q, X)[:, None]
 
     if model.linear is not None:
         L = model.linear
@@ -132,17 +132,17 @@ def _numpy_twins(model: DiscreteModel) -> dict:
         h, n = float(model.step), model.n
 
         def step(X, U):
-            return X @ A.T + U @ Bd.T
+            return _mul(X, A.T) + _mul(U, Bd.T)
 
         def stage(X, U):
-            return h * np.einsum("ij,ij->i", U, X @ Cy.T + U @ Dy.T)[:, None]
+            return h * np.einsum("ij,ij->i", U, _mul(X, Cy.T) + _mul(U, Dy.T))[:, None]
 
         def diss(X, U):
             Z = np.hstack([X, U])
-            return np.einsum("ij,ij->i", Z @ W, Z)[:, None]
+            return np.einsum("ij,jk,ik->i", Z, W, Z)[:, None]
 
         def F(X):
-            return X @ Fx.T
+            return _mul(X, Fx.T)
         return {"next": step, "stage": stage, "diss": diss, "F": F, "H": H}
     symbols = list(model.states) + list(model.inputs)
     n = model.n
@@ -151,6 +151,12 @@ def _numpy_twins(model: DiscreteModel) -> dict:
     if model.manifold_map is not None:
         out["F"] = _lambdified(model.manifold_map, list(model.states), n, with_u=False)
     return out
+
+
+def _mul(X: np.ndarray, M: np.ndarray) -> np.ndarray:
+    """X @ M for many rows X and a small M without BLAS: on shared cores a threaded BLAS call on this
+    shape is 10x slower, and its spinning worker threads slow the NumPy code that follows."""
+    return np.einsum("ij,jk->ik", X, M)
 
 
 def _np(M: sp.Matrix) -> np.ndarray:
@@ -175,13 +181,31 @@ def _np(M: sp.Matrix) -> np.ndarray:
     return np.array(M.evalf(17), dtype=float).reshape(M.rows, M.cols)
 
 
+from sympy.printing.numpy import NumPyPrinter
+
+
+class _ProductPowers(NumPyPrinter):
+    """x**k for small integers k printed as a product (NumPy's power is fast only for k = 2 and
+    k = -1: np.power takes ~20 ns per element for k = 3, 4, 5, a product ~1 ns per factor)."""
+
+    def _print_Pow(self, expr, rational=False):
+        base, k = expr.base, expr.exp
+        if k.is_Integer and 3 <= abs(int(k)) <= 8:
+            product = "*".join([f"({self._print(base)})"] * abs(int(k)))
+            return f"({product})" if k > 0 else f"(1.0/({product}))"
+        return super()._print_Pow(expr, rational=rational)
+
+
 def _lambdified(exprs, symbols, n: int, with_u: bool = True):
     """Column of sympy expressions -> f(X[, U]) -> (count, len(exprs)), evaluated by NumPy."""
     exprs = list(exprs)
-    f = sp.lambdify(symbols, exprs, modules="numpy", cse=True)
+    f = sp.lambdify(symbols, exprs, modules="numpy", cse=True, printer=_ProductPowers)
 
     def twin(X, U=None):
-        cols = [X[:, i] for i in range(n)] + ([U[:, j] for j in range(U.shape[1])] if with_u else [])
+        # contiguous columns: NumPy's elementwise loops on strided columns of a (count, n) array run
+        # 4-5x slower
+        XT = np.ascontiguousarray(X.T)
+        cols = list(XT[:n]) + (list(np.ascontiguousarray(U.T)) if with_u else [])
         with np.errstate(all="ignore"):
             values = f(*cols)
         count = X.shape[0]
