@@ -16,7 +16,7 @@ _EXPORTS = {
     "discretize": "schemes",
     "solve_ocp": "ocp", "OCPSolution": "ocp",
     "check": "api",
-    "CaseResult": "analysis", "SchemeResult": "analysis",
+    "CaseResult": "pipeline", "SchemeResult": "pipeline",
     "Finding": "findings", "Status": "findings",
     "mass_spring_damper_chain": "examples",
     "PHVerifyError": "errors", "CaseError": "errors", "DeclarationError": "errors", "DimensionError": "errors",

@@ -25,7 +25,7 @@ def _names(value, allowed, what: str, argument: str) -> tuple | None:
 
 def check(path_or_case, *, schemes=None, checks=None, step=None, seed: int = 0, horizons=None,
           timeout: float | None = None, figure_dir=None, gradient: str | None = None):
-    """Verify one case and return its :class:`~phverify.analysis.CaseResult`.
+    """Verify one case and return its :class:`~phverify.pipeline.CaseResult`.
 
     ``path_or_case``: a case file path (str or Path) or a :class:`~phverify.Case` from
     :func:`~phverify.load_case`. ``schemes``: names from ``phverify.schemes.SCHEMES``
@@ -43,7 +43,7 @@ def check(path_or_case, *, schemes=None, checks=None, step=None, seed: int = 0, 
     ``.expectation(scheme, finding)``. Bad input raises a
     :class:`~phverify.PHVerifyError` whose message names the problem and the fix.
     """
-    from .analysis import Options, analyse_case
+    from .pipeline import Options, analyse_case
     from .case import Case, load_case
     from .properties import GROUPS
     from .schemes import SCHEMES

@@ -36,7 +36,7 @@ class Case:
 
     def expected(self, scheme: str, prop: str) -> str:
         """The case's own expectation, ``holds`` when it states none (see also
-        :func:`phverify.analysis.expectation`, which adds the paper's predictions)."""
+        :func:`phverify.pipeline.expectation`, which adds the paper's predictions)."""
         return self.expect.get(scheme, {}).get(prop, "holds")
 
     def explicit(self, scheme: str, prop: str) -> str | None:

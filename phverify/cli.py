@@ -84,7 +84,7 @@ def main(argv=None) -> int:
 
 def run_check(args) -> int:
     from . import __version__
-    from .analysis import Options, analyse_case, solver_advice
+    from .pipeline import Options, analyse_case, solver_advice
     from .api import parse_horizons
     from .case import discover, load_case
     from .report import json_report, markdown

@@ -355,7 +355,7 @@ def solve_ocp(model, problem: TransitionProblem, horizon: int, guess=None, timeo
     winner. Raises :class:`OCPFailure` when no start succeeded, unless ``check=False``.
     """
     from .implicit import ImplicitCompiledModel, compile_model
-    from .manifold import derive_manifold
+    from .geometry import derive_manifold
     from . import starts
     compiled = model if isinstance(model, (CompiledModel, ImplicitCompiledModel)) else compile_model(model)
     ocp = TransitionOCP(compiled, problem, horizon, timeout)

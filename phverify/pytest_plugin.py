@@ -100,7 +100,7 @@ class CaseFile(pytest.File):
         from .case import load_case
         from .errors import PHVerifyError
         from .schemes import SCHEMES
-        from .analysis import default_region
+        from .pipeline import default_region
         from .validation import validate
         try:
             self.case = load_case(self.path)
@@ -122,7 +122,7 @@ class CaseFile(pytest.File):
     def result(self):
         """The case's analysis, run once for the schemes and groups of its selected items."""
         if self.analysis is None:
-            from .analysis import Options, analyse_case
+            from .pipeline import Options, analyse_case
             from .api import parse_horizons
             from .errors import PHVerifyError
             mine = [i for i in self.session.items if getattr(i, "case_file", None) is self]

@@ -19,7 +19,7 @@ __all__ = ["assert_holds", "assert_expected", "verdict", "describe"]
 
 
 def _result(case, scheme: str, prop: str, **kwargs):
-    from .analysis import CaseResult
+    from .pipeline import CaseResult
     from .api import check
     from .errors import DeclarationError
     from .properties import PROPERTIES
@@ -37,7 +37,7 @@ def _result(case, scheme: str, prop: str, **kwargs):
 def describe(result, scheme: str, prop: str) -> str:
     """The finding of (scheme, prop) as a few lines: status, expectation, evidence,
     counterexample and, for the turnpike, solver advice."""
-    from .analysis import solver_advice
+    from .pipeline import solver_advice
     finding = result.finding(scheme, prop)
     if finding is None:
         return f"{result.name}: {scheme} {prop}: not checked"
@@ -60,7 +60,7 @@ def describe(result, scheme: str, prop: str) -> str:
 
 def verdict(result, scheme: str, prop: str) -> tuple[str, str]:
     """('pass' | 'fail' | 'xfail' | 'skip', message) of one finding against its expectation."""
-    from .analysis import matches
+    from .pipeline import matches
     sr = result.schemes.get(scheme)
     if sr is None:
         return "skip", f"{scheme} was not analysed"

@@ -9,7 +9,7 @@ import importlib
 MODULES = ("phverify.properties.invertibility", "phverify.properties.energy_balance",
            "phverify.properties.manifold", "phverify.properties.assumption_1",
            "phverify.properties.strict_dissipativity", "phverify.properties.steady_state",
-           "phverify.properties.turnpike", "phverify.ocp", "phverify.starts", "phverify.manifold",
+           "phverify.properties.turnpike", "phverify.ocp", "phverify.starts", "phverify.geometry",
            "phverify.certify", "phverify.positivity", "phverify.gradients", "phverify.implicit",
            "phverify.validation", "phverify.linear_qp")
 

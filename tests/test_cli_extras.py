@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 import phverify
-from phverify.analysis import solver_advice
+from phverify.pipeline import solver_advice
 from phverify.cli import main
 from phverify.findings import Finding, Status
 

@@ -12,7 +12,7 @@ import phverify
 from phverify.findings import Status
 from phverify.gradients import discrete_gradient
 from phverify.implicit import compile_model
-from phverify.manifold import derive_manifold
+from phverify.geometry import derive_manifold
 from phverify.schemes import ddr_general
 from phverify.strategies import hamiltonians, linear_ph_systems, nonlinear_ph_systems
 

@@ -58,7 +58,7 @@ def test_ctrl_c_during_an_ipopt_solve_exits_130_quickly(tmp_path):
     proc = subprocess.Popen([sys.executable, "-m", "phverify", "check", str(case), "--checks", "turnpike",
                              "--report-dir", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-    time.sleep(6)          # loading and discretising take ~2 s; the N = 4000 sweep takes far longer
+    time.sleep(10)         # loading and discretising take ~2 s; the N = 4000 sweep takes far longer
     assert proc.poll() is None, proc.communicate()
     sent = time.perf_counter()
     proc.send_signal(signal.SIGINT)

@@ -83,9 +83,9 @@ def test_positive_definite_damping_gives_trivial_manifold(scheme):
     found = run_checks(model, upto="assumption_1")
     m = found["manifold"]
     assert m.details["jacobian_rank"] == 2 and m.details["kernel_dim"] == 0
-    normal = phverify.manifold.derive_manifold(model).normal
+    normal = phverify.geometry.derive_manifold(model).normal
     assert normal.rank() == 2                                   # M = {0}
-    assert phverify.manifold.derive_manifold(model).distance(np.array([[3.0, 4.0]]))[0] == pytest.approx(5.0)
+    assert phverify.geometry.derive_manifold(model).distance(np.array([[3.0, 4.0]]))[0] == pytest.approx(5.0)
     a1 = found["assumption_1"]
     assert a1.status is Status.FAILED
     assert a1.details["s"] == 0
@@ -99,7 +99,7 @@ def test_zero_damping_gives_whole_space(scheme):
     found = run_checks(model, upto="assumption_1")
     assert found["manifold"].details["equations"] == []
     assert found["manifold"].details["kernel_dim"] == 2
-    M = phverify.manifold.derive_manifold(model)
+    M = phverify.geometry.derive_manifold(model)
     assert M.equations == () and M.distance(np.array([[3.0, -7.0]]))[0] == 0.0
     a1 = found["assumption_1"]
     assert a1.status is Status.FAILED

@@ -4,7 +4,7 @@ import pytest
 
 # imported before pytester's inline runs: they restore sys.modules afterwards, and numpy
 # cannot be imported twice in one process
-import phverify.analysis  # noqa: F401
+import phverify.pipeline  # noqa: F401
 import phverify.api  # noqa: F401
 import phverify.pytest_plugin  # noqa: F401
 import phverify.testing  # noqa: F401

@@ -9,7 +9,7 @@ import phverify
 from phverify.cli import main
 from phverify.ocp import TransitionOCP
 from phverify.starts import manifold_bridge
-from phverify.manifold import derive_manifold
+from phverify.geometry import derive_manifold
 from phverify.numeric import CompiledModel
 
 CASES = Path(__file__).resolve().parent.parent / "cases"

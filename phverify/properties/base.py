@@ -38,6 +38,6 @@ def manifold_of(ctx: SchemeContext):
         from ..errors import UnsupportedError
         raise UnsupportedError(ctx.model.factor_problem.split("; ")[0], "supply R_sqrt=G with G^T G = R")
     if "_manifold" not in ctx.__dict__:
-        from ..manifold import derive_manifold
+        from ..geometry import derive_manifold
         ctx.__dict__["_manifold"] = derive_manifold(ctx.model)
     return ctx.__dict__["_manifold"]

@@ -9,7 +9,7 @@ import sympy as sp
 from sympy.polys.domains import QQ
 
 from ..exact import is_rational_matrix, qq, rank_qq
-from ..manifold import exact_gram
+from ..geometry import exact_gram
 from ..findings import Finding, Status
 from ..schemes.base import latex_matrix
 from .base import SchemeContext, manifold_of

@@ -28,7 +28,7 @@ from matplotlib.collections import LineCollection  # noqa: E402
 from .io import write_atomic  # noqa: E402
 
 if TYPE_CHECKING:
-    from ..analysis import CaseResult
+    from ..pipeline import CaseResult
 
 plt.rcParams.update({"figure.dpi": 100, "font.size": 9, "svg.hashsalt": "phverify"})
 

@@ -5,7 +5,7 @@ import json
 
 import numpy as np
 
-from ..analysis import CaseResult
+from ..pipeline import CaseResult
 
 
 def case_json(result: CaseResult) -> dict:
@@ -47,7 +47,7 @@ def _finding_json(result: CaseResult, scheme: str, finding) -> dict:
     out["expected"] = e.expected
     out["expected_source"] = e.source
     if finding.name == "turnpike":
-        from ..analysis import solver_advice
+        from ..pipeline import solver_advice
         advice = solver_advice(finding)
         if advice:
             out["solver_advice"] = advice
@@ -62,7 +62,7 @@ def _tunables() -> dict:
 def error_json(name: str, message: str, path=None) -> dict:
     out = {"name": name, "exit_code": 2, "error": message, "schemes": {}}
     if path is not None:
-        from ..analysis import file_sha256
+        from ..pipeline import file_sha256
         out["file"] = str(path)
         try:
             out["sha256"] = file_sha256(path)

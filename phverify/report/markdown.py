@@ -21,7 +21,7 @@ from fractions import Fraction
 
 import sympy as sp
 
-from ..analysis import CaseResult, solver_advice
+from ..pipeline import CaseResult, solver_advice
 from ..findings import Finding
 
 STATUS_MARK = {"proved": "proved", "passed": "passed", "failed": "**failed**", "inconclusive": "*inconclusive*",
