@@ -22,7 +22,7 @@ from ..exact import charpoly_psd, mul_qq, qq
 from ..certify import certified_constant
 from ..findings import Finding, Status
 from ..positivity import positive
-from ..manifold import exact_gram
+from ..geometry import exact_gram
 from ..numeric import batch
 from ..region import Box
 from .base import SchemeContext, manifold_of
