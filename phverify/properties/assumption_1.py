@@ -157,21 +157,31 @@ def is_c2(model, region: Box, seed: int = 0) -> Smoothness:
     F = model.manifold_map
     if any(F.has(f) for f in NON_SMOOTH):
         return Smoothness("unknown", "F contains a function that may be non-smooth (Abs, sign, Piecewise, Min/Max, ...)")
-    checks = [(p.base, False, "radicand") for p in F.atoms(sp.Pow) if not p.exp.is_integer]
-    checks += [(den, True, "denominator") for entry in F
-               for den in [sp.fraction(sp.factor(sp.together(entry)))[1]] if not den.is_number]
-    on_region = False
-    for expr, nonzero, what in checks:
-        found = positive(expr, model.states, region, seed, nonzero_only=nonzero)
-        if found.verdict == "refuted":
-            return Smoothness("refuted", f"the {what} {expr} of F: {found.reason}", found.witness)
-        if not found.shown:
-            return Smoothness("unknown", f"the {what} {expr} of F: {found.reason}")
-        on_region |= found.verdict == "on V"
+    found = _signs_shown(F, "F", model.states, region, seed)
+    if isinstance(found, Smoothness):
+        return found
+    on_region = found
     where = f"on V = {region.describe()}" if on_region else "on R^n"
     return Smoothness("on V" if on_region else "everywhere",
                       f"F is C^infinity {where}: polynomials and rational functions whose radicands are positive "
                       "and denominators non-zero (shown by sympy, exact sums of squares or interval arithmetic)")
+
+
+def _signs_shown(expr: sp.Matrix, label: str, states, region: Box, seed: int) -> bool | Smoothness:
+    """Radicands of ``expr`` positive and its denominators non-zero (phverify.positivity):
+    True when some sign holds on V only, False when all hold on R^n, else the failing Smoothness."""
+    checks = [(p.base, False, "radicand") for p in expr.atoms(sp.Pow) if not p.exp.is_integer]
+    checks += [(den, True, "denominator") for entry in expr
+               for den in [sp.fraction(sp.factor(sp.together(entry)))[1]] if not den.is_number]
+    on_region = False
+    for e, nonzero, what in checks:
+        found = positive(e, states, region, seed, nonzero_only=nonzero)
+        if found.verdict == "refuted":
+            return Smoothness("refuted", f"the {what} {e} of {label}: {found.reason}", found.witness)
+        if not found.shown:
+            return Smoothness("unknown", f"the {what} {e} of {label}: {found.reason}")
+        on_region |= found.verdict == "on V"
+    return on_region
 
 
 def _implicit_smoothness(model, region: Box, seed: int) -> Smoothness:
@@ -179,16 +189,9 @@ def _implicit_smoothness(model, region: Box, seed: int) -> Smoothness:
     divided differences have removable singularities only), G(x) must be smooth (its
     radicands and denominators shown positive), and a(x) is as smooth as r by the implicit
     function theorem where d r / d a is invertible (Newton converged at the samples)."""
-    G = model.factor.G
-    checks = [(p.base, False, "radicand") for p in G.atoms(sp.Pow) if not p.exp.is_integer]
-    checks += [(den, True, "denominator") for entry in G
-               for den in [sp.fraction(sp.factor(sp.together(entry)))[1]] if not den.is_number]
-    for expr, nonzero, what in checks:
-        found = positive(expr, model.states, region, seed, nonzero_only=nonzero)
-        if found.verdict == "refuted":
-            return Smoothness("refuted", f"the {what} {expr} of R^(1/2): {found.reason}", found.witness)
-        if not found.shown:
-            return Smoothness("unknown", f"the {what} {expr} of R^(1/2): {found.reason}")
+    found = _signs_shown(model.factor.G, "R^(1/2)", model.states, region, seed)
+    if isinstance(found, Smoothness):
+        return found
     return Smoothness("on V", "F(x) = R(x)^(1/2) grad_bar H|_x^(x^aut(x)) is C^2 on V: H and R^(1/2) are smooth, the "
                       "discrete gradient's divided differences have removable singularities only, and x^aut(x) is "
                       "smooth by the implicit function theorem (the implicit step was solved at the samples)")
