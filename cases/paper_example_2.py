@@ -7,8 +7,9 @@ and turnpike behaviour w.r.t. M = {2 x1 + x2 = 0} (Fig. 2). The implicit midpoin
 of the paper is defined for linear systems only.
 
 What to look for in the turnpike section and figures (the paper's Fig. 2): the best
-optimum found jumps from x0 onto M in one step, rests on M near the origin for almost
-the whole horizon, and leaves for xN in the last step, so sum_k dist^2 hardly changes
+optimum found jumps from x0 onto M in one step, stays on M for almost the whole horizon,
+drifting slowly along it to the point of M from which one last step reaches xN (the input
+moves x1 only, so that point has the x2 of xN), and leaves, so sum_k dist^2 hardly changes
 with N. Its cost approaches the energy lower bound H(xN) - H(x0) + h||F(x0)||^2, the gap
 shrinking roughly like 1/N (the "gap" column). Other starts end at worse local minima,
 some of which make an excursion to |x1| ~ u_max (where ||F(x)||^2 ~ 1/||x||^2 is small)
