@@ -105,7 +105,8 @@ def opti_loop_solve(case, model, N: int) -> float:
 
 
 def bench_ocp(horizons=(100, 1000, 10000), baseline_max: int = 10000) -> None:
-    print("== DT-OCP solve, Example 1 (DDR): mapped transcription vs Opti built in a Python loop")
+    print("== DT-OCP solve, Example 1 (DDR): TransitionOCP (a linear model: linear_qp, IPOPT as fallback) vs Opti "
+          "built in a Python loop")
     from .numeric import CompiledModel
     case = load_case(CASES / "paper_example_1.py")
     model = discretize(case.system, "ddr", 1)
@@ -175,7 +176,7 @@ def bench_linear_qp(horizons, schemes=("ddr",)) -> None:
 
 
 def bench_chain(n: int, calib: float) -> None:
-    from .analysis import Options, analyse_case
+    from .pipeline import Options, analyse_case
     import tempfile
     print(f"== chain n = {n}: check --checks structure,energy,manifold,dissipativity vs the calibration loop")
     with tempfile.TemporaryDirectory() as tmp:
@@ -225,6 +226,50 @@ def bench_cases(calib: float) -> None:
     print(f"check cases/: {t:.1f} s = {t / calib:.1f}x the calibration loop ({calib:.2f} s)")
 
 
+def independent_sweep(model, problem) -> tuple[list, float]:
+    """Baseline: one plain IPOPT solve per horizon (expanded SX step function, straight-line start,
+    no start portfolio, no Theorem 15 legs)."""
+    from .numeric import CompiledModel
+    compiled = CompiledModel(model)
+    n, m = model.n, model.m
+    costs = []
+    t0 = time.perf_counter()
+    for N in problem.horizons:
+        X, U = ca.SX.sym("X", n, N + 1), ca.SX.sym("U", m, N)
+        step, stage = compiled.step.expand().map(N), compiled.stage_cost.expand().map(N)
+        nlp = {"x": ca.vertcat(ca.vec(X), ca.vec(U)), "f": ca.sum2(stage(X[:, :-1], U)),
+               "g": ca.vec(X[:, 1:] - step(X[:, :-1], U))}
+        solver = ca.nlpsol("sweep", "ipopt", nlp, {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes",
+                                                    "ipopt.tol": 1e-10})
+        s = np.linspace(0, 1, N + 1)[:, None]
+        X0 = (1 - s) * np.asarray(problem.x0, float) + s * np.asarray(problem.xN, float)
+        lbx = np.full((n, N + 1), -np.inf)
+        ubx = np.full((n, N + 1), np.inf)
+        lbx[:, 0] = ubx[:, 0] = problem.x0
+        lbx[:, N] = ubx[:, N] = problem.xN
+        sol = solver(x0=np.concatenate([X0.T.ravel(order="F"), np.zeros(m * N)]),
+                     lbx=np.concatenate([lbx.ravel(order="F"), np.full(m * N, -problem.u_max)]),
+                     ubx=np.concatenate([ubx.ravel(order="F"), np.full(m * N, problem.u_max)]), lbg=0, ubg=0)
+        costs.append(float(sol["f"]) if solver.stats()["success"] else float("nan"))
+    return costs, time.perf_counter() - t0
+
+
+def bench_example_2_sweep() -> None:
+    print("== Example 2 (DDR) turnpike sweep: phverify check --checks turnpike vs an independent sweep")
+    from .pipeline import Options, analyse_case
+    case = load_case(CASES / "paper_example_2.py")
+    model = discretize(case.system, "ddr", 1)
+    costs, t_ind = independent_sweep(model, case.problem)
+    result, t = _timed(lambda: analyse_case(case, Options(schemes=("ddr",), checks=("turnpike",))))
+    finding = next(f for f in result.schemes["ddr"].findings if f.name == "turnpike")
+    ours = finding.details.get("costs", [])
+    better = sum(1 for a, b in zip(ours, costs) if np.isfinite(b) and a <= b + 1e-9 * (1 + abs(b)))
+    print(f"horizons {list(case.problem.horizons)}: phverify {t:.2f} s ({finding.status.value}; "
+          f"{finding.details.get('starts', [{}])[0].get('tried', '?') if finding.details.get('starts') else '?'} "
+          f"starts at N = {case.problem.horizons[0]}); independent sweep {t_ind:.2f} s; ratio {t / t_ind:.1f}x; "
+          f"phverify's cost <= the independent one at {better} of {len(costs)} horizons")
+
+
 def run_benchmarks(args) -> int:
     """Full suite, or ``--quick`` (or ``--sizes quick``): the issue-12 rows in under a minute."""
     quick = bool(getattr(args, "quick", False)) or getattr(args, "sizes", "") == "quick"
@@ -240,6 +285,7 @@ def run_benchmarks(args) -> int:
     for n in (80, 160):
         bench_chain(n, calib)
     bench_sampling()
+    bench_example_2_sweep()
     bench_cases(calib)
     sizes = [int(s) for s in args.sizes.split(",")]
     bench_foundation(sizes)

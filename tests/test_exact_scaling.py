@@ -138,7 +138,7 @@ def test_steady_states_and_the_constant_c_against_sympy(n, m, scheme, data):
     """Proposition 11's kernels (computed after multiplying by J_-) and Assumption 8's c (an r x r
     LDL^T on M's normal basis) against sympy's nullspace and singular values of F's matrix."""
     from phverify import discretize
-    from phverify.manifold import derive_manifold
+    from phverify.geometry import derive_manifold
     from phverify.properties import steady_state
     from phverify.properties.assumption_1 import _linear_constant
     from phverify.properties.base import SchemeContext
