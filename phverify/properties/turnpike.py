@@ -390,7 +390,7 @@ def _details(ctx, results, bound, estimate, verdict: Verdict) -> dict:
 def _table(results) -> str:
     """Markdown table of the sweep: the best start, how the starts agreed, the gap, the sums."""
     rows = ["| N | best cost | lower bound | gap | sum dist^2 | starts (converged / reached best / tried) | "
-            "winning start | IPOPT status | energy-balance residual |", "|---|---|---|---|---|---|---|---|---|"]
+            "winning start | solver status | energy-balance residual |", "|---|---|---|---|---|---|---|---|---|"]
     for r in results:
         b, s = r.best, r.solve
         rng = f" [{r.sum_dist2_range[0]:.6g}, {r.sum_dist2_range[1]:.6g}]" if r.sum_dist2_range and \
