@@ -226,3 +226,20 @@ def test_two_inputs_with_their_own_bounds():
     assert tight.describe_bounds() == "|u_1| <= 0.5, |u_2| <= 5"
     with pytest.raises(phverify.errors.DimensionError, match="u_max has 2 entries, the system has 1 input"):
         phverify.TransitionProblem(x0=(2, 1), xN=(1, 1), u_max=(5, 2)).check_dimension(2, 1)
+
+
+def test_coordinate_gradient_on_a_quadratic_case_is_reported_as_not_proposition_7(tmp_path):
+    x1, x2 = sp.symbols("x1 x2")
+    system = phverify.PHSystem(states=(x1, x2), J=[[0, 1], [-1, 0]], R=[[1, 0], [0, 0]], Q=[[2, 1], [1, 2]],
+                               B=[[1], [0]])
+    model = phverify.discretize(system, "ddr", 1, gradient="coordinate")
+    assert model.implicit and "differs from" in model.equations[0][0]
+    result = phverify.check(_case(system), schemes=["ddr"], checks=["structure", "energy", "manifold"],
+                            gradient="coordinate")
+    assert result.finding("ddr", "energy_balance").status is Status.PROVED
+    case = tmp_path / "coordinate.py"
+    case.write_text("import sympy as sp\nimport phverify\nx1, x2 = sp.symbols('x1 x2')\n"
+                    "system = phverify.PHSystem(states=(x1, x2), J=[[0, 1], [-1, 0]], R=[[1, 0], [0, 0]],"
+                    " Q=[[2, 1], [1, 2]], B=[[1], [0]])\ngradient = 'sideways'\n")
+    with pytest.raises(phverify.CaseError, match="gradient = 'sideways' is not a discrete gradient"):
+        phverify.load_case(case)

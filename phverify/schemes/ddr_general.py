@@ -23,6 +23,17 @@ from ..model import PHSystem
 from .base import DiscreteModel, input_symbols, latex_matrix
 
 
+def _gradient_label(system: PHSystem, gradient: str) -> str:
+    """The report's line naming the discrete gradient (and when it is not Proposition 7's)."""
+    if gradient == "mean":
+        return "\\text{discrete gradient: mean value (AVF), } \\int_0^1 \\nabla H(v + s(w - v))\\,ds"
+    text = "\\text{discrete gradient: coordinate increments (the paper's definition before Definition 5)}"
+    if system.is_quadratic and not system.Q.is_diagonal():
+        text += ("\\ \\text{— for this non-diagonal Q it differs from } \\tfrac12 Q(v + w)"
+                 "\\text{, so the model is not Proposition 7's explicit DDR}")
+    return text
+
+
 def aut_symbols(n: int) -> tuple:
     return tuple(sp.Symbol(f"a{i + 1}", real=True) for i in range(n))
 
@@ -44,7 +55,7 @@ def discretize(system: PHSystem, h: sp.Rational, gradient: str = "mean", name: s
     except UnsupportedError as err:
         factor, factor_problem = None, str(err)
     F = factor.G * g_aut if factor is not None else None
-    equations = [
+    equations = [(_gradient_label(system, gradient), ""),
         ("\\bar\\nabla H|_{x}^{a}", latex_matrix(g_aut, 4)),
         ("x^{\\mathrm{aut}}_{k+1} = a:\\ a - x_k - h(J(x_k) - R(x_k))\\bar\\nabla H|_{x_k}^{a}", "0"),
         ("x_{k+1} = a + hBu_k,\\ hB", latex_matrix(h * system.B)),
