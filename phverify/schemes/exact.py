@@ -1,0 +1,152 @@
+"""The exact (zero-order-hold, sampled-data) discretisation of a linear pH system.
+
+For constant J, R and H(x) = 1/2 x^T Q x, with A = (J - R) Q and u(t) = u_k held constant
+on [0, h]:
+
+    x_{k+1} = e^{Ah} x_k + (int_0^h e^{As} ds) B u_k
+    supplied    s(z) = int_0^h u_k^T y(t) dt            = z^T S z,   y = B^T Q x(t)
+    dissipation d(z) = int_0^h ||R^{1/2} Q x(t)||^2 dt  = z^T W z,   z = (x_k, u_k)
+
+and H(x_{k+1}) - H(x_k) = s(z) - d(z) (the continuous-time energy balance integrated over
+one step). All three are computed by block-matrix exponentials (Van Loan 1978): with the
+augmented generator Abar = [[A, B], [0, 0]] (z' = Abar z, since u is held), and a symmetric
+weight C, int_0^h e^{Abar^T t} C e^{Abar t} dt = F22^T F12 where
+expm([[-Abar^T, C], [0, Abar]] h) = [[F11, F12], [0, F22]].
+
+The matrices are floating point (scipy.linalg.expm), not exact rationals, so this scheme
+has its own model type :class:`ExactModel`: it is not a :class:`DiscreteModel`, it is not
+registered in ``phverify.schemes.SCHEMES`` (``phverify check`` does not run it), and no
+property can claim ``proved`` for it. ``phverify study`` uses it as the reference model
+(the continuous-time problem restricted to piecewise-constant inputs).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from types import SimpleNamespace
+
+import numpy as np
+import scipy.linalg
+import sympy as sp
+
+from ..errors import UnsupportedError
+from ..model import PHSystem
+from .base import exact_step
+
+NAME = "exact"
+PROVABLE = False          # float matrices: never routed through the exact LinearMaps proofs
+
+
+def supports(system: PHSystem) -> str | None:
+    """The exact scheme needs constant J, R and a quadratic H."""
+    if not system.is_quadratic:
+        return "the exact (zero-order-hold) scheme needs a quadratic Hamiltonian"
+    for name in ("J", "R", "Q", "B"):
+        if getattr(system, name).free_symbols:
+            return f"the exact (zero-order-hold) scheme needs a constant {name}"
+    return None
+
+
+def _f(M) -> np.ndarray:
+    return np.array(sp.Matrix(M).evalf(17).tolist(), dtype=float)
+
+
+def van_loan_gramian(Abar: np.ndarray, C: np.ndarray, h: float) -> np.ndarray:
+    """int_0^h e^{Abar^T t} C e^{Abar t} dt (symmetrised): one block-matrix exponential (Van Loan) on a
+    short interval h / 2^k with ||Abar|| h / 2^k <= 1/2 (where e^{-Abar^T t} cannot grow and cancel), then
+    k doublings G(2t) = G(t) + e^{Abar^T t} G(t) e^{Abar t}."""
+    k = Abar.shape[0]
+    norm = float(np.abs(Abar).sum(axis=1).max(initial=0.0)) * h
+    doublings = max(0, int(np.ceil(np.log2(norm / 0.5)))) if norm > 0.5 else 0
+    t = h / 2**doublings
+    M = np.zeros((2 * k, 2 * k))
+    M[:k, :k] = -Abar.T
+    M[:k, k:] = C
+    M[k:, k:] = Abar
+    F = scipy.linalg.expm(M * t)
+    E = F[k:, k:]
+    G = E.T @ F[:k, k:]
+    G = (G + G.T) / 2
+    for _ in range(doublings):
+        G = G + E.T @ G @ E
+        G = (G + G.T) / 2
+        E = E @ E
+    return G
+
+
+@dataclass(frozen=True)
+class ExactModel:
+    """The zero-order-hold model (float matrices; see the module docstring).
+
+    ``Ad``, ``Bd``: x+ = Ad x + Bd u. ``S``: supplied energy z^T S z; ``W``: dissipated energy
+    z^T W z, z = (x, u). ``proved`` claims are impossible: ``linear`` is None on purpose."""
+
+    system: PHSystem
+    step: sp.Rational
+    Ad: np.ndarray
+    Bd: np.ndarray
+    S: np.ndarray
+    W: np.ndarray
+    Q: np.ndarray
+    scheme: str = NAME
+    provable: bool = PROVABLE
+    linear: None = None                      # not LinearMaps: nothing exact to prove from
+
+    @property
+    def n(self) -> int:
+        return self.system.n
+
+    @property
+    def m(self) -> int:
+        return self.system.m
+
+    @property
+    def dissipation_depends_on_input(self) -> bool:
+        n = self.n
+        return bool(np.abs(self.W[:n, n:]).max(initial=0) > 0 or np.abs(self.W[n:, n:]).max(initial=0) > 0)
+
+    def energy_residual(self, x, u) -> float:
+        """H(x+) - H(x) - (supplied - dissipated) at one (x, u) (zero up to round-off)."""
+        x, u = np.asarray(x, float), np.asarray(u, float)
+        xp = self.Ad @ x + self.Bd @ u
+        z = np.concatenate([x, u])
+        return 0.5 * xp @ self.Q @ xp - 0.5 * x @ self.Q @ x - (z @ self.S @ z - z @ self.W @ z)
+
+    def qp_view(self):
+        """A duck-typed view that :class:`phverify.linear_qp.LinearQP` accepts (float matrices only)."""
+        view = SimpleNamespace(linear=SimpleNamespace(A=sp.Matrix(self.Ad), Bd=sp.Matrix(self.Bd),
+                                                      W=sp.Matrix(self.W)),
+                               system=SimpleNamespace(Q=sp.Matrix(self.Q)), n=self.n, m=self.m)
+        S = sp.Matrix(self.S)
+        view.stage_cost_matrix = lambda: S
+        return view
+
+
+def discretize(system: PHSystem, h=1, gradient: str = "mean") -> ExactModel:
+    """The zero-order-hold model of the linear ``system`` with step ``h`` (``gradient`` is ignored)."""
+    reason = supports(system)
+    if reason:
+        raise UnsupportedError(reason, "use the ddr or midpoint scheme")
+    h = exact_step(h)
+    hf = float(h)
+    J, R, Q, B = (_f(getattr(system, k)) for k in ("J", "R", "Q", "B"))
+    n, m = B.shape
+    A = (J - R) @ Q
+    Abar = np.zeros((n + m, n + m))
+    Abar[:n, :n], Abar[:n, n:] = A, B
+    E = scipy.linalg.expm(Abar * hf)                # [[e^{Ah}, int e^{As} ds B], [0, I]]
+    Ad, Bd = E[:n, :n], E[:n, n:]
+    Csup = np.zeros((n + m, n + m))                  # u^T B^T Q x, symmetrised
+    Csup[n:, :n] = B.T @ Q
+    Csup = (Csup + Csup.T) / 2
+    Cdis = np.zeros((n + m, n + m))                  # x^T Q R Q x
+    Cdis[:n, :n] = Q @ R @ Q
+    S = van_loan_gramian(Abar, Csup, hf)
+    W = van_loan_gramian(Abar, (Cdis + Cdis.T) / 2, hf)
+    return ExactModel(system, h, Ad, Bd, S, W, Q)
+
+
+def solve(model: ExactModel, problem, horizon: int, timeout: float | None = None):
+    """The DT-OCP of the exact model (min sum_k z_k^T S z_k, x_0, x_N fixed, input/state bounds) by the
+    structured convex QP solver of phverify.linear_qp (the same solver ``solve_ocp`` uses for linear models)."""
+    from ..linear_qp import LinearQP
+    return LinearQP(model.qp_view()).solve(problem, horizon, timeout=timeout)

@@ -1,0 +1,96 @@
+"""The exact (zero-order-hold) scheme: energy balance to round-off, and its maps, supplied and
+dissipated energies against an independent fine-step integration of the continuous-time system."""
+import numpy as np
+import pytest
+import sympy as sp
+from hypothesis import given, settings, HealthCheck
+from hypothesis import strategies as st
+from scipy.integrate import solve_ivp
+
+from phverify.case import load_case
+from phverify.schemes import SCHEMES
+from phverify.schemes import exact
+from phverify.strategies import linear_ph_systems, steps
+
+SETTINGS = settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+
+
+def _floats(M):
+    return np.array(sp.Matrix(M).evalf(17).tolist(), dtype=float)
+
+
+def integrate(system, h, x0, U):
+    """x(t), int u^T y dt and int ||R^{1/2} Q x||^2 dt over len(U) steps of length h, inputs held."""
+    J, R, Q, B = (_floats(getattr(system, k)) for k in ("J", "R", "Q", "B"))
+    A = (J - R) @ Q
+    n = len(x0)
+    x, supplied, dissipated = np.array(x0, float), 0.0, 0.0
+    for u in U:
+        def rhs(t, w, u=u):
+            xs = w[:n]
+            return np.concatenate([A @ xs + B @ u, [u @ B.T @ Q @ xs, xs @ Q @ R @ Q @ xs]])
+        sol = solve_ivp(rhs, (0, h), np.concatenate([x, [0.0, 0.0]]), method="DOP853", rtol=1e-12, atol=1e-13)
+        x, supplied, dissipated = sol.y[:n, -1], supplied + sol.y[n, -1], dissipated + sol.y[n + 1, -1]
+    return x, supplied, dissipated
+
+
+def test_not_a_default_scheme():
+    assert "exact" not in SCHEMES
+    model = exact.discretize(load_case("cases/paper_example_1.py").system, 1)
+    assert model.linear is None and model.provable is False
+
+
+@SETTINGS
+@given(linear_ph_systems(), steps(), st.integers(0, 2**31 - 1))
+def test_energy_balance_round_off(system, h, seed):
+    model = exact.discretize(system, h)
+    rng = np.random.default_rng(seed)
+    for _ in range(5):
+        x, u = rng.normal(size=system.n), rng.normal(size=system.m)
+        z = np.concatenate([x, u])
+        scale = 1.0 + abs(z @ model.S @ z) + abs(z @ model.W @ z) + 0.5 * abs(x @ model.Q @ x)
+        assert abs(model.energy_residual(x, u)) <= 1e-10 * scale
+    assert np.linalg.eigvalsh(model.W).min() >= -1e-10 * (1 + np.abs(model.W).max())
+
+
+@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(linear_ph_systems(n=st.integers(1, 3)), steps(), st.integers(0, 2**31 - 1))
+def test_maps_and_energies_against_integration(system, h, seed):
+    model = exact.discretize(system, h)
+    rng = np.random.default_rng(seed)
+    x0, U = rng.normal(size=system.n), rng.normal(size=(3, system.m))
+    xT, supplied, dissipated = integrate(system, float(h), x0, U)
+    x, s, d = x0, 0.0, 0.0
+    for u in U:
+        z = np.concatenate([x, u])
+        s, d = s + z @ model.S @ z, d + z @ model.W @ z
+        x = model.Ad @ x + model.Bd @ u
+    scale = 1 + np.abs(x0).max() + np.abs(U).max()
+    assert np.allclose(x, xT, atol=1e-8 * scale)
+    assert abs(s - supplied) <= 1e-8 * scale**2
+    assert abs(d - dissipated) <= 1e-8 * scale**2
+
+
+def test_ocp_cost_is_the_integrated_supplied_energy():
+    """Example 1: the optimal cost of the exact model equals int u^T y dt of its optimal
+    piecewise-constant input applied to the continuous-time system (solve_ivp)."""
+    case = load_case("cases/paper_example_1.py")
+    for h in (sp.Integer(1), sp.Rational(1, 2)):
+        model = exact.discretize(case.system, h)
+        sol = exact.solve(model, case.problem, int(10 / h))
+        assert sol.success
+        xT, supplied, _ = integrate(case.system, float(h), np.array(case.problem.x0, float), sol.u)
+        assert np.allclose(xT, case.problem.xN, atol=1e-7)
+        assert supplied == pytest.approx(sol.cost, rel=1e-7, abs=1e-9)
+
+
+def test_closed_form_scalar():
+    """x' = -r x + u (J = 0, R = r, Q = 1, B = 1): Ad = e^{-rh}, Bd = (1 - e^{-rh})/r,
+    dissipation of (x, 0) = r x^2 (1 - e^{-2rh}) / (2r)."""
+    from phverify import PHSystem
+    r, h = 2.0, 0.5
+    system = PHSystem(states=sp.symbols("x1:2"), J=[[0]], R=[[2]], Q=[[1]], B=[[1]])
+    model = exact.discretize(system, sp.Rational(1, 2))
+    assert model.Ad[0, 0] == pytest.approx(np.exp(-r * h), rel=1e-14)
+    assert model.Bd[0, 0] == pytest.approx((1 - np.exp(-r * h)) / r, rel=1e-14)
+    assert model.W[0, 0] == pytest.approx((1 - np.exp(-2 * r * h)) / 2, rel=1e-13)
