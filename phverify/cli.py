@@ -41,7 +41,36 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--sizes", default="10,20,40", help="state dimensions of the chain benchmark")
     bench.add_argument("--quick", action="store_true",
                        help="only the issue-12 rows at their smaller sizes (under a minute)")
+    study = sub.add_parser("study", help="a step-size study of one case (schemes ddr, midpoint, exact)")
+    study.add_argument("case", metavar="CASE")
+    study.add_argument("--steps", required=True, metavar="H1,H2,...", help="step sizes, exact as written, e.g. 1,1/2,1/10")
+    study.add_argument("--times", default="10,20,40", metavar="T1,T2,...",
+                       help="physical horizons T (N = round(T/h)); default 10,20,40")
+    study.add_argument("--schemes", metavar="S1,S2", help="comma-separated subset of ddr,midpoint,exact (default all)")
+    study.add_argument("--json", metavar="FILE", help="write the study document to FILE")
+    study.add_argument("--report-dir", default="reports", help="where the Markdown study report goes (default: reports)")
+    study.add_argument("--jobs", type=int, default=1, help="run the (scheme, step) units in N local processes")
+    study.add_argument("--debug", action="store_true", help="show tracebacks")
     return parser
+
+
+def run_study_command(args) -> int:
+    from .report import json_report
+    from .report.io import write_atomic
+    from .study import parse_schemes, render_markdown, run_study
+    began = time.perf_counter()
+    document = run_study(args.case, args.steps, args.times, parse_schemes(args.schemes), jobs=args.jobs)
+    name = document["study"]["case"]
+    report = Path(args.report_dir) / f"{name}_study.md"
+    report.parent.mkdir(parents=True, exist_ok=True)
+    write_atomic(report, render_markdown(document))
+    if args.json:
+        write_atomic(args.json, json_report.dumps(document))
+    rows = document["study"]["rows"]
+    unsolved = sum(1 for r in rows if r["solver_status"] != "skipped" and not r["success"])
+    print(f"{name}: study of {len(rows)} rows in {time.perf_counter() - began:.1f} s"
+          f"{f'; {unsolved} solves did not succeed' if unsolved else ''}; report {report}")
+    return 2 if unsolved else 0
 
 
 def parse_checks(text: str | None) -> tuple:
@@ -66,6 +95,8 @@ def main(argv=None) -> int:
             path = write_template(args.name, force=args.force)
             print(f"wrote {path}; run: phverify check {path}")
             return 0
+        if args.command == "study":
+            return run_study_command(args)
         return run_check(args)
     except PHVerifyError as err:
         if getattr(args, "debug", False):
