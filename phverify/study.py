@@ -30,8 +30,8 @@ from .errors import DeclarationError
 STUDY_SCHEMES = ("ddr", "midpoint", "exact")
 
 
-def parse_steps(text: str) -> list[tuple[str, sp.Rational]]:
-    """'1,1/2,0.1' -> [('1', 1), ('1/2', 1/2), ('0.1', 1/10)]: exact rationals, labels as written."""
+def _positive_numbers(text: str, flag: str, example: str) -> list[tuple[str, Fraction]]:
+    """'1,1/2,0.1' -> [('1', 1), ('1/2', 1/2), ('0.1', 1/10)]: exact values, labels as written."""
     out = []
     for item in (s.strip() for s in text.split(",")):
         if not item:
@@ -39,30 +39,23 @@ def parse_steps(text: str) -> list[tuple[str, sp.Rational]]:
         try:
             value = Fraction(item)
         except (ValueError, ZeroDivisionError):
-            raise DeclarationError(f"--steps entry {item!r} is not a number", "write e.g. --steps 1,1/2,1/10") from None
+            raise DeclarationError(f"{flag} entry {item!r} is not a number", f"write e.g. {flag} {example}") from None
         if value <= 0:
-            raise DeclarationError(f"--steps entry {item!r} is not positive", "write e.g. --steps 1,1/2,1/10")
-        out.append((item, sp.Rational(value.numerator, value.denominator)))
+            raise DeclarationError(f"{flag} entry {item!r} is not positive", f"write e.g. {flag} {example}")
+        out.append((item, value))
     if not out:
-        raise DeclarationError("--steps is empty", "write e.g. --steps 1,1/2,1/10")
+        raise DeclarationError(f"{flag} is empty", f"write e.g. {flag} {example}")
     return out
+
+
+def parse_steps(text: str) -> list[tuple[str, sp.Rational]]:
+    """'1,1/2,0.1' -> [('1', 1), ('1/2', 1/2), ('0.1', 1/10)]: exact rationals, labels as written."""
+    return [(label, sp.Rational(v.numerator, v.denominator)) for label, v in _positive_numbers(text, "--steps",
+                                                                                             "1,1/2,1/10")]
 
 
 def parse_times(text: str) -> list[str]:
-    out = []
-    for item in (s.strip() for s in text.split(",")):
-        if not item:
-            continue
-        try:
-            value = Fraction(item)
-        except (ValueError, ZeroDivisionError):
-            raise DeclarationError(f"--times entry {item!r} is not a number", "write e.g. --times 10,20,40") from None
-        if value <= 0:
-            raise DeclarationError(f"--times entry {item!r} is not positive", "write e.g. --times 10,20,40")
-        out.append(item)
-    if not out:
-        raise DeclarationError("--times is empty", "write e.g. --times 10,20,40")
-    return out
+    return [label for label, _ in _positive_numbers(text, "--times", "10,20,40")]
 
 
 def parse_schemes(text: str | None) -> tuple:
