@@ -185,6 +185,7 @@ class TransitionOCP:
 
 
 SECOND_STAGE_EPSILON = 1e-7     # relative: the eps-optimal set {cost <= J* + eps (1 + |J*|)}
+SECOND_STAGE_ITERATIONS = 300   # per second-stage solve; an unfinished one leaves the bound at the optimum's sum
 
 
 def sum_dist2_extremes(compiled: CompiledModel, problem: TransitionProblem, best: OCPSolution, manifold,
@@ -192,7 +193,8 @@ def sum_dist2_extremes(compiled: CompiledModel, problem: TransitionProblem, best
     """(min, max) of sum_{k<N} dist^2(x_k, M) over the eps-optimal set of a linear DT-OCP
     (M a subspace). The min is a convex problem; the max is not, so it is the best of
     IPOPT's local maxima from the optimum itself and from two perturbed starts — a lower
-    bound of the true max, which the caller states."""
+    bound of the true max, which the caller states. The optimum's own sum belongs to the
+    set, so it bounds both ends when a solve does not finish."""
     N = best.horizon
     ocp = TransitionOCP(compiled, problem, N, timeout)
     X, U, w, cost, defects = ocp.symbols
@@ -203,7 +205,9 @@ def sum_dist2_extremes(compiled: CompiledModel, problem: TransitionProblem, best
     lbg = np.concatenate([np.zeros(ocp.ng), [-np.inf]])
     ubg = np.concatenate([np.zeros(ocp.ng), [J]])
     opts = {k: v for k, v in ocp.options.items() if k not in LINEAR_QP_OPTIONS}   # g holds the quadratic cost
+    opts["ipopt.max_iter"] = SECOND_STAGE_ITERATIONS
     w0 = np.concatenate([best.x.ravel(), best.u.ravel()])
+    at_optimum = float(np.sum(manifold.distance(best.x[:-1]) ** 2))    # the optimum itself lies in the set
     values = {}
     for sense in (1, -1):
         solver = ca.nlpsol("second_stage", "ipopt", {"x": w, "f": sense * s, "g": g}, opts)
@@ -216,7 +220,8 @@ def sum_dist2_extremes(compiled: CompiledModel, problem: TransitionProblem, best
                 sol = solver(x0=guess, lbx=ocp.lbw, ubx=ocp.ubw, lbg=lbg, ubg=ubg)
             if solver.stats()["success"]:
                 found.append(sense * float(sol["f"]))
-        values[sense] = (min(found) if sense > 0 else max(found)) if found else float("nan")
+        found.append(at_optimum)
+        values[sense] = min(found) if sense > 0 else max(found)
     return values[1], values[-1]
 
 

@@ -15,10 +15,11 @@ bound and its gap. The rule that decides (written into the finding as ``rule``):
   holds and C is finite: ``failed`` when a sum with N >= k1 + k2 exceeds C (beyond an
   absolute tolerance scaled to the problem), with that N as the counterexample;
   ``passed`` when every such sum is <= C and the trend is not growth.
-* ``growth-fit`` — no bound applies (the midpoint rule, or C unavailable): S(N) = a + bN
-  is fitted over the horizons N >= N_max / 8; the sums grow when b N_max is at least half
-  of S(N_max), stay bounded when it is at most a tenth (or below the tolerance), and the
-  verdict is ``inconclusive`` in between or unless the horizons span at least 16x.
+* ``growth-fit`` — no bound applies (the midpoint rule, or C unavailable): over the
+  horizons N >= N_max / 8 the sums grow when the per-step rate dS/dN holds steady or the
+  last step of the sweep adds at least 30 % of S(N_max), stay bounded when it adds at most
+  10 % (or less than the tolerance) (:func:`growth_trend`), and the verdict is
+  ``inconclusive`` in between or unless the horizons span at least 16x.
   Growth is ``failed`` only for a linear model (global optima); along best-of-K nonlinear
   optima it is ``inconclusive``.
 """
@@ -42,7 +43,7 @@ BALANCE_TOLERANCE = 1e-6      # relative, for the energy-balance sum along solut
 COST_TOLERANCE = 1e-7         # relative cost accuracy of IPOPT's optima (tol 1e-10), for the sum tolerance
 MIN_SPAN = 16                 # N_max / N_min needed for a verdict from the growth fit
 FIT_WINDOW = 8                # the fit uses the horizons N >= N_max / FIT_WINDOW
-GROWING_SHARE, BOUNDED_SHARE = 0.5, 0.1
+GROWING_SHARE, BOUNDED_SHARE = 0.3, 0.1   # of S(N_max), added by the last step of the sweep
 RATE_HOLD = 0.75              # r_last >= RATE_HOLD r_prev > 0: the per-step rate holds steady (linear growth)
 
 
@@ -85,40 +86,42 @@ class TurnpikeBound:
 
 @dataclass(frozen=True)
 class Trend:
-    """The growth fit S(N) = a + b N over the largest horizons."""
+    """How the sums behave over the largest horizons (:func:`growth_trend`)."""
 
     kind: str          # "bounded", "growing", "undecided", "too-few"
     slope: float
-    share: float       # b N_max / S(N_max)
+    share: float       # (S(N_max) - S(N_prev)) / S(N_max): what the last step of the sweep adds
     used: tuple
 
     def describe(self) -> str:
         if self.kind == "too-few":
             return "fewer than three horizons to fit"
-        return (f"fit S(N) = a + bN over N = {list(self.used)}: b = {self.slope:.3g}, b N_max / S(N_max) = "
-                f"{self.share:.3g} ({self.kind})")
+        return (f"over N = {list(self.used)}: the last step adds {self.share:.3g} of S(N_max), fitted slope "
+                f"b = {self.slope:.3g} ({self.kind})")
 
 
 def growth_trend(horizons, sums, tolerance: float) -> Trend:
-    """Classify the sums over the fit window (the horizons N >= N_max / FIT_WINDOW):
+    """Classify the sums by the largest horizons (those N >= N_max / FIT_WINDOW):
 
-    * bounded — the fitted rise b N_max is below the tolerance, or at most BOUNDED_SHARE of
-      S(N_max) while the per-step rates do not hold steady;
     * growing — the last two per-step rates r = dS/dN are positive and the later one is at
       least RATE_HOLD times the earlier (S ~ a + bN: r -> b; a convergent S: r decays by 2x
-      or more per doubling of N), or the rise is at least GROWING_SHARE of S(N_max);
-    * undecided — anything else (e.g. logarithmic growth, whose rate halves per doubling)."""
+      or more per doubling of N), or the last step of the sweep adds at least GROWING_SHARE
+      of S(N_max);
+    * bounded — the last step adds less than the tolerance, or at most BOUNDED_SHARE of S(N_max);
+    * undecided — in between (e.g. logarithmic growth, whose rate halves per doubling).
+
+    The slope b of a least-squares fit S = a + bN over these horizons is reported beside it."""
     N_max = max(horizons)
     used = [(N, S) for N, S in zip(horizons, sums) if N >= N_max / FIT_WINDOW]
     if len(used) < 3:
         return Trend("too-few", float("nan"), float("nan"), tuple(N for N, _ in used))
     Ns, Ss = np.array(used, dtype=float).T
     slope = float(np.polyfit(Ns, Ss, 1)[0])
-    rise = slope * N_max
-    share = rise / max(abs(Ss[-1]), tolerance)
+    last_rise = Ss[-1] - Ss[-2]
+    share = last_rise / max(abs(Ss[-1]), tolerance)
     rates = np.diff(Ss) / np.diff(Ns)
     steady = rates[-2] > 0 and rates[-1] >= RATE_HOLD * rates[-2] and rates[-1] * N_max > tolerance
-    if rise <= tolerance:
+    if last_rise <= tolerance:
         kind = "bounded"
     elif steady or share >= GROWING_SHARE:
         kind = "growing"
@@ -297,8 +300,8 @@ RULE_BOUND = ("theorem-15-bound: Theorem 15 (sum turnpike) applies (dissipation 
               "holds, C finite); passed when every sum with N >= k1 + k2 is <= C + tol and the sums do not grow, "
               "failed when one exceeds C + tol")
 RULE_FIT = (f"growth-fit: no bound applies; over N >= N_max/{FIT_WINDOW}, growing when the last two per-step rates "
-            f"dS/dN are positive and the later is >= {RATE_HOLD} times the earlier, or the fitted rise b N_max is >= "
-            f"{GROWING_SHARE} S(N_max); bounded when the rise is <= {BOUNDED_SHARE} S(N_max) (or below tol); "
+            f"dS/dN are positive and the later is >= {RATE_HOLD} times the earlier, or the last step of the sweep adds "
+            f">= {GROWING_SHARE} S(N_max); bounded when it adds <= {BOUNDED_SHARE} S(N_max) (or less than tol); "
             f"a verdict needs at least three horizons spanning >= {MIN_SPAN}x; growth is failed only for linear "
             "models (global optima)")
 
