@@ -424,12 +424,8 @@ _SOLVERS: dict = {}   # id(model) -> (model, LinearQP); the model is kept alive 
 
 
 def _cached_solver(model) -> LinearQP:
-    entry = _SOLVERS.get(id(model))
-    if entry is None or entry[0] is not model:
-        if len(_SOLVERS) >= 32:
-            _SOLVERS.clear()
-        entry = _SOLVERS[id(model)] = (model, LinearQP(model))
-    return entry[1]
+    from .cache import per_model
+    return per_model(_SOLVERS, model, LinearQP, limit=32)
 
 
 def solve_linear_ocp(model, problem, horizon: int, x0=None, xN=None, timeout: float | None = None) -> OCPSolution:

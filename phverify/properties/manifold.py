@@ -25,12 +25,8 @@ _GRAMS: dict = {}   # id(model) -> (model, F^T F): the manifold and Assumption 8
 
 def gram_of(model) -> sp.Matrix:
     """exact_gram(model), computed once per model (the model is kept alive with its id)."""
-    entry = _GRAMS.get(id(model))
-    if entry is None or entry[0] is not model:
-        if len(_GRAMS) >= 16:
-            _GRAMS.clear()
-        entry = _GRAMS[id(model)] = (model, exact_gram(model))
-    return entry[1]
+    from ..cache import per_model
+    return per_model(_GRAMS, model, exact_gram)
 
 
 def dissipation_mismatch(model) -> str | None:
