@@ -114,7 +114,6 @@ def main(argv=None) -> int:
 
 
 def run_check(args) -> int:
-    from . import __version__
     from .pipeline import Options, analyse_case, solver_advice
     from .api import parse_horizons
     from .case import discover, load_case

@@ -195,7 +195,6 @@ class LinearQP:
         ub = problem.u_max if problem.u_max is not None else np.inf
         xb = getattr(problem, "x_max", None)
         xb = xb if xb is not None else np.inf
-        size = N * b + n
         fixed = np.concatenate([np.arange(n), N * b + np.arange(n)])
         bounded_u = np.isfinite(ub)
         bounded_x = np.isfinite(xb) and N > 1
@@ -297,7 +296,7 @@ class LinearQP:
     def _residuals(self, X, U, Lam, x0, ZX, ZU):
         """Gradient of the Lagrangian (rX (N+1, n), rU (N, m)) and the dynamics defects rL (N, n).
         ZX, ZU: net bound multipliers (z_upper - z_lower) added to the gradient, or None."""
-        n, m = self.n, self.m
+        n = self.n
         Z = np.hstack([X[:-1], U])
         G = _mul(Z, self.hessian)
         rX = np.zeros_like(X)

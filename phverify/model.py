@@ -15,7 +15,7 @@ from typing import Any, Mapping
 import numpy as np
 import sympy as sp
 
-from .errors import DeclarationError, DimensionError, UnsupportedError
+from .errors import DeclarationError, DimensionError
 from .exact import to_exact
 
 

@@ -315,11 +315,6 @@ class MultiStart:
         return {"tried": len(self.attempts), "converged": len(self.converged), "reached_best": self.reached_best,
                 "spread": self.spread, "best_start": self.best.start, "global": self.convex}
 
-    def describe(self) -> str:
-        if self.convex:
-            return "global optimum of a convex QP"
-        return (f"best of {len(self.attempts)} starts ({len(self.converged)} converged, {self.reached_best} reached "
-                f"the best cost), gap {self.gap:.3g} to the energy lower bound")
 
 
 def best_of(ocp: TransitionOCP, guesses: list, lower_bound: float) -> MultiStart:
@@ -344,7 +339,7 @@ def energy_lower_bound(compiled: CompiledModel, x0, xN) -> float:
     if model.linear is not None:
         W = np.array(model.linear.W, dtype=float)
         n = model.n
-        Wxx, Wxu, Wuu = W[:n, :n], (W[:n, n:] + W[n:, :n].T) / 2, W[n:, n:]
+        Wxu, Wuu = (W[:n, n:] + W[n:, :n].T) / 2, W[n:, n:]
         u, *_ = np.linalg.lstsq(Wuu, -Wxu.T @ x0, rcond=None)
         z = np.concatenate([x0, u])
         return dH + max(0.0, float(z @ W @ z))
@@ -371,9 +366,9 @@ def solve_ocp(model, problem: TransitionProblem, horizon: int, guess=None, timeo
         guesses = [("straight-line", starts.straight_line(horizon, ocp.x0, ocp.xN, m)),
                    ("zero", starts.zero(horizon, ocp.x0, ocp.xN, m))]
         if compiled.model.linear is None and compiled.model.manifold_map is not None:
-            project = derive_manifold(compiled.model).project
-            guesses += [("rest-on-M", starts.rest_on_manifold(compiled, horizon, ocp.x0, ocp.xN, project)),
-                        ("manifold-bridge", starts.manifold_bridge(horizon, ocp.x0, ocp.xN, m, project))]
+            rest = starts.rest_point(ocp.x0, derive_manifold(compiled.model).project)
+            guesses += [("rest-on-M", starts.rest_on_manifold(compiled, horizon, ocp.x0, ocp.xN, rest)),
+                        ("manifold-bridge", starts.manifold_bridge(horizon, ocp.x0, ocp.xN, m, rest))]
     result = best_of(ocp, guesses, energy_lower_bound(compiled, ocp.x0, ocp.xN))
     if check and not result.best.success:
         raise OCPFailure(f"IPOPT did not solve the DT-OCP with N = {horizon} ({result.best.status})",

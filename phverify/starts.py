@@ -46,13 +46,16 @@ def zero(N: int, x0: np.ndarray, xN: np.ndarray, m: int) -> Guess:
     return X, np.zeros((N, m))
 
 
-def rest_on_manifold(compiled: CompiledModel, N: int, x0, xN, project: Callable) -> Guess:
-    """Jump from x0 to its nearest point p of M in one step, hold p by the steady input
-    u_bar, leave for xN in the last step (the turnpike shape of Definition 12)."""
-    m = compiled.model.m
-    p = project(np.asarray(x0)[None])[0]
-    if not np.all(np.isfinite(p)):
-        p = np.zeros_like(x0)
+def rest_point(x0, project: Callable) -> np.ndarray:
+    """The point of M nearest x0 (the origin when the nearest-point solve failed): where the
+    manifold starts rest. Computed once per sweep, since x0 is the same for every horizon."""
+    p = project(np.asarray(x0, dtype=float)[None])[0]
+    return p if np.all(np.isfinite(p)) else np.zeros(len(x0))
+
+
+def rest_on_manifold(compiled: CompiledModel, N: int, x0, xN, p: np.ndarray) -> Guess:
+    """Jump from x0 to the rest point p of M in one step, hold p by the steady input u_bar,
+    leave for xN in the last step (the turnpike shape of Definition 12)."""
     X = np.repeat(p[None], N + 1, axis=0)
     X[0], X[-1] = x0, xN
     U = np.repeat(steady_input(compiled, p)[None], N, axis=0)
@@ -61,11 +64,8 @@ def rest_on_manifold(compiled: CompiledModel, N: int, x0, xN, project: Callable)
     return X, U
 
 
-def manifold_bridge(N: int, x0, xN, m: int, project: Callable) -> Guess:
-    """Go straight to the point of M nearest x0 in a quarter of the horizon, rest, then go to xN."""
-    rest = project(np.asarray(x0)[None])[0]
-    if not np.all(np.isfinite(rest)):
-        rest = np.zeros_like(x0)
+def manifold_bridge(N: int, x0, xN, m: int, rest: np.ndarray) -> Guess:
+    """Go straight to the rest point of M in a quarter of the horizon, rest, then go to xN."""
     knots = [0, N / 4, 3 * N / 4, N]
     points = np.array([x0, rest, rest, xN])
     k = np.arange(N + 1)
@@ -73,10 +73,11 @@ def manifold_bridge(N: int, x0, xN, m: int, project: Callable) -> Guess:
     return X, np.zeros((N, m))
 
 
-def continuation(compiled: CompiledModel, previous_x, previous_u, N: int, distance: Callable) -> Guess:
-    """Hold the previous horizon's optimum at its point nearest M for the N - N_prev extra steps."""
+def continuation(compiled: CompiledModel, previous_x, previous_u, N: int, previous_dist) -> Guess:
+    """Hold the previous horizon's optimum at its point nearest M (``previous_dist`` holds
+    dist(x_k, M) along it) for the N - N_prev extra steps."""
     extra = N - len(previous_u)
-    k = int(np.argmin(distance(previous_x[1:-1]))) + 1 if len(previous_u) > 1 else 0
+    k = int(np.argmin(previous_dist[1:-1])) + 1 if len(previous_u) > 1 else 0
     x_rest = previous_x[k]
     u_rest = steady_input(compiled, x_rest)
     X = np.vstack([previous_x[:k + 1], np.repeat(x_rest[None], extra, axis=0), previous_x[k + 1:]])

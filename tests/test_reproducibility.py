@@ -8,7 +8,7 @@ import numpy as np
 import phverify
 from phverify.cli import main
 from phverify.ocp import TransitionOCP
-from phverify.starts import manifold_bridge
+from phverify.starts import manifold_bridge, rest_point
 from phverify.geometry import derive_manifold
 from phverify.numeric import CompiledModel
 
@@ -59,7 +59,7 @@ def test_small_step_trajectory_approaches_the_continuous_time_turnpike():
     model = phverify.discretize(case.system, "ddr", case.step)
     M = derive_manifold(model)
     ocp = TransitionOCP(CompiledModel(model), case.problem, 100)
-    sol = ocp.solve(manifold_bridge(ocp.N, ocp.x0, ocp.xN, ocp.m, M.project))
+    sol = ocp.solve(manifold_bridge(ocp.N, ocp.x0, ocp.xN, ocp.m, rest_point(ocp.x0, M.project)))
     assert sol.success
     middle = sol.x[10:90, 0]
     assert np.all(np.abs(middle) < 0.1)          # x1 near 0 (on M_h: x1 = -h x2 / 2 ~ -0.05)

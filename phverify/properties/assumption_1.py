@@ -18,11 +18,10 @@ import numpy as np
 import scipy.optimize as so
 import sympy as sp
 
-from ..exact import charpoly_psd, mul_qq, qq
+from ..exact import mul_qq
 from ..certify import certified_constant
 from ..findings import Finding, Status
 from ..positivity import positive
-from ..geometry import exact_gram
 from ..numeric import batch
 from ..region import Box
 from .base import SchemeContext, manifold_of

@@ -140,18 +140,19 @@ def _sum_tolerance(ctx: SchemeContext, c: float, dH: float, costs) -> float:
     return COST_TOLERANCE * scale / (h * c**2) if c > 0 else COST_TOLERANCE * scale
 
 
-def horizon_starts(ctx, ocp, previous, bound, rng) -> list:
-    """The start portfolio of one horizon (one start for a linear model's convex QP)."""
-    compiled, M, N, m = ctx.compiled, manifold_of(ctx), ocp.N, ctx.model.m
+def horizon_starts(ctx, ocp, previous, bound, rng, rest) -> list:
+    """The start portfolio of one horizon (one start for a linear model's convex QP);
+    ``rest`` is x0's nearest point of M, ``previous`` the previous horizon's result."""
+    compiled, N, m = ctx.compiled, ocp.N, ctx.model.m
     line = ("straight-line", starts.straight_line(N, ocp.x0, ocp.xN, m))
     if ctx.model.linear is not None:
         return [line]
     guesses = [line, ("zero", starts.zero(N, ocp.x0, ocp.xN, m)),
-               ("rest-on-M", starts.rest_on_manifold(compiled, N, ocp.x0, ocp.xN, M.project)),
-               ("manifold-bridge", starts.manifold_bridge(N, ocp.x0, ocp.xN, m, M.project))]
+               ("rest-on-M", starts.rest_on_manifold(compiled, N, ocp.x0, ocp.xN, rest)),
+               ("manifold-bridge", starts.manifold_bridge(N, ocp.x0, ocp.xN, m, rest))]
     if previous is not None and previous.best.success:
         guesses.append(("continuation", starts.continuation(compiled, previous.best.x, previous.best.u, N,
-                                                            M.distance)))
+                                                            previous.dist)))
     if bound is not None:
         built = starts.construction(bound.legs, N, bound.x_bar, bound.u_bar)
         if built is not None:
@@ -165,17 +166,19 @@ def horizon_starts(ctx, ocp, previous, bound, rng) -> list:
 
 
 def sweep(ctx: SchemeContext, bound: TurnpikeBound | None, progress=None) -> list[HorizonResult]:
-    compiled, problem = ctx.compiled, ctx.problem
+    compiled, problem, M = ctx.compiled, ctx.problem, manifold_of(ctx)
     rng = np.random.default_rng(ctx.seed + 11)
     lower = energy_lower_bound(compiled, problem.x0, problem.xN)
+    rest = starts.rest_point(problem.x0, M.project) if ctx.model.linear is None else None
     results, previous = [], None
     for N in problem.horizons:
         if progress:
             progress(f"{ctx.model.scheme}: turnpike N = {N}")
         ocp = TransitionOCP(compiled, problem, N, ctx.timeout)
-        solve = best_of(ocp, horizon_starts(ctx, ocp, previous, bound, rng), lower)
-        results.append(HorizonResult(N, solve))
-        previous = solve
+        solve = best_of(ocp, horizon_starts(ctx, ocp, previous, bound, rng, rest), lower)
+        result = HorizonResult(N, solve, dist=M.distance(solve.best.x))   # once: continuation and sums share it
+        results.append(result)
+        previous = result
     return results
 
 
@@ -187,7 +190,8 @@ def along_solution(ctx: SchemeContext, result: HorizonResult, c: float) -> None:
     diss = batch(f.dissipation, X, U).ravel()
     H0, HN = float(f.H(sol.x[0])), float(f.H(sol.x[-1]))
     result.balance_residual = abs(cost.sum() - (HN - H0) - diss.sum()) / (1 + abs(cost).sum() + diss.sum())
-    result.dist = M.distance(sol.x)
+    if result.dist is None:
+        result.dist = M.distance(sol.x)
     dist = result.dist[:-1]
     result.sum_dist2 = float(np.sum(dist**2))
     dH = batch(f.H, sol.x[1:]).ravel() - batch(f.H, X).ravel()
@@ -211,7 +215,8 @@ def theorem_15_bound(ctx: SchemeContext) -> TurnpikeBound | None:
         for start, end in ((problem.x0, x_bar), (x_bar, problem.xN)):
             ocp = TransitionOCP(compiled, problem, k, ctx.timeout, x0=start, xN=end)
             guesses = [("straight-line", ocp.cold_start()),
-                       ("manifold-bridge", starts.manifold_bridge(k, ocp.x0, ocp.xN, m, M.project))]
+                       ("manifold-bridge", starts.manifold_bridge(k, ocp.x0, ocp.xN, m,
+                                                                  starts.rest_point(start, M.project)))]
             legs.append(best_of(ocp, guesses, energy_lower_bound(compiled, start, end)).best)
         if all(leg.success for leg in legs):
             return TurnpikeBound(k, k, x_bar, u_bar, legs[0].cost + legs[1].cost, dH, float(model.step), tuple(legs))
