@@ -32,6 +32,7 @@ def build_parser() -> argparse.ArgumentParser:
     check.add_argument("--timeout", type=float, help="seconds per OCP solve (a solve that hits it is inconclusive)")
     check.add_argument("--gradient", choices=("mean", "coordinate"),
                        help="the DDR's discrete gradient for a general H (default: the case's, else mean)")
+    _executor_flags(check, "the cases")
     check.add_argument("--quiet", action="store_true", help="no progress lines")
     check.add_argument("--debug", action="store_true", help="show tracebacks")
     new = sub.add_parser("new", help="write a commented template case file NAME.py that passes `phverify check`")
@@ -49,21 +50,38 @@ def build_parser() -> argparse.ArgumentParser:
     study.add_argument("--schemes", metavar="S1,S2", help="comma-separated subset of ddr,midpoint,exact (default all)")
     study.add_argument("--json", metavar="FILE", help="write the study document to FILE")
     study.add_argument("--report-dir", default="reports", help="where the Markdown study report goes (default: reports)")
-    study.add_argument("--jobs", type=int, default=1, help="run the (scheme, step) units in N local processes")
+    study.add_argument("--param", action="append", metavar="NAME=V1,V2",
+                       help="sweep a case param (repeatable; grids are crossed with each other and with --steps)")
+    _executor_flags(study, "the (params, scheme, step) units")
     study.add_argument("--debug", action="store_true", help="show tracebacks")
     return parser
 
 
+def _executor_flags(parser, what: str) -> None:
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument("--jobs", type=int, default=1, metavar="N", help=f"run {what} in N local processes")
+    group.add_argument("--dask", metavar="ADDRESS",
+                       help=f"run {what} on a dask.distributed scheduler (pip install \"phverify[dask]\")")
+
+
+def executor_of(args):
+    from .executor import ExecutorSpec
+    return ExecutorSpec(jobs=args.jobs, dask=args.dask)
+
+
 def run_study_command(args) -> int:
-    from .report import json_report
+    from .report import json_report, study_report
     from .report.io import write_atomic
-    from .study import parse_schemes, render_markdown, run_study
+    from .study import parse_schemes, run_study
     began = time.perf_counter()
-    document = run_study(args.case, args.steps, args.times, parse_schemes(args.schemes), jobs=args.jobs)
+    document = run_study(args.case, args.steps, args.times, parse_schemes(args.schemes), params=args.param,
+                         executor=executor_of(args))
     name = document["study"]["case"]
-    report = Path(args.report_dir) / f"{name}_study.md"
+    report_dir = Path(args.report_dir)
+    report = report_dir / f"{name}_study.md"
     report.parent.mkdir(parents=True, exist_ok=True)
-    write_atomic(report, render_markdown(document))
+    drawn = study_report.draw(document, report_dir / f"{name}_study", report_dir)
+    write_atomic(report, study_report.render_markdown(document, drawn))
     if args.json:
         write_atomic(args.json, json_report.dumps(document))
     rows = document["study"]["rows"]

@@ -59,6 +59,7 @@ class Decision:
 
     def to_json(self) -> dict:
         out = {"status": self.status, "exact": self.exact, "evidence": self.evidence,
+               "method": "Schur complement, exact over QQ" if self.exact else "Schur complement, floating point",
                "c": self.c, "c2": None if self.c2 is None else str(self.c2),
                "c2_certified": None if self.c2_certified is None else str(self.c2_certified)}
         if self.counterexample is not None:

@@ -159,6 +159,7 @@ class PHSystem:
     H: sp.Expr = None
 
     def __init__(self, states, J, R, B, Q=None, H=None, params=None, R_sqrt=None, name=None):
+        declaration = dict(states=states, J=J, R=R, B=B, Q=Q, H=H, params=params, R_sqrt=R_sqrt, name=name)
         user_states = _states(states)
         real_states = tuple(sp.Symbol(s.name, real=True) for s in user_states)
         n = len(real_states)
@@ -187,6 +188,22 @@ class PHSystem:
         object.__setattr__(self, "R_sqrt", sqrt)
         object.__setattr__(self, "params", dict(values))
         object.__setattr__(self, "name", str(name) if name is not None else "system")
+        object.__setattr__(self, "_declaration", declaration)
+
+    def with_params(self, values: Mapping) -> "PHSystem":
+        """The same declaration with some parameter values replaced, ``values`` = {name: number}
+        (names as the case declared its param symbols): one point of a ``--param`` grid."""
+        declared = dict(self._declaration)
+        params = dict(declared["params"] or {})
+        by_name = {str(s): s for s in params}
+        for key, value in values.items():
+            if str(key) not in by_name:
+                known = ", ".join(sorted(by_name)) or "none"
+                raise DeclarationError(f"--param {key}: the case declares no param {key} (its params: {known})",
+                                       "use one of the case's params=... names")
+            params[by_name[str(key)]] = value
+        declared["params"] = params
+        return PHSystem(**declared)
 
     @staticmethod
     def _param_values(params, user_states) -> dict:

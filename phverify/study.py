@@ -14,8 +14,15 @@ For each scheme (ddr, midpoint, exact) and each step h, one independent *unit*:
 - the turnpike sweep over fixed physical times T: N = round(T / h) steps, the optimal cost, and
   the time-weighted sums h * sum_{k<N} dist^2(x_k, M_h) and h * sum_{k<N} dist^2(x_k, M_0).
 
-Units run sequentially or in a ``concurrent.futures.ProcessPoolExecutor`` (``jobs``); each unit is
-a pure function of (case path, scheme, step, times), so the rows are identical either way.
+Linear cases (constant J, R, quadratic H) get all three schemes with the exact decision. Nonlinear
+cases get the DDR only (the paper's midpoint rule and the exact scheme are linear): M_h from
+:mod:`phverify.geometry`, the strict-dissipativity finding and the turnpike sweep of
+:mod:`phverify.pipeline` (each horizon the best of the start portfolio, with its gap to the energy
+lower bound), so a nonlinear row's cost is "the best of K starts", never "the optimum".
+
+``--param k=1,2,4`` (repeatable) adds a grid over the case's params, crossed with the steps. Units run
+through :mod:`phverify.executor` (sequential, ``--jobs N``, ``--dask ADDRESS``); each unit is a pure
+function of (case path, scheme, step, times, params), so the rows are identical whatever runs them.
 """
 from __future__ import annotations
 
@@ -31,20 +38,11 @@ STUDY_SCHEMES = ("ddr", "midpoint", "exact")
 
 
 def _positive_numbers(text: str, flag: str, example: str) -> list[tuple[str, Fraction]]:
-    """'1,1/2,0.1' -> [('1', 1), ('1/2', 1/2), ('0.1', 1/10)]: exact values, labels as written."""
-    out = []
-    for item in (s.strip() for s in text.split(",")):
-        if not item:
-            continue
-        try:
-            value = Fraction(item)
-        except (ValueError, ZeroDivisionError):
-            raise DeclarationError(f"{flag} entry {item!r} is not a number", f"write e.g. {flag} {example}") from None
+    """Like :func:`_real_numbers`, every value > 0."""
+    out = _real_numbers(text, flag, f"{flag} {example}")
+    for item, value in out:
         if value <= 0:
             raise DeclarationError(f"{flag} entry {item!r} is not positive", f"write e.g. {flag} {example}")
-        out.append((item, value))
-    if not out:
-        raise DeclarationError(f"{flag} is empty", f"write e.g. {flag} {example}")
     return out
 
 
@@ -58,9 +56,10 @@ def parse_times(text: str) -> list[str]:
     return [label for label, _ in _positive_numbers(text, "--times", "10,20,40")]
 
 
-def parse_schemes(text: str | None) -> tuple:
+def parse_schemes(text: str | None) -> tuple | None:
+    """The schemes named by ``--schemes`` (None: not given, all that apply)."""
     if not text:
-        return STUDY_SCHEMES
+        return None
     chosen = tuple(dict.fromkeys(s.strip() for s in text.split(",") if s.strip()))
     unknown = [s for s in chosen if s not in STUDY_SCHEMES]
     if unknown or not chosen:
@@ -69,18 +68,47 @@ def parse_schemes(text: str | None) -> tuple:
     return chosen
 
 
+def parse_params(items) -> list[tuple[str, list[str]]]:
+    """['k=1,2,4', 'c=1/2'] -> [('k', ['1', '2', '4']), ('c', ['1/2'])]: a grid over case params."""
+    grid = []
+    for item in items or ():
+        name, sep, values = item.partition("=")
+        name = name.strip()
+        if not sep or not name.isidentifier():
+            raise DeclarationError(f"--param {item!r} is not NAME=V1,V2,...", "write e.g. --param k=1,2,4")
+        if any(name == other for other, _ in grid):
+            raise DeclarationError(f"--param {name} is given twice", "give each param once, values comma-separated")
+        labels = [label for label, _ in _real_numbers(values, f"--param {name}", f"--param {name}=1,2,4")]
+        grid.append((name, labels))
+    return grid
+
+
+def _real_numbers(text: str, flag: str, usage: str) -> list[tuple[str, Fraction]]:
+    """'1,1/2,0.1' -> [('1', 1), ('1/2', 1/2), ('0.1', 1/10)]: exact values, labels as written."""
+    out = []
+    for item in (s.strip() for s in text.split(",")):
+        if not item:
+            continue
+        try:
+            out.append((item, Fraction(item)))
+        except (ValueError, ZeroDivisionError):
+            raise DeclarationError(f"{flag} entry {item!r} is not a number", f"write e.g. {usage}") from None
+    if not out:
+        raise DeclarationError(f"{flag} is empty", f"write e.g. {usage}")
+    return out
+
+
+def param_points(grid) -> list[tuple]:
+    """The crossed grid: [(('k', '1'), ('c', '1/2')), ...] in the order the values were given."""
+    import itertools
+    names = [name for name, _ in grid]
+    return [tuple(zip(names, combo)) for combo in itertools.product(*(labels for _, labels in grid))]
+
+
 def horizon(T: str, h: sp.Rational) -> int:
     """N = round(T / h), in exact arithmetic (at least 1)."""
     ratio = Fraction(T) / Fraction(int(h.p), int(h.q))
     return max(1, int(math.floor(ratio + Fraction(1, 2))))
-
-
-def _m0_normal(system) -> sp.Matrix:
-    """Rows spanning (ker R^{1/2} Q)^perp = (ker R Q)^perp (R >= 0: R^{1/2} Q x = 0 iff R Q x = 0)."""
-    from .exact import rowspace_qq
-    RQ = system.R * system.Q
-    basis = rowspace_qq(RQ) if RQ.rows else []
-    return sp.Matrix.hstack(*basis).T if basis else sp.zeros(0, system.n)
 
 
 def _orthonormal_normal(N, n: int) -> np.ndarray:
@@ -118,21 +146,62 @@ def _float_equations(N: np.ndarray, states) -> list[str]:
     return out
 
 
-def run_unit(case_path: str, scheme: str, step_label: str, times: tuple) -> list[dict]:
-    """All rows of one (scheme, step): a pure function of its arguments (picklable for a process pool)."""
+def _system_at(case, params: tuple):
+    if not params:
+        return case.system
+    return case.system.with_params({name: sp.Rational(Fraction(label).numerator, Fraction(label).denominator)
+                                    for name, label in params})
+
+
+def run_unit(case_path: str, scheme: str, step_label: str, times: tuple, params: tuple = ()) -> list[dict]:
+    """All rows of one (scheme, step, params): a pure function of its arguments (picklable, so it runs
+    in a process pool or on a Dask worker unchanged)."""
     from .case import load_case
+    case = load_case(case_path)
+    system = _system_at(case, params)
+    (label, h), = parse_steps(step_label)
+    unit = _Unit(scheme, label, h, times, system, _m0(system))
+    from .schemes import exact as exact_scheme
+    if exact_scheme.supports(system) is None:
+        return _linear_rows(unit, case.problem)
+    return _nonlinear_rows(unit, case)
+
+
+class _Unit:
+    """What every row of a unit shares: scheme, step, times, system, M_0's orthonormal normal basis."""
+
+    def __init__(self, scheme, label, h, times, system, m0):
+        self.scheme, self.label, self.h, self.times, self.system = scheme, label, h, times, system
+        self.N0, self.m0_note = m0
+        self.params = {str(k): str(v) for k, v in system.params.items()}
+
+    def row(self, T, N, **fields) -> dict:
+        base = {"scheme": self.scheme, "step": self.label, "T": T, "N": N, "params": self.params}
+        return {**base, **fields}
+
+    def skipped(self, reason: str) -> list[dict]:
+        return [self.row(T, horizon(T, self.h), cost=None, optimum=None, gap=None, solver_status="skipped",
+                         success=False, weighted_sum=None, weighted_sum_M0=None, c=None, c_rate=None,
+                         strict_dissipativity="skipped",
+                         strict_dissipativity_detail={"status": "skipped", "evidence": reason}, manifold=[],
+                         angle_to_M0_deg=None, counterexample_fits_up_to=None) for T in self.times]
+
+    def sums(self, X: np.ndarray, Nh: np.ndarray | None, dist_h: np.ndarray | None = None) -> tuple:
+        """(h sum_{k<N} dist^2(x_k, M_h), the same for M_0) along the states X (rows x_0..x_{N-1})."""
+        hf = float(self.h)
+        if dist_h is None:
+            dist_h = np.linalg.norm(X @ Nh, axis=1) if Nh.shape[1] else np.zeros(len(X))
+        on_m0 = None
+        if self.N0 is not None:
+            on_m0 = hf * float(np.sum(np.linalg.norm(X @ self.N0, axis=1) ** 2)) if self.N0.shape[1] else 0.0
+        return hf * float(np.sum(dist_h ** 2)), on_m0
+
+
+def _linear_rows(unit: _Unit, problem) -> list[dict]:
     from .dissipativity_decision import decide_model, schur_normal
     from .schemes import exact as exact_scheme
-
-    case = load_case(case_path)
-    system, problem = case.system, case.problem
-    (label, h), = parse_steps(step_label)
-    n = system.n
-    N0 = _orthonormal_normal(_m0_normal(system), n)
-    if scheme == "exact":
-        reason = exact_scheme.supports(system)
-        if reason:
-            return [_skipped_row(scheme, label, T, h, reason, system) for T in times]
+    system, h, n = unit.system, unit.h, unit.system.n
+    if unit.scheme == "exact":
         model = exact_scheme.discretize(system, h)
         normal = schur_normal(model)
         decision = decide_model(model, normal)
@@ -144,10 +213,7 @@ def run_unit(case_path: str, scheme: str, step_label: str, times: tuple) -> list
     else:
         from . import discretize, solve_ocp
         from .geometry import derive_manifold
-        model = discretize(system, scheme, h)
-        if model.linear is None:
-            return [_skipped_row(scheme, label, T, h, "the exact decision needs constant J, R (a linear model)",
-                                 system) for T in times]
+        model = discretize(system, unit.scheme, h)
         manifold = derive_manifold(model)
         decision = decide_model(model, manifold.normal)
         equations = [f"{e} = 0" for e in manifold.equations]
@@ -155,30 +221,78 @@ def run_unit(case_path: str, scheme: str, step_label: str, times: tuple) -> list
 
         def solve(N):
             return solve_ocp(model, problem, N, check=False)
-    angle = _angle_deg(Nh, N0)
-    hf = float(h)
+    angle = _angle_deg(Nh, unit.N0) if unit.N0 is not None else None
     fits = _counterexample_fit(decision, problem)
     rows = []
-    for T in times:
+    for T in unit.times:
         N = horizon(T, h)
         sol = solve(N)
-        X = np.asarray(sol.x, dtype=float)[:N]
-        d_h = np.linalg.norm(X @ Nh, axis=1) if Nh.shape[1] else np.zeros(N)
-        d_0 = np.linalg.norm(X @ N0, axis=1) if N0.shape[1] else np.zeros(N)
-        rows.append({
-            "scheme": scheme, "step": label, "T": T, "N": N,
-            "params": {str(k): str(v) for k, v in system.params.items()},
-            "cost": float(sol.cost), "solver_status": sol.status, "success": bool(sol.success),
-            "weighted_sum": hf * float(np.sum(d_h ** 2)),
-            "weighted_sum_M0": hf * float(np.sum(d_0 ** 2)),
-            "c": decision.c, "c_rate": None if decision.c is None else decision.c / math.sqrt(hf),
-            "strict_dissipativity": decision.status,
-            "strict_dissipativity_detail": decision.to_json(),
-            "manifold": equations,
-            "angle_to_M0_deg": angle,
-            "counterexample_fits_up_to": fits,
-        })
+        weighted, weighted_0 = unit.sums(np.asarray(sol.x, dtype=float)[:N], Nh)
+        rows.append(unit.row(
+            T, N, cost=float(sol.cost), optimum="global (convex QP)", gap=None, solver_status=sol.status,
+            success=bool(sol.success), weighted_sum=weighted, weighted_sum_M0=weighted_0, c=decision.c,
+            c_rate=None if decision.c is None else decision.c / math.sqrt(float(h)),
+            strict_dissipativity=decision.status, strict_dissipativity_detail=decision.to_json(),
+            manifold=equations, angle_to_M0_deg=angle, counterexample_fits_up_to=fits))
     return rows
+
+
+def _nonlinear_rows(unit: _Unit, case) -> list[dict]:
+    """DDR rows of a nonlinear case from the check pipeline at step h, horizons N = round(T / h)."""
+    import dataclasses
+    from .pipeline import Options, analyse_scheme, default_region
+    if unit.scheme != "ddr":
+        return unit.skipped(f"the {unit.scheme} scheme needs a linear system (constant J, R, quadratic H)")
+    Ns = [horizon(T, unit.h) for T in unit.times]
+    problem = dataclasses.replace(case.problem, horizons=tuple(sorted(set(Ns))))
+    case = dataclasses.replace(case, system=unit.system, problem=problem)
+    result = analyse_scheme(case, "ddr", unit.h, default_region(case), Options(schemes=("ddr",), step=unit.h))
+    if result.unsupported:
+        return unit.skipped(result.unsupported)
+    found = {f.name: f for f in result.findings}
+    manifold_f, diss, turnpike = found["manifold"], found["strict_dissipativity"], found["turnpike"]
+    M = turnpike.artifacts.get("manifold")
+    Nh = _orthonormal_normal(M.normal, unit.system.n) if getattr(M, "normal", None) is not None else None
+    angle = _angle_deg(Nh, unit.N0) if Nh is not None and unit.N0 is not None else None
+    by_N = {r.N: r for r in turnpike.artifacts.get("results", [])}
+    c = diss.details.get("c")
+    rows = []
+    for T, N in zip(unit.times, Ns):
+        r = by_N[N]
+        weighted, weighted_0 = unit.sums(np.asarray(r.best.x, dtype=float)[:N], Nh, dist_h=r.dist[:N])
+        rows.append(unit.row(
+            T, N, cost=float(r.best.cost), optimum=f"best of {len(r.solve.attempts)} starts", gap=r.solve.gap,
+            solver_status=r.best.status, success=bool(r.best.success), weighted_sum=weighted,
+            weighted_sum_M0=weighted_0, c=c, c_rate=None if c is None else c / math.sqrt(float(unit.h)),
+            strict_dissipativity=diss.status.value,
+            strict_dissipativity_detail={"status": diss.status.value, "evidence": " ".join(diss.evidence.split()),
+                                         "method": "the check pipeline (Theorem 9; c certified on the region V)"},
+            manifold=[f"{e} = 0" for e in manifold_f.details.get("equations", [])], angle_to_M0_deg=angle,
+            counterexample_fits_up_to=None, turnpike=turnpike.status.value))
+    return rows
+
+
+def _m0(system) -> tuple[np.ndarray | None, str]:
+    """M_0 = ker R^{1/2} grad^2 H as an orthonormal normal basis, when it is one fixed subspace: constant
+    Q and ker R(x) Q the same at three rational sample states (R(x) may vary); else (None, why not)."""
+    if system.Q is None:
+        return None, "H is not quadratic: M_0 = {x : R^{1/2}(x) grad H(x) = 0} is not a subspace"
+    if not (system.R.free_symbols & set(system.states)):
+        return _orthonormal_normal(_m0_normal_at(system, {}), system.n), "ker R Q (constant)"
+    samples = [dict(zip(system.states, (sp.Rational(k + i, 3 + i) for i in range(system.n)))) for k in (1, 2, 5)]
+    normals = [_m0_normal_at(system, point) for point in samples]
+    ranks = {N.rows for N in normals}
+    stacked = sp.Matrix.vstack(*normals)
+    if len(ranks) == 1 and stacked.rank() == normals[0].rows:
+        return _orthonormal_normal(normals[0], system.n), "ker R(x) Q, the same subspace at three sample states"
+    return None, "ker R(x) Q changes with x: M_0 is not one subspace"
+
+
+def _m0_normal_at(system, point) -> sp.Matrix:
+    from .exact import rowspace_qq
+    RQ = (system.R.xreplace(point) * system.Q)
+    basis = rowspace_qq(RQ) if RQ.rows else []
+    return sp.Matrix.hstack(*basis).T if basis else sp.zeros(0, system.n)
 
 
 def _counterexample_fit(decision, problem) -> float | None:
@@ -195,123 +309,41 @@ def _counterexample_fit(decision, problem) -> float | None:
     return t * float(np.abs(x).max())
 
 
-def _skipped_row(scheme, label, T, h, reason, system) -> dict:
-    return {"scheme": scheme, "step": label, "T": T, "N": horizon(T, h),
-            "params": {str(k): str(v) for k, v in system.params.items()}, "cost": None, "solver_status": "skipped",
-            "success": False, "weighted_sum": None, "weighted_sum_M0": None, "c": None, "c_rate": None,
-            "strict_dissipativity": "skipped", "strict_dissipativity_detail": {"status": "skipped", "evidence": reason},
-            "manifold": [], "angle_to_M0_deg": None, "counterexample_fits_up_to": None}
-
-
-def run_study(case_path, steps: str, times: str = "10,20,40", schemes=STUDY_SCHEMES, jobs: int = 1) -> dict:
-    """The study document {"study": {"case": ..., "rows": [...]}} (rows ordered by scheme, step, T)."""
-    from .case import load_case
-    case = load_case(case_path)
-    if case.problem is None:
-        raise DeclarationError(f"{case.name} declares no transition problem", "add problem = TransitionProblem(...)")
+def applicable_schemes(case, schemes: tuple | None) -> tuple[tuple, dict]:
+    """(schemes to run, {scheme left out: why}). A nonlinear case runs the DDR only; naming another
+    scheme for it explicitly is refused."""
     from .errors import UnsupportedError
     from .schemes import exact as exact_scheme
     reason = exact_scheme.supports(case.system)
-    if reason:
-        raise UnsupportedError(f"{case.name}: phverify study handles linear cases (constant J, R, quadratic H); "
-                               f"{reason.replace('the exact (zero-order-hold) scheme needs', 'this case lacks')}",
-                               "run phverify check --step H for a nonlinear case, one step at a time")
+    if reason is None:
+        return schemes or STUDY_SCHEMES, {}
+    why = f"needs a linear system (constant J, R, quadratic H): {reason}"
+    others = [s for s in (schemes or ()) if s != "ddr"]
+    if others:
+        raise UnsupportedError(f"{case.name}: the {others[0]} scheme {why}", "use --schemes ddr for this case")
+    return ("ddr",), {s: why for s in STUDY_SCHEMES if s != "ddr"}
+
+
+def run_study(case_path, steps: str, times: str = "10,20,40", schemes=None, params=(),
+              executor=None, progress: bool | None = None) -> dict:
+    """The study document {"study": {"case": ..., "rows": [...]}}, rows ordered by params, scheme, step, T.
+    ``params``: ``--param`` items (``'k=1,2'``); ``executor``: an :class:`phverify.executor.ExecutorSpec`."""
+    from .case import load_case
+    from .executor import ExecutorSpec, run_units
+    case = load_case(case_path)
+    if case.problem is None:
+        raise DeclarationError(f"{case.name} declares no transition problem", "add problem = TransitionProblem(...)")
     step_list = parse_steps(steps)
     time_list = tuple(parse_times(times))
-    units = [(str(case_path), s, label, time_list) for s in schemes for label, _ in step_list]
-    if jobs and jobs > 1:
-        from concurrent.futures import ProcessPoolExecutor
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
-            results = list(pool.map(run_unit, *zip(*units)))
-    else:
-        results = [run_unit(*u) for u in units]
+    schemes, left_out = applicable_schemes(case, schemes)
+    grid = parse_params(params)
+    points = param_points(grid)
+    for point in points[:1]:
+        _system_at(case, point)          # an unknown param name is refused before any work starts
+    units = [(str(case_path), s, label, time_list, point) for point in points for s in schemes
+             for label, _ in step_list]
+    results = run_units(run_unit, units, executor or ExecutorSpec(), label=f"{case.name} study", progress=progress)
     rows = [row for unit in results for row in unit]
     return {"study": {"case": case.name, "steps": [label for label, _ in step_list], "times": list(time_list),
-                      "schemes": list(schemes), "rows": rows}}
-
-
-def _fmt(v, digits=4) -> str:
-    if v is None:
-        return "–"
-    if isinstance(v, float):
-        return f"{v:.{digits}g}"
-    return str(v)
-
-
-def _conclusion(scheme: str, rows: list) -> str:
-    decided = {r["step"]: r["strict_dissipativity"] for r in rows}
-    steps = list(dict.fromkeys(r["step"] for r in rows))
-    holds = [s for s in steps if decided[s] in ("proved", "passed")]
-    fails = [s for s in steps if decided[s] == "failed"]
-    how = {"ddr": "exactly (rational Schur complement, Theorem 9)", "midpoint": "exactly (rational Schur complement)",
-           "exact": "in floating point (the zero-order-hold matrices are not rational)"}[scheme]
-    growth = []
-    for s in steps:
-        sums = [r["weighted_sum"] for r in rows if r["step"] == s and r["weighted_sum"] is not None]
-        if len(sums) >= 2 and sums[0] > 0:
-            growth.append((s, sums[-1] / sums[0]))
-    grows = [s for s, g in growth if g > 1.5]
-    steady = [s for s, g in growth if g <= 1.5]
-    first_T, last_T = rows[0]["T"], rows[-1]["T"]
-    parts = []
-    if grows:
-        parts.append(f"grow with T (by more than 1.5x from T = {first_T} to {last_T}) at h = {', '.join(grows)}")
-    if steady:
-        parts.append(f"stay bounded from T = {first_T} to {last_T} at h = {', '.join(steady)}")
-    sums_text = "the time-weighted sums h·Σdist²(x_k, M_h) " + (" and ".join(parts) if parts else "were not measured")
-    if holds and not fails:
-        if scheme == "exact":
-            return (f"**{scheme}**: strictly dissipative with storage H w.r.t. M_h at every step tried, decided {how}: "
-                    f"numerical evidence with a stated tolerance, not a proof; {sums_text}.")
-        return (f"**{scheme}**: strictly dissipative with storage H w.r.t. M_h at every step tried, decided {how}; "
-                f"{sums_text}. This is exact strict dissipativity (Definition 2), the hypothesis of Theorem 15's sum "
-                "turnpike.")
-    if fails and not holds:
-        tail = (" — where they stay bounded that is only evidence under the input bound (the optimiser does not "
-                "use the cheat there), not strict dissipativity" if steady else "")
-        return (f"**{scheme}**: not strictly dissipative with storage H w.r.t. M_h at any step tried (decided {how}; "
-                "the minimising input cancels the dissipation off M_h — Proposition 4 when ran B ⊄ M_h — and the "
-                "counterexample is homogeneous, so it scales into any input bound; a state bound is not considered); "
-                f"{sums_text}{tail}.")
-    return (f"**{scheme}**: strictly dissipative at h = {', '.join(holds) or '–'}, not at h = {', '.join(fails) or '–'}; "
-            f"{sums_text}.")
-
-
-def render_markdown(document: dict) -> str:
-    study = document["study"]
-    rows = study["rows"]
-    lines = [f"# Step-size study: {study['case']}", "",
-             "One row per (scheme, h, T), N = round(T/h). `Σ_h` = h·Σ_{k<N} dist²(x_k, M_h), `Σ_0` = the same for "
-             "M_0 = ker R^{1/2}Q. `c`: best constant with d(x, u) ≥ c²·dist(x, M_h)² (storage H); `c/√h` per unit "
-             "time. `angle`: largest principal angle between M_h and M_0 (degrees).", "",
-             "| scheme | h | T | N | cost | Σ_h | Σ_0 | c | c/√h | strict diss. | angle | solver |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
-    for r in rows:
-        lines.append(f"| {r['scheme']} | {r['step']} | {r['T']} | {r['N']} | {_fmt(r['cost'], 8)} | "
-                     f"{_fmt(r['weighted_sum'])} | {_fmt(r['weighted_sum_M0'])} | {_fmt(r['c'])} | {_fmt(r['c_rate'])} | "
-                     f"{r['strict_dissipativity']} | {_fmt(r['angle_to_M0_deg'], 3)} | {r['solver_status']} |")
-    lines += ["", "## Manifolds", ""]
-    seen = set()
-    for r in rows:
-        key = (r["scheme"], r["step"])
-        if key in seen:
-            continue
-        seen.add(key)
-        detail = r["strict_dissipativity_detail"]
-        cex = detail.get("counterexample")
-        extra = ""
-        if cex:
-            extra = f"; counterexample direction x = {cex['x']}, u = {cex['u']}"
-            fit = r.get("counterexample_fits_up_to")
-            if fit is not None and math.isfinite(fit):
-                extra += (f" — its input fits the bound u_max only while max|x_i| <= {fit:.4g} (Proposition 4's "
-                          "counterexample exists at every h, but a small h needs a large input per unit state)")
-        lines.append(f"- {r['scheme']}, h = {r['step']}: M_h = {{{', '.join(r['manifold']) or 'R^n'}}}; "
-                     f"{detail.get('evidence', '')}{extra}")
-    lines += ["", "## Conclusions", ""]
-    for scheme in study["schemes"]:
-        own = [r for r in rows if r["scheme"] == scheme and r["strict_dissipativity"] != "skipped"]
-        if own:
-            lines += [_conclusion(scheme, own), ""]
-    lines.append("Figures (sums against T, angle and c against h) are not drawn yet.")
-    return "\n".join(lines) + "\n"
+                      "schemes": list(schemes), "schemes_left_out": left_out,
+                      "params": {name: labels for name, labels in grid}, "rows": rows}}

@@ -88,6 +88,84 @@ def test_scheme_subset_and_bad_scheme(tmp_path, capsys):
     assert main(["study", CASE, "--steps", "1/0", "--report-dir", str(tmp_path)]) == 2
 
 
-def test_nonlinear_case_is_refused(tmp_path, capsys):
-    assert main(["study", "cases/paper_example_2.py", "--steps", "1", "--report-dir", str(tmp_path)]) == 2
-    assert "handles linear cases" in capsys.readouterr().err
+def test_nonlinear_case_runs_the_ddr_only(tmp_path, capsys):
+    """Example 2 (nonlinear R(x)): the DDR rows come from the check pipeline, their costs are the best of
+    K starts with a gap to the energy lower bound; naming the midpoint scheme for it is refused."""
+    out = tmp_path / "s.json"
+    assert main(["study", "cases/paper_example_2.py", "--steps", "1,1/10", "--times", "5,10", "--json", str(out),
+                 "--report-dir", str(tmp_path)]) == 0
+    study = json.loads(out.read_text())["study"]
+    assert study["schemes"] == ["ddr"] and set(study["schemes_left_out"]) == {"midpoint", "exact"}
+    rows = study["rows"]
+    assert len(rows) == 4 and all(r["success"] for r in rows)
+    assert all(r["optimum"].startswith("best of ") and r["gap"] >= -1e-9 for r in rows)
+    assert {r["manifold"][0] for r in rows} == {"2*x1 + x2 = 0", "20*x1 + x2 = 0"}
+    assert main(["study", "cases/paper_example_2.py", "--steps", "1", "--schemes", "midpoint",
+                 "--report-dir", str(tmp_path)]) == 2
+    assert "use --schemes ddr" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("h", [1, sp.Rational(1, 2), sp.Rational(1, 10), sp.Rational(1, 100), sp.Rational(1, 1000)])
+def test_example_2_manifold_is_2x1_plus_h_x2(h):
+    """Example 2's DDR at step h: J_- = [[1 + h r(x), -h/2], [h, 1]] (r = R_11), so the first row of
+    R^{1/2} Q J_-^{-1} is proportional to (1, h/2): M_h = {2 x1 + h x2 = 0} (hand-derived), which tends
+    to M_0 = ker R^{1/2} Q = {x1 = 0}; the angle between the normals (2, h) and (1, 0) is atan(h / 2)."""
+    from phverify import discretize, load_case
+    from phverify.geometry import derive_manifold
+    M = derive_manifold(discretize(load_case("cases/paper_example_2.py").system, "ddr", h))
+    normal = M.normal
+    assert normal.shape == (1, 2) and normal[0, 0] * h == 2 * normal[0, 1]
+    from phverify.study import _angle_deg, _m0, _orthonormal_normal
+    N0, _ = _m0(load_case("cases/paper_example_2.py").system)
+    angle = _angle_deg(_orthonormal_normal(normal, 2), N0)
+    assert angle == pytest.approx(np.degrees(np.arctan(float(h) / 2)), rel=1e-9)
+
+
+def test_param_grid_crossed_with_steps(tmp_path):
+    """--param L=1/2,2 on the RLC circuit: 2 param points x 2 steps x 3 schemes units; each row carries
+    its params, and a row at L = 2 equals a plain study of a copy of the case declared with L = 2."""
+    out = tmp_path / "grid.json"
+    assert main(["study", "cases/rlc_circuit.py", "--steps", "1,1/2", "--times", "10", "--param", "L=1/2,2",
+                 "--json", str(out), "--report-dir", str(tmp_path)]) == 0
+    rows = json.loads(out.read_text())["study"]["rows"]
+    assert len(rows) == 2 * 2 * 3
+    assert {r["params"]["L"] for r in rows} == {"1/2", "2"}
+    source = open("cases/rlc_circuit.py").read()
+    assert "L: 0.5" in source
+    copy = tmp_path / "rlc_L2.py"
+    copy.write_text(source.replace("L: 0.5", "L: 2"))
+    plain = run_study(str(copy), "1,1/2", "10")["study"]["rows"]
+    at_2 = [r for r in rows if r["params"]["L"] == "2"]
+    assert [(r["scheme"], r["step"], r["cost"], r["c"]) for r in at_2] == \
+        [(r["scheme"], r["step"], r["cost"], r["c"]) for r in plain]
+    assert len({r["cost"] for r in rows if r["scheme"] == "ddr" and r["step"] == "1"}) == 2   # L matters
+
+
+def test_param_errors(tmp_path, capsys):
+    for bad, words in ((["--param", "zz=1"], "declares no param zz"), (["--param", "L"], "NAME=V1,V2"),
+                       (["--param", "L=x"], "is not a number"), (["--param", "L=1", "--param", "L=2"], "twice")):
+        assert main(["study", "cases/rlc_circuit.py", "--steps", "1", *bad, "--report-dir", str(tmp_path)]) == 2
+        assert words in capsys.readouterr().err
+    assert not list(tmp_path.glob("*.md"))                       # refused before any report is written
+
+
+def test_dask_local_cluster_gives_identical_rows(tmp_path):
+    """The same four-step study of Example 1 on a dask.distributed LocalCluster started here (skipped
+    when the optional extra phverify[dask] is not installed)."""
+    distributed = pytest.importorskip("distributed")
+    from phverify.executor import ExecutorSpec
+    sequential = run_study(CASE, "1,1/2,1/10,1/100", "10,20")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        on_dask = run_study(CASE, "1,1/2,1/10,1/100", "10,20", executor=ExecutorSpec(dask=cluster.scheduler_address))
+    assert json.dumps(on_dask, sort_keys=True) == json.dumps(sequential, sort_keys=True)
+
+
+def test_dask_unreachable_or_missing_is_refused(tmp_path, capsys):
+    from phverify.errors import UnsupportedError
+    from phverify.executor import ExecutorSpec
+    with pytest.raises(UnsupportedError, match="Dask scheduler|phverify\\[dask\\]"):
+        run_study(CASE, "1", "10", executor=ExecutorSpec(dask="tcp://127.0.0.1:9", connect_timeout=0.5))
+    with pytest.raises(SystemExit) as stop:                          # argparse: the flags exclude each other
+        main(["study", CASE, "--steps", "1", "--jobs", "2", "--dask", "tcp://127.0.0.1:9"])
+    assert stop.value.code == 2
+    assert "not allowed with" in capsys.readouterr().err

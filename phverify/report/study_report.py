@@ -1,0 +1,237 @@
+"""The Markdown report and figures of ``phverify study`` (document of :func:`phverify.study.run_study`).
+
+- one table, one row per (params, scheme, h, T);
+- the manifolds M_h and the strict-dissipativity decision per (params, scheme, h), with the
+  counterexample direction and the largest state scale whose zero-dissipation input fits u_max;
+- figures: the time-weighted sums h·Σ dist²(x_k, M_h) and h·Σ dist²(x_k, M_0) against T (one line
+  per scheme and h), and M_h's angle to M_0 and c/√h against h (one line per scheme);
+- a plain-language conclusion per scheme (and params point) saying which claim holds: exact strict
+  dissipativity, only bounded sums under the input bound, or neither.
+"""
+from __future__ import annotations
+
+import math
+from fractions import Fraction
+from pathlib import Path
+
+from .figures import _save, plt
+
+GROWTH = 1.5     # sums at the largest T more than GROWTH x those at the smallest: "grow with T"
+
+
+def _fmt(v, digits=4) -> str:
+    if v is None:
+        return "–"
+    if isinstance(v, float):
+        return f"{v:.{digits}g}"
+    return str(v)
+
+
+def _point(row) -> str:
+    return ", ".join(f"{k} = {v}" for k, v in row["params"].items())
+
+
+def _groups(rows, grid: bool):
+    """Rows grouped by params point (one group without a grid), in the document's order."""
+    out: dict = {}
+    for r in rows:
+        out.setdefault(_point(r) if grid else "", []).append(r)
+    return out
+
+
+def _sum_trend(rows, steps) -> tuple[list, list]:
+    grows, steady = [], []
+    for s in steps:
+        sums = [r["weighted_sum"] for r in rows if r["step"] == s and r["weighted_sum"] is not None]
+        if len(sums) >= 2 and sums[0] > 0:
+            (grows if sums[-1] / sums[0] > GROWTH else steady).append(s)
+    return grows, steady
+
+
+def conclusion(scheme: str, rows: list) -> str:
+    """Which claim holds for ``scheme`` over the steps tried (rows of one scheme and params point)."""
+    steps = list(dict.fromkeys(r["step"] for r in rows))
+    decided = {r["step"]: r["strict_dissipativity"] for r in rows}
+    holds = [s for s in steps if decided[s] in ("proved", "passed")]
+    fails = [s for s in steps if decided[s] == "failed"]
+    method = rows[0]["strict_dissipativity_detail"].get("method", "")
+    exact = all(decided[s] == "proved" for s in holds)
+    grows, steady = _sum_trend(rows, steps)
+    first_T, last_T = rows[0]["T"], rows[-1]["T"]
+    parts = []
+    if grows:
+        parts.append(f"grow with T (more than {GROWTH}x from T = {first_T} to {last_T}) at h = {', '.join(grows)}")
+    if steady:
+        parts.append(f"stay bounded from T = {first_T} to {last_T} at h = {', '.join(steady)}")
+    sums_text = "the time-weighted sums h·Σdist²(x_k, M_h) " + (" and ".join(parts) if parts else "were not measured")
+    nonlinear = any(r.get("optimum", "").startswith("best of") for r in rows)
+    optima = " (along best-of-K optima, not proven global)" if nonlinear else ""
+    if holds and not fails:
+        kind = ("This is exact strict dissipativity (Definition 2), the hypothesis of Theorem 15's sum turnpike."
+                if exact else "This is numerical evidence with a stated tolerance, not a proof.")
+        return (f"**{scheme}**: strictly dissipative with storage H w.r.t. M_h at every step tried (decided by "
+                f"{method}); {sums_text}{optima}. {kind}")
+    if fails and not holds:
+        tail = (" — where they stay bounded that is only evidence under the input bound (the optimiser does not "
+                "use the cheat there), not strict dissipativity" if steady else "")
+        return (f"**{scheme}**: not strictly dissipative with storage H w.r.t. M_h at any step tried (decided by "
+                f"{method}; the minimising input cancels the dissipation off M_h — Proposition 4 when ran B ⊄ M_h — "
+                "and the counterexample is homogeneous, so it scales into any input bound; a state bound is not "
+                f"considered); {sums_text}{optima}{tail}.")
+    return (f"**{scheme}**: strictly dissipative at h = {', '.join(holds) or '–'}, not at h = {', '.join(fails) or '–'} "
+            f"(decided by {method}); {sums_text}{optima}.")
+
+
+def _table(rows, grid: bool) -> list[str]:
+    head = (["params"] if grid else []) + ["scheme", "h", "T", "N", "cost", "optimum", "Σ_h", "Σ_0", "c", "c/√h",
+                                           "strict diss.", "angle", "solver"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in rows:
+        cells = ([_point(r)] if grid else []) + [
+            r["scheme"], r["step"], r["T"], str(r["N"]), _fmt(r["cost"], 8), _fmt(r.get("optimum")),
+            _fmt(r["weighted_sum"]), _fmt(r["weighted_sum_M0"]), _fmt(r["c"]), _fmt(r["c_rate"]),
+            r["strict_dissipativity"], _fmt(r["angle_to_M0_deg"], 3), r["solver_status"]]
+        lines.append("| " + " | ".join(cells) + " |")
+    return lines
+
+
+def _manifolds(rows, grid: bool) -> list[str]:
+    lines, seen = [], set()
+    for r in rows:
+        key = (_point(r), r["scheme"], r["step"])
+        if key in seen:
+            continue
+        seen.add(key)
+        detail = r["strict_dissipativity_detail"]
+        extra = ""
+        cex = detail.get("counterexample")
+        if cex:
+            extra = f"; counterexample direction x = {cex['x']}, u = {cex['u']}"
+            fit = r.get("counterexample_fits_up_to")
+            if fit is not None and math.isfinite(fit):
+                extra += (f" — its input fits the bound u_max only while max|x_i| <= {fit:.4g} (Proposition 4's "
+                          "counterexample exists at every h, but a small h needs a large input per unit state)")
+        where = f"{_point(r)}: " if grid else ""
+        lines.append(f"- {where}{r['scheme']}, h = {r['step']}: M_h = {{{', '.join(r['manifold']) or 'R^n'}}}; "
+                     f"{detail.get('evidence', '')}{extra}")
+    return lines
+
+
+def render_markdown(document: dict, figures: dict | None = None) -> str:
+    study = document["study"]
+    rows, grid = study["rows"], bool(study.get("params"))
+    lines = [f"# Step-size study: {study['case']}", "",
+             "One row per " + ("(params, scheme, h, T)" if grid else "(scheme, h, T)") + ", N = round(T/h). "
+             "`Σ_h` = h·Σ_{k<N} dist²(x_k, M_h), `Σ_0` = the same for M_0 = ker R^{1/2}Q (– where M_0 is not one "
+             "subspace). `c`: best constant with d(x, u) ≥ c²·dist(x, M_h)² (storage H); `c/√h` per unit time. "
+             "`angle`: largest principal angle between M_h and M_0 (degrees). `optimum`: the convex QP's global "
+             "optimum (linear), or the best of K starts of the portfolio (nonlinear).", ""]
+    for scheme, why in study.get("schemes_left_out", {}).items():
+        lines.append(f"Scheme `{scheme}` left out: it {why}.")
+    if study.get("schemes_left_out"):
+        lines.append("")
+    lines += _table(rows, grid)
+    lines += ["", "## Manifolds and strict dissipativity", ""] + _manifolds(rows, grid)
+    lines += ["", "## Figures", ""]
+    for caption, path in (figures or {}).items():
+        lines += [f"![{caption}]({path})", "", f"*{caption}*", ""]
+    if not figures:
+        lines += ["(no figures: run through `phverify study`, which draws them)", ""]
+    lines += ["## Conclusions", ""]
+    for point, own in _groups(rows, grid).items():
+        if grid:
+            lines += [f"### {point}", ""]
+        for scheme in study["schemes"]:
+            mine = [r for r in own if r["scheme"] == scheme and r["strict_dissipativity"] != "skipped"]
+            if mine:
+                lines += [conclusion(scheme, mine), ""]
+    return "\n".join(lines).rstrip() + "\n"
+
+
+def draw(document: dict, figure_dir: Path, report_dir: Path) -> dict:
+    """Draw the study's figures into ``figure_dir``; {caption: path relative to ``report_dir``}."""
+    study = document["study"]
+    rows, grid = study["rows"], bool(study.get("params"))
+    figure_dir.mkdir(parents=True, exist_ok=True)
+    out = {}
+    for i, (point, own) in enumerate(_groups(rows, grid).items()):
+        suffix = f"_{i + 1}" if grid else ""
+        path = figure_dir / f"weighted_sums{suffix}.png"
+        _draw_sums(own, path, point)
+        out[f"time-weighted sums against T{f' ({point})' if grid else ''}"] = path.relative_to(report_dir).as_posix()
+    path = figure_dir / "angle_and_c.png"
+    _draw_angle_and_c(rows, grid, path)
+    out["angle of M_h to M_0 and c/√h against h"] = path.relative_to(report_dir).as_posix()
+    return out
+
+
+def _lines(rows, key_of):
+    """{label: [(x, y), ...]} for the rows, x and y chosen by ``key_of(row) -> (label, x, y)``."""
+    series: dict = {}
+    for r in rows:
+        label, x, y = key_of(r)
+        if y is not None:
+            series.setdefault(label, []).append((x, y))
+    return series
+
+
+SCHEME_STYLE = {"ddr": ("-", "o"), "midpoint": ("--", "s"), "exact": (":", "^")}
+
+
+def _plain_log_axis(ax, values, axis="x") -> None:
+    """A log axis ticked at the given values, labelled as plain numbers (10, 20, 40, not 2x10^1)."""
+    from matplotlib.ticker import FixedLocator, FuncFormatter, NullLocator
+    target = ax.xaxis if axis == "x" else ax.yaxis
+    target.set_major_locator(FixedLocator(sorted(set(values))))
+    target.set_minor_locator(NullLocator())
+    target.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+
+
+def _draw_sums(rows, path: Path, point: str) -> None:
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    steps = list(dict.fromkeys(r["step"] for r in rows))
+    colour = {s: plt.cm.viridis(i / max(len(steps) - 1, 1)) for i, s in enumerate(steps)}
+    Ts = [float(Fraction(r["T"])) for r in rows]
+    for ax, key, title in ((axes[0], "weighted_sum", "h·Σ dist²(x_k, M_h)"),
+                           (axes[1], "weighted_sum_M0", "h·Σ dist²(x_k, M_0)")):
+        series = _lines(rows, lambda r: ((r["scheme"], r["step"]), float(Fraction(r["T"])), r[key]))
+        for (scheme, step), points in series.items():
+            xs, ys = zip(*points)
+            line, marker = SCHEME_STYLE.get(scheme, ("-", "o"))
+            ax.plot(xs, [max(y, 1e-300) for y in ys], linestyle=line, marker=marker, color=colour[step],
+                    label=f"{scheme}, h = {step}")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        _plain_log_axis(ax, Ts)
+        ax.set_xlabel("physical time T = N h")
+        ax.set_ylabel(title)
+        ax.set_title(title + (f" ({point})" if point else ""))
+        ax.grid(True, which="both", alpha=0.3)
+    axes[1].legend(fontsize=7, loc="center left", bbox_to_anchor=(1.02, 0.5))
+    fig.tight_layout()
+    _save(fig, path)
+
+
+def _draw_angle_and_c(rows, grid: bool, path: Path) -> None:
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.6))
+    first_T = {}
+    for r in rows:
+        first_T.setdefault((_point(r), r["scheme"]), r["T"])
+    once = [r for r in rows if r["T"] == first_T[(_point(r), r["scheme"])]]
+
+    def label(r):
+        return r["scheme"] + (f" ({_point(r)})" if grid else "")
+    for ax, key, name in ((axes[0], "angle_to_M0_deg", "angle(M_h, M_0) [degrees]"),
+                          (axes[1], "c_rate", "c/√h (per unit time)")):
+        for lab, points in _lines(once, lambda r: (label(r), float(Fraction(r["step"])), r[key])).items():
+            xs, ys = zip(*sorted(points))
+            line, marker = SCHEME_STYLE.get(lab.split(" ")[0], ("-", "o"))
+            ax.plot(xs, ys, linestyle=line, marker=marker, label=lab)
+        ax.set_xscale("log")
+        _plain_log_axis(ax, [float(Fraction(r["step"])) for r in once])
+        ax.set_xlabel("step size h")
+        ax.set_ylabel(name)
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0].legend(fontsize=7, loc="best")
+    fig.tight_layout()
+    _save(fig, path)
