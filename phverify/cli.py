@@ -1,4 +1,6 @@
-"""Command line: ``phverify check PATH...``, ``phverify new NAME`` and ``phverify bench``.
+"""Command line: ``phverify check PATH...``, ``phverify study CASE``, ``phverify new NAME`` and
+``phverify bench``. ``check`` and ``study`` run their independent units (cases; (params, scheme,
+step) of a study) through :mod:`phverify.executor`: ``--jobs N`` or ``--dask ADDRESS``.
 
 Exit codes: 0 every finding matches the case's expectations, 1 some finding
 contradicts them, 2 a case could not be analysed (one-line message on stderr).
@@ -8,6 +10,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from .errors import PHVerifyError
@@ -131,80 +134,144 @@ def main(argv=None) -> int:
         return 130
 
 
+@dataclass(frozen=True)
+class CheckSettings:
+    """Everything one case's check needs from the command line (picklable: runs in a worker)."""
+
+    schemes: tuple
+    checks: tuple
+    step: float | None
+    seed: int
+    report_dir: str
+    timeout: float | None
+    horizons: tuple | None
+    requested: str | None
+    gradient: str | None
+    progress_lines: bool
+    debug: bool
+
+
+@dataclass
+class CaseOutcome:
+    """What checking one case file produced: its JSON document, its index row and the lines to print.
+    The report and figures are already written (by whoever ran the case)."""
+
+    name: str
+    exit_code: int
+    document: dict
+    index_line: str
+    stdout: list = field(default_factory=list)
+    stderr: list = field(default_factory=list)
+
+
+def check_case_file(path: Path, settings: CheckSettings) -> CaseOutcome:
+    """Check one case file and write its report: the unit of ``phverify check`` (``--jobs``, ``--dask``)."""
+    from .case import load_case
+    from .pipeline import Options, analyse_case
+    from .report import figures, json_report, markdown
+    from .report.io import write_atomic
+    from .tunables import tunables
+    tunables()                       # imports every module first: the same state for the first case of a
+    start = time.perf_counter()      # process as for later ones (see phverify.executor on round-off)
+    report_dir = Path(settings.report_dir)
+    progress = (lambda line: print(f"  … {line}", file=sys.stderr, flush=True)) if settings.progress_lines else None
+    try:
+        case = load_case(path)
+        options = Options(schemes=settings.schemes, checks=settings.checks, step=settings.step, seed=settings.seed,
+                          figure_dir=str(report_dir / path.stem), timeout=settings.timeout, progress=progress,
+                          horizons=settings.horizons, requested=settings.requested, gradient=settings.gradient)
+        result = analyse_case(case, options)
+        drawn = figures.draw(result, report_dir / result.name, report_dir)
+        text = markdown.render(result, settings.seed, figures=drawn)
+        document = json_report.case_json(result)
+        write_atomic(report_dir / f"{result.name}.md", text)   # last: a failure above writes nothing
+    except Exception as err:   # refusals (PHVerifyError) and phverify bugs alike: one line, exit 2
+        if settings.debug:
+            raise
+        if not isinstance(err, PHVerifyError):
+            err = internal_error(err)
+        line = error_line(err, path)
+        reason = line.removeprefix("phverify: error: ")
+        return CaseOutcome(path.stem, 2, json_report.error_json(path.stem, reason, path),
+                           markdown.index_line(path.stem, 2, error=reason), stderr=[line])
+    outcome = CaseOutcome(result.name, result.exit_code, document,
+                          markdown.index_line(result.name, result.exit_code, result),
+                          stdout=[summary_line(result, time.perf_counter() - start)])
+    for c in result.contradictions:
+        if c.found != "inconclusive":
+            outcome.stdout.append(f"  contradiction: {c.scheme} {c.prop}: expected {c.expected}, found {c.found}")
+    if result.unanalysed:
+        outcome.stderr.append(_unanalysed_line(result, report_dir))
+    return outcome
+
+
+def _unanalysed_line(result, report_dir: Path) -> str:
+    from .pipeline import solver_advice
+    first = result.unanalysed[0]
+    finding = result.finding(first.scheme, first.prop)
+    others = f" (and {len(result.unanalysed) - 1} more)" if len(result.unanalysed) > 1 else ""
+    advice = solver_advice(finding) if finding.name == "turnpike" else None
+    evidence = " ".join(finding.evidence.split())
+    if advice:   # replace the finding's generic hint by advice that matches the IPOPT status
+        evidence = evidence.split("; raise --timeout")[0]
+    return (f"phverify: error: {result.name}: {first.scheme} {first.prop} is inconclusive{others}: "
+            f"{evidence}; {advice + '; ' if advice else ''}details in {report_dir / (result.name + '.md')}")
+
+
 def run_check(args) -> int:
-    from .pipeline import Options, analyse_case, solver_advice
     from .api import parse_horizons
-    from .case import discover, load_case
+    from .case import discover
+    from .executor import run_units
     from .report import json_report, markdown
     from .report.io import write_atomic
 
     began = time.perf_counter()
-    checks = parse_checks(args.checks)
-    horizons = parse_horizons(args.horizons) if args.horizons is not None else None
+    spec = executor_of(args)
     paths, skipped = discover(args.paths)
     folder_run = any(Path(p).is_dir() for p in args.paths)
-    schemes = tuple(dict.fromkeys(args.scheme)) if args.scheme else tuple(SCHEMES)
-    progress = None if args.quiet or not sys.stderr.isatty() else (
-        lambda line: print(f"  … {line}", file=sys.stderr, flush=True))
+    interactive = not args.quiet and sys.stderr.isatty()
+    settings = CheckSettings(
+        schemes=tuple(dict.fromkeys(args.scheme)) if args.scheme else tuple(SCHEMES), checks=parse_checks(args.checks),
+        step=args.step, seed=args.seed, report_dir=args.report_dir, timeout=args.timeout,
+        horizons=parse_horizons(args.horizons) if args.horizons is not None else None,
+        requested="--scheme" if args.scheme else None, gradient=args.gradient,
+        progress_lines=interactive and spec.jobs == 1 and not spec.dask, debug=args.debug)
     report_dir = Path(args.report_dir)
-    documents, rows, worst = [], [], 0
     for path in skipped:
         print(f"{path.name}: skipped (defines no `system`, so it is not a case)")
-    for path in paths:
-        start = time.perf_counter()
-        try:
-            case = load_case(path)
-            options = Options(schemes=schemes, checks=checks, step=args.step, seed=args.seed,
-                              figure_dir=str(report_dir / path.stem), timeout=args.timeout, progress=progress,
-                              horizons=horizons, requested="--scheme" if args.scheme else None,
-                              gradient=args.gradient)
-            result = analyse_case(case, options)
-            from .report import figures
-            drawn = figures.draw(result, report_dir / result.name, report_dir)
-            text = markdown.render(result, args.seed, figures=drawn)
-            document = json_report.case_json(result)
-            write_atomic(report_dir / f"{result.name}.md", text)   # last: a failure above writes nothing
-        except Exception as err:   # refusals (PHVerifyError) and phverify bugs alike: one line, exit 2
-            if args.debug:
-                raise
-            if not isinstance(err, PHVerifyError):
-                err = internal_error(err)
-            line = error_line(err, path)
-            print(line, file=sys.stderr)
-            documents.append(json_report.error_json(path.stem, line.removeprefix("phverify: error: "), path))
-            rows.append({"name": path.stem, "exit_code": 2, "error": line.removeprefix("phverify: error: ")})
-            worst = max(worst, 2)
-            continue
-        documents.append(document)
-        rows.append({"name": result.name, "exit_code": result.exit_code, "result": result})
-        worst = max(worst, result.exit_code)
-        print(summary_line(result, time.perf_counter() - start))
-        for c in result.contradictions:
-            if c.found != "inconclusive":
-                print(f"  contradiction: {c.scheme} {c.prop}: expected {c.expected}, found {c.found}")
-        if result.unanalysed:
-            first = result.unanalysed[0]
-            finding = result.finding(first.scheme, first.prop)
-            others = f" (and {len(result.unanalysed) - 1} more)" if len(result.unanalysed) > 1 else ""
-            advice = solver_advice(finding) if finding.name == "turnpike" else None
-            evidence = " ".join(finding.evidence.split())
-            if advice:   # replace the finding's generic hint by advice that matches the IPOPT status
-                evidence = evidence.split("; raise --timeout")[0]
-            print(f"phverify: error: {result.name}: {first.scheme} {first.prop} is inconclusive{others}: "
-                  f"{evidence}; {advice + '; ' if advice else ''}details in {report_dir / (result.name + '.md')}",
-                  file=sys.stderr)
+    if spec.jobs == 1 and not spec.dask:      # print each case's lines as soon as it is done
+        outcomes = []
+        for path in paths:
+            outcomes.append(check_case_file(path, settings))
+            _print_outcome(outcomes[-1])
+    else:                                     # in parallel: print in case order once all are done
+        outcomes = run_units(check_case_file, [(p, settings) for p in paths], spec, label="cases",
+                             progress=interactive)
+        for outcome in outcomes:
+            _print_outcome(outcome)
+    worst = max((o.exit_code for o in outcomes), default=0)
     if folder_run:
+        rows = [{"name": o.name, "exit_code": o.exit_code, "index_line": o.index_line} for o in outcomes]
         write_atomic(report_dir / "index.md", markdown.render_index(rows, skipped, report_dir))
     if args.json:
-        write_atomic(args.json, json_report.dumps(json_report.run_json(documents, worst, skipped)))
+        write_atomic(args.json, json_report.dumps(json_report.run_json([o.document for o in outcomes], worst,
+                                                                       skipped)))
     if folder_run or len(paths) > 1:
-        print(final_line(rows, skipped, worst, time.perf_counter() - began))
+        print(final_line(outcomes, skipped, worst, time.perf_counter() - began))
     return worst
 
 
-def final_line(rows, skipped, worst: int, seconds: float) -> str:
+def _print_outcome(outcome: CaseOutcome) -> None:
+    for line in outcome.stdout:
+        print(line)
+    for line in outcome.stderr:
+        print(line, file=sys.stderr)
+
+
+def final_line(outcomes, skipped, worst: int, seconds: float) -> str:
     """One line that ends a folder run: how many cases, how they ended, what was skipped."""
-    counts = {code: sum(1 for r in rows if r["exit_code"] == code) for code in (0, 1, 2)}
+    rows = outcomes
+    counts = {code: sum(1 for r in rows if r.exit_code == code) for code in (0, 1, 2)}
     words = {0: "as expected", 1: "contradicting expectations", 2: "not analysed"}
     parts = [f"{counts[c]} {words[c]}" for c in (0, 1, 2) if counts[c]]
     skip = f"; {len(skipped)} file{'s' if len(skipped) != 1 else ''} skipped (no `system`)" if skipped else ""

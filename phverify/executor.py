@@ -5,6 +5,10 @@ step ...) that returns a picklable value. The executor only decides where units 
 come back in the order the units were given, so whatever runs them (``--jobs 1``, ``--jobs N``,
 ``--dask ADDRESS``) the documents built from the results are identical.
 
+Bitwise identity across processes needs the same process state: floating-point results of
+LAPACK/MUMPS can differ in the last bit with memory layout, which module imports change, so a
+unit's first step is to import every phverify module (see ``phverify.cli.check_case_file``).
+
 A progress bar goes to stderr when stderr is a terminal (units finished / units, elapsed time).
 """
 from __future__ import annotations

@@ -65,3 +65,31 @@ def test_small_step_trajectory_approaches_the_continuous_time_turnpike():
     assert np.all(np.abs(middle) < 0.1)          # x1 near 0 (on M_h: x1 = -h x2 / 2 ~ -0.05)
     assert sol.x[0, 0] == 2 and abs(sol.x[-1, 0] - 1) < 1e-9
     assert re.fullmatch(r"20\*x1 \+ x2", M.equation_strings()[0])
+
+
+def _folder_run(tmp_path, name, *flags):
+    out = tmp_path / name
+    code = main(["check", str(tmp_path / "cases"), "--quiet", "--report-dir", str(out), "--json", str(out / "r.json"),
+                 *flags])
+    doc = json.loads((out / "r.json").read_text())
+    doc.pop("run", None)
+    for case in doc["cases"]:
+        case.pop("run")
+    texts = {p.name: p.read_text().split("## Run (the only section")[0] for p in out.glob("*.md")}
+    figures = {p.relative_to(out).as_posix(): p.read_bytes() for p in out.rglob("*.png")}
+    return code, doc, texts, figures
+
+
+def test_check_with_two_jobs_equals_sequential(tmp_path):
+    """Issue 10: `phverify check cases/ --jobs 2` gives the same JSON, Markdown (outside the run
+    section), index and figures as a sequential run; duffing_oscillator has a curved M whose nearest
+    points come from IPOPT, the part most sensitive to a process's state."""
+    (tmp_path / "cases").mkdir()
+    for name in ("paper_example_1.py", "duffing_oscillator.py"):
+        (tmp_path / "cases" / name).write_text((CASES / name).read_text())
+    sequential, parallel = _folder_run(tmp_path, "seq"), _folder_run(tmp_path, "par", "--jobs", "2")
+    assert sequential[0] == parallel[0] == 0
+    assert [c["name"] for c in sequential[1]["cases"]] == ["duffing_oscillator", "paper_example_1"]
+    assert sequential[1] == parallel[1]
+    assert sequential[2] == parallel[2] and "index.md" in sequential[2]
+    assert sequential[3] == parallel[3] and sequential[3]

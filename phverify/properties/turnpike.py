@@ -25,6 +25,7 @@ bound and its gap. The rule that decides (written into the finding as ``rule``):
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -193,7 +194,7 @@ def along_solution(ctx: SchemeContext, result: HorizonResult, c: float) -> None:
     if result.dist is None:
         result.dist = M.distance(sol.x)
     dist = result.dist[:-1]
-    result.sum_dist2 = float(np.sum(dist**2))
+    result.sum_dist2 = math.fsum(dist**2)   # exactly rounded: independent of summation order and alignment
     dH = batch(f.H, sol.x[1:]).ravel() - batch(f.H, X).ravel()
     alpha = float(ctx.model.step) * c**2 * dist**2
     result.inequality_violations = int(np.sum(dH - (cost - alpha) > 1e-7 * (1 + np.abs(cost) + np.abs(dH))))

@@ -239,6 +239,28 @@ def _run_section(result: CaseResult, seed: int, timings: bool) -> list[str]:
 
 # ---------------------------------------------------------------- the index ---------
 
+def index_line(name: str, exit_code: int, result=None, error: str = "") -> str:
+    """One row of ``reports/index.md``: the case, its exit code, per scheme the count of findings by
+    status, and a link to its report (or the one-line reason it was not analysed)."""
+    if result is None:
+        error = error.replace("|", "\\|")
+        return f"| `{name}` | {exit_code} | — | not analysed: {error} | — |"
+    schemes, findings = [], []
+    for scheme, sr in result.schemes.items():
+        if sr.unsupported:
+            schemes.append(f"{scheme} (n/a)")
+            continue
+        schemes.append(scheme)
+        counts = {}
+        for f in sr.findings:
+            e = result.expectation(scheme, f)
+            key = f.status.value + (" as expected" if e.expected != "holds" and f.status.value == e.expected else "")
+            counts[key] = counts.get(key, 0) + 1
+        findings.append(f"{scheme}: " + ", ".join(f"{v} {k}" for k, v in counts.items()))
+    return (f"| `{name}` | {result.exit_code} | {', '.join(schemes)} | {'; '.join(findings)} | "
+            f"[{name}.md]({name}.md) |")
+
+
 def render_index(rows, skipped, report_dir) -> str:
     """``reports/index.md`` of a folder run: one row per case with its exit code, the
     status of every finding per scheme and a link to its report."""
@@ -247,27 +269,7 @@ def render_index(rows, skipped, report_dir) -> str:
              f"(exit 0: as expected, 1: contradicts the expectations, 2: not analysed).", "",
              "| " + " | ".join(INDEX_COLUMNS) + " |", "|" + "---|" * len(INDEX_COLUMNS)]
     for row in rows:
-        name = row["name"]
-        result = row.get("result")
-        if result is None:
-            error = row.get("error", "").replace("|", "\\|")
-            lines.append(f"| `{name}` | {row['exit_code']} | — | not analysed: {error} | — |")
-            continue
-        schemes, findings = [], []
-        for scheme, sr in result.schemes.items():
-            if sr.unsupported:
-                schemes.append(f"{scheme} (n/a)")
-                continue
-            schemes.append(scheme)
-            counts = {}
-            for f in sr.findings:
-                e = result.expectation(scheme, f)
-                key = f.status.value + (" as expected" if e.expected != "holds" and f.status.value == e.expected
-                                        else "")
-                counts[key] = counts.get(key, 0) + 1
-            findings.append(f"{scheme}: " + ", ".join(f"{v} {k}" for k, v in counts.items()))
-        lines.append(f"| `{name}` | {result.exit_code} | {', '.join(schemes)} | {'; '.join(findings)} | "
-                     f"[{name}.md]({name}.md) |")
+        lines.append(row["index_line"])
     if skipped:
         lines += ["", "Skipped (no `system`, so not a case): " + ", ".join(f"`{p.name}`" for p in skipped) + "."]
     return "\n".join(lines) + "\n"
