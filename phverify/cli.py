@@ -88,9 +88,12 @@ def run_study_command(args) -> int:
     if args.json:
         write_atomic(args.json, json_report.dumps(document))
     rows = document["study"]["rows"]
-    unsolved = sum(1 for r in rows if r["solver_status"] != "skipped" and not r["success"])
+    unsolved = sum(1 for r in rows if r["solver_status"] not in ("skipped", "unreachable") and not r["success"])
+    unreachable = sum(1 for r in rows if r["solver_status"] == "unreachable")
     print(f"{name}: study of {len(rows)} rows in {time.perf_counter() - began:.1f} s"
-          f"{f'; {unsolved} solves did not succeed' if unsolved else ''}; report {report}")
+          f"{f'; {unsolved} solves did not succeed' if unsolved else ''}"
+          f"{f'; {unreachable} rows unreachable (x_N not reachable in N steps under the bounds)' if unreachable else ''}"
+          f"; report {report}")
     return 2 if unsolved else 0
 
 

@@ -230,15 +230,21 @@ class UnreachableError(DeclarationError):
 
 
 def check_reachable(model, problem: TransitionProblem, N: int) -> None:
-    """Linear models: decide x_N in reach(x_0, N, |u| <= u_max) by an LP (HiGHS) on the
-    dynamics x_{k+1} = A x_k + Bd u_k; raise :class:`UnreachableError` when infeasible."""
-    import scipy.optimize as so
-    import scipy.sparse as sps
+    """Linear models: raise :class:`UnreachableError` when x_N is not in reach(x_0, N, bounds)."""
     L = model.linear
     if L is None:
         return
-    A = np.array(L.A, dtype=float)
-    Bd = np.array(L.Bd, dtype=float)
+    if not reachable(np.array(L.A, dtype=float), np.array(L.Bd, dtype=float), problem, N):
+        raise UnreachableError(f"x_N = {list(problem.xN)} cannot be reached from x_0 = {list(problem.x0)} in "
+                               f"{N} steps of the {model.scheme} model with {problem.describe_bounds()}",
+                               "raise u_max, lengthen the horizons or choose a reachable x_N")
+
+
+def reachable(A: np.ndarray, Bd: np.ndarray, problem: TransitionProblem, N: int) -> bool:
+    """x_N in reach(x_0, N, input and state bounds) for x_{k+1} = A x_k + Bd u_k: feasibility of an
+    LP (HiGHS; False only when HiGHS proves the LP infeasible)."""
+    import scipy.optimize as so
+    import scipy.sparse as sps
     n, m = A.shape[0], Bd.shape[1]
     # variables: x_0..x_N (n(N+1)), u_0..u_{N-1} (mN); rows: x_{k+1} - A x_k - Bd u_k = 0
     I = sps.identity(n, format="csr")
@@ -254,10 +260,7 @@ def check_reachable(model, problem: TransitionProblem, N: int) -> None:
     inputs = [(-b if b else None, b) for b in ub] * N
     bounds = [(v, v) for v in problem.x0] + interior + [(v, v) for v in problem.xN] + inputs
     res = so.linprog(np.zeros(A_eq.shape[1]), A_eq=A_eq, b_eq=b_eq, bounds=bounds, method="highs")
-    if res.status == 2:
-        raise UnreachableError(f"x_N = {list(problem.xN)} cannot be reached from x_0 = {list(problem.x0)} in "
-                               f"{N} steps of the {model.scheme} model with {problem.describe_bounds()}",
-                               "raise u_max, lengthen the horizons or choose a reachable x_N")
+    return res.status != 2
 
 
 class OCPFailure(SolverError):

@@ -157,6 +157,8 @@ def run_unit(case_path: str, scheme: str, step_label: str, times: tuple, params:
     """All rows of one (scheme, step, params): a pure function of its arguments (picklable, so it runs
     in a process pool or on a Dask worker unchanged)."""
     from .case import load_case
+    from .tunables import tunables
+    tunables()                      # every module imported first: the same process state in any executor
     case = load_case(case_path)
     system = _system_at(case, params)
     (label, h), = parse_steps(step_label)
@@ -208,6 +210,8 @@ def _linear_rows(unit: _Unit, problem) -> list[dict]:
         equations = _float_equations(normal, system.states) if normal.size else []
         Nh = _orthonormal_normal(normal, n)
 
+        A, Bd = model.Ad, model.Bd
+
         def solve(N):
             return exact_scheme.solve(model, problem, N)
     else:
@@ -219,13 +223,29 @@ def _linear_rows(unit: _Unit, problem) -> list[dict]:
         equations = [f"{e} = 0" for e in manifold.equations]
         Nh = _orthonormal_normal(manifold.normal, n)
 
+        A, Bd = (np.array(M, dtype=float) for M in (model.linear.A, model.linear.Bd))
+
         def solve(N):
             return solve_ocp(model, problem, N, check=False)
     angle = _angle_deg(Nh, unit.N0) if unit.N0 is not None else None
     fits = _counterexample_fit(decision, problem)
+    from .storage_sdp import search
+    other_storage = search(model, normal if unit.scheme == "exact" else manifold.normal).to_json()
     rows = []
+    from .ocp import reachable
     for T in unit.times:
         N = horizon(T, h)
+        if not reachable(A, Bd, problem, N):
+            rows.append(unit.row(
+                T, N, cost=None, optimum=None, gap=None, solver_status="unreachable", success=False,
+                weighted_sum=None, weighted_sum_M0=None, c=decision.c,
+                c_rate=None if decision.c is None else decision.c / math.sqrt(float(h)),
+                strict_dissipativity=decision.status, strict_dissipativity_detail=decision.to_json(),
+                manifold=equations, angle_to_M0_deg=angle, counterexample_fits_up_to=fits,
+                other_storage=other_storage,
+                unreachable=f"x_N cannot be reached from x_0 in N = {N} steps with {problem.describe_bounds()} "
+                            "(an LP on the dynamics, HiGHS)"))
+            continue
         sol = solve(N)
         weighted, weighted_0 = unit.sums(np.asarray(sol.x, dtype=float)[:N], Nh)
         rows.append(unit.row(
@@ -233,7 +253,7 @@ def _linear_rows(unit: _Unit, problem) -> list[dict]:
             success=bool(sol.success), weighted_sum=weighted, weighted_sum_M0=weighted_0, c=decision.c,
             c_rate=None if decision.c is None else decision.c / math.sqrt(float(h)),
             strict_dissipativity=decision.status, strict_dissipativity_detail=decision.to_json(),
-            manifold=equations, angle_to_M0_deg=angle, counterexample_fits_up_to=fits))
+            manifold=equations, angle_to_M0_deg=angle, counterexample_fits_up_to=fits, other_storage=other_storage))
     return rows
 
 

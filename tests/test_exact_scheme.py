@@ -94,3 +94,29 @@ def test_closed_form_scalar():
     assert model.Ad[0, 0] == pytest.approx(np.exp(-r * h), rel=1e-14)
     assert model.Bd[0, 0] == pytest.approx((1 - np.exp(-r * h)) / r, rel=1e-14)
     assert model.W[0, 0] == pytest.approx((1 - np.exp(-2 * r * h)) / 2, rel=1e-13)
+
+
+def test_costs_approach_the_continuous_time_optimum_as_h_goes_to_0():
+    """Example 1, T = 10. The exact scheme restricts the continuous-time problem to inputs held on
+    [kh, (k+1)h], so its costs J(h) are upper bounds of the continuous-time optimum that can only fall
+    under refinement. Measured against J(h/16) as the reference (issue 10): the gap J(h) - J(h/16) is
+    positive and shrinks at least like h (first order in the hold time). The DDR approaches the same
+    limit: |J_ddr(h) - J_exact(h)| shrinks as h -> 0."""
+    import sympy as sp
+    from phverify import discretize, load_case, solve_ocp
+    from phverify.schemes import exact as exact_scheme
+    case = load_case("cases/paper_example_1.py")
+    T = 10
+
+    def J_exact(q):
+        return exact_scheme.solve(exact_scheme.discretize(case.system, sp.Rational(1, q)), case.problem, T * q).cost
+
+    def J_ddr(q):
+        return solve_ocp(discretize(case.system, "ddr", sp.Rational(1, q)), case.problem, T * q, check=False).cost
+
+    gaps = [J_exact(q) - J_exact(16 * q) for q in (1, 2, 4)]
+    assert all(g > 0 for g in gaps)
+    assert gaps[0] / gaps[1] >= 1.5 and gaps[1] / gaps[2] >= 1.5
+    differences = [abs(J_ddr(q) - J_exact(q)) for q in (16, 64, 160)]
+    assert differences[0] > differences[1] > differences[2]
+    assert differences[2] < 5e-3 * abs(J_exact(160))

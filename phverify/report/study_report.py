@@ -64,7 +64,7 @@ def conclusion(scheme: str, rows: list) -> str:
     if steady:
         parts.append(f"stay bounded from T = {first_T} to {last_T} at h = {', '.join(steady)}")
     sums_text = "the time-weighted sums h·Σdist²(x_k, M_h) " + (" and ".join(parts) if parts else "were not measured")
-    nonlinear = any(r.get("optimum", "").startswith("best of") for r in rows)
+    nonlinear = any((r.get("optimum") or "").startswith("best of") for r in rows)
     optima = " (along best-of-K optima, not proven global)" if nonlinear else ""
     if holds and not fails:
         kind = ("This is exact strict dissipativity (Definition 2), the hypothesis of Theorem 15's sum turnpike."
@@ -114,6 +114,10 @@ def _manifolds(rows, grid: bool) -> list[str]:
         where = f"{_point(r)}: " if grid else ""
         lines.append(f"- {where}{r['scheme']}, h = {r['step']}: M_h = {{{', '.join(r['manifold']) or 'R^n'}}}; "
                      f"{detail.get('evidence', '')}{extra}")
+        other = r.get("other_storage")
+        if other:
+            lines.append(f"  - other quadratic storage functions S = ½xᵀPx (SDP, `{other['status']}`): "
+                         f"{other['evidence']}")
     return lines
 
 
