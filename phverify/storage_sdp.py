@@ -71,7 +71,7 @@ def lmi_data(model) -> tuple[sp.Matrix, sp.Matrix, sp.Matrix, bool]:
         AB = _rational(np.hstack([model.Ad, model.Bd]))
         W, Q = _rational(model.W), _rational(model.Q)
         exact = False
-    n, m = model.n, model.m
+    m = model.m
     L = W + AB.T * Q * AB / 2 - sp.diag(Q, sp.zeros(m, m)) / 2
     return (L + L.T) / 2, AB, Q, exact
 

@@ -8,7 +8,6 @@ from hypothesis import HealthCheck, given, settings
 import phverify
 from phverify.case import load_case
 from phverify.dissipativity_decision import decide, decide_model
-from phverify.exact import rank_qq
 from phverify.geometry import derive_manifold
 from phverify.schemes import exact
 from phverify.strategies import linear_ph_systems, steps

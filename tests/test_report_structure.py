@@ -2,7 +2,6 @@
 sit), not of its numbers; figures regenerate byte-identically."""
 import hashlib
 import re
-from pathlib import Path
 
 import pytest
 

@@ -1,7 +1,6 @@
 """The semidefinite search for other quadratic storage functions (issue 10): its LMI data against an
 independent derivation from the scheme's output, every certificate re-checked exactly here, and the
 LMI's verdicts against Theorem 9 (DDR) and Proposition 4 (midpoint) on random pH systems."""
-import numpy as np
 import pytest
 import sympy as sp
 from hypothesis import HealthCheck, given, settings
@@ -19,7 +18,7 @@ SETTINGS = settings(max_examples=10, deadline=None, suppress_health_check=[Healt
 
 def _supply_from_output(model) -> sp.Matrix:
     """z^T L z = h u^T y with y = Cy x + Dy u (the supply rate of Lemma 3 / Lemma 6), symmetrised."""
-    lin, h, n, m = model.linear, model.step, model.n, model.m
+    lin, h, n = model.linear, model.step, model.n
     top = sp.Matrix.hstack(sp.zeros(n, n), h * lin.Cy.T / 2)
     bottom = sp.Matrix.hstack(h * lin.Cy / 2, h * (lin.Dy + lin.Dy.T) / 2)
     return sp.Matrix.vstack(top, bottom)
