@@ -235,7 +235,8 @@ def _linear_rows(unit: _Unit, problem) -> list[dict]:
     from .ocp import reachable
     for T in unit.times:
         N = horizon(T, h)
-        if not reachable(A, Bd, problem, N):
+        sol = solve(N)
+        if not sol.success and not reachable(A, Bd, problem, N):   # the LP only where the QP failed
             rows.append(unit.row(
                 T, N, cost=None, optimum=None, gap=None, solver_status="unreachable", success=False,
                 weighted_sum=None, weighted_sum_M0=None, c=decision.c,
@@ -246,7 +247,6 @@ def _linear_rows(unit: _Unit, problem) -> list[dict]:
                 unreachable=f"x_N cannot be reached from x_0 in N = {N} steps with {problem.describe_bounds()} "
                             "(an LP on the dynamics, HiGHS)"))
             continue
-        sol = solve(N)
         weighted, weighted_0 = unit.sums(np.asarray(sol.x, dtype=float)[:N], Nh)
         rows.append(unit.row(
             T, N, cost=float(sol.cost), optimum="global (convex QP)", gap=None, solver_status=sol.status,
@@ -286,7 +286,7 @@ def _nonlinear_rows(unit: _Unit, case) -> list[dict]:
             weighted_sum_M0=weighted_0, c=c, c_rate=None if c is None else c / math.sqrt(float(unit.h)),
             strict_dissipativity=diss.status.value,
             strict_dissipativity_detail={"status": diss.status.value, "evidence": " ".join(diss.evidence.split()),
-                                         "method": "the check pipeline (Theorem 9; c certified on the region V)"},
+                                         "method": "the check pipeline: Theorem 9, c certified on the region V"},
             manifold=[f"{e} = 0" for e in manifold_f.details.get("equations", [])], angle_to_M0_deg=angle,
             counterexample_fits_up_to=None, turnpike=turnpike.status.value))
     return rows

@@ -67,8 +67,13 @@ def conclusion(scheme: str, rows: list) -> str:
     nonlinear = any((r.get("optimum") or "").startswith("best of") for r in rows)
     optima = " (along best-of-K optima, not proven global)" if nonlinear else ""
     if holds and not fails:
-        kind = ("This is exact strict dissipativity (Definition 2), the hypothesis of Theorem 15's sum turnpike."
-                if exact else "This is numerical evidence with a stated tolerance, not a proof.")
+        if not exact:
+            kind = "This is numerical evidence with a stated tolerance, not a proof."
+        elif nonlinear:
+            kind = ("This is strict dissipativity (Definition 2) proved on the region V where c was certified, "
+                    "the hypothesis of Theorem 15's sum turnpike there.")
+        else:
+            kind = "This is exact strict dissipativity (Definition 2), the hypothesis of Theorem 15's sum turnpike."
         return (f"**{scheme}**: strictly dissipative with storage H w.r.t. M_h at every step tried (decided by "
                 f"{method}); {sums_text}{optima}. {kind}")
     if fails and not holds:
@@ -83,12 +88,12 @@ def conclusion(scheme: str, rows: list) -> str:
 
 
 def _table(rows, grid: bool) -> list[str]:
-    head = (["params"] if grid else []) + ["scheme", "h", "T", "N", "cost", "optimum", "Σ_h", "Σ_0", "c", "c/√h",
+    head = (["params"] if grid else []) + ["scheme", "h", "T", "N", "cost", "optimum", "gap", "Σ_h", "Σ_0", "c", "c/√h",
                                            "strict diss.", "angle", "solver"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
         cells = ([_point(r)] if grid else []) + [
-            r["scheme"], r["step"], r["T"], str(r["N"]), _fmt(r["cost"], 8), _fmt(r.get("optimum")),
+            r["scheme"], r["step"], r["T"], str(r["N"]), _fmt(r["cost"], 8), _fmt(r.get("optimum")), _fmt(r.get("gap"), 3),
             _fmt(r["weighted_sum"]), _fmt(r["weighted_sum_M0"]), _fmt(r["c"]), _fmt(r["c_rate"]),
             r["strict_dissipativity"], _fmt(r["angle_to_M0_deg"], 3), r["solver_status"]]
         lines.append("| " + " | ".join(cells) + " |")
@@ -129,7 +134,8 @@ def render_markdown(document: dict, figures: dict | None = None) -> str:
              "`Σ_h` = h·Σ_{k<N} dist²(x_k, M_h), `Σ_0` = the same for M_0 = ker R^{1/2}Q (– where M_0 is not one "
              "subspace). `c`: best constant with d(x, u) ≥ c²·dist(x, M_h)² (storage H); `c/√h` per unit time. "
              "`angle`: largest principal angle between M_h and M_0 (degrees). `optimum`: the convex QP's global "
-             "optimum (linear), or the best of K starts of the portfolio (nonlinear).", ""]
+             "optimum (linear), or the best of K starts of the portfolio (nonlinear) with `gap` = cost − the energy "
+             "lower bound H(x_N) − H(x_0) + min_u d(x_0, u) (DDR: h‖F(x_0)‖²).", ""]
     for scheme, why in study.get("schemes_left_out", {}).items():
         lines.append(f"Scheme `{scheme}` left out: it {why}.")
     if study.get("schemes_left_out"):
