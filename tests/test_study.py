@@ -169,3 +169,34 @@ def test_dask_unreachable_or_missing_is_refused(tmp_path, capsys):
         main(["study", CASE, "--steps", "1", "--jobs", "2", "--dask", "tcp://127.0.0.1:9"])
     assert stop.value.code == 2
     assert "not allowed with" in capsys.readouterr().err
+
+
+def test_progress_bar_counts_units():
+    import io
+    from phverify.executor import ExecutorSpec, Progress, run_units
+    stream = io.StringIO()
+    bar = Progress(3, "units", stream=stream, enabled=True)
+    for _ in range(3):
+        bar.step()
+    text = stream.getvalue()
+    assert "1/3" in text and "3/3" in text and text.endswith("\n") and "#" * 24 in text
+    assert run_units(pow, [(2, 3), (3, 2)], ExecutorSpec(jobs=2), progress=False) == [8, 9]
+    with pytest.raises(DeclarationError):
+        ExecutorSpec(jobs=0)
+
+
+def test_check_on_dask_equals_sequential(tmp_path):
+    """`phverify check --dask ADDRESS` on a LocalCluster: the same JSON (outside `run`) as sequential."""
+    distributed = pytest.importorskip("distributed")
+    runs = {}
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        for name, flags in (("seq", []), ("dask", ["--dask", cluster.scheduler_address])):
+            out = tmp_path / name
+            assert main(["check", CASE, "--quiet", "--report-dir", str(out), "--json", str(out / "r.json"),
+                         *flags]) == 0
+            doc = json.loads((out / "r.json").read_text())
+            doc.pop("run", None)
+            for case in doc["cases"]:
+                case.pop("run")
+            runs[name] = doc
+    assert runs["seq"] == runs["dask"]
