@@ -27,6 +27,7 @@ function of (case path, scheme, step, times, params), so the rows are identical 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from fractions import Fraction
 
 import numpy as np
@@ -195,65 +196,68 @@ class _Unit:
             dist_h = np.linalg.norm(X @ Nh, axis=1) if Nh.shape[1] else np.zeros(len(X))
         on_m0 = None
         if self.N0 is not None:
-            on_m0 = hf * float(np.sum(np.linalg.norm(X @ self.N0, axis=1) ** 2)) if self.N0.shape[1] else 0.0
-        return hf * float(np.sum(dist_h ** 2)), on_m0
+            on_m0 = hf * math.fsum(np.linalg.norm(X @ self.N0, axis=1) ** 2) if self.N0.shape[1] else 0.0
+        return hf * math.fsum(dist_h ** 2), on_m0
+
+
+@dataclass
+class _LinearScheme:
+    """One linear scheme at one step: its model, M_h (normal rows and equations), the decision and
+    the OCP solver (``solve(N)``) with its dynamics (A, Bd) for the reachability LP."""
+
+    model: object
+    normal: object
+    equations: list
+    decision: object
+    A: np.ndarray
+    Bd: np.ndarray
+    solve: object
+
+
+def _linear_scheme(unit: _Unit, problem) -> _LinearScheme:
+    from .dissipativity_decision import decide_model, schur_normal
+    if unit.scheme == "exact":
+        from .schemes import exact as exact_scheme
+        model = exact_scheme.discretize(unit.system, unit.h)
+        normal = schur_normal(model)
+        equations = _float_equations(normal, unit.system.states) if normal.size else []
+        return _LinearScheme(model, normal, equations, decide_model(model, normal), model.Ad, model.Bd,
+                             lambda N: exact_scheme.solve(model, problem, N))
+    from . import discretize, solve_ocp
+    from .geometry import derive_manifold
+    model = discretize(unit.system, unit.scheme, unit.h)
+    manifold = derive_manifold(model)
+    A, Bd = (np.array(M, dtype=float) for M in (model.linear.A, model.linear.Bd))
+    return _LinearScheme(model, manifold.normal, [f"{e} = 0" for e in manifold.equations],
+                         decide_model(model, manifold.normal), A, Bd,
+                         lambda N: solve_ocp(model, problem, N, check=False))
 
 
 def _linear_rows(unit: _Unit, problem) -> list[dict]:
-    from .dissipativity_decision import decide_model, schur_normal
-    from .schemes import exact as exact_scheme
-    system, h, n = unit.system, unit.h, unit.system.n
-    if unit.scheme == "exact":
-        model = exact_scheme.discretize(system, h)
-        normal = schur_normal(model)
-        decision = decide_model(model, normal)
-        equations = _float_equations(normal, system.states) if normal.size else []
-        Nh = _orthonormal_normal(normal, n)
-
-        A, Bd = model.Ad, model.Bd
-
-        def solve(N):
-            return exact_scheme.solve(model, problem, N)
-    else:
-        from . import discretize, solve_ocp
-        from .geometry import derive_manifold
-        model = discretize(system, unit.scheme, h)
-        manifold = derive_manifold(model)
-        decision = decide_model(model, manifold.normal)
-        equations = [f"{e} = 0" for e in manifold.equations]
-        Nh = _orthonormal_normal(manifold.normal, n)
-
-        A, Bd = (np.array(M, dtype=float) for M in (model.linear.A, model.linear.Bd))
-
-        def solve(N):
-            return solve_ocp(model, problem, N, check=False)
-    angle = _angle_deg(Nh, unit.N0) if unit.N0 is not None else None
-    fits = _counterexample_fit(decision, problem)
-    from .storage_sdp import search
-    other_storage = search(model, normal if unit.scheme == "exact" else manifold.normal).to_json()
-    rows = []
     from .ocp import reachable
+    from .storage_sdp import search
+    scheme = _linear_scheme(unit, problem)
+    Nh = _orthonormal_normal(scheme.normal, unit.system.n)
+    decision = scheme.decision
+    shared = dict(c=decision.c, c_rate=None if decision.c is None else decision.c / math.sqrt(float(unit.h)),
+                  strict_dissipativity=decision.status, strict_dissipativity_detail=decision.to_json(),
+                  manifold=scheme.equations, angle_to_M0_deg=_angle_deg(Nh, unit.N0) if unit.N0 is not None else None,
+                  counterexample_fits_up_to=_counterexample_fit(decision, problem),
+                  other_storage=search(scheme.model, scheme.normal).to_json())
+    rows = []
     for T in unit.times:
-        N = horizon(T, h)
-        sol = solve(N)
-        if not sol.success and not reachable(A, Bd, problem, N):   # the LP only where the QP failed
-            rows.append(unit.row(
-                T, N, cost=None, optimum=None, gap=None, solver_status="unreachable", success=False,
-                weighted_sum=None, weighted_sum_M0=None, c=decision.c,
-                c_rate=None if decision.c is None else decision.c / math.sqrt(float(h)),
-                strict_dissipativity=decision.status, strict_dissipativity_detail=decision.to_json(),
-                manifold=equations, angle_to_M0_deg=angle, counterexample_fits_up_to=fits,
-                other_storage=other_storage,
-                unreachable=f"x_N cannot be reached from x_0 in N = {N} steps with {problem.describe_bounds()} "
-                            "(an LP on the dynamics, HiGHS)"))
+        N = horizon(T, unit.h)
+        sol = scheme.solve(N)
+        if not sol.success and not reachable(scheme.A, scheme.Bd, problem, N):   # the LP only where the QP failed
+            rows.append(unit.row(T, N, cost=None, optimum=None, gap=None, solver_status="unreachable", success=False,
+                                 weighted_sum=None, weighted_sum_M0=None, **shared,
+                                 unreachable=f"x_N cannot be reached from x_0 in N = {N} steps with "
+                                             f"{problem.describe_bounds()} (an LP on the dynamics, HiGHS)"))
             continue
         weighted, weighted_0 = unit.sums(np.asarray(sol.x, dtype=float)[:N], Nh)
-        rows.append(unit.row(
-            T, N, cost=float(sol.cost), optimum="global (convex QP)", gap=None, solver_status=sol.status,
-            success=bool(sol.success), weighted_sum=weighted, weighted_sum_M0=weighted_0, c=decision.c,
-            c_rate=None if decision.c is None else decision.c / math.sqrt(float(h)),
-            strict_dissipativity=decision.status, strict_dissipativity_detail=decision.to_json(),
-            manifold=equations, angle_to_M0_deg=angle, counterexample_fits_up_to=fits, other_storage=other_storage))
+        rows.append(unit.row(T, N, cost=float(sol.cost), optimum="global (convex QP)", gap=None,
+                             solver_status=sol.status, success=bool(sol.success), weighted_sum=weighted,
+                             weighted_sum_M0=weighted_0, **shared))
     return rows
 
 
