@@ -219,11 +219,13 @@ def bench_cases(calib: float) -> None:
     import subprocess
     import sys
     import tempfile
-    print("== phverify check cases/ vs the calibration loop")
-    with tempfile.TemporaryDirectory() as tmp:
-        _, t = _timed(lambda: subprocess.run([sys.executable, "-m", "phverify", "check", str(CASES), "--quiet",
-                                              "--report-dir", tmp], capture_output=True))
-    print(f"check cases/: {t:.1f} s = {t / calib:.1f}x the calibration loop ({calib:.2f} s)")
+    print("== phverify check cases/ vs the calibration loop (sequential, and --jobs 2)")
+    for flags in ([], ["--jobs", "2"]):
+        with tempfile.TemporaryDirectory() as tmp:
+            _, t = _timed(lambda: subprocess.run([sys.executable, "-m", "phverify", "check", str(CASES), "--quiet",
+                                                  "--report-dir", tmp, *flags], capture_output=True))
+        print(f"check cases/ {' '.join(flags) or '(sequential)'}: {t:.1f} s = {t / calib:.1f}x the calibration "
+              f"loop ({calib:.2f} s)")
 
 
 def independent_sweep(model, problem) -> tuple[list, float]:
