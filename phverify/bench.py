@@ -171,8 +171,18 @@ def bench_linear_qp(horizons, schemes=("ddr",)) -> None:
             print(f"{scheme} N = {N:6d}: structured {t_ours:7.3f} s ({ours.status}, {ours.iterations} it, "
                   f"cost {ours.cost:.12f}); direct IPOPT {t_ipopt:7.3f} s ({status}, reported {cost:.12f}, "
                   f"its trajectory {theirs:.12f}); ratio {t_ipopt / t_ours:6.1f}x; relative difference "
-                  f"{(ours.cost - theirs) / abs(theirs):+.1e} (vs reported {(ours.cost - cost) / abs(cost):+.1e})")
+                  f"{(ours.cost - theirs) / abs(theirs):+.1e} (vs reported {(ours.cost - cost) / abs(cost):+.1e}); "
+                  f"max dynamics residual: structured {_dynamics_residual(model, ours.x, ours.u):.1e}, "
+                  f"IPOPT {_dynamics_residual(model, X, U):.1e}")
         print(f"({scheme} solver built once per model in {t_build:.4f} s)")
+
+
+def _dynamics_residual(model, X, U) -> float:
+    """max_k |x_{k+1} - A x_k - Bd u_k|: how exactly a trajectory satisfies the dynamics (a lower cost
+    of an equally feasible trajectory is the more accurate optimum)."""
+    A, Bd = (np.array(M, dtype=float) for M in (model.linear.A, model.linear.Bd))
+    X, U = np.asarray(X, dtype=float), np.asarray(U, dtype=float)
+    return float(np.abs(X[1:] - X[:-1] @ A.T - U @ Bd.T).max())
 
 
 def bench_chain(n: int, calib: float) -> None:
