@@ -32,6 +32,12 @@ if TYPE_CHECKING:
 
 plt.rcParams.update({"figure.dpi": 100, "font.size": 9, "svg.hashsalt": "phverify"})
 
+# Fixed margins (fractions of the figure) instead of a layout engine: constrained layout re-draws
+# every tick label several times and took about half of each figure's time.
+_MARGINS = {"solution": dict(left=0.14, right=0.97, bottom=0.08, top=0.95, hspace=0.12),
+            "sums": dict(left=0.15, right=0.97, bottom=0.14, top=0.96),
+            "phase_plane": dict(left=0.05, right=0.91, bottom=0.12, top=0.93, wspace=0.25)}
+_COLORBAR = (0.925, 0.12, 0.012, 0.81)   # [left, bottom, width, height] of the phase plane's colour bar
 REST_FRACTION = 0.05  # the turnpike segment: steps closer to M than this fraction of the ends' distance
 
 
@@ -71,7 +77,7 @@ def draw(result: CaseResult, figure_dir: Path, report_dir: Path) -> dict:
 def _sweep_panels(scheme, f, names, figure_dir, report_dir):
     last = f.artifacts["results"][-1]
     k = np.arange(last.N + 1)
-    fig, axes = plt.subplots(3, 1, figsize=(6, 7), sharex=True, layout="constrained")
+    fig, axes = plt.subplots(3, 1, figsize=(6, 7), sharex=True, gridspec_kw=_MARGINS["solution"])
     for i, name in enumerate(names[:8]):
         axes[0].plot(k, last.best.x[:, i], label=name)
     axes[0].set_title(f"{scheme}: optimal solution, N = {last.N}")
@@ -91,11 +97,19 @@ def _sweep_panels(scheme, f, names, figure_dir, report_dir):
 
 
 def _sums(findings, figure_dir, report_dir):
-    fig, ax = plt.subplots(figsize=(5, 3.5), layout="constrained")
+    fig, ax = plt.subplots(figsize=(5, 3.5), gridspec_kw=_MARGINS["sums"])
     for scheme, f in sorted(findings.items()):
         ax.loglog(f.details["horizons"], np.maximum(f.details["sum_dist2"], 1e-16), "o-", label=scheme)
         if f.details.get("bound"):
             ax.axhline(f.details["bound"], ls="--", color="gray", label=f"{scheme}: bound C (Theorem 15)")
+    from matplotlib.ticker import FixedLocator, FuncFormatter, LogLocator, NullFormatter, NullLocator
+    horizons = sorted({N for f in findings.values() for N in f.details["horizons"]})
+    ax.xaxis.set_major_locator(FixedLocator(horizons))          # plain labels at the horizons swept
+    ax.xaxis.set_minor_locator(NullLocator())
+    ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    ax.yaxis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0), numticks=8))
+    ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:.3g}"))
+    ax.yaxis.set_minor_formatter(NullFormatter())                # no overlapping minor labels
     ax.set_xlabel("horizon N")
     ax.set_ylabel("sum_k dist^2(x*_k, M)")
     ax.legend(fontsize=7)
@@ -134,7 +148,7 @@ def _phase_plane(scheme, f, names, figure_dir, report_dir):
     panels = [(_window(X, 0.05), "whole trajectory"),
               (_window(np.vstack([X[0], X[-1], X[rest]]), equal=True), "start, end and M"),
               (_window(X[rest], 0.3, equal=True), f"close-up of the segment near M (k = {k0}..{k1})")]
-    fig, axes = plt.subplots(1, 3, figsize=(13, 4.4), layout="constrained")
+    fig, axes = plt.subplots(1, 3, figsize=(13, 4.4), gridspec_kw=_MARGINS["phase_plane"])
     for ax, ((lo, hi), title) in zip(axes, panels):
         _manifold_curve(ax, M, lo, hi)
         segments = np.stack([X[:-1], X[1:]], axis=1)
@@ -150,7 +164,7 @@ def _phase_plane(scheme, f, names, figure_dir, report_dir):
         ax.set_ylabel(names[1])
         ax.set_title(f"{scheme}, N = {N}: {title}", fontsize=9)
     axes[1].legend(fontsize=7, loc="best")
-    fig.colorbar(points, ax=axes, label="time step k", shrink=0.9)
+    fig.colorbar(points, cax=fig.add_axes(_COLORBAR), label="time step k")
     caption = (f"{scheme}: phase plane at N = {N} with M (as in the paper's Fig. 2), coloured by time step k, start "
                f"and end marked; the middle panel shows x_0, x_N and M, the right one the {len(rest)} steps "
                f"(k = {k0}..{k1}) closer to M than {REST_FRACTION:g} times the ends' distance to it: where the "
