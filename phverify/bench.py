@@ -279,7 +279,8 @@ def bench_example_2_sweep() -> None:
     print(f"horizons {list(case.problem.horizons)}: phverify {t:.2f} s ({finding.status.value}; "
           f"{finding.details.get('starts', [{}])[0].get('tried', '?') if finding.details.get('starts') else '?'} "
           f"starts at N = {case.problem.horizons[0]}); independent sweep {t_ind:.2f} s; ratio {t / t_ind:.1f}x; "
-          f"phverify's cost <= the independent one at {better} of {len(costs)} horizons")
+          f"phverify's cost <= the independent one at {better} of the {sum(np.isfinite(costs))} horizons where "
+          f"the independent solve converged (of {len(costs)})")
 
 
 def run_benchmarks(args) -> int:
