@@ -273,11 +273,12 @@ def second_stage(ctx: SchemeContext, result: HorizonResult) -> None:
 def check(ctx: SchemeContext) -> Finding:
     if ctx.problem is None:
         return Finding(NAME, Status.SKIPPED, "the case declares no TransitionProblem")
-    for N in ctx.problem.horizons:
-        check_reachable(ctx.model, ctx.problem, N)
     why_not = theorem_applies(ctx)
     bound = theorem_15_bound(ctx) if why_not is None else None
     results = sweep(ctx, bound, ctx.progress)
+    for r in results:           # a solved horizon is reachable; an LP decides only where no start succeeded
+        if not r.best.success:
+            check_reachable(ctx.model, ctx.problem, r.N)
     estimate, notes = _constant_on_visited_region(ctx, results)
     for r in results:
         along_solution(ctx, r, estimate.c)
