@@ -243,6 +243,7 @@ def _linear_rows(unit: _Unit, problem) -> list[dict]:
                   strict_dissipativity=decision.status, strict_dissipativity_detail=decision.to_json(),
                   manifold=scheme.equations, angle_to_M0_deg=_angle_deg(Nh, unit.N0) if unit.N0 is not None else None,
                   counterexample_fits_up_to=_counterexample_fit(decision, problem),
+                  counterexample_admissible_at_x0=_admissible_at_x0(decision, problem),
                   other_storage=search(scheme.model, scheme.normal).to_json())
     rows = []
     for T in unit.times:
@@ -317,6 +318,16 @@ def _m0_normal_at(system, point) -> sp.Matrix:
     RQ = (system.R.xreplace(point) * system.Q)
     basis = rowspace_qq(RQ) if RQ.rows else []
     return sp.Matrix.hstack(*basis).T if basis else sp.zeros(0, system.n)
+
+
+def _admissible_at_x0(decision, problem) -> bool | None:
+    """Whether the counterexample, scaled to the size of the case's x_0 (max|x_0,i|), needs an input
+    within u_max (None without a counterexample; True without an input bound)."""
+    fit = _counterexample_fit(decision, problem)
+    if decision.counterexample is None:
+        return None
+    scale = float(np.abs(np.asarray(problem.x0, dtype=float)).max())
+    return True if fit is None else bool(scale <= fit)
 
 
 def _counterexample_fit(decision, problem) -> float | None:

@@ -116,6 +116,10 @@ def _manifolds(rows, grid: bool) -> list[str]:
             if fit is not None and math.isfinite(fit):
                 extra += (f" — its input fits the bound u_max only while max|x_i| <= {fit:.4g} (Proposition 4's "
                           "counterexample exists at every h, but a small h needs a large input per unit state)")
+                admissible = r.get("counterexample_admissible_at_x0")
+                if admissible is not None:
+                    extra += ("; at the size of this case's x_0 it is " + ("admissible" if admissible else
+                              "not admissible (the input bound blocks it there)"))
         where = f"{_point(r)}: " if grid else ""
         lines.append(f"- {where}{r['scheme']}, h = {r['step']}: M_h = {{{', '.join(r['manifold']) or 'R^n'}}}; "
                      f"{detail.get('evidence', '')}{extra}")
