@@ -200,3 +200,17 @@ def test_check_on_dask_equals_sequential(tmp_path):
                 case.pop("run")
             runs[name] = doc
     assert runs["seq"] == runs["dask"]
+
+
+def test_midpoint_counterexample_needs_2_over_h_per_unit_state(study):
+    """Example 1, midpoint: zero dissipation needs p1 = p2 at the midpoint xbar = (x + x+)/2, and
+    2 (xbar - x) = h (J - R) xbar + h B u. From x = (1, 0, 0): the q row gives q_bar = 0, the p2 row
+    p2_bar = 0, so xbar = 0 and the p1 row gives -2 = h u: u = -2/h (hand-derived). With u_max = 50 it
+    fits while max|x_i| <= 25 h, and
+    at the size of x_0 = (1, 1, 1) it is admissible iff 2/h <= 50, i.e. at h = 1, 1/2, 1/10, not at 1/100."""
+    first = {r["step"]: r for r in study["rows"] if r["scheme"] == "midpoint"}
+    for label, h in (("1", 1), ("1/2", 0.5), ("1/10", 0.1), ("1/100", 0.01)):
+        r = first[label]
+        assert r["strict_dissipativity_detail"]["counterexample"]["u"] == [str(sp.Rational(-2) / sp.Rational(label))]
+        assert r["counterexample_fits_up_to"] == pytest.approx(25 * h)
+        assert r["counterexample_admissible_at_x0"] is (h >= 1 / 25)
