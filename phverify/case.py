@@ -29,6 +29,7 @@ class Case:
     expect: dict = field(default_factory=dict)
     claims: dict = field(default_factory=dict)   # the paper's stated values per scheme, shown beside ours
     gradient: str = "mean"                        # the DDR's discrete gradient (Definition 5): mean or coordinate
+    digest: str | None = None                     # SHA-256 of the file as loaded (a Dask worker may not see `path`)
 
     @property
     def name(self) -> str:
@@ -46,7 +47,7 @@ class Case:
     @property
     def sha256(self) -> str:
         import hashlib
-        return hashlib.sha256(self.path.read_bytes()).hexdigest()
+        return self.digest or hashlib.sha256(self.path.read_bytes()).hexdigest()
 
 
 def load_case(path) -> Case:
@@ -99,7 +100,8 @@ def load_case(path) -> Case:
     if gradient not in GRADIENTS:
         raise CaseError(f"{path.name}: gradient = {gradient!r} is not a discrete gradient",
                         f"write gradient = {GRADIENTS[0]!r} (or {GRADIENTS[1]!r})")
-    return Case(path, system, problem, step, expect, claims, gradient)
+    import hashlib
+    return Case(path, system, problem, step, expect, claims, gradient, hashlib.sha256(path.read_bytes()).hexdigest())
 
 
 def _expectations(path: Path, expect) -> dict:

@@ -8,6 +8,7 @@ contradicts them, 2 a case could not be analysed (one-line message on stderr).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 import time
 from dataclasses import dataclass, field
@@ -67,6 +68,24 @@ def _executor_flags(parser, what: str) -> None:
                        help=f"run {what} on a dask.distributed scheduler (pip install \"phverify[dask]\")")
 
 
+def check_output_paths(args) -> None:
+    """Refuse, before any work, output paths that cannot be written (a file where a folder must be,
+    a folder where the JSON file must be, no permission): no partial report is left behind."""
+    import os
+    targets = [(Path(args.report_dir), "--report-dir", True)]
+    if getattr(args, "json", None):
+        targets.append((Path(args.json), "--json", False))
+    for path, flag, is_dir in targets:
+        if path.exists() and path.is_dir() != is_dir:
+            kind = "a file" if is_dir else "a folder"
+            raise PHVerifyError(f"{flag} {path} is {kind}", f"give {flag} a {'folder' if is_dir else 'file'} path")
+        existing = path if path.exists() else next(p for p in path.parents if p.exists())
+        if not existing.is_dir() and existing != path:
+            raise PHVerifyError(f"{flag} {path}: {existing} is a file, not a folder", f"choose another {flag} path")
+        if not os.access(existing if existing.is_dir() else existing.parent, os.W_OK):
+            raise PHVerifyError(f"{flag} {path}: {existing} is not writable", f"choose a writable {flag} path")
+
+
 def executor_of(args):
     from .executor import ExecutorSpec
     return ExecutorSpec(jobs=args.jobs, dask=args.dask)
@@ -77,9 +96,15 @@ def run_study_command(args) -> int:
     from .report.io import write_atomic
     from .study import parse_schemes, run_study
     began = time.perf_counter()
+    check_output_paths(args)
     document = run_study(args.case, args.steps, args.times, parse_schemes(args.schemes), params=args.param,
                          executor=executor_of(args))
     name = document["study"]["case"]
+    rows = document["study"]["rows"]
+    if rows and all(r["solver_status"] == "skipped" for r in rows):      # refused: no report is written
+        from .errors import UnsupportedError
+        reason = rows[0]["strict_dissipativity_detail"].get("evidence", "").rstrip(".")
+        raise UnsupportedError(f"{name}: nothing could be studied ({reason})", "fix the case as the reason says")
     report_dir = Path(args.report_dir)
     report = report_dir / f"{name}_study.md"
     report.parent.mkdir(parents=True, exist_ok=True)
@@ -146,6 +171,7 @@ class CheckSettings:
     step: float | None
     seed: int
     report_dir: str
+    cwd: str                      # the client's working directory: relative paths are read and written there
     timeout: float | None
     horizons: tuple | None
     requested: str | None
@@ -173,13 +199,15 @@ def check_case_file(path: Path, settings: CheckSettings) -> CaseOutcome:
     from .pipeline import Options, analyse_case
     from .report import figures, json_report, markdown
     from .report.io import write_atomic
-    from .tunables import tunables
-    tunables()                       # imports every module first: the same state for the first case of a
-    start = time.perf_counter()      # process as for later ones (see phverify.executor on round-off)
+    from .executor import warm_imports
+    warm_imports()                   # the same process state for the first case of a process as for later ones
+    start = time.perf_counter()
     report_dir = Path(settings.report_dir)
+    report_dir, source = (report_dir if report_dir.is_absolute() else Path(settings.cwd) / report_dir,
+                          path if Path(path).is_absolute() else Path(settings.cwd) / path)
     progress = (lambda line: print(f"  … {line}", file=sys.stderr, flush=True)) if settings.progress_lines else None
     try:
-        case = load_case(path)
+        case = dataclasses.replace(load_case(source), path=Path(path))   # reported as the user wrote it
         options = Options(schemes=settings.schemes, checks=settings.checks, step=settings.step, seed=settings.seed,
                           figure_dir=str(report_dir / path.stem), timeout=settings.timeout, progress=progress,
                           horizons=settings.horizons, requested=settings.requested, gradient=settings.gradient)
@@ -204,7 +232,7 @@ def check_case_file(path: Path, settings: CheckSettings) -> CaseOutcome:
         if c.found != "inconclusive":
             outcome.stdout.append(f"  contradiction: {c.scheme} {c.prop}: expected {c.expected}, found {c.found}")
     if result.unanalysed:
-        outcome.stderr.append(_unanalysed_line(result, report_dir))
+        outcome.stderr.append(_unanalysed_line(result, Path(settings.report_dir)))
     return outcome
 
 
@@ -229,13 +257,14 @@ def run_check(args) -> int:
     from .report.io import write_atomic
 
     began = time.perf_counter()
+    check_output_paths(args)
     spec = executor_of(args)
     paths, skipped = discover(args.paths)
     folder_run = any(Path(p).is_dir() for p in args.paths)
     interactive = not args.quiet and sys.stderr.isatty()
     settings = CheckSettings(
         schemes=tuple(dict.fromkeys(args.scheme)) if args.scheme else tuple(SCHEMES), checks=parse_checks(args.checks),
-        step=args.step, seed=args.seed, report_dir=args.report_dir, timeout=args.timeout,
+        step=args.step, seed=args.seed, report_dir=args.report_dir, cwd=str(Path.cwd()), timeout=args.timeout,
         horizons=parse_horizons(args.horizons) if args.horizons is not None else None,
         requested="--scheme" if args.scheme else None, gradient=args.gradient,
         progress_lines=interactive and spec.jobs == 1 and not spec.dask, debug=args.debug)
@@ -273,12 +302,11 @@ def _print_outcome(outcome: CaseOutcome) -> None:
 
 def final_line(outcomes, skipped, worst: int, seconds: float) -> str:
     """One line that ends a folder run: how many cases, how they ended, what was skipped."""
-    rows = outcomes
-    counts = {code: sum(1 for r in rows if r.exit_code == code) for code in (0, 1, 2)}
+    counts = {code: sum(1 for o in outcomes if o.exit_code == code) for code in (0, 1, 2)}
     words = {0: "as expected", 1: "contradicting expectations", 2: "not analysed"}
     parts = [f"{counts[c]} {words[c]}" for c in (0, 1, 2) if counts[c]]
     skip = f"; {len(skipped)} file{'s' if len(skipped) != 1 else ''} skipped (no `system`)" if skipped else ""
-    return (f"phverify: {len(rows)} case{'s' if len(rows) != 1 else ''}: {', '.join(parts) or 'none'}{skip}; "
+    return (f"phverify: {len(outcomes)} case{'s' if len(outcomes) != 1 else ''}: {', '.join(parts) or 'none'}{skip}; "
             f"exit {worst} ({seconds:.1f} s)")
 
 

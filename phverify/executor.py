@@ -7,7 +7,7 @@ come back in the order the units were given, so whatever runs them (``--jobs 1``
 
 Bitwise identity across processes needs the same process state: floating-point results of
 LAPACK/MUMPS can differ in the last bit with memory layout, which module imports change, so a
-unit's first step is to import every phverify module (see ``phverify.cli.check_case_file``).
+unit's first step is :func:`warm_imports` (every phverify module imported).
 
 A progress bar goes to stderr when stderr is a terminal (units finished / units, elapsed time).
 """
@@ -34,6 +34,8 @@ class ExecutorSpec:
             raise DeclarationError(f"--jobs {self.jobs} is not a positive number of processes", "write e.g. --jobs 2")
         if self.dask is not None and self.jobs != 1:
             raise DeclarationError("--jobs and --dask were both given", "choose one: --jobs N or --dask ADDRESS")
+        if self.dask is not None and not self.dask.strip():
+            raise DeclarationError("--dask was given an empty address", "write e.g. --dask tcp://127.0.0.1:8786")
 
     def describe(self) -> str:
         if self.dask:
@@ -76,13 +78,29 @@ def run_units(function: Callable, units: Sequence[tuple], spec: ExecutorSpec = E
             bar.step()
         return results
     from concurrent.futures import ProcessPoolExecutor, as_completed
-    with ProcessPoolExecutor(max_workers=min(spec.jobs, len(units))) as pool:
+    pool = ProcessPoolExecutor(max_workers=min(spec.jobs, len(units)))
+    try:
         futures = {pool.submit(function, *unit): i for i, unit in enumerate(units)}
         results = [None] * len(units)
         for future in as_completed(futures):
             results[futures[future]] = future.result()
             bar.step()
+    except BaseException:             # a failing unit (or Ctrl-C) stops the rest instead of waiting for them
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown()
     return results
+
+
+def warm_imports() -> None:
+    """Import every phverify module now: a unit then runs in the same process state whether it is the
+    first of its process or not (see the module docstring on round-off)."""
+    import importlib
+    import pkgutil
+    import phverify
+    for info in pkgutil.walk_packages(phverify.__path__, "phverify."):
+        if not info.name.endswith(("__main__", "pytest_plugin")):
+            importlib.import_module(info.name)
 
 
 def _run_dask(function: Callable, units: Sequence[tuple], spec: ExecutorSpec, bar: Progress) -> list:
@@ -94,7 +112,7 @@ def _run_dask(function: Callable, units: Sequence[tuple], spec: ExecutorSpec, ba
                                'install the optional extra: pip install "phverify[dask]"') from None
     try:
         client = Client(address, timeout=spec.connect_timeout)
-    except (OSError, TimeoutError) as err:
+    except (OSError, TimeoutError, ValueError) as err:
         raise UnsupportedError(f"cannot reach the Dask scheduler at {address} ({err})",
                                "start one with `dask scheduler` (and workers) or give its tcp://host:port") from None
     try:

@@ -87,7 +87,7 @@ class CaseResult:
     @property
     def sha256(self) -> str:
         """SHA-256 of the case file that produced this result."""
-        return file_sha256(self.case.path)
+        return self.case.sha256
 
     def finding(self, scheme: str, prop: str) -> Finding | None:
         """The finding of property ``prop`` for ``scheme`` (None when it was not checked)."""

@@ -120,8 +120,9 @@ def search(model, normal) -> StorageSearch:
         found = _certify(L, AB, Q, Pi, n, m, candidates, g_opt, exact, solver)
         if found.status != "inconclusive":
             return found
-        probe = _probe(cp, lmi_expression, n, scale, None, solver)    # an inaccurate optimum?
-        return probe if probe.status == "none-found" else found
+        probe = _probe(cp, lmi_expression, n, scale, None, solver)    # an inaccurate optimum? said, not decided
+        return StorageSearch("inconclusive", f"{found.evidence}; the feasibility probe: {probe.evidence}",
+                             g_sdp=g_opt, solver=solver)
     return _probe(cp, lmi_expression, n, scale, g_opt, solver)
 
 
@@ -144,7 +145,12 @@ def _probe(cp, lmi_expression, n: int, scale: float, g_opt, solver) -> StorageSe
         if status in ("infeasible", "optimal", "optimal_inaccurate", "infeasible_inaccurate"):
             solver = name
             break
-    before = f"the SDP's optimum c^2 = {g_opt:.3g} is not usefully positive; " if g_opt is not None else ""
+    if g_opt is None:
+        before = ""
+    elif g_opt < 0:
+        before = f"the SDP's optimum c^2 = {g_opt:.3g} is not credible (c^2 = 0 with P = Q is always feasible); "
+    else:
+        before = f"the SDP's optimum c^2 = {g_opt:.3g} is ~0; "
     if status in ("infeasible", "infeasible_inaccurate"):
         return StorageSearch("none-found", f"SDP ({solver}): {before}no quadratic storage P >= 0 reaches c^2 = {g0:.3g} "
                              f"(the solver's certificate of infeasibility{', inaccurate' if 'inacc' in status else ''}); "
@@ -210,7 +216,8 @@ def _certify(L, AB, Q, Pi, n, m, floats: list, g_opt, exact, solver) -> StorageS
                 status = "certified" if exact else "passed"
                 how = ("exact LDL^T over QQ" if exact else
                        "exact LDL^T over QQ of the float zero-order-hold matrices, converted exactly")
-                return StorageSearch(status, f"SDP ({solver}) optimum c^2 = {g_opt:.6g}; certified c^2 = {g} with P = "
+                verb = "certified" if exact else "checked"
+                return StorageSearch(status, f"SDP ({solver}) optimum c^2 = {g_opt:.6g}; {verb} c^2 = {g} with P = "
                                      f"{which}: P >= 0 and LMI(P, c^2) >= 0 by {how}", g_sdp=g_opt, c2_certified=g,
                                      P=P, solver=solver)
     return StorageSearch("inconclusive", f"SDP ({solver}) optimum c^2 = {g_opt:.6g}, but no rational rounding of its P "

@@ -29,6 +29,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from fractions import Fraction
+from pathlib import Path
 
 import numpy as np
 import sympy as sp
@@ -48,13 +49,23 @@ def _positive_numbers(text: str, flag: str, example: str) -> list[tuple[str, Fra
 
 
 def parse_steps(text: str) -> list[tuple[str, sp.Rational]]:
-    """'1,1/2,0.1' -> [('1', 1), ('1/2', 1/2), ('0.1', 1/10)]: exact rationals, labels as written."""
-    return [(label, sp.Rational(v.numerator, v.denominator)) for label, v in _positive_numbers(text, "--steps",
-                                                                                             "1,1/2,1/10")]
+    """'1,1/2,0.1' -> [('1', 1), ('1/2', 1/2), ('0.1', 1/10)]: exact rationals, labels as written, from
+    the largest step to the smallest, each value once."""
+    values = _distinct(_positive_numbers(text, "--steps", "1,1/2,1/10"), reverse=True)
+    return [(label, sp.Rational(v.numerator, v.denominator)) for label, v in values]
 
 
 def parse_times(text: str) -> list[str]:
-    return [label for label, _ in _positive_numbers(text, "--times", "10,20,40")]
+    """Physical times T as written, ascending, each value once (the sums' trend reads them in order)."""
+    return [label for label, _ in _distinct(_positive_numbers(text, "--times", "10,20,40"))]
+
+
+def _distinct(values, reverse: bool = False) -> list:
+    """Sorted by value, the first label of each value kept."""
+    seen = {}
+    for label, v in values:
+        seen.setdefault(v, (label, v))
+    return sorted(seen.values(), key=lambda lv: lv[1], reverse=reverse)
 
 
 def parse_schemes(text: str | None) -> tuple | None:
@@ -154,12 +165,36 @@ def _system_at(case, params: tuple):
                                     for name, label in params})
 
 
+def validated_system(case, params: tuple):
+    """The case's system at one params point, refused (exit 2) unless it passes the structure checks
+    of ``phverify check`` (J skew, R >= 0, Q > 0, ...): a study reports nothing for a system that
+    check would refuse."""
+    from .errors import PHVerifyError
+    from .pipeline import default_region
+    from .validation import validate
+    where = f" at {', '.join(f'{k} = {v}' for k, v in params)}" if params else ""
+    try:
+        system = _system_at(case, params)
+        undefined = [name for name in ("J", "R", "Q", "B", "H")
+                     if getattr(system, name) is not None and getattr(system, name).has(sp.zoo, sp.nan, sp.oo, -sp.oo)]
+        if undefined:
+            raise DeclarationError(f"{undefined[0]} is undefined (a division by zero)",
+                                   "choose param values for which every entry of J, R, Q, B is finite")
+        validate(system, default_region(case), 0)
+    except PHVerifyError as err:
+        raise type(err)(f"{case.name}{where}: {err.problem}", err.fix) from None
+    except (ArithmeticError, TypeError, ValueError) as err:   # e.g. a division by a param set to 0
+        raise DeclarationError(f"{case.name}{where}: the system is undefined ({type(err).__name__}: {err})",
+                               "choose param values for which every entry of J, R, Q, B is finite") from None
+    return system
+
+
 def run_unit(case_path: str, scheme: str, step_label: str, times: tuple, params: tuple = ()) -> list[dict]:
     """All rows of one (scheme, step, params): a pure function of its arguments (picklable, so it runs
     in a process pool or on a Dask worker unchanged)."""
     from .case import load_case
-    from .tunables import tunables
-    tunables()                      # every module imported first: the same process state in any executor
+    from .executor import warm_imports
+    warm_imports()                  # the same process state in any executor
     case = load_case(case_path)
     system = _system_at(case, params)
     (label, h), = parse_steps(step_label)
@@ -175,7 +210,7 @@ class _Unit:
 
     def __init__(self, scheme, label, h, times, system, m0):
         self.scheme, self.label, self.h, self.times, self.system = scheme, label, h, times, system
-        self.N0, self.m0_note = m0
+        self.N0, _ = m0
         self.params = {str(k): str(v) for k, v in system.params.items()}
 
     def row(self, T, N, **fields) -> dict:
@@ -236,6 +271,9 @@ def _linear_scheme(unit: _Unit, problem) -> _LinearScheme:
 def _linear_rows(unit: _Unit, problem) -> list[dict]:
     from .ocp import reachable
     from .storage_sdp import search
+    if unit.scheme == "exact" and (isinstance(problem.u_max, tuple) or isinstance(problem.x_max, tuple)):
+        return unit.skipped("the exact scheme's structured QP takes one bound for all inputs and one for all "
+                            "states; this case gives per-component bounds (u_max or x_max a tuple)")
     scheme = _linear_scheme(unit, problem)
     Nh = _orthonormal_normal(scheme.normal, unit.system.n)
     decision = scheme.decision
@@ -255,9 +293,13 @@ def _linear_rows(unit: _Unit, problem) -> list[dict]:
                                  unreachable=f"x_N cannot be reached from x_0 in N = {N} steps with "
                                              f"{problem.describe_bounds()} (an LP on the dynamics, HiGHS)"))
             continue
+        if not sol.success:           # reachable, but the solver failed: its status, no numbers
+            rows.append(unit.row(T, N, cost=None, optimum=None, gap=None, solver_status=sol.status, success=False,
+                                 weighted_sum=None, weighted_sum_M0=None, **shared))
+            continue
         weighted, weighted_0 = unit.sums(np.asarray(sol.x, dtype=float)[:N], Nh)
         rows.append(unit.row(T, N, cost=float(sol.cost), optimum="global (convex QP)", gap=None,
-                             solver_status=sol.status, success=bool(sol.success), weighted_sum=weighted,
+                             solver_status=sol.status, success=True, weighted_sum=weighted,
                              weighted_sum_M0=weighted_0, **shared))
     return rows
 
@@ -280,15 +322,22 @@ def _nonlinear_rows(unit: _Unit, case) -> list[dict]:
     Nh = _orthonormal_normal(M.normal, unit.system.n) if getattr(M, "normal", None) is not None else None
     angle = _angle_deg(Nh, unit.N0) if Nh is not None and unit.N0 is not None else None
     by_N = {r.N: r for r in turnpike.artifacts.get("results", [])}
-    c = diss.details.get("c")
+    if not by_N:                      # the sweep did not run (e.g. no factor G of R(x)): its reason, no numbers
+        return unit.skipped(f"turnpike {turnpike.status.value}: {' '.join(turnpike.evidence.split())}")
+    # the pipeline's c is per unit time (slack h (||F||^2 - c^2 dist^2)); the study's c has d >= c^2 dist^2
+    c_rate = diss.details.get("c")
+    c = None if c_rate is None else c_rate * math.sqrt(float(unit.h))
     rows = []
     for T, N in zip(unit.times, Ns):
         r = by_N[N]
-        weighted, weighted_0 = unit.sums(np.asarray(r.best.x, dtype=float)[:N], Nh, dist_h=r.dist[:N])
+        solved = bool(r.best.success)
+        weighted, weighted_0 = (unit.sums(np.asarray(r.best.x, dtype=float)[:N], Nh, dist_h=r.dist[:N]) if solved
+                                else (None, None))
         rows.append(unit.row(
-            T, N, cost=float(r.best.cost), optimum=f"best of {len(r.solve.attempts)} starts", gap=r.solve.gap,
-            solver_status=r.best.status, success=bool(r.best.success), weighted_sum=weighted,
-            weighted_sum_M0=weighted_0, c=c, c_rate=None if c is None else c / math.sqrt(float(unit.h)),
+            T, N, cost=float(r.best.cost) if solved else None,
+            optimum=f"best of {len(r.solve.attempts)} starts" if solved else None,
+            gap=r.solve.gap if solved else None, solver_status=r.best.status, success=solved,
+            weighted_sum=weighted, weighted_sum_M0=weighted_0, c=c, c_rate=c_rate,
             strict_dissipativity=diss.status.value,
             strict_dissipativity_detail={"status": diss.status.value, "evidence": " ".join(diss.evidence.split()),
                                          "method": "the check pipeline: Theorem 9, c certified on the region V"},
@@ -323,9 +372,9 @@ def _m0_normal_at(system, point) -> sp.Matrix:
 def _admissible_at_x0(decision, problem) -> bool | None:
     """Whether the counterexample, scaled to the size of the case's x_0 (max|x_0,i|), needs an input
     within u_max (None without a counterexample; True without an input bound)."""
-    fit = _counterexample_fit(decision, problem)
     if decision.counterexample is None:
         return None
+    fit = _counterexample_fit(decision, problem)
     scale = float(np.abs(np.asarray(problem.x0, dtype=float)).max())
     return True if fit is None else bool(scale <= fit)
 
@@ -373,10 +422,10 @@ def run_study(case_path, steps: str, times: str = "10,20,40", schemes=None, para
     schemes, left_out = applicable_schemes(case, schemes)
     grid = parse_params(params)
     points = param_points(grid)
-    for point in points[:1]:
-        _system_at(case, point)          # an unknown param name is refused before any work starts
-    units = [(str(case_path), s, label, time_list, point) for point in points for s in schemes
-             for label, _ in step_list]
+    for point in points:                 # every point is declared and validated before any work starts
+        validated_system(case, point)
+    path = str(Path(case_path).resolve())   # a Dask worker may run in another working directory
+    units = [(path, s, label, time_list, point) for point in points for s in schemes for label, _ in step_list]
     results = run_units(run_unit, units, executor or ExecutorSpec(), label=f"{case.name} study", progress=progress)
     rows = [row for unit in results for row in unit]
     return {"study": {"case": case.name, "steps": [label for label, _ in step_list], "times": list(time_list),

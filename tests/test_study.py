@@ -214,3 +214,48 @@ def test_midpoint_counterexample_needs_2_over_h_per_unit_state(study):
         assert r["strict_dissipativity_detail"]["counterexample"]["u"] == [str(sp.Rational(-2) / sp.Rational(label))]
         assert r["counterexample_fits_up_to"] == pytest.approx(25 * h)
         assert r["counterexample_admissible_at_x0"] is (h >= 1 / 25)
+
+
+def test_every_param_point_is_validated_before_any_work(tmp_path, capsys):
+    """A study reports nothing for a system `phverify check` would refuse: --param L=-1 makes Q indefinite
+    (Q = diag(1/L, 1/C)), L=0 makes it undefined; both exit 2 with one line and write no report."""
+    for value, words in (("-1", "positive definite"), ("0", "undefined")):
+        out = tmp_path / value
+        assert main(["study", "cases/rlc_circuit.py", "--steps", "1", "--times", "10", "--param", f"L=1/2,{value}",
+                     "--report-dir", str(out)]) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.count("\n") == 0 and words in err and "internal error" not in err
+        assert not out.exists()
+
+
+def test_nonlinear_c_is_converted_to_the_study_convention():
+    """The check pipeline's c is per unit time (slack h (||F||^2 - c^2 dist^2)); the study's c satisfies
+    d >= c^2 dist^2, so study c = c_check sqrt(h) and c_rate = c_check (Example 2 at h = 1/2, and the
+    linear RLC circuit, whose study c comes from the exact decision, at h = 1/2)."""
+    from phverify.case import load_case
+    from phverify.pipeline import Options, analyse_case
+    for path, h in (("cases/paper_example_2.py", "1/2"), ("cases/rlc_circuit.py", "1/2")):
+        result = analyse_case(load_case(path), Options(schemes=("ddr",), step=sp.Rational(h),
+                                                      checks=("structure", "energy", "manifold", "dissipativity")))
+        c_check = result.finding("ddr", "strict_dissipativity").details["c"]
+        row = run_study(path, h, "5", schemes=("ddr",))["study"]["rows"][0]
+        assert row["c_rate"] == pytest.approx(c_check, rel=1e-6)
+        assert row["c"] == pytest.approx(c_check * np.sqrt(0.5), rel=1e-6)
+
+
+def test_times_and_steps_are_sorted_and_deduplicated():
+    a = run_study(CASE, "1/2,1", "40,10", schemes=("midpoint",))["study"]
+    b = run_study(CASE, "1,1/2,1", "10,40,10", schemes=("midpoint",))["study"]
+    assert a["rows"] == b["rows"] and a["times"] == ["10", "40"] and a["steps"] == ["1", "1/2"]
+
+
+def test_unsolved_rows_carry_no_numbers(tmp_path):
+    """msd_chain_5 at h = 1, T = 10: x_N is unreachable in 10 steps under |u| <= 20 (an LP decides);
+    such a row has no cost or sums and is named in the report, and the study still exits 0."""
+    out = tmp_path / "s.json"
+    assert main(["study", "cases/msd_chain_5.py", "--steps", "1", "--times", "10,20", "--schemes", "ddr",
+                 "--json", str(out), "--report-dir", str(tmp_path)]) == 0
+    rows = json.loads(out.read_text())["study"]["rows"]
+    short = next(r for r in rows if r["T"] == "10")
+    assert short["solver_status"] == "unreachable" and short["cost"] is None and short["weighted_sum"] is None
+    assert "cannot be reached" in (tmp_path / "msd_chain_5_study.md").read_text()

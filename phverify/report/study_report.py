@@ -63,9 +63,20 @@ def conclusion(scheme: str, rows: list) -> str:
         parts.append(f"grow with T (more than {GROWTH}x from T = {first_T} to {last_T}) at h = {', '.join(grows)}")
     if steady:
         parts.append(f"stay bounded from T = {first_T} to {last_T} at h = {', '.join(steady)}")
-    sums_text = "the time-weighted sums h·Σdist²(x_k, M_h) " + (" and ".join(parts) if parts else "were not measured")
+    unsolved = [f"T = {r['T']}, h = {r['step']} ({r['solver_status']})" for r in rows if r["weighted_sum"] is None]
+    if parts:
+        sums_text = "the time-weighted sums h·Σdist²(x_k, M_h) " + " and ".join(parts)
+    else:
+        sums_text = "no trend of the time-weighted sums could be read (fewer than two solved times T per step)"
+    if unsolved:
+        sums_text += f"; without a solution: {', '.join(unsolved)}"
     nonlinear = any((r.get("optimum") or "").startswith("best of") for r in rows)
     optima = " (along best-of-K optima, not proven global)" if nonlinear else ""
+    if scheme == "exact" and holds and not fails:
+        return (f"**{scheme}**: M_h is chosen as ker S_h (the states from which some held input dissipates "
+                "nothing), so strict dissipativity with storage H w.r.t. M_h holds by construction; what is "
+                f"measured is c > 0 at every step tried ({method}); {sums_text}. Numerical evidence with a "
+                "stated tolerance, not a proof.")
     if holds and not fails:
         if not exact:
             kind = "This is numerical evidence with a stated tolerance, not a proof."
@@ -145,6 +156,11 @@ def render_markdown(document: dict, figures: dict | None = None) -> str:
     if study.get("schemes_left_out"):
         lines.append("")
     lines += _table(rows, grid)
+    unsolved = [r for r in rows if r["solver_status"] not in ("skipped",) and not r["success"]]
+    if unsolved:
+        lines += ["", "Rows without a solution (no cost or sums are reported for them):", ""]
+        lines += [f"- {r['scheme']}, h = {r['step']}, T = {r['T']} (N = {r['N']}): "
+                  f"{r.get('unreachable') or 'the solver ended ' + r['solver_status']}" for r in unsolved]
     lines += ["", "## Manifolds and strict dissipativity", ""] + _manifolds(rows, grid)
     lines += ["", "## Figures", ""]
     for caption, path in (figures or {}).items():
@@ -221,7 +237,8 @@ def _draw_sums(rows, path: Path, point: str) -> None:
         ax.set_ylabel(title)
         ax.set_title(title + (f" ({point})" if point else ""))
         ax.grid(True, which="both", alpha=0.3)
-    axes[1].legend(fontsize=7, loc="center left", bbox_to_anchor=(1.02, 0.5))
+    if axes[1].get_legend_handles_labels()[0]:
+        axes[1].legend(fontsize=7, loc="center left", bbox_to_anchor=(1.02, 0.5))
     fig.tight_layout()
     _save(fig, path)
 
@@ -246,6 +263,7 @@ def _draw_angle_and_c(rows, grid: bool, path: Path) -> None:
         ax.set_xlabel("step size h")
         ax.set_ylabel(name)
         ax.grid(True, which="both", alpha=0.3)
-    axes[0].legend(fontsize=7, loc="best")
+    if axes[0].get_legend_handles_labels()[0]:
+        axes[0].legend(fontsize=7, loc="best")
     fig.tight_layout()
     _save(fig, path)
