@@ -29,7 +29,7 @@ class Case:
     expect: dict = field(default_factory=dict)
     claims: dict = field(default_factory=dict)   # the paper's stated values per scheme, shown beside ours
     gradient: str = "mean"                        # the DDR's discrete gradient (Definition 5): mean or coordinate
-    digest: str | None = None                     # SHA-256 of the file as loaded (a Dask worker may not see `path`)
+    source: bytes | None = None                   # the file as loaded (a Dask worker may not see `path`)
 
     @property
     def name(self) -> str:
@@ -47,7 +47,12 @@ class Case:
     @property
     def sha256(self) -> str:
         import hashlib
-        return self.digest or hashlib.sha256(self.path.read_bytes()).hexdigest()
+        return hashlib.sha256(self.source if self.source is not None else self.path.read_bytes()).hexdigest()
+
+    @property
+    def text(self) -> str:
+        """The case file's text, as loaded."""
+        return (self.source if self.source is not None else self.path.read_bytes()).decode("utf-8")
 
 
 def load_case(path) -> Case:
@@ -100,8 +105,7 @@ def load_case(path) -> Case:
     if gradient not in GRADIENTS:
         raise CaseError(f"{path.name}: gradient = {gradient!r} is not a discrete gradient",
                         f"write gradient = {GRADIENTS[0]!r} (or {GRADIENTS[1]!r})")
-    import hashlib
-    return Case(path, system, problem, step, expect, claims, gradient, hashlib.sha256(path.read_bytes()).hexdigest())
+    return Case(path, system, problem, step, expect, claims, gradient, path.read_bytes())
 
 
 def _expectations(path: Path, expect) -> dict:

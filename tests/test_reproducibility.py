@@ -93,3 +93,22 @@ def test_check_with_two_jobs_equals_sequential(tmp_path):
     assert sequential[1] == parallel[1]
     assert sequential[2] == parallel[2] and "index.md" in sequential[2]
     assert sequential[3] == parallel[3] and sequential[3]
+
+
+def test_a_worker_in_another_directory_reads_and_writes_where_the_client_is(tmp_path, monkeypatch):
+    """A Dask worker may run in another working directory: relative case paths and report folders are
+    resolved against the client's directory (CheckSettings.cwd), and the case is reported as written."""
+    from phverify.cli import CheckSettings, check_case_file
+    client = Path.cwd()
+    settings = CheckSettings(schemes=("ddr",), checks=("structure", "energy"), step=None, seed=0,
+                             report_dir="rep_rel", cwd=str(tmp_path), timeout=None, horizons=None, requested=None,
+                             gradient=None, progress_lines=False, debug=True)
+    (tmp_path / "cases").mkdir()
+    (tmp_path / "cases" / "paper_example_1.py").write_text((CASES / "paper_example_1.py").read_text())
+    elsewhere = tmp_path / "worker"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    outcome = check_case_file(Path("cases/paper_example_1.py"), settings)
+    assert outcome.exit_code == 0 and outcome.document["file"] == "cases/paper_example_1.py"
+    assert (tmp_path / "rep_rel" / "paper_example_1.md").exists() and not (elsewhere / "rep_rel").exists()
+    assert client != elsewhere

@@ -86,7 +86,7 @@ def render(result: CaseResult, seed: int, timings: bool = True, figures=()) -> s
     placed = figures if isinstance(figures, dict) else {"comparison": list(figures)}
     case = result.case
     lines = [f"# phverify report: `{result.name}`", ""]
-    text = case.path.read_text(encoding="utf-8")
+    text = case.text
     doc = text.split('"""')[1].strip() if text.lstrip().startswith('"""') else ""
     if doc:
         lines += [f"> {line}" if line else ">" for line in doc.splitlines()] + [""]
