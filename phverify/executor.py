@@ -116,6 +116,11 @@ def _run_dask(function: Callable, units: Sequence[tuple], spec: ExecutorSpec, ba
         raise UnsupportedError(f"cannot reach the Dask scheduler at {address} ({err})",
                                "start one with `dask scheduler` (and workers) or give its tcp://host:port") from None
     try:
+        try:
+            client.wait_for_workers(1, timeout=spec.connect_timeout)
+        except TimeoutError:
+            raise UnsupportedError(f"the Dask scheduler at {address} has no workers",
+                                   "start workers with `dask worker ADDRESS`, or run with --jobs N") from None
         futures = [client.submit(function, *unit, pure=False) for unit in units]
         index = {f.key: i for i, f in enumerate(futures)}
         results = [None] * len(units)

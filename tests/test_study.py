@@ -259,3 +259,12 @@ def test_unsolved_rows_carry_no_numbers(tmp_path):
     short = next(r for r in rows if r["T"] == "10")
     assert short["solver_status"] == "unreachable" and short["cost"] is None and short["weighted_sum"] is None
     assert "cannot be reached" in (tmp_path / "msd_chain_5_study.md").read_text()
+
+
+def test_dask_scheduler_without_workers_is_refused():
+    distributed = pytest.importorskip("distributed")
+    from phverify.errors import UnsupportedError
+    from phverify.executor import ExecutorSpec
+    with distributed.LocalCluster(n_workers=0, processes=False, dashboard_address=None) as cluster:
+        with pytest.raises(UnsupportedError, match="no workers"):
+            run_study(CASE, "1", "10", executor=ExecutorSpec(dask=cluster.scheduler_address, connect_timeout=1))
