@@ -271,9 +271,6 @@ def _linear_scheme(unit: _Unit, problem) -> _LinearScheme:
 def _linear_rows(unit: _Unit, problem) -> list[dict]:
     from .ocp import reachable
     from .storage_sdp import search
-    if unit.scheme == "exact" and (isinstance(problem.u_max, tuple) or isinstance(problem.x_max, tuple)):
-        return unit.skipped("the exact scheme's structured QP takes one bound for all inputs and one for all "
-                            "states; this case gives per-component bounds (u_max or x_max a tuple)")
     scheme = _linear_scheme(unit, problem)
     Nh = _orthonormal_normal(scheme.normal, unit.system.n)
     decision = scheme.decision

@@ -120,3 +120,24 @@ def test_costs_approach_the_continuous_time_optimum_as_h_goes_to_0():
     differences = [abs(J_ddr(q) - J_exact(q)) for q in (16, 64, 160)]
     assert differences[0] > differences[1] > differences[2]
     assert differences[2] < 5e-3 * abs(J_exact(160))
+
+
+def test_ipopt_fallback_agrees_with_the_structured_qp_and_takes_per_component_bounds():
+    """The exact scheme's IPOPT transcription (used when phverify.linear_qp fails or the bounds differ
+    per component) reaches the structured QP's optimum of the same convex QP, and with u_max given per
+    input it keeps every input within its own bound."""
+    import dataclasses
+    import sympy as sp
+    from phverify import load_case
+    from phverify.linear_qp import LinearQP
+    from phverify.schemes import exact as exact_scheme
+    case = load_case("cases/paper_example_1.py")
+    model = exact_scheme.discretize(case.system, sp.Rational(1, 2))
+    structured = LinearQP(model.qp_view()).solve(case.problem, 40)
+    fallback = exact_scheme._ipopt(model, case.problem, 40, None)
+    assert structured.success and fallback.success
+    assert fallback.cost == pytest.approx(structured.cost, rel=1e-8)
+    bound = 0.8 * float(np.abs(structured.u).max())         # active: the optimum above exceeds it
+    bounded = exact_scheme.solve(model, dataclasses.replace(case.problem, u_max=(bound,)), 40)
+    assert bounded.success and np.abs(bounded.u).max() <= bound * (1 + 1e-8)
+    assert bounded.cost > structured.cost                    # an active tighter bound raises the optimum
