@@ -1,5 +1,7 @@
 """The exact strict-dissipativity decision from the Schur complement of the dissipation form,
 against Theorem 9 (DDR), Proposition 4 (midpoint) and hand-derived cases."""
+import os
+
 import numpy as np
 import pytest
 import sympy as sp
@@ -12,7 +14,9 @@ from phverify.geometry import derive_manifold
 from phverify.schemes import exact
 from phverify.strategies import linear_ph_systems, steps
 
-SETTINGS = settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+# each example solves SDPs or exact eliminations: 12 by default, 12x more under PHVERIFY_PROFILE=thorough
+EXAMPLES = 12 * (12 if os.environ.get("PHVERIFY_PROFILE") == "thorough" else 1)
+SETTINGS = settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
 def _in_subspace(B: sp.Matrix, normal: sp.Matrix) -> bool:

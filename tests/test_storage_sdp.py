@@ -1,6 +1,8 @@
 """The semidefinite search for other quadratic storage functions (issue 10): its LMI data against an
 independent derivation from the scheme's output, every certificate re-checked exactly here, and the
 LMI's verdicts against Theorem 9 (DDR) and Proposition 4 (midpoint) on random pH systems."""
+import os
+
 import pytest
 import sympy as sp
 from hypothesis import HealthCheck, given, settings
@@ -13,7 +15,9 @@ from phverify.strategies import linear_ph_systems, steps
 pytest.importorskip("cvxpy")
 from phverify.storage_sdp import lmi, lmi_data, search  # noqa: E402
 
-SETTINGS = settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+# each example solves SDPs or exact eliminations: 10 by default, 12x more under PHVERIFY_PROFILE=thorough
+EXAMPLES = 10 * (12 if os.environ.get("PHVERIFY_PROFILE") == "thorough" else 1)
+SETTINGS = settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
 def _supply_from_output(model) -> sp.Matrix:
