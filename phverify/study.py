@@ -337,7 +337,8 @@ def _nonlinear_rows(unit: _Unit, case) -> list[dict]:
             weighted_sum=weighted, weighted_sum_M0=weighted_0, c=c, c_rate=c_rate,
             strict_dissipativity=diss.status.value,
             strict_dissipativity_detail={"status": diss.status.value, "evidence": " ".join(diss.evidence.split()),
-                                         "method": "the check pipeline: Theorem 9, c certified on the region V"},
+                                         "method": f"the check pipeline's strict-dissipativity finding ({diss.status.value}; its evidence is listed "
+                                                   "under the manifolds)"},
             manifold=[f"{e} = 0" for e in manifold_f.details.get("equations", [])], angle_to_M0_deg=angle,
             counterexample_fits_up_to=None, turnpike=turnpike.status.value))
     return rows
