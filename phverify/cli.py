@@ -115,7 +115,7 @@ def run_study_command(args) -> int:
     rows = document["study"]["rows"]
     unsolved = sum(1 for r in rows if r["solver_status"] not in ("skipped", "unreachable") and not r["success"])
     unreachable = sum(1 for r in rows if r["solver_status"] == "unreachable")
-    print(f"{name}: study of {len(rows)} rows in {time.perf_counter() - began:.1f} s"
+    print(f"{name}: study of {len(rows)} row{'s' if len(rows) != 1 else ''} in {time.perf_counter() - began:.1f} s"
           f"{f'; {unsolved} solves did not succeed' if unsolved else ''}"
           f"{f'; {unreachable} rows unreachable (x_N not reachable in N steps under the bounds)' if unreachable else ''}"
           f"; report {report}")
@@ -223,7 +223,7 @@ def check_case_file(path: Path, settings: CheckSettings) -> CaseOutcome:
             err = internal_error(err)
         line = error_line(err, path)
         reason = line.removeprefix("phverify: error: ")
-        return CaseOutcome(path.stem, 2, json_report.error_json(path.stem, reason, path),
+        return CaseOutcome(path.stem, 2, json_report.error_json(path.stem, reason, path, source),
                            markdown.index_line(path.stem, 2, error=reason), stderr=[line])
     outcome = CaseOutcome(result.name, result.exit_code, document,
                           markdown.index_line(result.name, result.exit_code, result),

@@ -85,7 +85,7 @@ def run_units(function: Callable, units: Sequence[tuple], spec: ExecutorSpec = E
         for future in as_completed(futures):
             results[futures[future]] = future.result()
             bar.step()
-    except BaseException:             # a failing unit (or Ctrl-C) stops the rest instead of waiting for them
+    except BaseException:             # a failing unit (or Ctrl-C): the units not yet started are cancelled
         pool.shutdown(wait=False, cancel_futures=True)
         raise
     pool.shutdown()
@@ -112,7 +112,7 @@ def _run_dask(function: Callable, units: Sequence[tuple], spec: ExecutorSpec, ba
                                'install the optional extra: pip install "phverify[dask]"') from None
     try:
         client = Client(address, timeout=spec.connect_timeout)
-    except (OSError, TimeoutError, ValueError) as err:
+    except (OSError, TimeoutError, ValueError, TypeError) as err:   # unreachable, malformed, tls without context
         raise UnsupportedError(f"cannot reach the Dask scheduler at {address} ({err})",
                                "start one with `dask scheduler` (and workers) or give its tcp://host:port") from None
     try:

@@ -121,7 +121,7 @@ def search(model, normal) -> StorageSearch:
         if found.status != "inconclusive":
             return found
         probe = _probe(cp, lmi_expression, n, scale, None, solver)    # an inaccurate optimum? said, not decided
-        return StorageSearch("inconclusive", f"{found.evidence}; the feasibility probe: {probe.evidence}",
+        return StorageSearch("inconclusive", f"{found.evidence}; then {probe.evidence}",
                              g_sdp=g_opt, solver=solver)
     return _probe(cp, lmi_expression, n, scale, g_opt, solver)
 
@@ -147,7 +147,7 @@ def _probe(cp, lmi_expression, n: int, scale: float, g_opt, solver) -> StorageSe
             break
     if g_opt is None:
         before = ""
-    elif g_opt < 0:
+    elif g_opt < -G_ZERO * scale:
         before = f"the SDP's optimum c^2 = {g_opt:.3g} is not credible (c^2 = 0 with P = Q is always feasible); "
     else:
         before = f"the SDP's optimum c^2 = {g_opt:.3g} is ~0; "

@@ -90,7 +90,7 @@ def parse_params(items) -> list[tuple[str, list[str]]]:
             raise DeclarationError(f"--param {item!r} is not NAME=V1,V2,...", "write e.g. --param k=1,2,4")
         if any(name == other for other, _ in grid):
             raise DeclarationError(f"--param {name} is given twice", "give each param once, values comma-separated")
-        labels = [label for label, _ in _real_numbers(values, f"--param {name}", f"--param {name}=1,2,4")]
+        labels = [label for label, _ in _distinct(_real_numbers(values, f"--param {name}", f"--param {name}=1,2,4"))]
         grid.append((name, labels))
     return grid
 
@@ -336,9 +336,11 @@ def _nonlinear_rows(unit: _Unit, case) -> list[dict]:
             gap=r.solve.gap if solved else None, solver_status=r.best.status, success=solved,
             weighted_sum=weighted, weighted_sum_M0=weighted_0, c=c, c_rate=c_rate,
             strict_dissipativity=diss.status.value,
-            strict_dissipativity_detail={"status": diss.status.value, "evidence": " ".join(diss.evidence.split()),
-                                         "method": f"the check pipeline's strict-dissipativity finding ({diss.status.value}; its evidence is listed "
-                                                   "under the manifolds)"},
+            strict_dissipativity_detail={"status": diss.status.value,
+                                         "evidence": "the check pipeline's evidence, its c per unit time (the table's "
+                                                     "c/√h): " + " ".join(diss.evidence.split()),
+                                         "method": f"the check pipeline's strict-dissipativity finding, "
+                                                   f"{diss.status.value}, with its evidence under the manifolds"},
             manifold=[f"{e} = 0" for e in manifold_f.details.get("equations", [])], angle_to_M0_deg=angle,
             counterexample_fits_up_to=None, turnpike=turnpike.status.value))
     return rows

@@ -59,13 +59,15 @@ def _tunables() -> dict:
     return tunables()
 
 
-def error_json(name: str, message: str, path=None) -> dict:
+def error_json(name: str, message: str, path=None, source=None) -> dict:
+    """A case that could not be analysed; ``path`` as the user wrote it, ``source`` where the file is
+    read (they differ on a Dask worker in another directory)."""
     out = {"name": name, "exit_code": 2, "error": message, "schemes": {}}
     if path is not None:
         from ..pipeline import file_sha256
         out["file"] = str(path)
         try:
-            out["sha256"] = file_sha256(path)
+            out["sha256"] = file_sha256(source if source is not None else path)
         except OSError:
             out["sha256"] = None
     return out

@@ -39,13 +39,21 @@ def _groups(rows, grid: bool):
     return out
 
 
-def _sum_trend(rows, steps) -> tuple[list, list]:
-    grows, steady = [], []
+def _sum_trend(rows, steps) -> tuple[list, list, list]:
+    """(growing, steady, zero): per step, the sums at the last solved T against the first solved T,
+    each as 'h (T = a to b)'; 'zero' lists the steps whose sums vanish (trajectories on M_h)."""
+    grows, steady, zero = [], [], []
     for s in steps:
-        sums = [r["weighted_sum"] for r in rows if r["step"] == s and r["weighted_sum"] is not None]
-        if len(sums) >= 2 and sums[0] > 0:
-            (grows if sums[-1] / sums[0] > GROWTH else steady).append(s)
-    return grows, steady
+        solved = [r for r in rows if r["step"] == s and r["weighted_sum"] is not None]
+        if len(solved) < 2:
+            continue
+        first, last = solved[0], solved[-1]
+        label = f"{s} (T = {first['T']} to {last['T']})"
+        if first["weighted_sum"] <= 0:
+            (zero if last["weighted_sum"] <= 0 else grows).append(label)
+        else:
+            (grows if last["weighted_sum"] / first["weighted_sum"] > GROWTH else steady).append(label)
+    return grows, steady, zero
 
 
 def conclusion(scheme: str, rows: list) -> str:
@@ -56,13 +64,14 @@ def conclusion(scheme: str, rows: list) -> str:
     fails = [s for s in steps if decided[s] == "failed"]
     method = rows[0]["strict_dissipativity_detail"].get("method", "")
     exact = all(decided[s] == "proved" for s in holds)
-    grows, steady = _sum_trend(rows, steps)
-    first_T, last_T = rows[0]["T"], rows[-1]["T"]
+    grows, steady, zero = _sum_trend(rows, steps)
     parts = []
     if grows:
-        parts.append(f"grow with T (more than {GROWTH}x from T = {first_T} to {last_T}) at h = {', '.join(grows)}")
+        parts.append(f"grow with T (by more than {GROWTH}x) at h = {', '.join(grows)}")
     if steady:
-        parts.append(f"stay bounded from T = {first_T} to {last_T} at h = {', '.join(steady)}")
+        parts.append(f"stay bounded at h = {', '.join(steady)}")
+    if zero:
+        parts.append(f"are zero (the optimal states lie on M_h) at h = {', '.join(zero)}")
     unsolved = [f"T = {r['T']}, h = {r['step']} ({r['solver_status']})" for r in rows if r["weighted_sum"] is None]
     if parts:
         sums_text = "the time-weighted sums h·Σdist²(x_k, M_h) " + " and ".join(parts)
@@ -72,6 +81,10 @@ def conclusion(scheme: str, rows: list) -> str:
         sums_text += f"; without a solution: {', '.join(unsolved)}"
     nonlinear = any((r.get("optimum") or "").startswith("best of") for r in rows)
     optima = " (along best-of-K optima, not proven global)" if nonlinear else ""
+    trivial = [s for s in holds if not next(r["c"] for r in rows if r["step"] == s)]
+    if holds and not fails and trivial:
+        return (f"**{scheme}**: M_h is the whole space at h = {', '.join(trivial)} (dist(x, M_h) = 0 for every x), "
+                f"so the inequality holds trivially and says nothing strict ({method}); {sums_text}.")
     if scheme == "exact" and holds and not fails:
         return (f"**{scheme}**: M_h is chosen as ker S_h (the states from which some held input dissipates "
                 "nothing), so strict dissipativity with storage H w.r.t. M_h holds by construction; what is "
@@ -85,8 +98,8 @@ def conclusion(scheme: str, rows: list) -> str:
                     "the hypothesis of Theorem 15's sum turnpike there.")
         else:
             kind = "This is exact strict dissipativity (Definition 2), the hypothesis of Theorem 15's sum turnpike."
-        return (f"**{scheme}**: strictly dissipative with storage H w.r.t. M_h at every step tried (decided by "
-                f"{method}); {sums_text}{optima}. {kind}")
+        return (f"**{scheme}**: strictly dissipative with storage H w.r.t. M_h at every step tried, decided by "
+                f"{method}; {sums_text}{optima}. {kind}")
     if fails and not holds:
         tail = (" — where they stay bounded that is only evidence under the input bound (the optimiser does not "
                 "use the cheat there), not strict dissipativity" if steady else "")
