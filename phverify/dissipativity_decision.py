@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import sympy as sp
 
-from .exact import is_rational_matrix, ldl_psd, nullspace_qq, quadratic_value_qq, rowspace_qq
+from .exact import is_rational_matrix, ldl_psd, nullspace_qq, quadratic_value_qq, row_basis_qq
 
 RANK_TOLERANCE = 1e-10      # float case: eigenvalues below this times max(1, |W|) count as zero
 
@@ -99,8 +99,7 @@ def _decide_exact(W: sp.Matrix, N: sp.Matrix, n: int) -> Decision:
         z = ldl.witness
         return Decision("failed", True, f"the dissipation form is not positive semidefinite: d(z) = {ldl.value} < 0",
                         counterexample=(list(z[:n]), list(z[n:])))
-    basis = rowspace_qq(N) if N.rows else []
-    N = sp.Matrix.hstack(*basis).T if basis else sp.zeros(0, n)
+    N = row_basis_qq(N)
     Wxx, Wxu, Wuu = W[:n, :n], W[:n, n:], W[n:, n:]
     K = _solve_any(Wuu, Wxu.T)                       # u*(x) = -K x minimises d(x, .)
     S = Wxx - Wxu * K

@@ -337,6 +337,12 @@ def rowspace_qq(M: sp.Matrix) -> list[sp.Matrix]:
     return [v.copy() for v in _ROWSPACES.get(M, _rowspace)]
 
 
+def row_basis_qq(M: sp.Matrix) -> sp.Matrix:
+    """The basis of :func:`rowspace_qq` as the rows of one matrix (0 x M.cols when M has rank 0)."""
+    basis = rowspace_qq(M)
+    return sp.Matrix.hstack(*basis).T if basis else sp.zeros(0, M.cols)
+
+
 def _rowspace(M: sp.Matrix) -> list[sp.Matrix]:
     if is_rational_matrix(M):
         M = sp.Matrix.vstack(*[primitive(M.row(i).T).T for i in range(M.rows)])

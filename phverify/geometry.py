@@ -19,7 +19,7 @@ import casadi as ca
 import numpy as np
 import sympy as sp
 
-from .exact import mul_qq, nullspace_qq, rowspace_qq
+from .exact import mul_qq, nullspace_qq, row_basis_qq
 from .numeric import to_casadi
 from .schemes.base import DiscreteModel
 
@@ -237,8 +237,7 @@ def derive_manifold(model: DiscreteModel) -> Manifold:
 def _linear_normal(model) -> sp.Matrix:
     L = model.linear
     rows = L.normal if L.normal is not None else L.Fx.applyfunc(sp.nsimplify)
-    basis = rowspace_qq(rows) if rows.rows else []
-    return sp.Matrix.hstack(*basis).T if basis else sp.zeros(0, model.n)
+    return row_basis_qq(rows)
 
 
 def _nonlinear_manifold(model) -> Manifold:
@@ -303,5 +302,4 @@ def _linear_rows(equations, states):
         rows.append([poly.coeff_monomial(s) for s in states])
     if not rows:
         return sp.zeros(0, len(states))
-    basis = rowspace_qq(sp.Matrix(rows))
-    return sp.Matrix.hstack(*basis).T if basis else sp.zeros(0, len(states))
+    return row_basis_qq(sp.Matrix(rows))

@@ -363,10 +363,8 @@ def _m0(system) -> tuple[np.ndarray | None, str]:
 
 
 def _m0_normal_at(system, point) -> sp.Matrix:
-    from .exact import rowspace_qq
-    RQ = (system.R.xreplace(point) * system.Q)
-    basis = rowspace_qq(RQ) if RQ.rows else []
-    return sp.Matrix.hstack(*basis).T if basis else sp.zeros(0, system.n)
+    from .exact import row_basis_qq
+    return row_basis_qq(system.R.xreplace(point) * system.Q)
 
 
 def _admissible_at_x0(decision, problem) -> bool | None:
