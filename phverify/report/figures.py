@@ -102,11 +102,8 @@ def _sums(findings, figure_dir, report_dir):
         ax.loglog(f.details["horizons"], np.maximum(f.details["sum_dist2"], 1e-16), "o-", label=scheme)
         if f.details.get("bound"):
             ax.axhline(f.details["bound"], ls="--", color="gray", label=f"{scheme}: bound C (Theorem 15)")
-    from matplotlib.ticker import FixedLocator, FuncFormatter, LogLocator, NullFormatter, NullLocator
-    horizons = sorted({N for f in findings.values() for N in f.details["horizons"]})
-    ax.xaxis.set_major_locator(FixedLocator(horizons))          # plain labels at the horizons swept
-    ax.xaxis.set_minor_locator(NullLocator())
-    ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+    plain_log_axis(ax, [N for f in findings.values() for N in f.details["horizons"]])   # ticks at the horizons
     ax.yaxis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0), numticks=8))
     ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:.3g}"))
     ax.yaxis.set_minor_formatter(NullFormatter())                # no overlapping minor labels
@@ -115,6 +112,14 @@ def _sums(findings, figure_dir, report_dir):
     ax.legend(fontsize=7)
     return ("Sum turnpike: sum of squared distances to M against the horizon N, every scheme",
             _write(fig, figure_dir / "sum_dist2.png", report_dir))
+
+
+def plain_log_axis(ax, values) -> None:
+    """A log x axis ticked at the given values, labelled as plain numbers (10, 20, 40, not 2x10^1)."""
+    from matplotlib.ticker import FixedLocator, FuncFormatter, NullLocator
+    ax.xaxis.set_major_locator(FixedLocator(sorted(set(values))))
+    ax.xaxis.set_minor_locator(NullLocator())
+    ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
 
 
 def rest_segment(dist: np.ndarray) -> np.ndarray:

@@ -14,7 +14,7 @@ import math
 from fractions import Fraction
 from pathlib import Path
 
-from .figures import _save, plt
+from .figures import _save, plain_log_axis, plt
 
 GROWTH = 1.5     # sums at the largest T more than GROWTH x those at the smallest: "grow with T"
 
@@ -221,15 +221,6 @@ def _lines(rows, key_of):
 SCHEME_STYLE = {"ddr": ("-", "o"), "midpoint": ("--", "s"), "exact": (":", "^")}
 
 
-def _plain_log_axis(ax, values, axis="x") -> None:
-    """A log axis ticked at the given values, labelled as plain numbers (10, 20, 40, not 2x10^1)."""
-    from matplotlib.ticker import FixedLocator, FuncFormatter, NullLocator
-    target = ax.xaxis if axis == "x" else ax.yaxis
-    target.set_major_locator(FixedLocator(sorted(set(values))))
-    target.set_minor_locator(NullLocator())
-    target.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
-
-
 def _draw_sums(rows, path: Path, point: str) -> None:
     fig, axes = plt.subplots(1, 2, figsize=(10, 4))
     steps = list(dict.fromkeys(r["step"] for r in rows))
@@ -245,7 +236,7 @@ def _draw_sums(rows, path: Path, point: str) -> None:
                     label=f"{scheme}, h = {step}")
         ax.set_xscale("log")
         ax.set_yscale("log")
-        _plain_log_axis(ax, Ts)
+        plain_log_axis(ax, Ts)
         ax.set_xlabel("physical time T = N h")
         ax.set_ylabel(title)
         ax.set_title(title + (f" ({point})" if point else ""))
@@ -272,7 +263,7 @@ def _draw_angle_and_c(rows, grid: bool, path: Path) -> None:
             line, marker = SCHEME_STYLE.get(lab.split(" ")[0], ("-", "o"))
             ax.plot(xs, ys, linestyle=line, marker=marker, label=lab)
         ax.set_xscale("log")
-        _plain_log_axis(ax, [float(Fraction(r["step"])) for r in once])
+        plain_log_axis(ax, [float(Fraction(r["step"])) for r in once])
         ax.set_xlabel("step size h")
         ax.set_ylabel(name)
         ax.grid(True, which="both", alpha=0.3)
