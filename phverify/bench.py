@@ -128,31 +128,12 @@ def calibration() -> float:
 
 
 def direct_ipopt(model, problem, N: int):
-    """Baseline: a direct IPOPT transcription of the same QP (Function.map dynamics, nlpsol)."""
+    """Baseline: a direct IPOPT transcription of the same QP (Function.map dynamics, nlpsol), from zero."""
+    from .ocp import ipopt_linear_qp
     L = model.linear
-    A, Bd = ca.DM(np.array(L.A, dtype=float)), ca.DM(np.array(L.Bd, dtype=float))
-    S = ca.DM(np.array(model.stage_cost_matrix(), dtype=float))
-    n, m = model.n, model.m
-    x, u = ca.SX.sym("x", n), ca.SX.sym("u", m)
-    z = ca.vertcat(x, u)
-    f = ca.Function("f", [x, u], [ca.mtimes(A, x) + ca.mtimes(Bd, u)]).map(N)
-    l = ca.Function("l", [x, u], [ca.mtimes([z.T, S, z])]).map(N)
-    X, U = ca.MX.sym("X", n, N + 1), ca.MX.sym("U", m, N)
-    nlp = {"x": ca.vertcat(ca.vec(X), ca.vec(U)), "f": ca.sum2(l(X[:, :-1], U)), "g": ca.vec(X[:, 1:] - f(X[:, :-1], U))}
-    opts = {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-10,
-            "ipopt.hessian_constant": "yes", "ipopt.jac_c_constant": "yes", "ipopt.jac_d_constant": "yes"}
-    solver = ca.nlpsol("direct", "ipopt", nlp, opts)
-    lbx = np.full((n, N + 1), -np.inf)
-    ubx = np.full((n, N + 1), np.inf)
-    lbx[:, 0] = ubx[:, 0] = problem.x0
-    lbx[:, N] = ubx[:, N] = problem.xN
-    ub = problem.u_max if problem.u_max is not None else np.inf
-    sol = solver(x0=0, lbx=np.concatenate([lbx.ravel(order="F"), np.full(m * N, -ub)]),
-                 ubx=np.concatenate([ubx.ravel(order="F"), np.full(m * N, ub)]), lbg=0, ubg=0)
-    w = np.array(sol["x"]).ravel()
-    X = w[:n * (N + 1)].reshape(N + 1, n)
-    U = w[n * (N + 1):].reshape(N, m)
-    return float(sol["f"]), solver.stats()["return_status"], X, U
+    A, Bd, S = (np.array(M, dtype=float) for M in (L.A, L.Bd, model.stage_cost_matrix()))
+    sol = ipopt_linear_qp(A, Bd, S, problem, N, zero_start=True)
+    return sol.cost, sol.status, sol.x, sol.u
 
 
 def bench_linear_qp(horizons, schemes=("ddr",)) -> None:

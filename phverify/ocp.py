@@ -184,6 +184,44 @@ class TransitionOCP:
                            int(stats.get("iter_count", -1)), violation, seconds, start)
 
 
+def ipopt_linear_qp(A: np.ndarray, Bd: np.ndarray, S: np.ndarray, problem: TransitionProblem, N: int,
+                    timeout: float | None = None, zero_start: bool = False) -> OCPSolution:
+    """min sum_k z_k^T S z_k over x_{k+1} = A x_k + Bd u_k, x_0 and x_N fixed, the problem's input and
+    state bounds (per component too), by IPOPT on a direct transcription (Function.map dynamics,
+    constant derivatives) from float matrices: the exact scheme's fallback and the benchmarks' baseline.
+    Starts from the straight line with zero input (``zero_start``: from all zeros)."""
+    n, m = Bd.shape
+    x, u = ca.SX.sym("x", n), ca.SX.sym("u", m)
+    z = ca.vertcat(x, u)
+    step = ca.Function("f", [x, u], [ca.mtimes(ca.DM(A), x) + ca.mtimes(ca.DM(Bd), u)]).map(N)
+    stage = ca.Function("l", [x, u], [ca.mtimes([z.T, ca.DM((S + S.T) / 2), z])]).map(N)
+    X, U = ca.MX.sym("X", n, N + 1), ca.MX.sym("U", m, N)
+    nlp = {"x": ca.vertcat(ca.vec(X), ca.vec(U)), "f": ca.sum2(stage(X[:, :-1], U)),
+           "g": ca.vec(X[:, 1:] - step(X[:, :-1], U))}
+    options = dict(IPOPT_OPTIONS, **LINEAR_QP_OPTIONS)   # not expanded: at N = 1e4 expansion costs 3 s, the solve 1 s
+    if timeout:
+        options["ipopt.max_wall_time"] = float(timeout)
+    solver = ca.nlpsol("linear_qp_ipopt", "ipopt", nlp, options)
+    x_bound = problem.state_bounds(n)[:, None]
+    lbx, ubx = np.repeat(-x_bound, N + 1, axis=1), np.repeat(x_bound, N + 1, axis=1)
+    lbx[:, 0] = ubx[:, 0] = problem.x0
+    lbx[:, N] = ubx[:, N] = problem.xN
+    u_bound = np.tile(problem.input_bounds(m), N)
+    from .starts import straight_line
+    X0, U0 = straight_line(N, np.asarray(problem.x0, float), np.asarray(problem.xN, float), m)
+    w0 = np.zeros(X0.size + U0.size) if zero_start else np.concatenate([X0.ravel(), U0.ravel()])
+    start = "zero" if zero_start else "straight-line"
+    began = time.perf_counter()
+    sol = solver(x0=w0, lbg=0, ubg=0, lbx=np.concatenate([lbx.ravel(order="F"), -u_bound]),
+                 ubx=np.concatenate([ubx.ravel(order="F"), u_bound]))
+    stats = solver.stats()
+    w = np.array(sol["x"]).ravel()
+    violation = float(np.max(np.abs(np.array(sol["g"])))) if N else 0.0
+    return OCPSolution(w[:n * (N + 1)].reshape(N + 1, n), w[n * (N + 1):].reshape(N, m), float(sol["f"]),
+                       stats["return_status"], bool(stats["success"]), int(stats.get("iter_count", -1)), violation,
+                       time.perf_counter() - began, start)
+
+
 SECOND_STAGE_EPSILON = 1e-7     # relative: the eps-optimal set {cost <= J* + eps (1 + |J*|)}
 SECOND_STAGE_ITERATIONS = 300   # per second-stage solve; an unfinished one leaves the bound at the optimum's sum
 

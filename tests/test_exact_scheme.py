@@ -134,7 +134,8 @@ def test_ipopt_fallback_agrees_with_the_structured_qp_and_takes_per_component_bo
     case = load_case("cases/paper_example_1.py")
     model = exact_scheme.discretize(case.system, sp.Rational(1, 2))
     structured = LinearQP(model.qp_view()).solve(case.problem, 40)
-    fallback = exact_scheme._ipopt(model, case.problem, 40, None)
+    from phverify.ocp import ipopt_linear_qp
+    fallback = ipopt_linear_qp(model.Ad, model.Bd, model.S, case.problem, 40)
     assert structured.success and fallback.success
     assert fallback.cost == pytest.approx(structured.cost, rel=1e-8)
     bound = 0.8 * float(np.abs(structured.u).max())         # active: the optimum above exceeds it

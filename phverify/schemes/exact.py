@@ -155,39 +155,5 @@ def solve(model: ExactModel, problem, horizon: int, timeout: float | None = None
         sol = LinearQP(model.qp_view()).solve(problem, horizon, timeout=timeout)
         if sol.success:
             return sol
-    return _ipopt(model, problem, horizon, timeout)
-
-
-def _ipopt(model: ExactModel, problem, N: int, timeout: float | None):
-    """The same convex QP by IPOPT (multiple shooting with Function.map, constant derivatives)."""
-    import time
-    import casadi as ca
-    from ..ocp import IPOPT_OPTIONS, LINEAR_QP_OPTIONS, OCPSolution
-    n, m = model.n, model.m
-    x, u = ca.SX.sym("x", n), ca.SX.sym("u", m)
-    z = ca.vertcat(x, u)
-    step = ca.Function("f", [x, u], [ca.mtimes(ca.DM(model.Ad), x) + ca.mtimes(ca.DM(model.Bd), u)]).map(N)
-    stage = ca.Function("l", [x, u], [ca.mtimes([z.T, ca.DM((model.S + model.S.T) / 2), z])]).map(N)
-    X, U = ca.MX.sym("X", n, N + 1), ca.MX.sym("U", m, N)
-    nlp = {"x": ca.vertcat(ca.vec(X), ca.vec(U)), "f": ca.sum2(stage(X[:, :-1], U)),
-           "g": ca.vec(X[:, 1:] - step(X[:, :-1], U))}
-    options = dict(IPOPT_OPTIONS, **LINEAR_QP_OPTIONS, expand=True)
-    if timeout:
-        options["ipopt.max_wall_time"] = float(timeout)
-    solver = ca.nlpsol("exact_qp", "ipopt", nlp, options)
-    x_bound = problem.state_bounds(n)[:, None]
-    lbx, ubx = np.repeat(-x_bound, N + 1, axis=1), np.repeat(x_bound, N + 1, axis=1)
-    lbx[:, 0] = ubx[:, 0] = problem.x0
-    lbx[:, N] = ubx[:, N] = problem.xN
-    u_bound = np.tile(problem.input_bounds(m), N)
-    line = np.linspace(0.0, 1.0, N + 1)[:, None]
-    X0 = (1 - line) * np.asarray(problem.x0, float) + line * np.asarray(problem.xN, float)
-    began = time.perf_counter()
-    sol = solver(x0=np.concatenate([X0.ravel(), np.zeros(m * N)]), lbg=0, ubg=0,
-                 lbx=np.concatenate([lbx.ravel(order="F"), -u_bound]), ubx=np.concatenate([ubx.ravel(order="F"), u_bound]))
-    stats = solver.stats()
-    w = np.array(sol["x"]).ravel()
-    Xs, Us = w[:n * (N + 1)].reshape(N + 1, n), w[n * (N + 1):].reshape(N, m)
-    violation = float(np.max(np.abs(np.array(sol["g"])))) if N else 0.0
-    return OCPSolution(Xs, Us, float(sol["f"]), stats["return_status"], bool(stats["success"]),
-                       int(stats.get("iter_count", -1)), violation, time.perf_counter() - began, "straight-line")
+    from ..ocp import ipopt_linear_qp
+    return ipopt_linear_qp(model.Ad, model.Bd, model.S, problem, horizon, timeout)
