@@ -2,6 +2,8 @@
 ``step`` and ``expect`` (DESIGN.md, "Case files")."""
 from __future__ import annotations
 
+import hashlib
+
 import math
 import runpy
 from dataclasses import dataclass, field
@@ -18,6 +20,11 @@ from .validation import check_free_symbols
 EXPECTABLE = ("energy_balance", "invertibility", "manifold", "assumption_1", "strict_dissipativity",
               "steady_state", "turnpike")
 OUTCOMES = ("holds", "failed", "inconclusive", "skipped")
+
+
+def sha256_hex(data: bytes) -> str:
+    """The SHA-256 of a case file's bytes (reports and JSON name the exact file they came from)."""
+    return hashlib.sha256(data).hexdigest()
 
 
 @dataclass
@@ -46,8 +53,7 @@ class Case:
 
     @property
     def sha256(self) -> str:
-        import hashlib
-        return hashlib.sha256(self.source if self.source is not None else self.path.read_bytes()).hexdigest()
+        return sha256_hex(self.source if self.source is not None else self.path.read_bytes())
 
     @property
     def text(self) -> str:

@@ -6,7 +6,6 @@ in the report.
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import time
 from dataclasses import dataclass, field
 
@@ -122,10 +121,6 @@ def default_region(case: Case) -> Box:
     """The region V of sampled checks: a box around x0 and xN (or [-2, 2]^n)."""
     points = [case.problem.x0, case.problem.xN] if case.problem else []
     return Box.around(points, case.system.n, margin=1.0 if points else 2.0)
-
-
-def file_sha256(path) -> str:
-    return hashlib.sha256(open(path, "rb").read()).hexdigest()
 
 
 def with_horizons(case: Case, horizons) -> Case:

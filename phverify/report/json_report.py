@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 
@@ -64,10 +65,10 @@ def error_json(name: str, message: str, path=None, source=None) -> dict:
     read (they differ on a Dask worker in another directory)."""
     out = {"name": name, "exit_code": 2, "error": message, "schemes": {}}
     if path is not None:
-        from ..pipeline import file_sha256
+        from ..case import sha256_hex
         out["file"] = str(path)
         try:
-            out["sha256"] = file_sha256(source if source is not None else path)
+            out["sha256"] = sha256_hex(Path(source if source is not None else path).read_bytes())
         except OSError:
             out["sha256"] = None
     return out
