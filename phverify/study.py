@@ -284,15 +284,12 @@ def _linear_rows(unit: _Unit, problem) -> list[dict]:
     for T in unit.times:
         N = horizon(T, unit.h)
         sol = scheme.solve(N)
-        if not sol.success and not reachable(scheme.A, scheme.Bd, problem, N):   # the LP only where the QP failed
-            rows.append(unit.row(T, N, cost=None, optimum=None, gap=None, solver_status="unreachable", success=False,
-                                 weighted_sum=None, weighted_sum_M0=None, **shared,
-                                 unreachable=f"x_N cannot be reached from x_0 in N = {N} steps with "
-                                             f"{problem.describe_bounds()} (an LP on the dynamics, HiGHS)"))
-            continue
-        if not sol.success:           # reachable, but the solver failed: its status, no numbers
-            rows.append(unit.row(T, N, cost=None, optimum=None, gap=None, solver_status=sol.status, success=False,
-                                 weighted_sum=None, weighted_sum_M0=None, **shared))
+        if not sol.success:           # no numbers; the LP (only here) tells unreachable from a solver failure
+            why = {} if reachable(scheme.A, scheme.Bd, problem, N) else {
+                "solver_status": "unreachable", "unreachable": f"x_N cannot be reached from x_0 in N = {N} steps "
+                f"with {problem.describe_bounds()} (an LP on the dynamics, HiGHS)"}
+            rows.append(unit.row(T, N, cost=None, optimum=None, gap=None, success=False, weighted_sum=None,
+                                 weighted_sum_M0=None, **shared, **{"solver_status": sol.status, **why}))
             continue
         weighted, weighted_0 = unit.sums(np.asarray(sol.x, dtype=float)[:N], Nh)
         rows.append(unit.row(T, N, cost=float(sol.cost), optimum="global (convex QP)", gap=None,
