@@ -137,9 +137,7 @@ def _probe(cp, lmi_expression, n: int, scale: float, g_opt, solver) -> StorageSe
     for name in ("CLARABEL", "SCS"):
         if name not in cp.installed_solvers():
             continue
-        try:
-            _quietly(problem, name)
-        except cp.error.SolverError:
+        if not _quietly(problem, name):
             continue
         status = problem.status
         if status in ("infeasible", "optimal", "optimal_inaccurate", "infeasible_inaccurate"):
@@ -173,21 +171,26 @@ def _centred(cp, lmi_expression, n: int, g_scaled: float) -> list:
     return out
 
 
-def _quietly(problem, solver: str) -> None:
-    """Solve without cvxpy's 'may be inaccurate' warnings: the status says so, and nothing inexact is
-    reported without the exact re-check."""
+def _quietly(problem, solver: str) -> bool:
+    """Solve without cvxpy's 'may be inaccurate' warnings (the status says so, and nothing inexact is
+    reported without the exact re-check); False when the solver broke down. Clarabel reports some
+    breakdowns as a Rust panic, which Python raises as a BaseException, not as cvxpy's SolverError."""
     import warnings
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)
-        problem.solve(solver=solver)
+        try:
+            problem.solve(solver=solver)
+        except (KeyboardInterrupt, SystemExit):
+            raise
+        except BaseException:
+            return False
+    return True
 
 
 def _solve(problem, cp) -> str | None:
     for name in ("CLARABEL", "SCS"):
         if name in cp.installed_solvers():
-            try:
-                _quietly(problem, name)
-            except cp.error.SolverError:
+            if not _quietly(problem, name):
                 continue
             if problem.status in ("optimal", "optimal_inaccurate"):
                 return name
