@@ -20,6 +20,7 @@ and evaluated numerically as g'((s + t)/2) + g'''((s + t)/2)(t - s)^2 / 24 when
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import casadi as ca
 import sympy as sp
@@ -139,9 +140,17 @@ class DiscreteGradient:
         return sp.expand(sp.integrate(sp.expand(grad.xreplace(path)), (s, 0, 1)))
 
     def casadi(self, v: ca.SX, w: ca.SX) -> ca.SX:
-        """The gradient as CasADi expressions, finite at w = v."""
+        """The gradient as CasADi expressions, finite at w = v (the compiled :attr:`casadi_function`
+        applied to v, w: an SX Function called on SX arguments is inlined)."""
+        return self.casadi_function(v, w)
+
+    @cached_property
+    def casadi_function(self) -> ca.Function:
+        """(v, w) -> grad_bar H|_v^w, built once per gradient (the polynomial part is integrated
+        or divided by sympy, which is the slow step)."""
         from .numeric import to_casadi
         n = len(self.states)
+        v, w = ca.SX.sym("v", n), ca.SX.sym("w", n)
         V, W = sp.symbols(f"v1:{n + 1}", real=True), sp.symbols(f"w1:{n + 1}", real=True)
         poly_only = DiscreteGradient(self.kind, self.polynomial, self.states, self.polynomial, ())
         base = to_casadi(list(poly_only.symbolic(V, W)), list(V) + list(W), [v[i] for i in range(n)] +
@@ -160,7 +169,7 @@ class DiscreteGradient:
                     mixed_t = [v[k] for k in range(i)] + [w[k] for k in range(i, n)]
                     a, b = _lin_ca(term.coeffs, mixed_s), _lin_ca(term.coeffs, mixed_t)
                 entries[i] = entries[i] + float(term.coeff * c_i) * dd(a, b)
-        return ca.vertcat(*entries)
+        return ca.Function("grad_bar", [v, w], [ca.vertcat(*entries)])
 
 
 def _lin_ca(coeffs, x):

@@ -120,6 +120,11 @@ class ImplicitCompiledModel:
         return np.linalg.norm(batch(self.residual, X, A), axis=1)
 
 
+_COMPILED: dict = {}
+
+
 def compile_model(model: DiscreteModel):
-    """The numeric twin of a discrete model: explicit or implicit."""
-    return ImplicitCompiledModel(model) if model.implicit else CompiledModel(model)
+    """The numeric twin of a discrete model, explicit or implicit: one per model, so that the checks,
+    the figures and the OCPs share its compiled Functions."""
+    from .cache import per_model
+    return per_model(_COMPILED, model, lambda m: ImplicitCompiledModel(m) if m.implicit else CompiledModel(m))
