@@ -84,6 +84,7 @@ def _sweep_panels(scheme, f, names, figure_dir, report_dir):
     axes[0].set_ylabel("state x_k")
     axes[0].legend(loc="best", fontsize=7, ncol=2 if len(names) > 4 else 1)
     axes[1].semilogy(k, np.maximum(last.dist, 1e-16))
+    decades_axis(axes[1].yaxis)
     axes[1].set_ylabel("dist(x_k, M)")
     for j in range(min(last.best.u.shape[1], 4)):
         axes[2].step(np.arange(last.N), last.best.u[:, j], where="post", label=f"u_{j + 1}")
@@ -120,6 +121,16 @@ def plain_log_axis(ax, values) -> None:
     ax.xaxis.set_major_locator(FixedLocator(sorted(set(values))))
     ax.xaxis.set_minor_locator(NullLocator())
     ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+
+
+def decades_axis(axis) -> None:
+    """A log axis ticked at powers of ten (at most eight), labelled 1e-08 rather than in mathtext, without
+    minor ticks: a distance axis spans up to 16 decades, and its 9 minor ticks per decade cost more to draw
+    than the rest of the figure."""
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullLocator
+    axis.set_major_locator(LogLocator(base=10, numticks=8))
+    axis.set_minor_locator(NullLocator())
+    axis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:.0e}"))
 
 
 def rest_segment(dist: np.ndarray) -> np.ndarray:
@@ -183,8 +194,8 @@ def _manifold_curve(ax, M, lo, hi) -> None:
     if getattr(M, "aux", 0):     # an implicit M (Definition 5, general H): zero levels of F(x) on a coarser grid
         _implicit_manifold_curve(ax, M, lo, hi)
         return
-    g1 = np.linspace(lo[0], hi[0], 401)
-    g2 = np.linspace(lo[1], hi[1], 401)
+    g1 = np.linspace(lo[0], hi[0], 201)
+    g2 = np.linspace(lo[1], hi[1], 201)
     G1, G2 = np.meshgrid(g1, g2)
     for e in M.equations:
         try:
