@@ -78,6 +78,7 @@ def run_units(function: Callable, units: Sequence[tuple], spec: ExecutorSpec = E
             bar.step()
         return results
     from concurrent.futures import ProcessPoolExecutor, as_completed
+    warm_imports()                    # once here: forked workers inherit the imports (0.75 s each otherwise)
     pool = ProcessPoolExecutor(max_workers=min(spec.jobs, len(units)))
     try:
         futures = {pool.submit(function, *unit): i for i, unit in enumerate(units)}
