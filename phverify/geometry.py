@@ -128,12 +128,16 @@ class Manifold:
         return y is not None and np.linalg.norm(y[0] - x) < 1e-9
 
     def _local_nearest(self, x: np.ndarray, starts) -> np.ndarray:
-        best = None
-        for start in starts:
-            y = self._solve(np.asarray(start, dtype=float)[None], x[None])
-            if y is not None and (best is None or np.linalg.norm(y[0] - x) < np.linalg.norm(best - x)):
-                best = y[0]
-        return best if best is not None else np.full_like(x, np.nan)
+        """The closest of the local nearest points of x from the given starts: one stacked solve of
+        the copies (x, start) (one IPOPT call instead of one per start), else one solve per start
+        when the stacked one fails (a start whose solve fails is dropped)."""
+        S = np.array(starts, dtype=float)
+        Y = self._solve(S, np.repeat(x[None], len(S), axis=0)) if len(S) > 1 else None
+        candidates = list(Y) if Y is not None else \
+            [y[0] for y in (self._solve(s[None], x[None]) for s in S) if y is not None]
+        if not candidates:
+            return np.full_like(x, np.nan)
+        return min(candidates, key=lambda y: np.linalg.norm(y - x))
 
     def nearest_point(self, x: np.ndarray) -> np.ndarray:
         """argmin ||y - x|| over y in M: IPOPT from x and from the NEAREST_ANCHORS known points
