@@ -31,7 +31,7 @@ def run_checks(model, upto="steady_state", problem=None):
 def fast_search(monkeypatch):
     """Fewer samples for the many-system Hypothesis tests (the fixed cases keep the defaults)."""
     monkeypatch.setattr(strict_dissipativity, "SAMPLES", 5000)
-    monkeypatch.setattr(strict_dissipativity, "HYPOTHESIS_EXAMPLES", 30)
+    monkeypatch.setattr(strict_dissipativity, "HYPOTHESIS_EXAMPLES", 3)
 
 
 # --- independent truth ---------------------------------------------------------------
@@ -289,3 +289,28 @@ def test_random_midpoint_input_inside_manifold_is_proved(fast_search, system):
     model = phverify.discretize(system, scheme="midpoint", step=1)
     sd = run_checks(model, upto="strict_dissipativity")["strict_dissipativity"]
     assert sd.status is Status.PROVED, sd.evidence
+
+
+def test_hypothesis_search_finds_a_violation_the_samples_missed():
+    """Example 1's DDR with c three times its exact value (c^2 = 12/25 at h = 1): the inequality
+    fails wherever dist(x, M) dominates. Without samples the batched Hypothesis search must find such
+    a point; the point it returns violates the inequality when recomputed here from the matrices
+    (M = ker R Q J_-^{-1}, :func:`kernel_operator`)."""
+    from phverify.case import load_case
+    system = load_case("cases/paper_example_1.py").system
+    model = phverify.discretize(system, scheme="ddr", step=1)
+    ctx = SchemeContext(model, None, Box.around([[1, 1, 1]], 3), 0)
+    c = 3 * float(sp.sqrt(sp.Rational(12, 25)))
+    found = strict_dissipativity.hypothesis_search(ctx, c, np.array([10.0]), examples=5)
+    assert found is not None and found["slack"] < -strict_dissipativity.TOLERANCE
+    x, u = np.array(found["x0"]), np.array(found["u"])
+    L = model.linear
+    A, Bd, Cy, Dy = (np.array(M, dtype=float) for M in (L.A, L.Bd, L.Cy, L.Dy))
+    Q = np.array(system.Q, dtype=float)
+    _, s, Vt = np.linalg.svd(np.array(kernel_operator(system, 1), dtype=float))
+    normal = Vt[s > 1e-12]                               # rows spanning the orthogonal complement of M
+    dist2 = float(np.sum((normal @ x) ** 2))
+    x_next = A @ x + Bd @ u
+    supply = float(u @ (Cy @ x + Dy @ u))                 # h = 1: l = h u^T y
+    assert (x_next @ Q @ x_next - x @ Q @ x) / 2 > supply - c**2 * dist2
+    assert strict_dissipativity.hypothesis_search(ctx, 0.999 * c / 3, np.array([10.0]), examples=5) is None

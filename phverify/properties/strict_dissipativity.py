@@ -29,9 +29,10 @@ from .base import SchemeContext, manifold_of
 NAME = "strict_dissipativity"
 GROUP = "dissipativity"
 SAMPLES = 100_000
-HYPOTHESIS_EXAMPLES = 300
+HYPOTHESIS_EXAMPLES = 30         # each example is a batch of HYPOTHESIS_BATCH points (x, u), evaluated at once:
+HYPOTHESIS_BATCH = 10            # Hypothesis's own cost per example is ten times that of the slack at a point
 CURVED_SAMPLES = 500              # on a curved M every distance is a nearest-point solve
-CURVED_HYPOTHESIS_EXAMPLES = 25
+CURVED_HYPOTHESIS_EXAMPLES = 3
 TOLERANCE = 1e-9          # relative to the size of the terms
 DEFAULT_INPUT_BOUND = 10.0
 
@@ -65,7 +66,7 @@ def sampled_search(ctx: SchemeContext, c: float) -> dict:
     worst = int(np.argmin(values))
     examples = HYPOTHESIS_EXAMPLES if manifold_of(ctx).is_subspace else CURVED_HYPOTHESIS_EXAMPLES
     result = {"samples": len(X), "worst_slack": float(values[worst]), "input_bound": ub.tolist(),
-              "counterexample": None, "hypothesis_examples": examples}
+              "counterexample": None, "hypothesis_examples": examples, "hypothesis_points": examples * HYPOTHESIS_BATCH}
     if values[worst] < -TOLERANCE:
         result["counterexample"] = one_step(ctx, X[worst], U[worst])
         return result
@@ -83,19 +84,24 @@ def one_step(ctx: SchemeContext, x0: np.ndarray, u: np.ndarray) -> dict:
 
 
 def hypothesis_search(ctx: SchemeContext, c: float, ub: np.ndarray, examples: int) -> dict | None:
+    """A Hypothesis search (with shrinking) over ``examples`` batches of HYPOTHESIS_BATCH points of
+    V x U; the worst point of the last (shrunk) failing batch, or None."""
     lo, hi = ctx.region.lower, ctx.region.upper
     xs = st.tuples(*[st.floats(a, b, allow_nan=False) for a, b in zip(lo, hi)])
     us = st.tuples(*[st.floats(-float(b), float(b), allow_nan=False) for b in ub])
+    batches = st.lists(st.tuples(xs, us), min_size=HYPOTHESIS_BATCH, max_size=HYPOTHESIS_BATCH)
     failures = []
 
     @seed(ctx.seed)
     @settings(max_examples=examples, database=None, deadline=None, derandomize=False,
               phases=[Phase.generate, Phase.shrink], suppress_health_check=list(HealthCheck), print_blob=False)
-    @given(xs, us)
-    def probe(x, u):
-        value = slack(ctx, c, np.array([x]), np.array([u]))[0]
-        if value < -TOLERANCE:
-            failures.append({"x0": list(x), "u": list(u), "slack": float(value)})
+    @given(batches)
+    def probe(points):
+        X, U = np.array([p[0] for p in points]), np.array([p[1] for p in points])
+        values = slack(ctx, c, X, U)
+        worst = int(np.argmin(values))
+        if values[worst] < -TOLERANCE:
+            failures.append({"x0": X[worst].tolist(), "u": U[worst].tolist(), "slack": float(values[worst])})
             raise AssertionError("violation")
 
     try:
@@ -123,7 +129,7 @@ def _sampled_only(ctx: SchemeContext) -> Finding:
         return Finding(NAME, Status.FAILED, f"the dissipation inequality fails at x = {ce['x0']}, u = {ce['u']}",
                        _details(estimate, search, ce))
     return Finding(NAME, Status.PASSED, f"no violation on {search['samples']} samples and "
-                   f"{search['hypothesis_examples']} Hypothesis examples (no theorem of the paper covers a "
+                   f"{search['hypothesis_examples']} Hypothesis examples of {HYPOTHESIS_BATCH} points (no theorem of the paper covers a "
                    "u-dependent dissipation of a nonlinear model)", _details(estimate, search))
 
 
@@ -145,7 +151,7 @@ def _ddr(ctx: SchemeContext) -> Finding:
     notes = _assumption_notes(ctx, estimate)
     where = f"{search['samples']} fresh samples (independent of those that estimated c) of V x " \
             f"{_input_box(search['input_bound'])} and {search['hypothesis_examples']} " \
-            f"Hypothesis examples (worst relative slack {search['worst_slack']:.3g})"
+            f"Hypothesis examples of {HYPOTHESIS_BATCH} points (worst relative slack {search['worst_slack']:.3g})"
     formulas = [("\\alpha(s)", f"h c^2 s^2,\\ c = {estimate.c:.6g}")]
     if exact:
         region = "the exact c = {:.6g} of the linear F on R^n".format(estimate.c) if estimate.exact else \
