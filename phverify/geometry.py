@@ -119,8 +119,13 @@ class Manifold:
         n = len(self.states)
         seeds = np.random.default_rng(0).uniform(-ANCHOR_RADIUS, ANCHOR_RADIUS, size=(ANCHOR_COUNT, n))
         anchors = [np.zeros(n)] if self._on_manifold(np.zeros(n)) else []
-        for p in seeds:
-            anchors.append(self._local_nearest(p, [p, np.zeros(n)]))
+        stacked = [Y for Y in (self._solve(start, seeds) for start in (seeds, np.zeros_like(seeds))) if Y is not None]
+        if stacked:          # all seeds at once, from the seed itself and from the origin; the closer wins
+            Y = np.stack(stacked)
+            closest = np.argmin(np.linalg.norm(Y - seeds[None], axis=2), axis=0)
+            anchors += list(Y[closest, np.arange(len(seeds))])
+        else:                # a stacked solve failed for some seed: one seed at a time
+            anchors += [self._local_nearest(p, [p, np.zeros(n)]) for p in seeds]
         return [a for a in anchors if np.all(np.isfinite(a))]
 
     def _on_manifold(self, x: np.ndarray) -> bool:
