@@ -272,15 +272,16 @@ def check_reachable(model, problem: TransitionProblem, N: int) -> None:
     L = model.linear
     if L is None:
         return
-    if not reachable(np.array(L.A, dtype=float), np.array(L.Bd, dtype=float), problem, N):
+    if reachable(np.array(L.A, dtype=float), np.array(L.Bd, dtype=float), problem, N) is False:
         raise UnreachableError(f"x_N = {list(problem.xN)} cannot be reached from x_0 = {list(problem.x0)} in "
                                f"{N} steps of the {model.scheme} model with {problem.describe_bounds()}",
                                "raise u_max, lengthen the horizons or choose a reachable x_N")
 
 
-def reachable(A: np.ndarray, Bd: np.ndarray, problem: TransitionProblem, N: int) -> bool:
-    """x_N in reach(x_0, N, input and state bounds) for x_{k+1} = A x_k + Bd u_k: feasibility of an
-    LP (HiGHS; False only when HiGHS proves the LP infeasible)."""
+def reachable(A: np.ndarray, Bd: np.ndarray, problem: TransitionProblem, N: int) -> bool | None:
+    """x_N in reach(x_0, N, input and state bounds) for x_{k+1} = A x_k + Bd u_k, by the feasibility
+    LP (HiGHS): True when it finds a feasible (x, u), False when it declares the LP infeasible, None
+    when both its simplex and its interior-point method stop in numerical trouble (undecided)."""
     import scipy.optimize as so
     import scipy.sparse as sps
     n, m = A.shape[0], Bd.shape[1]
@@ -297,8 +298,11 @@ def reachable(A: np.ndarray, Bd: np.ndarray, problem: TransitionProblem, N: int)
     interior = [(-b if b else None, b) for b in xb] * (N - 1)     # x_1 .. x_{N-1}, state by state
     inputs = [(-b if b else None, b) for b in ub] * N
     bounds = [(v, v) for v in problem.x0] + interior + [(v, v) for v in problem.xN] + inputs
-    res = so.linprog(np.zeros(A_eq.shape[1]), A_eq=A_eq, b_eq=b_eq, bounds=bounds, method="highs")
-    return res.status != 2
+    for method in ("highs", "highs-ipm"):    # the simplex can fail numerically where the IPM decides
+        res = so.linprog(np.zeros(A_eq.shape[1]), A_eq=A_eq, b_eq=b_eq, bounds=bounds, method=method)
+        if res.status in (0, 2):
+            return res.status == 0
+    return None
 
 
 class OCPFailure(SolverError):

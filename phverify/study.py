@@ -285,7 +285,7 @@ def _linear_rows(unit: _Unit, problem) -> list[dict]:
         N = horizon(T, unit.h)
         sol = scheme.solve(N)
         if not sol.success:           # no numbers; the LP (only here) tells unreachable from a solver failure
-            why = {} if reachable(scheme.A, scheme.Bd, problem, N) else {
+            why = {} if reachable(scheme.A, scheme.Bd, problem, N) is not False else {
                 "solver_status": "unreachable", "unreachable": f"x_N cannot be reached from x_0 in N = {N} steps "
                 f"with {problem.describe_bounds()} (an LP on the dynamics, HiGHS)"}
             rows.append(unit.row(T, N, cost=None, optimum=None, gap=None, success=False, weighted_sum=None,

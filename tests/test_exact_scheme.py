@@ -142,3 +142,37 @@ def test_ipopt_fallback_agrees_with_the_structured_qp_and_takes_per_component_bo
     bounded = exact_scheme.solve(model, dataclasses.replace(case.problem, u_max=(bound,)), 40)
     assert bounded.success and np.abs(bounded.u).max() <= bound * (1 + 1e-8)
     assert bounded.cost > structured.cost                    # an active tighter bound raises the optimum
+
+
+def min_max_input(A, Bd, x0, xN, N):
+    """min ||u||_inf over the inputs that reach xN from x0 in N steps, by the condensed LP
+    x_N - A^N x_0 = sum_k A^(N-1-k) Bd u_k (independent of phverify's sparse formulation)."""
+    import scipy.optimize as so
+    n, m = Bd.shape
+    G = np.hstack([np.linalg.matrix_power(A, N - 1 - k) @ Bd for k in range(N)])
+    rhs = np.asarray(xN, float) - np.linalg.matrix_power(A, N) @ np.asarray(x0, float)
+    nu = G.shape[1]
+    c = np.zeros(nu + 1)
+    c[-1] = 1
+    A_ub = np.block([[np.eye(nu), -np.ones((nu, 1))], [-np.eye(nu), -np.ones((nu, 1))]])
+    r = so.linprog(c, A_ub=A_ub, b_ub=np.zeros(2 * nu), A_eq=np.hstack([G, np.zeros((n, 1))]), b_eq=rhs,
+                   bounds=[(None, None)] * (nu + 1), method="highs")
+    assert r.status == 0
+    return r.x[-1]
+
+
+@pytest.mark.parametrize("N", [20, 40])
+def test_reachability_decided_where_the_simplex_fails(N):
+    """The 5-mass chain's exact scheme at h = 1 needs |u| >= 42 to reach x_N (condensed LP), so under
+    u_max = 20 x_N is unreachable; HiGHS's simplex stops in numerical trouble on the sparse LP there,
+    and ``reachable`` must still decide (by the interior-point method), not report reachable. With
+    u_max = 50 it is reachable."""
+    import dataclasses
+    from phverify.ocp import reachable
+    case = load_case("cases/msd_chain_5.py")
+    model = exact.discretize(case.system, sp.Integer(1))
+    problem = case.problem
+    needed = min_max_input(model.Ad, model.Bd, problem.x0, problem.xN, N)
+    assert needed > 40
+    assert reachable(model.Ad, model.Bd, problem, N) is False
+    assert reachable(model.Ad, model.Bd, dataclasses.replace(problem, u_max=50), N) is True
