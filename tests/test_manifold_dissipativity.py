@@ -31,7 +31,7 @@ def run_checks(model, upto="steady_state", problem=None):
 def fast_search(monkeypatch):
     """Fewer samples for the many-system Hypothesis tests (the fixed cases keep the defaults)."""
     monkeypatch.setattr(strict_dissipativity, "SAMPLES", 5000)
-    monkeypatch.setattr(strict_dissipativity, "HYPOTHESIS_EXAMPLES", 3)
+    monkeypatch.setattr(strict_dissipativity, "HYPOTHESIS_POINTS", 30)
 
 
 # --- independent truth ---------------------------------------------------------------
@@ -314,3 +314,17 @@ def test_hypothesis_search_finds_a_violation_the_samples_missed():
     supply = float(u @ (Cy @ x + Dy @ u))                 # h = 1: l = h u^T y
     assert (x_next @ Q @ x_next - x @ Q @ x) / 2 > supply - c**2 * dist2
     assert strict_dissipativity.hypothesis_search(ctx, 0.999 * c / 3, np.array([10.0]), examples=5) is None
+
+
+def test_hypothesis_search_batches_fit_a_large_state():
+    """n = 160 (the chain benchmark's size): ten points of 161 floats overflow a Hypothesis example's
+    buffer, so the batch shrinks to fit; the search still covers its points and finds no violation
+    for a strictly dissipative system (J = 0, R = Q = I, B = e_1: M = {0})."""
+    n = 160
+    system = phverify.PHSystem(states=sp.symbols(f"x1:{n + 1}"), J=sp.zeros(n, n), R=sp.eye(n), Q=sp.eye(n),
+                               B=[[1]] + [[0]] * (n - 1))
+    model = phverify.discretize(system, scheme="ddr", step=1)
+    ctx = SchemeContext(model, None, Box.around([[1] * n], n), 0)
+    batch = strict_dissipativity.hypothesis_batch(n + 1)
+    assert 1 <= batch < strict_dissipativity.HYPOTHESIS_BATCH
+    assert strict_dissipativity.hypothesis_search(ctx, 0.1, np.array([10.0]), examples=3, batch=batch) is None

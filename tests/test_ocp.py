@@ -111,7 +111,7 @@ def test_energy_balance_sum_at_optimal_solution(scheme):
        st.lists(st.integers(-2, 2), min_size=6, max_size=6))
 def test_turnpike_sums_respect_theorem_15_bound(monkeypatch, system, ends):
     monkeypatch.setattr(strict_dissipativity, "SAMPLES", 2000)
-    monkeypatch.setattr(strict_dissipativity, "HYPOTHESIS_EXAMPLES", 1)
+    monkeypatch.setattr(strict_dissipativity, "HYPOTHESIS_POINTS", 10)
     n = system.n
     x0, xN = [v / 2 for v in ends[:n]], [v / 2 for v in ends[3:3 + n]]
     problem = phverify.TransitionProblem(x0=x0, xN=xN, u_max=None, horizons=(4, 8))

@@ -29,10 +29,11 @@ from .base import SchemeContext, manifold_of
 NAME = "strict_dissipativity"
 GROUP = "dissipativity"
 SAMPLES = 100_000
-HYPOTHESIS_EXAMPLES = 30         # each example is a batch of HYPOTHESIS_BATCH points (x, u), evaluated at once:
-HYPOTHESIS_BATCH = 10            # Hypothesis's own cost per example is ten times that of the slack at a point
+HYPOTHESIS_POINTS = 300          # points (x, u) the Hypothesis search tries, in batches evaluated at once:
+HYPOTHESIS_BATCH = 10            # Hypothesis's own cost per example is ten times that of the slack at a point,
+HYPOTHESIS_FLOATS = 400          # and an example holds at most about this many floats (its buffer is bounded)
 CURVED_SAMPLES = 500              # on a curved M every distance is a nearest-point solve
-CURVED_HYPOTHESIS_EXAMPLES = 3
+CURVED_HYPOTHESIS_POINTS = 30
 TOLERANCE = 1e-9          # relative to the size of the terms
 DEFAULT_INPUT_BOUND = 10.0
 
@@ -64,13 +65,16 @@ def sampled_search(ctx: SchemeContext, c: float) -> dict:
     U = rng.uniform(-ub, ub, size=(len(X), ctx.model.m))
     values = slack(ctx, c, X, U)
     worst = int(np.argmin(values))
-    examples = HYPOTHESIS_EXAMPLES if manifold_of(ctx).is_subspace else CURVED_HYPOTHESIS_EXAMPLES
+    points = HYPOTHESIS_POINTS if manifold_of(ctx).is_subspace else CURVED_HYPOTHESIS_POINTS
+    batch = hypothesis_batch(ctx.model.n + ctx.model.m)
+    examples = -(-points // batch)
     result = {"samples": len(X), "worst_slack": float(values[worst]), "input_bound": ub.tolist(),
-              "counterexample": None, "hypothesis_examples": examples, "hypothesis_points": examples * HYPOTHESIS_BATCH}
+              "counterexample": None, "hypothesis_examples": examples, "hypothesis_batch": batch,
+              "hypothesis_points": examples * batch}
     if values[worst] < -TOLERANCE:
         result["counterexample"] = one_step(ctx, X[worst], U[worst])
         return result
-    found = hypothesis_search(ctx, c, ub, examples)
+    found = hypothesis_search(ctx, c, ub, examples, batch)
     if found:
         result["counterexample"] = dict(one_step(ctx, np.array(found["x0"]), np.array(found["u"])),
                                         slack=found["slack"])
@@ -83,13 +87,19 @@ def one_step(ctx: SchemeContext, x0: np.ndarray, u: np.ndarray) -> dict:
     return {"x0": x0.tolist(), "u": u.tolist(), "xN": xN.tolist(), "N": 1}
 
 
-def hypothesis_search(ctx: SchemeContext, c: float, ub: np.ndarray, examples: int) -> dict | None:
-    """A Hypothesis search (with shrinking) over ``examples`` batches of HYPOTHESIS_BATCH points of
-    V x U; the worst point of the last (shrunk) failing batch, or None."""
+def hypothesis_batch(dimension: int) -> int:
+    """Points per Hypothesis example for points (x, u) of this many coordinates."""
+    return max(1, min(HYPOTHESIS_BATCH, HYPOTHESIS_FLOATS // dimension))
+
+
+def hypothesis_search(ctx: SchemeContext, c: float, ub: np.ndarray, examples: int, batch: int = HYPOTHESIS_BATCH) \
+        -> dict | None:
+    """A Hypothesis search (with shrinking) over ``examples`` batches of ``batch`` points of V x U;
+    the worst point of the last (shrunk) failing batch, or None."""
     lo, hi = ctx.region.lower, ctx.region.upper
     xs = st.tuples(*[st.floats(a, b, allow_nan=False) for a, b in zip(lo, hi)])
     us = st.tuples(*[st.floats(-float(b), float(b), allow_nan=False) for b in ub])
-    batches = st.lists(st.tuples(xs, us), min_size=HYPOTHESIS_BATCH, max_size=HYPOTHESIS_BATCH)
+    batches = st.lists(st.tuples(xs, us), min_size=batch, max_size=batch)
     failures = []
 
     @seed(ctx.seed)
@@ -129,7 +139,7 @@ def _sampled_only(ctx: SchemeContext) -> Finding:
         return Finding(NAME, Status.FAILED, f"the dissipation inequality fails at x = {ce['x0']}, u = {ce['u']}",
                        _details(estimate, search, ce))
     return Finding(NAME, Status.PASSED, f"no violation on {search['samples']} samples and "
-                   f"{search['hypothesis_examples']} Hypothesis examples of {HYPOTHESIS_BATCH} points (no theorem of the paper covers a "
+                   f"{search['hypothesis_examples']} Hypothesis examples of {search['hypothesis_batch']} points (no theorem of the paper covers a "
                    "u-dependent dissipation of a nonlinear model)", _details(estimate, search))
 
 
@@ -151,7 +161,7 @@ def _ddr(ctx: SchemeContext) -> Finding:
     notes = _assumption_notes(ctx, estimate)
     where = f"{search['samples']} fresh samples (independent of those that estimated c) of V x " \
             f"{_input_box(search['input_bound'])} and {search['hypothesis_examples']} " \
-            f"Hypothesis examples of {HYPOTHESIS_BATCH} points (worst relative slack {search['worst_slack']:.3g})"
+            f"Hypothesis examples of {search['hypothesis_batch']} points (worst relative slack {search['worst_slack']:.3g})"
     formulas = [("\\alpha(s)", f"h c^2 s^2,\\ c = {estimate.c:.6g}")]
     if exact:
         region = "the exact c = {:.6g} of the linear F on R^n".format(estimate.c) if estimate.exact else \
