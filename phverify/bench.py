@@ -127,6 +127,17 @@ def calibration() -> float:
     return _timed(lambda: sum(i * i for i in range(10**7)))[1]
 
 
+def against_calibration(run) -> tuple[object, float, str]:
+    """(result, seconds, "= R x the calibration loop (before/after s)") for ``run()``, the loop timed
+    right before and right after it: this machine's speed drifts by up to 1.6x within minutes, so a
+    calibration taken at the start of the suite can be far from the one that applies."""
+    before = calibration()
+    result, t = _timed(run)
+    after = calibration()
+    mean = (before + after) / 2
+    return result, t, f"= {t / mean:.1f}x the calibration loop ({before:.2f} s before, {after:.2f} s after)"
+
+
 def direct_ipopt(model, problem, N: int):
     """Baseline: a direct IPOPT transcription of the same QP (Function.map dynamics, nlpsol), from zero."""
     from .ocp import ipopt_linear_qp
@@ -166,7 +177,7 @@ def _dynamics_residual(model, X, U) -> float:
     return float(np.abs(X[1:] - X[:-1] @ A.T - U @ Bd.T).max())
 
 
-def bench_chain(n: int, calib: float) -> None:
+def bench_chain(n: int) -> None:
     from .pipeline import Options, analyse_case
     import tempfile
     print(f"== chain n = {n}: check --checks structure,energy,manifold,dissipativity vs the calibration loop")
@@ -177,10 +188,10 @@ def bench_chain(n: int, calib: float) -> None:
                         f"x0 = [0.0] * {n}; x0[0] = 1.0\n"
                         f"problem = phverify.TransitionProblem(x0=x0, xN=[0.0] * {n}, u_max=20, horizons=(20,))\n")
         case = load_case(path)
-        result, t = _timed(lambda: analyse_case(case, Options(checks=("structure", "energy", "manifold",
-                                                                        "dissipativity"))))
+        result, t, ratio = against_calibration(lambda: analyse_case(case, Options(checks=(
+            "structure", "energy", "manifold", "dissipativity"))))
     proved = sum(f.status.value == "proved" for r in result.schemes.values() for f in r.findings)
-    print(f"n = {n}: {t:.2f} s = {t / calib:.1f}x the calibration loop ({calib:.2f} s); {proved} proved findings")
+    print(f"n = {n}: {t:.2f} s {ratio}; {proved} proved findings")
 
 
 def bench_sampling(points: int = 1_000_000) -> None:
@@ -206,17 +217,17 @@ def bench_sampling(points: int = 1_000_000) -> None:
               f"points/s; ratio {(points / t_fast) / (few / t_map):.1f}x")
 
 
-def bench_cases(calib: float) -> None:
+def bench_cases() -> None:
     import subprocess
     import sys
     import tempfile
     print("== phverify check cases/ vs the calibration loop (sequential, and --jobs 2)")
     for flags in ([], ["--jobs", "2"]):
         with tempfile.TemporaryDirectory() as tmp:
-            _, t = _timed(lambda: subprocess.run([sys.executable, "-m", "phverify", "check", str(CASES), "--quiet",
-                                                  "--report-dir", tmp, *flags], capture_output=True))
-        print(f"check cases/ {' '.join(flags) or '(sequential)'}: {t:.1f} s = {t / calib:.1f}x the calibration "
-              f"loop ({calib:.2f} s)")
+            _, t, ratio = against_calibration(lambda: subprocess.run(
+                [sys.executable, "-m", "phverify", "check", str(CASES), "--quiet", "--report-dir", tmp, *flags],
+                capture_output=True))
+        print(f"check cases/ {' '.join(flags) or '(sequential)'}: {t:.1f} s {ratio}")
 
 
 def independent_sweep(model, problem) -> tuple[list, float]:
@@ -271,16 +282,16 @@ def run_benchmarks(args) -> int:
     print(f"calibration loop sum(i*i for i in range(10**7)): {calib:.3f} s")
     if quick:
         bench_linear_qp((10_000,))
-        bench_chain(40, calib)
+        bench_chain(40)
         bench_sampling(200_000)
         return 0
     bench_linear_qp((10_000, 100_000))
     bench_linear_qp((10_000,), ("midpoint",))
     for n in (80, 160):
-        bench_chain(n, calib)
+        bench_chain(n)
     bench_sampling()
     bench_example_2_sweep()
-    bench_cases(calib)
+    bench_cases()
     sizes = [int(s) for s in args.sizes.split(",")]
     bench_foundation(sizes)
     bench_ocp()
