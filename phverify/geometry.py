@@ -119,30 +119,35 @@ class Manifold:
         n = len(self.states)
         seeds = np.random.default_rng(0).uniform(-ANCHOR_RADIUS, ANCHOR_RADIUS, size=(ANCHOR_COUNT, n))
         anchors = [np.zeros(n)] if self._on_manifold(np.zeros(n)) else []
-        stacked = [Y for Y in (self._solve(start, seeds) for start in (seeds, np.zeros_like(seeds))) if Y is not None]
-        if stacked:          # all seeds at once, from the seed itself and from the origin; the closer wins
-            Y = np.stack(stacked)
-            closest = np.argmin(np.linalg.norm(Y - seeds[None], axis=2), axis=0)
-            anchors += list(Y[closest, np.arange(len(seeds))])
-        else:                # a stacked solve failed for some seed: one seed at a time
-            anchors += [self._local_nearest(p, [p, np.zeros(n)]) for p in seeds]
+        solved = [self._stacked_or_single(start, seeds) for start in (seeds, np.zeros_like(seeds))]
+        Y = np.stack(solved)                       # (start, seed, n); NaN rows where a solve failed
+        d = np.linalg.norm(Y - seeds[None], axis=2)
+        closest = np.argmin(np.where(np.isfinite(d), d, np.inf), axis=0)
+        anchors += list(Y[closest, np.arange(len(seeds))])
         return [a for a in anchors if np.all(np.isfinite(a))]
+
+    def _stacked_or_single(self, starts: np.ndarray, X: np.ndarray) -> np.ndarray:
+        """Local nearest points of the rows of X from the rows of ``starts``: one stacked solve, or, when
+        that fails as a whole, one solve per row (NaN rows where those fail too)."""
+        Y = self._solve(starts, X)
+        if Y is not None:
+            return Y
+        rows = [self._solve(s[None], x[None]) for s, x in zip(starts, X)] if len(X) > 1 else [None]
+        return np.array([y[0] if y is not None else np.full(X.shape[1], np.nan) for y in rows])
 
     def _on_manifold(self, x: np.ndarray) -> bool:
         y = self._solve(x[None], x[None])
         return y is not None and np.linalg.norm(y[0] - x) < 1e-9
 
     def _local_nearest(self, x: np.ndarray, starts) -> np.ndarray:
-        """The closest of the local nearest points of x from the given starts: one stacked solve of
-        the copies (x, start) (one IPOPT call instead of one per start), else one solve per start
-        when the stacked one fails (a start whose solve fails is dropped)."""
+        """The closest of the local nearest points of x from the given starts (NaN when every solve
+        fails), the starts solved as copies of one problem stacked into one IPOPT call."""
         S = np.array(starts, dtype=float)
-        Y = self._solve(S, np.repeat(x[None], len(S), axis=0)) if len(S) > 1 else None
-        candidates = list(Y) if Y is not None else \
-            [y[0] for y in (self._solve(s[None], x[None]) for s in S) if y is not None]
-        if not candidates:
+        Y = self._stacked_or_single(S, np.repeat(x[None], len(S), axis=0))
+        d = np.linalg.norm(Y - x, axis=1)
+        if not np.isfinite(d).any():
             return np.full_like(x, np.nan)
-        return min(candidates, key=lambda y: np.linalg.norm(y - x))
+        return Y[int(np.argmin(np.where(np.isfinite(d), d, np.inf)))]
 
     def nearest_point(self, x: np.ndarray) -> np.ndarray:
         """argmin ||y - x|| over y in M: IPOPT from x and from the NEAREST_ANCHORS known points

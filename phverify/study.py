@@ -285,9 +285,11 @@ def _linear_rows(unit: _Unit, problem) -> list[dict]:
         N = horizon(T, unit.h)
         sol = scheme.solve(N)
         if not sol.success:           # no numbers; the LP (only here) tells unreachable from a solver failure
-            why = {} if reachable(scheme.A, scheme.Bd, problem, N) is not False else {
-                "solver_status": "unreachable", "unreachable": f"x_N cannot be reached from x_0 in N = {N} steps "
-                f"with {problem.describe_bounds()} (an LP on the dynamics, HiGHS)"}
+            decided = reachable(scheme.A, scheme.Bd, problem, N)
+            why = {"reachability": "reachable (LP)" if decided else "undecided (HiGHS stopped in numerical trouble)"}
+            if decided is False:
+                why = {"solver_status": "unreachable", "unreachable": f"x_N cannot be reached from x_0 in N = {N} "
+                       f"steps with {problem.describe_bounds()} (an LP on the dynamics, HiGHS)"}
             rows.append(unit.row(T, N, cost=None, optimum=None, gap=None, success=False, weighted_sum=None,
                                  weighted_sum_M0=None, **shared, **{"solver_status": sol.status, **why}))
             continue

@@ -39,3 +39,16 @@ def test_curve_distance_matches_dense_sampling_of_the_closed_form(p):
     d = CURVE.distance(x[None])[0]
     assert d <= brute + 1e-9                 # IPOPT's point is on M, so it is never farther than the best sample
     assert d >= brute - 1e-3                 # and the sampled curve is fine enough to be within 1e-3
+
+
+def test_anchors_lie_on_the_curve_and_stacked_distances_match_the_closed_form():
+    """The 64 anchors (projected in stacked solves) satisfy x1^2 x2 + 2 x1 + x2 = 0, and the stacked
+    nearest-point solve of 40 points (seeded from them) is within the dense sampling's resolution."""
+    anchors = np.array(CURVE._anchors)
+    assert len(anchors) >= 60
+    x1, x2 = anchors[:, 0], anchors[:, 1]
+    assert np.max(np.abs(x1**2 * x2 + 2 * x1 + x2)) < 1e-8
+    X = np.random.default_rng(3).uniform(-3, 3, size=(40, 2))
+    d = CURVE.distance(X)
+    brute = np.array([np.min(np.linalg.norm(CURVE_POINTS - x, axis=1)) for x in X])
+    assert np.all(d <= brute + 1e-9) and np.all(d >= brute - 1e-3)

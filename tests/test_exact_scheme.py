@@ -164,9 +164,9 @@ def min_max_input(A, Bd, x0, xN, N):
 @pytest.mark.parametrize("N", [20, 40])
 def test_reachability_decided_where_the_simplex_fails(N):
     """The 5-mass chain's exact scheme at h = 1 needs |u| >= 42 to reach x_N (condensed LP), so under
-    u_max = 20 x_N is unreachable; HiGHS's simplex stops in numerical trouble on the sparse LP there,
-    and ``reachable`` must still decide (by the interior-point method), not report reachable. With
-    u_max = 50 it is reachable."""
+    u_max = 20 x_N is unreachable. At N = 40 HiGHS's simplex stops in numerical trouble on the sparse LP
+    (at N = 20 it decides itself), and ``reachable`` must still decide (by the interior-point method),
+    not report reachable. With u_max = 50 it is reachable."""
     import dataclasses
     from phverify.ocp import reachable
     case = load_case("cases/msd_chain_5.py")

@@ -301,7 +301,8 @@ def test_hypothesis_search_finds_a_violation_the_samples_missed():
     model = phverify.discretize(system, scheme="ddr", step=1)
     ctx = SchemeContext(model, None, Box.around([[1, 1, 1]], 3), 0)
     c = 3 * float(sp.sqrt(sp.Rational(12, 25)))
-    found = strict_dissipativity.hypothesis_search(ctx, c, np.array([10.0]), examples=5)
+    found, covered = strict_dissipativity.hypothesis_search(ctx, c, np.array([10.0]), examples=5)
+    assert covered >= 10
     assert found is not None and found["slack"] < -strict_dissipativity.TOLERANCE
     x, u = np.array(found["x0"]), np.array(found["u"])
     L = model.linear
@@ -313,7 +314,8 @@ def test_hypothesis_search_finds_a_violation_the_samples_missed():
     x_next = A @ x + Bd @ u
     supply = float(u @ (Cy @ x + Dy @ u))                 # h = 1: l = h u^T y
     assert (x_next @ Q @ x_next - x @ Q @ x) / 2 > supply - c**2 * dist2
-    assert strict_dissipativity.hypothesis_search(ctx, 0.999 * c / 3, np.array([10.0]), examples=5) is None
+    found, covered = strict_dissipativity.hypothesis_search(ctx, 0.999 * c / 3, np.array([10.0]), examples=5)
+    assert found is None and covered >= 0.9 * 5 * strict_dissipativity.HYPOTHESIS_BATCH   # distinct points
 
 
 def test_hypothesis_search_batches_fit_a_large_state():
@@ -327,4 +329,5 @@ def test_hypothesis_search_batches_fit_a_large_state():
     ctx = SchemeContext(model, None, Box.around([[1] * n], n), 0)
     batch = strict_dissipativity.hypothesis_batch(n + 1)
     assert 1 <= batch < strict_dissipativity.HYPOTHESIS_BATCH
-    assert strict_dissipativity.hypothesis_search(ctx, 0.1, np.array([10.0]), examples=3, batch=batch) is None
+    found, covered = strict_dissipativity.hypothesis_search(ctx, 0.1, np.array([10.0]), examples=3, batch=batch)
+    assert found is None and covered >= 0.9 * 3 * batch

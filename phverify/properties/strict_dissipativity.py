@@ -70,11 +70,11 @@ def sampled_search(ctx: SchemeContext, c: float) -> dict:
     examples = -(-points // batch)
     result = {"samples": len(X), "worst_slack": float(values[worst]), "input_bound": ub.tolist(),
               "counterexample": None, "hypothesis_examples": examples, "hypothesis_batch": batch,
-              "hypothesis_points": examples * batch}
+              "hypothesis_points": None}
     if values[worst] < -TOLERANCE:
         result["counterexample"] = one_step(ctx, X[worst], U[worst])
         return result
-    found = hypothesis_search(ctx, c, ub, examples, batch)
+    found, result["hypothesis_points"] = hypothesis_search(ctx, c, ub, examples, batch)
     if found:
         result["counterexample"] = dict(one_step(ctx, np.array(found["x0"]), np.array(found["u"])),
                                         slack=found["slack"])
@@ -93,20 +93,22 @@ def hypothesis_batch(dimension: int) -> int:
 
 
 def hypothesis_search(ctx: SchemeContext, c: float, ub: np.ndarray, examples: int, batch: int = HYPOTHESIS_BATCH) \
-        -> dict | None:
-    """A Hypothesis search (with shrinking) over ``examples`` batches of ``batch`` points of V x U;
-    the worst point of the last (shrunk) failing batch, or None."""
+        -> tuple[dict | None, int]:
+    """A Hypothesis search (with shrinking) over ``examples`` batches of ``batch`` distinct points of
+    V x U: (the worst point of the last, shrunk, failing batch, or None; how many distinct points were
+    evaluated — Hypothesis repeats points across examples, so this is what the search covered)."""
     lo, hi = ctx.region.lower, ctx.region.upper
     xs = st.tuples(*[st.floats(a, b, allow_nan=False) for a, b in zip(lo, hi)])
     us = st.tuples(*[st.floats(-float(b), float(b), allow_nan=False) for b in ub])
-    batches = st.lists(st.tuples(xs, us), min_size=batch, max_size=batch)
-    failures = []
+    batches = st.lists(st.tuples(xs, us), min_size=batch, max_size=batch, unique=True)
+    failures, seen = [], set()
 
     @seed(ctx.seed)
     @settings(max_examples=examples, database=None, deadline=None, derandomize=False,
               phases=[Phase.generate, Phase.shrink], suppress_health_check=list(HealthCheck), print_blob=False)
     @given(batches)
     def probe(points):
+        seen.update(points)
         X, U = np.array([p[0] for p in points]), np.array([p[1] for p in points])
         values = slack(ctx, c, X, U)
         worst = int(np.argmin(values))
@@ -117,8 +119,8 @@ def hypothesis_search(ctx: SchemeContext, c: float, ub: np.ndarray, examples: in
     try:
         probe()
     except AssertionError:
-        return failures[-1] if failures else None
-    return None
+        return (failures[-1] if failures else None), len(seen)
+    return None, len(seen)
 
 
 def check(ctx: SchemeContext) -> Finding:
@@ -139,7 +141,8 @@ def _sampled_only(ctx: SchemeContext) -> Finding:
         return Finding(NAME, Status.FAILED, f"the dissipation inequality fails at x = {ce['x0']}, u = {ce['u']}",
                        _details(estimate, search, ce))
     return Finding(NAME, Status.PASSED, f"no violation on {search['samples']} samples and "
-                   f"{search['hypothesis_examples']} Hypothesis examples of {search['hypothesis_batch']} points (no theorem of the paper covers a "
+                   f"{search['hypothesis_examples']} Hypothesis examples of {search['hypothesis_batch']} points "
+                   f"({search['hypothesis_points']} distinct; no theorem of the paper covers a "
                    "u-dependent dissipation of a nonlinear model)", _details(estimate, search))
 
 
@@ -161,7 +164,8 @@ def _ddr(ctx: SchemeContext) -> Finding:
     notes = _assumption_notes(ctx, estimate)
     where = f"{search['samples']} fresh samples (independent of those that estimated c) of V x " \
             f"{_input_box(search['input_bound'])} and {search['hypothesis_examples']} " \
-            f"Hypothesis examples of {search['hypothesis_batch']} points (worst relative slack {search['worst_slack']:.3g})"
+            f"Hypothesis examples of {search['hypothesis_batch']} points ({search['hypothesis_points']} distinct; " \
+            f"worst relative slack {search['worst_slack']:.3g})"
     formulas = [("\\alpha(s)", f"h c^2 s^2,\\ c = {estimate.c:.6g}")]
     if exact:
         region = "the exact c = {:.6g} of the linear F on R^n".format(estimate.c) if estimate.exact else \

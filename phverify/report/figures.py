@@ -126,9 +126,11 @@ def plain_log_axis(ax, values) -> None:
 def decades_axis(axis) -> None:
     """A log axis ticked at powers of ten (at most eight), labelled 1e-08 rather than in mathtext, without
     minor ticks: a distance axis spans up to 16 decades, and its 9 minor ticks per decade cost more to draw
-    than the rest of the figure."""
+    than the rest of the figure. An axis spanning under two decades is ticked at 1, 2 and 5 times them."""
     from matplotlib.ticker import FuncFormatter, LogLocator, NullLocator
-    axis.set_major_locator(LogLocator(base=10, numticks=8))
+    lo, hi = sorted(axis.get_view_interval())
+    subs = (1.0, 2.0, 5.0) if lo > 0 and np.log10(hi / lo) < 2 else (1.0,)
+    axis.set_major_locator(LogLocator(base=10, subs=subs, numticks=8))
     axis.set_minor_locator(NullLocator())
     axis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:.0e}"))
 

@@ -173,7 +173,8 @@ def render_markdown(document: dict, figures: dict | None = None) -> str:
     if unsolved:
         lines += ["", "Rows without a solution (no cost or sums are reported for them):", ""]
         lines += [f"- {r['scheme']}, h = {r['step']}, T = {r['T']} (N = {r['N']}): "
-                  f"{r.get('unreachable') or 'the solver ended ' + r['solver_status']}" for r in unsolved]
+                  f"{r.get('unreachable') or 'the solver ended ' + r['solver_status']}"
+                  f"{'; x_N is ' + r['reachability'] if r.get('reachability') else ''}" for r in unsolved]
     lines += ["", "## Manifolds and strict dissipativity", ""] + _manifolds(rows, grid)
     lines += ["", "## Figures", ""]
     for caption, path in (figures or {}).items():
