@@ -361,7 +361,6 @@ class MultiStart:
                 "spread": self.spread, "best_start": self.best.start, "global": self.convex}
 
 
-
 def best_of(ocp: TransitionOCP, guesses: list, lower_bound: float) -> MultiStart:
     """Solve from every (name, guess) and keep the lowest cost among IPOPT successes (the
     least infeasible attempt when none succeeded)."""

@@ -286,10 +286,11 @@ def _linear_rows(unit: _Unit, problem) -> list[dict]:
         sol = scheme.solve(N)
         if not sol.success:           # no numbers; the LP (only here) tells unreachable from a solver failure
             decided = reachable(scheme.A, scheme.Bd, problem, N)
-            why = {"reachability": "reachable (LP)" if decided else "undecided (HiGHS stopped in numerical trouble)"}
             if decided is False:
                 why = {"solver_status": "unreachable", "unreachable": f"x_N cannot be reached from x_0 in N = {N} "
                        f"steps with {problem.describe_bounds()} (an LP on the dynamics, HiGHS)"}
+            else:
+                why = {"reachability": "reachable (LP)" if decided else "undecided (HiGHS stopped in numerical trouble)"}
             rows.append(unit.row(T, N, cost=None, optimum=None, gap=None, success=False, weighted_sum=None,
                                  weighted_sum_M0=None, **shared, **{"solver_status": sol.status, **why}))
             continue
