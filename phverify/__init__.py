@@ -8,19 +8,19 @@ from __future__ import annotations
 
 import importlib
 
-__version__ = "0.2.0"
+from phverify.core.version import __version__
 
 _EXPORTS = {
-    "PHSystem": "model", "TransitionProblem": "model",
-    "Case": "case", "load_case": "case",
+    "PHSystem": "core.model", "TransitionProblem": "core.model",
+    "Case": "run.case", "load_case": "run.case",
     "discretize": "schemes",
-    "solve_ocp": "ocp", "OCPSolution": "ocp",
+    "solve_ocp": "ocp.transcription", "OCPSolution": "ocp.solution",
     "check": "api",
-    "CaseResult": "pipeline", "SchemeResult": "pipeline",
-    "Finding": "findings", "Status": "findings",
+    "CaseResult": "run.pipeline", "SchemeResult": "run.pipeline",
+    "Finding": "core.findings", "Status": "core.findings",
     "mass_spring_damper_chain": "examples",
-    "PHVerifyError": "errors", "CaseError": "errors", "DeclarationError": "errors", "DimensionError": "errors",
-    "StructureError": "errors", "UnsupportedError": "errors", "SolverError": "errors",
+    "PHVerifyError": "core.errors", "CaseError": "core.errors", "DeclarationError": "core.errors", "DimensionError": "core.errors",
+    "StructureError": "core.errors", "UnsupportedError": "core.errors", "SolverError": "core.errors",
 }
 
 __all__ = ["__version__", *_EXPORTS]

@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Iterable
 from pathlib import Path
 
-from .errors import DeclarationError
+from phverify.core.errors import DeclarationError
 
 
 def _names(value, allowed, what: str, argument: str) -> tuple | None:
@@ -25,7 +25,7 @@ def _names(value, allowed, what: str, argument: str) -> tuple | None:
 
 def check(path_or_case, *, schemes=None, checks=None, step=None, seed: int = 0, horizons=None,
           timeout: float | None = None, figure_dir=None, gradient: str | None = None):
-    """Verify one case and return its :class:`~phverify.pipeline.CaseResult`.
+    """Verify one case and return its :class:`~phverify.run.pipeline.CaseResult`.
 
     ``path_or_case``: a case file path (str or Path) or a :class:`~phverify.Case` from
     :func:`~phverify.load_case`. ``schemes``: names from ``phverify.schemes.SCHEMES``
@@ -43,10 +43,10 @@ def check(path_or_case, *, schemes=None, checks=None, step=None, seed: int = 0, 
     ``.expectation(scheme, finding)``. Bad input raises a
     :class:`~phverify.PHVerifyError` whose message names the problem and the fix.
     """
-    from .pipeline import Options, analyse_case
-    from .case import Case, load_case
-    from .properties import GROUPS
-    from .schemes import SCHEMES
+    from phverify.run.pipeline import Options, analyse_case
+    from phverify.run.case import Case, load_case
+    from phverify.properties import GROUPS
+    from phverify.schemes import SCHEMES
 
     if isinstance(path_or_case, Case):
         case = path_or_case

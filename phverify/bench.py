@@ -18,15 +18,15 @@ import casadi as ca
 import numpy as np
 import sympy as sp
 
-from .case import load_case
-from .examples import mass_spring_damper_chain
-from .ocp import TransitionOCP
-from .properties import energy_balance
-from .properties.base import SchemeContext, manifold_of
-from .properties.strict_dissipativity import slack
-from .region import Box
-from .schemes import discretize
-from .validation import validate
+from phverify.run.case import load_case
+from phverify.examples import mass_spring_damper_chain
+from phverify.ocp.transcription import TransitionOCP
+from phverify.properties import energy_balance
+from phverify.properties.spec import SchemeContext, manifold_of
+from phverify.properties.strict_dissipativity import slack
+from phverify.core.region import Box
+from phverify.schemes import discretize
+from phverify.run.validation import validate
 
 CASES = Path(__file__).resolve().parent.parent / "cases"
 
@@ -107,7 +107,7 @@ def opti_loop_solve(case, model, N: int) -> float:
 def bench_ocp(horizons=(100, 1000, 10000), baseline_max: int = 10000) -> None:
     print("== DT-OCP solve, Example 1 (DDR): TransitionOCP (a linear model: linear_qp, IPOPT as fallback) vs Opti "
           "built in a Python loop")
-    from .numeric import CompiledModel
+    from phverify.numeric.compile import CompiledModel
     case = load_case(CASES / "paper_example_1.py")
     model = discretize(case.system, "ddr", 1)
     compiled = CompiledModel(model)
@@ -140,7 +140,7 @@ def against_calibration(run) -> tuple[object, float, str]:
 
 def direct_ipopt(model, problem, N: int):
     """Baseline: a direct IPOPT transcription of the same QP (Function.map dynamics, nlpsol), from zero."""
-    from .ocp import ipopt_linear_qp
+    from phverify.ocp.transcription import ipopt_linear_qp
     L = model.linear
     A, Bd, S = (np.array(M, dtype=float) for M in (L.A, L.Bd, model.stage_cost_matrix()))
     sol = ipopt_linear_qp(A, Bd, S, problem, N, zero_start=True)
@@ -148,10 +148,10 @@ def direct_ipopt(model, problem, N: int):
 
 
 def bench_linear_qp(horizons, schemes=("ddr",)) -> None:
-    print("== linear OCP, Example 1: phverify.linear_qp vs a direct IPOPT transcription (same run)")
+    print("== linear OCP, Example 1: phverify.ocp.linear_qp vs a direct IPOPT transcription (same run)")
     print("   (objectives: IPOPT's reported sum z^T S z, and both trajectories evaluated stably as "
           "H(x_N) - H(x_0) + sum ||G z_k||^2, G^T G = W)")
-    from .linear_qp import LinearQP
+    from phverify.ocp.linear_qp import LinearQP
     case = load_case(CASES / "paper_example_1.py")
     for scheme in schemes:
         model = discretize(case.system, scheme, 1)
@@ -178,7 +178,7 @@ def _dynamics_residual(model, X, U) -> float:
 
 
 def bench_chain(n: int) -> None:
-    from .pipeline import Options, analyse_case
+    from phverify.run.pipeline import Options, analyse_case
     import tempfile
     print(f"== chain n = {n}: check --checks structure,energy,manifold,dissipativity vs the calibration loop")
     with tempfile.TemporaryDirectory() as tmp:
@@ -196,7 +196,7 @@ def bench_chain(n: int) -> None:
 
 def bench_sampling(points: int = 1_000_000) -> None:
     print("== dissipation inequality sampling (strict_dissipativity.slack), warm, vs a CasADi map without twins")
-    from .numeric import _TWINS
+    from phverify.numeric.compile import _TWINS
     for name, scheme in (("paper_example_2.py", "ddr"), ("paper_example_1.py", "ddr")):
         case = load_case(CASES / name)
         model = discretize(case.system, scheme, 1)
@@ -233,7 +233,7 @@ def bench_cases() -> None:
 def independent_sweep(model, problem) -> tuple[list, float]:
     """Baseline: one plain IPOPT solve per horizon (expanded SX step function, straight-line start,
     no start portfolio, no Theorem 15 legs)."""
-    from .numeric import CompiledModel
+    from phverify.numeric.compile import CompiledModel
     compiled = CompiledModel(model)
     n, m = model.n, model.m
     costs = []
@@ -260,7 +260,7 @@ def independent_sweep(model, problem) -> tuple[list, float]:
 
 def bench_example_2_sweep() -> None:
     print("== Example 2 (DDR) turnpike sweep: phverify check --checks turnpike vs an independent sweep")
-    from .pipeline import Options, analyse_case
+    from phverify.run.pipeline import Options, analyse_case
     case = load_case(CASES / "paper_example_2.py")
     model = discretize(case.system, "ddr", 1)
     costs, t_ind = independent_sweep(model, case.problem)

@@ -1,6 +1,6 @@
 """Command line: ``phverify check PATH...``, ``phverify study CASE``, ``phverify new NAME`` and
 ``phverify bench``. ``check`` and ``study`` run their independent units (cases; (params, scheme,
-step) of a study) through :mod:`phverify.executor`: ``--jobs N`` or ``--dask ADDRESS``.
+step) of a study) through :mod:`phverify.run.executor`: ``--jobs N`` or ``--dask ADDRESS``.
 
 Exit codes: 0 every finding matches the case's expectations, 1 some finding
 contradicts them, 2 a case could not be analysed (one-line message on stderr).
@@ -14,13 +14,13 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .errors import PHVerifyError
-from .properties import GROUPS
-from .schemes import SCHEMES
+from phverify.core.errors import PHVerifyError
+from phverify.properties import GROUPS
+from phverify.schemes import SCHEMES
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from . import __version__
+    from phverify.core.version import __version__
     parser = argparse.ArgumentParser(prog="phverify", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"phverify {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -87,14 +87,14 @@ def check_output_paths(args) -> None:
 
 
 def executor_of(args):
-    from .executor import ExecutorSpec
+    from phverify.run.executor import ExecutorSpec
     return ExecutorSpec(jobs=args.jobs, dask=args.dask)
 
 
 def run_study_command(args) -> int:
-    from .report import json_report, study_report
-    from .report.io import write_atomic
-    from .study import parse_schemes, run_study
+    from phverify.report import json_report, study_report
+    from phverify.report.io import write_atomic
+    from phverify.run.study import parse_schemes, run_study
     began = time.perf_counter()
     check_output_paths(args)
     document = run_study(args.case, args.steps, args.times, parse_schemes(args.schemes), params=args.param,
@@ -102,7 +102,7 @@ def run_study_command(args) -> int:
     name = document["study"]["case"]
     rows = document["study"]["rows"]
     if rows and all(r["solver_status"] == "skipped" for r in rows):      # refused: no report is written
-        from .errors import UnsupportedError
+        from phverify.core.errors import UnsupportedError
         reason = rows[0]["strict_dissipativity_detail"].get("evidence", "").rstrip(".")
         raise UnsupportedError(f"{name}: nothing could be studied ({reason})", "fix the case as the reason says")
     report_dir = Path(args.report_dir)
@@ -137,10 +137,10 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
         if args.command == "bench":
-            from .bench import run_benchmarks
+            from phverify.bench import run_benchmarks
             return run_benchmarks(args)
         if args.command == "new":
-            from .templates import write_template
+            from phverify.templates import write_template
             path = write_template(args.name, force=args.force)
             print(f"wrote {path}; run: phverify check {path}")
             return 0
@@ -195,11 +195,11 @@ class CaseOutcome:
 
 def check_case_file(path: Path, settings: CheckSettings) -> CaseOutcome:
     """Check one case file and write its report: the unit of ``phverify check`` (``--jobs``, ``--dask``)."""
-    from .case import load_case
-    from .pipeline import Options, analyse_case
-    from .report import figures, json_report, markdown
-    from .report.io import write_atomic
-    from .executor import warm_imports
+    from phverify.run.case import load_case
+    from phverify.run.pipeline import Options, analyse_case
+    from phverify.report import figures, json_report, markdown
+    from phverify.report.io import write_atomic
+    from phverify.run.executor import warm_imports
     warm_imports()                   # the same process state for the first case of a process as for later ones
     start = time.perf_counter()
     report_dir = Path(settings.report_dir)
@@ -237,7 +237,7 @@ def check_case_file(path: Path, settings: CheckSettings) -> CaseOutcome:
 
 
 def _unanalysed_line(result, report_dir: Path) -> str:
-    from .pipeline import solver_advice
+    from phverify.ocp.solution import solver_advice
     first = result.unanalysed[0]
     finding = result.finding(first.scheme, first.prop)
     others = f" (and {len(result.unanalysed) - 1} more)" if len(result.unanalysed) > 1 else ""
@@ -250,11 +250,11 @@ def _unanalysed_line(result, report_dir: Path) -> str:
 
 
 def run_check(args) -> int:
-    from .api import parse_horizons
-    from .case import discover
-    from .executor import run_units
-    from .report import json_report, markdown
-    from .report.io import write_atomic
+    from phverify.api import parse_horizons
+    from phverify.run.case import discover
+    from phverify.run.executor import run_units
+    from phverify.report import json_report, markdown
+    from phverify.report.io import write_atomic
 
     began = time.perf_counter()
     check_output_paths(args)

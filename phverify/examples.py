@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import sympy as sp
 
-from .model import PHSystem
+from phverify.core.model import PHSystem
 
 
 def mass_spring_damper_chain(masses: int, mass=1, spring=1, damper=sp.Rational(1, 2), wall: bool = False) -> PHSystem:

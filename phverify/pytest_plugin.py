@@ -23,10 +23,6 @@ from pathlib import Path
 
 import pytest
 
-GROUP_OF = {"invertibility": "energy", "energy_balance": "energy", "manifold": "manifold",
-            "assumption_1": "manifold", "strict_dissipativity": "dissipativity", "steady_state": "dissipativity",
-            "turnpike": "turnpike"}   # kept equal to phverify.properties (tests/test_plugin.py checks it)
-PREREQUISITES = {"dissipativity": ("energy",)}   # strict dissipativity is 'proved' only with a proved energy balance
 
 
 def pytest_addoption(parser):
@@ -70,8 +66,8 @@ def pytest_collection_modifyitems(session, config, items):
     paths = _requested(config)
     if not paths:
         return
-    from .case import discover
-    from .errors import PHVerifyError
+    from phverify.run.case import discover
+    from phverify.core.errors import PHVerifyError
     try:
         cases, _ = discover([Path(p) for p in paths])
     except PHVerifyError as err:
@@ -97,16 +93,16 @@ class CaseFile(pytest.File):
     """One case file: its scheme nodes, each holding one item per property."""
 
     def collect(self):
-        from .case import load_case
-        from .errors import PHVerifyError
-        from .schemes import SCHEMES
-        from .pipeline import default_region
-        from .validation import validate
+        from phverify.run.case import load_case
+        from phverify.core.errors import PHVerifyError
+        from phverify.schemes import SCHEMES
+        from phverify.run.pipeline import default_region
+        from phverify.run.validation import validate
         try:
             self.case = load_case(self.path)
             validate(self.case.system, default_region(self.case), self.config.getoption("phverify_seed"))
         except PHVerifyError as err:
-            from .cli import error_line
+            from phverify.cli import error_line
             raise self.CollectError(error_line(err, self.path).replace("phverify: error: ", "phverify: ", 1)) from None
         options = self.config.getoption
         schemes = options("phverify_scheme") or list(SCHEMES)
@@ -122,14 +118,13 @@ class CaseFile(pytest.File):
     def result(self):
         """The case's analysis, run once for the schemes and groups of its selected items."""
         if self.analysis is None:
-            from .pipeline import Options, analyse_case
-            from .api import parse_horizons
-            from .errors import PHVerifyError
+            from phverify.run.pipeline import Options, analyse_case
+            from phverify.api import parse_horizons
+            from phverify.core.errors import PHVerifyError
             mine = [i for i in self.session.items if getattr(i, "case_file", None) is self]
             schemes = tuple(dict.fromkeys(i.scheme for i in mine if i.scheme))
-            groups = {GROUP_OF[i.prop] for i in mine if i.prop in GROUP_OF}
-            groups |= {p for g in list(groups) for p in PREREQUISITES.get(g, ())}
-            from .properties import GROUPS
+            from phverify.properties import BY_NAME, GROUPS, groups_needed
+            groups = groups_needed(i.prop for i in mine if i.prop in BY_NAME)
             opt = self.config.getoption
             horizons = opt("phverify_horizons")
             try:
@@ -146,7 +141,7 @@ class CaseFile(pytest.File):
 
 
 def _groups(text):
-    from .properties import GROUPS
+    from phverify.properties import GROUPS
     if not text:
         return GROUPS
     chosen = tuple(g.strip() for g in text.split(",") if g.strip())
@@ -163,10 +158,10 @@ class SchemeNode(pytest.Collector):
         self.groups = groups
 
     def collect(self):
-        from .properties import PROPERTIES
-        for prop in PROPERTIES:
-            if prop.GROUP in self.groups:
-                yield PropertyItem.from_parent(self, name=prop.NAME, scheme=self.name, prop=prop.NAME)
+        from phverify.properties import REGISTRY
+        for prop in REGISTRY:
+            if prop.group in self.groups:
+                yield PropertyItem.from_parent(self, name=prop.name, scheme=self.name, prop=prop.name)
 
 
 class _CaseItem(pytest.Item):
@@ -210,7 +205,7 @@ class PropertyItem(_CaseItem):
         self.add_marker("phverify")
 
     def runtest(self):
-        from .testing import verdict
+        from phverify.testing import verdict
         result = self.case_file.result()
         outcome, message = verdict(result, self.scheme, self.prop)
         if outcome == "skip":

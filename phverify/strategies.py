@@ -30,7 +30,7 @@ import sympy as sp
 from hypothesis import strategies as st
 from hypothesis.strategies import SearchStrategy
 
-from .model import PHSystem
+from phverify.core.model import PHSystem
 
 __all__ = ["small_rationals", "skew_matrices", "psd_matrices", "pd_matrices", "input_matrices", "hamiltonians",
            "linear_ph_systems", "states", "inputs", "steps"]

@@ -19,25 +19,28 @@ __all__ = ["assert_holds", "assert_expected", "verdict", "describe"]
 
 
 def _result(case, scheme: str, prop: str, **kwargs):
-    from .pipeline import CaseResult
-    from .api import check
-    from .errors import DeclarationError
-    from .properties import PROPERTIES
-    groups = {p.NAME: p.GROUP for p in PROPERTIES}
-    if prop not in groups:
-        raise DeclarationError(f"unknown property {prop!r}", f"use one of {', '.join(groups)}")
+    from phverify.run.pipeline import CaseResult
+    from phverify.api import check
+    from phverify.core.errors import DeclarationError
+    from phverify.properties import ALIASES, BY_NAME, GROUPS, groups_needed
+    prop = ALIASES.get(prop, prop)
+    if prop not in BY_NAME:
+        raise DeclarationError(f"unknown property {prop!r}", f"use one of {', '.join(BY_NAME)}")
     if isinstance(case, CaseResult):
         return case
     checks = kwargs.pop("checks", None)
     if checks is None:
-        checks = ["structure", groups[prop]] + (["energy"] if groups[prop] == "dissipativity" else [])
+        needed = groups_needed([prop])
+        checks = [g for g in GROUPS if g == "structure" or g in needed]
     return check(case, schemes=[scheme], checks=checks, **kwargs)
 
 
 def describe(result, scheme: str, prop: str) -> str:
     """The finding of (scheme, prop) as a few lines: status, expectation, evidence,
     counterexample and, for the turnpike, solver advice."""
-    from .pipeline import solver_advice
+    from phverify.ocp.solution import solver_advice
+    from phverify.properties import ALIASES
+    prop = ALIASES.get(prop, prop)
     finding = result.finding(scheme, prop)
     if finding is None:
         return f"{result.name}: {scheme} {prop}: not checked"
@@ -60,7 +63,7 @@ def describe(result, scheme: str, prop: str) -> str:
 
 def verdict(result, scheme: str, prop: str) -> tuple[str, str]:
     """('pass' | 'fail' | 'xfail' | 'skip', message) of one finding against its expectation."""
-    from .pipeline import matches
+    from phverify.run.pipeline import matches
     sr = result.schemes.get(scheme)
     if sr is None:
         return "skip", f"{scheme} was not analysed"

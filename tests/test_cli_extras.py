@@ -11,9 +11,9 @@ from pathlib import Path
 import pytest
 
 import phverify
-from phverify.pipeline import solver_advice
+from phverify.ocp.solution import solver_advice
 from phverify.cli import main
-from phverify.findings import Finding, Status
+from phverify.core.findings import Finding, Status
 
 ROOT = Path(__file__).resolve().parents[1]
 CASES = ROOT / "cases"

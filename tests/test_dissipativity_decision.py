@@ -8,10 +8,10 @@ import sympy as sp
 from hypothesis import HealthCheck, given, settings
 
 import phverify
-from phverify.case import load_case
-from phverify.dissipativity_decision import decide, decide_model
-from phverify.geometry import derive_manifold
-from phverify.schemes import exact
+from phverify.run.case import load_case
+from phverify.certify.linear_decision import decide, decide_model
+from phverify.numeric.geometry import derive_manifold
+from phverify.schemes import zoh as exact
 from phverify.strategies import linear_ph_systems, steps
 
 # each example solves SDPs or exact eliminations: 12 by default, 12x more under PHVERIFY_PROFILE=thorough

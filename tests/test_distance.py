@@ -6,7 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import phverify
-from phverify.geometry import derive_manifold
+from phverify.numeric.geometry import derive_manifold
 
 CASES = Path(__file__).resolve().parent.parent / "cases"
 points = st.tuples(st.floats(-3, 3), st.floats(-3, 3))

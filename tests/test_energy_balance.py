@@ -9,10 +9,10 @@ import sympy as sp
 from hypothesis import assume, given, settings, strategies as st
 
 from phverify import PHSystem, discretize
-from phverify.findings import Status
+from phverify.core.findings import Status
 from phverify.properties import energy_balance
-from phverify.properties.base import SchemeContext
-from phverify.region import Box
+from phverify.properties.spec import SchemeContext
+from phverify.core.region import Box
 import phverify
 from phverify.strategies import (inputs, linear_ph_systems, nonlinear_ph_systems, pd_matrices, psd_matrices,
                                  skew_matrices, states, steps)

@@ -1,4 +1,4 @@
-"""The scalable exact linear algebra of phverify.exact against independent truth: sympy's
+"""The scalable exact linear algebra of phverify.core.qq against independent truth: sympy's
 own Matrix routines (charpoly, det, inv, nullspace, rref, rank) on random rational matrices,
 and exact witnesses re-evaluated in QQ."""
 import numpy as np
@@ -6,10 +6,10 @@ import sympy as sp
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from phverify.exact import (charpoly_coefficients_psd, charpoly_psd, det_qq, first_nonpositive_leading_minor,
+from phverify.core.qq import (charpoly_coefficients_psd, charpoly_psd, det_qq, first_nonpositive_leading_minor,
                             inverse_det_qq, ldl_psd, mul_qq, nullspace_qq, primitive, quadratic_value_qq, rank_qq,
                             rowspace_qq)
-from phverify.numeric import CompiledModel, batch
+from phverify.numeric.compile import CompiledModel, batch
 
 rationals = st.builds(sp.Rational, st.integers(-4, 4), st.integers(1, 3))
 
@@ -108,7 +108,7 @@ symbol_names = st.lists(st.sampled_from(["x1", "x2", "x10", "u", "u1", "q", "p1"
 def test_forms_are_the_canonical_sympy_expressions(names, data):
     """linear_forms / quadratic_form build their terms without Mul/Add flattening: the result must be
     the very expression sympy's own arithmetic builds (same structure, same hash)."""
-    from phverify.exact import linear_forms, quadratic_form
+    from phverify.core.qq import linear_forms, quadratic_form
     v = [sp.Symbol(s, real=True) for s in names]
     n = len(v)
     entries = st.one_of(rationals, st.sampled_from([sp.Integer(0), sp.Integer(1), sp.Integer(-1)]))
@@ -123,7 +123,7 @@ def test_forms_are_the_canonical_sympy_expressions(names, data):
 
 def test_float_conversion_is_correctly_rounded():
     from fractions import Fraction
-    from phverify.numeric import _np
+    from phverify.numeric.compile import _np
     M = sp.Matrix([[sp.Rational(10**30 + 1, 3 * 10**29 + 7), sp.Rational(-2, 3)],
                    [sp.sqrt(3) * sp.Rational(5, 10**25 + 3), 0]])
     values = _np(M)
@@ -138,11 +138,11 @@ def test_steady_states_and_the_constant_c_against_sympy(n, m, scheme, data):
     """Proposition 11's kernels (computed after multiplying by J_-) and Assumption 8's c (an r x r
     LDL^T on M's normal basis) against sympy's nullspace and singular values of F's matrix."""
     from phverify import discretize
-    from phverify.geometry import derive_manifold
+    from phverify.numeric.geometry import derive_manifold
     from phverify.properties import steady_state
-    from phverify.properties.assumption_1 import _linear_constant
-    from phverify.properties.base import SchemeContext
-    from phverify.region import Box
+    from phverify.properties.assumption_8 import _linear_constant
+    from phverify.properties.spec import SchemeContext
+    from phverify.core.region import Box
     from phverify.strategies import linear_ph_systems
     system = data.draw(linear_ph_systems(n=st.just(n), m=st.just(m)))
     model = discretize(system, scheme, sp.Rational(1, 2))

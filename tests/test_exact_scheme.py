@@ -7,9 +7,10 @@ from hypothesis import given, settings, HealthCheck
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
-from phverify.case import load_case
+from phverify.run.case import load_case
 from phverify.schemes import SCHEMES
-from phverify.schemes import exact
+from phverify.ocp.zoh import solve as solve_zoh
+from phverify.schemes import zoh as exact
 from phverify.strategies import linear_ph_systems, steps
 
 SETTINGS = settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -77,7 +78,7 @@ def test_ocp_cost_is_the_integrated_supplied_energy():
     case = load_case("cases/paper_example_1.py")
     for h in (sp.Integer(1), sp.Rational(1, 2)):
         model = exact.discretize(case.system, h)
-        sol = exact.solve(model, case.problem, int(10 / h))
+        sol = solve_zoh(model, case.problem, int(10 / h))
         assert sol.success
         xT, supplied, _ = integrate(case.system, float(h), np.array(case.problem.x0, float), sol.u)
         assert np.allclose(xT, case.problem.xN, atol=1e-7)
@@ -104,12 +105,12 @@ def test_costs_approach_the_continuous_time_optimum_as_h_goes_to_0():
     limit: |J_ddr(h) - J_exact(h)| shrinks as h -> 0."""
     import sympy as sp
     from phverify import discretize, load_case, solve_ocp
-    from phverify.schemes import exact as exact_scheme
+    from phverify.schemes import zoh as exact_scheme
     case = load_case("cases/paper_example_1.py")
     T = 10
 
     def J_exact(q):
-        return exact_scheme.solve(exact_scheme.discretize(case.system, sp.Rational(1, q)), case.problem, T * q).cost
+        return solve_zoh(exact_scheme.discretize(case.system, sp.Rational(1, q)), case.problem, T * q).cost
 
     def J_ddr(q):
         return solve_ocp(discretize(case.system, "ddr", sp.Rational(1, q)), case.problem, T * q, check=False).cost
@@ -123,23 +124,23 @@ def test_costs_approach_the_continuous_time_optimum_as_h_goes_to_0():
 
 
 def test_ipopt_fallback_agrees_with_the_structured_qp_and_takes_per_component_bounds():
-    """The exact scheme's IPOPT transcription (used when phverify.linear_qp fails or the bounds differ
+    """The exact scheme's IPOPT transcription (used when phverify.ocp.linear_qp fails or the bounds differ
     per component) reaches the structured QP's optimum of the same convex QP, and with u_max given per
     input it keeps every input within its own bound."""
     import dataclasses
     import sympy as sp
     from phverify import load_case
-    from phverify.linear_qp import LinearQP
-    from phverify.schemes import exact as exact_scheme
+    from phverify.ocp.linear_qp import LinearQP
+    from phverify.schemes import zoh as exact_scheme
     case = load_case("cases/paper_example_1.py")
     model = exact_scheme.discretize(case.system, sp.Rational(1, 2))
-    structured = LinearQP(model.qp_view()).solve(case.problem, 40)
-    from phverify.ocp import ipopt_linear_qp
+    structured = LinearQP(model).solve(case.problem, 40)
+    from phverify.ocp.transcription import ipopt_linear_qp
     fallback = ipopt_linear_qp(model.Ad, model.Bd, model.S, case.problem, 40)
     assert structured.success and fallback.success
     assert fallback.cost == pytest.approx(structured.cost, rel=1e-8)
     bound = 0.8 * float(np.abs(structured.u).max())         # active: the optimum above exceeds it
-    bounded = exact_scheme.solve(model, dataclasses.replace(case.problem, u_max=(bound,)), 40)
+    bounded = solve_zoh(model, dataclasses.replace(case.problem, u_max=(bound,)), 40)
     assert bounded.success and np.abs(bounded.u).max() <= bound * (1 + 1e-8)
     assert bounded.cost > structured.cost                    # an active tighter bound raises the optimum
 
@@ -168,7 +169,7 @@ def test_reachability_decided_where_the_simplex_fails(N):
     (at N = 20 it decides itself), and ``reachable`` must still decide (by the interior-point method),
     not report reachable. With u_max = 50 it is reachable."""
     import dataclasses
-    from phverify.ocp import reachable
+    from phverify.ocp.transcription import reachable
     case = load_case("cases/msd_chain_5.py")
     model = exact.discretize(case.system, sp.Integer(1))
     problem = case.problem

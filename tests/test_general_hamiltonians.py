@@ -9,10 +9,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import phverify
-from phverify.findings import Status
-from phverify.gradients import discrete_gradient
-from phverify.implicit import compile_model
-from phverify.geometry import derive_manifold
+from phverify.core.findings import Status
+from phverify.schemes.gradients import discrete_gradient
+from phverify.numeric.gradients import casadi_gradient
+from phverify.numeric.implicit import compile_model
+from phverify.numeric.geometry import derive_manifold
 from phverify.schemes import ddr_general
 from phverify.strategies import hamiltonians, linear_ph_systems, nonlinear_ph_systems
 
@@ -47,7 +48,7 @@ def test_numeric_gradient_is_finite_and_consistent_near_and_on_the_diagonal(n_an
     xs = symbols(n, "x")
     grad = discrete_gradient(H, xs, kind)
     V, W = ca.SX.sym("v", n), ca.SX.sym("w", n)
-    f = ca.Function("g", [V, W], [grad.casadi(V, W)])
+    f = ca.Function("g", [V, W], [casadi_gradient(grad)(V, W)])
     rng = np.random.default_rng(seed)
     v = rng.uniform(-2, 2, n)
     exact_gradient = np.array([float(sp.diff(H, s).xreplace(dict(zip(xs, v)))) for s in xs])
@@ -111,7 +112,7 @@ def test_energy_balance_of_definition_5_is_proved_for_random_hamiltonians(H, kin
 
 def _case(system, problem=None):
     from pathlib import Path
-    from phverify.case import Case
+    from phverify.run.case import Case
     return Case(Path("generated.py"), system, problem)
 
 
@@ -194,7 +195,7 @@ def test_solve_ocp_agrees_with_an_independent_transcription(name, path):
         reference = independent_solve(name, h, p.x0, p.xN, p.u_max, N, [line, zero] + randoms)
         assert sol.cost == pytest.approx(reference, abs=1e-6), (N, sol.cost, reference)
         # energy balance along the optimum: sum of supplied minus dissipated energy = H(x_N) - H(x_0)
-        from phverify.numeric import batch
+        from phverify.numeric.compile import batch
         supplied = batch(compiled.stage_cost, sol.x[:-1], sol.u).sum()
         dissipated = batch(compiled.dissipation, sol.x[:-1], sol.u).sum()
         dH = float(compiled.H(sol.x[-1])) - float(compiled.H(sol.x[0]))
@@ -224,7 +225,7 @@ def test_two_inputs_with_their_own_bounds():
     assert not np.allclose(bounded.u, free.u, atol=1e-3)           # the bound changed the optimum
     assert bounded.cost >= free.cost - 1e-9                      # a smaller admissible set costs no less
     assert tight.describe_bounds() == "|u_1| <= 0.5, |u_2| <= 5"
-    with pytest.raises(phverify.errors.DimensionError, match="u_max has 2 entries, the system has 1 input"):
+    with pytest.raises(phverify.core.errors.DimensionError, match="u_max has 2 entries, the system has 1 input"):
         phverify.TransitionProblem(x0=(2, 1), xN=(1, 1), u_max=(5, 2)).check_dimension(2, 1)
 
 

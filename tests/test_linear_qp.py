@@ -1,4 +1,4 @@
-"""The structured linear DT-OCP solver (phverify.linear_qp) against independent truth:
+"""The structured linear DT-OCP solver (phverify.ocp.linear_qp) against independent truth:
 IPOPT on the same problem (phverify.solve_ocp), and a dense KKT solve of the
 equality-constrained QP with the active bounds fixed (numpy.linalg.solve on the full KKT
 matrix built here from A, Bd, S, not from the solver's banded structure)."""
@@ -11,11 +11,11 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from phverify import discretize, load_case
-from phverify.errors import PHVerifyError
-from phverify.linear_qp import LinearQP, solve_linear_ocp
-from phverify.model import TransitionProblem
-from phverify.implicit import compile_model
-from phverify.ocp import OCPSolution, TransitionOCP
+from phverify.core.errors import PHVerifyError
+from phverify.ocp.linear_qp import LinearQP, solve_linear_ocp
+from phverify.core.model import TransitionProblem
+from phverify.numeric.implicit import compile_model
+from phverify.ocp.transcription import OCPSolution, TransitionOCP
 from phverify.strategies import linear_ph_systems
 from pathlib import Path
 
@@ -154,7 +154,7 @@ def test_nonlinear_models_are_refused():
 
 def reduced_cost(model, X, U):
     """H(x_N) - H(x_0) + sum_k z_k^T W z_k with W = S - E built here exactly from A, Bd, Q, S: the objective on
-    the dynamics, evaluated without the cancellation of sum_k z_k^T S z_k (see phverify.linear_qp)."""
+    the dynamics, evaluated without the cancellation of sum_k z_k^T S z_k (see phverify.ocp.linear_qp)."""
     AB = sp.Matrix.hstack(model.linear.A, model.linear.Bd)
     Qs = model.system.Q
     W = model.stage_cost_matrix() - AB.T * Qs * AB / 2
@@ -213,7 +213,7 @@ def test_transition_ocp_dispatches_linear_models_and_falls_back_to_ipopt(monkeyp
     X, U, w, cost, defects = ocp.symbols          # the second-stage problems still find the transcription
     assert w.numel() == model.n * (N + 1) + model.m * N
 
-    import phverify.linear_qp as lq
+    import phverify.ocp.linear_qp as lq
     monkeypatch.setattr(lq, "solve_linear_ocp", lambda *a, **k: dataclasses.replace(first, success=False,
                                                                                     status="Residual_Too_Large"))
     fallback = TransitionOCP(compiled, c.problem, N).solve()

@@ -34,7 +34,11 @@ def test_interrupt_leaves_the_previous_report_untouched(tmp_path, monkeypatch, c
     def interrupted(ctx):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(turnpike, "check", interrupted)
+    import dataclasses
+
+    import phverify.properties as properties
+    monkeypatch.setattr(properties, "REGISTRY", tuple(dataclasses.replace(s, check=interrupted) if s.name == "turnpike"
+                                                      else s for s in properties.REGISTRY))
     code = main(["check", str(CASES / "paper_example_1.py"), "--quiet", "--report-dir", str(out)])
     assert code == 130
     assert previous.read_text() == "earlier report\n"

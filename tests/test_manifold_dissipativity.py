@@ -8,13 +8,14 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 import phverify
-from phverify.findings import Status
-from phverify.properties import assumption_1, energy_balance, manifold, steady_state, strict_dissipativity
-from phverify.properties.base import SchemeContext
-from phverify.region import Box
+from phverify.core.findings import Status
+from phverify.properties import energy_balance, manifold, steady_state, strict_dissipativity
+from phverify.properties import assumption_8
+from phverify.properties.spec import SchemeContext
+from phverify.core.region import Box
 from phverify.strategies import linear_ph_systems, pd_matrices, psd_matrices, skew_matrices
 
-ORDER = [energy_balance, manifold, assumption_1, strict_dissipativity, steady_state]
+ORDER = [energy_balance, manifold, assumption_8, strict_dissipativity, steady_state]
 
 
 def run_checks(model, upto="steady_state", problem=None):
@@ -80,13 +81,13 @@ X1, X2 = sp.symbols("x1 x2")
 def test_positive_definite_damping_gives_trivial_manifold(scheme):
     system = phverify.PHSystem(states=(X1, X2), J=[[0, 1], [-1, 0]], R=sp.eye(2), Q=sp.eye(2), B=[[1], [0]])
     model = phverify.discretize(system, scheme=scheme, step=1)
-    found = run_checks(model, upto="assumption_1")
+    found = run_checks(model, upto="assumption_8")
     m = found["manifold"]
     assert m.details["jacobian_rank"] == 2 and m.details["kernel_dim"] == 0
-    normal = phverify.geometry.derive_manifold(model).normal
+    normal = phverify.numeric.geometry.derive_manifold(model).normal
     assert normal.rank() == 2                                   # M = {0}
-    assert phverify.geometry.derive_manifold(model).distance(np.array([[3.0, 4.0]]))[0] == pytest.approx(5.0)
-    a1 = found["assumption_1"]
+    assert phverify.numeric.geometry.derive_manifold(model).distance(np.array([[3.0, 4.0]]))[0] == pytest.approx(5.0)
+    a1 = found["assumption_8"]
     assert a1.status is Status.FAILED
     assert a1.details["s"] == 0
     assert "s = dim ker DF = 0" in a1.evidence
@@ -96,12 +97,12 @@ def test_positive_definite_damping_gives_trivial_manifold(scheme):
 def test_zero_damping_gives_whole_space(scheme):
     system = phverify.PHSystem(states=(X1, X2), J=[[0, 1], [-1, 0]], R=sp.zeros(2), Q=sp.eye(2), B=[[1], [0]])
     model = phverify.discretize(system, scheme=scheme, step=1)
-    found = run_checks(model, upto="assumption_1")
+    found = run_checks(model, upto="assumption_8")
     assert found["manifold"].details["equations"] == []
     assert found["manifold"].details["kernel_dim"] == 2
-    M = phverify.geometry.derive_manifold(model)
+    M = phverify.numeric.geometry.derive_manifold(model)
     assert M.equations == () and M.distance(np.array([[3.0, -7.0]]))[0] == 0.0
-    a1 = found["assumption_1"]
+    a1 = found["assumption_8"]
     assert a1.status is Status.FAILED
     assert a1.details["s"] == 2 == model.n
 
@@ -212,11 +213,11 @@ def test_example_2_manifold_and_dissipativity():
     # with r = ||x||^2, decreasing in r for r >= 0 (derivative numerator -64 r^2 - 32 r + 20 < 0 for r > 0.4), so
     # the minimum over the square sits at its corners, r = 2 (and 0 <= r <= 0.4 gives larger values)
     exact = 2 * np.sqrt(5) * (4 * 2 + 1) / (16 * 4 + 8 * 2 + 7)
-    certified = found["assumption_1"].details["c_certified"]
+    certified = found["assumption_8"].details["c_certified"]
     assert 0.9 * exact <= certified <= exact
     # independent: c dist <= ||F|| at random points of the region V = [-1, 1]^2 the
     # constant was estimated on, with F(x) = G Q J_-(x)^{-1} x
-    assert found["assumption_1"].details["region"] == {"lower": [-1.0, -1.0], "upper": [1.0, 1.0]}
+    assert found["assumption_8"].details["region"] == {"lower": [-1.0, -1.0], "upper": [1.0, 1.0]}
     rng = np.random.default_rng(5)
     c = sd.details["c"]
     for x in rng.uniform(-1, 1, size=(200, 2)):
@@ -296,7 +297,7 @@ def test_hypothesis_search_finds_a_violation_the_samples_missed():
     fails wherever dist(x, M) dominates. Without samples the batched Hypothesis search must find such
     a point; the point it returns violates the inequality when recomputed here from the matrices
     (M = ker R Q J_-^{-1}, :func:`kernel_operator`)."""
-    from phverify.case import load_case
+    from phverify.run.case import load_case
     system = load_case("cases/paper_example_1.py").system
     model = phverify.discretize(system, scheme="ddr", step=1)
     ctx = SchemeContext(model, None, Box.around([[1, 1, 1]], 3), 0)

@@ -7,12 +7,12 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 import phverify
-from phverify.findings import Status
-from phverify.ocp import solve_ocp
-from phverify.properties import (assumption_1, energy_balance, manifold, steady_state, strict_dissipativity,
+from phverify.core.findings import Status
+from phverify.ocp.transcription import solve_ocp
+from phverify.properties import (assumption_8, energy_balance, manifold, steady_state, strict_dissipativity,
                                  turnpike)
-from phverify.properties.base import SchemeContext
-from phverify.region import Box
+from phverify.properties.spec import SchemeContext
+from phverify.core.region import Box
 from phverify.strategies import linear_ph_systems
 
 
@@ -117,7 +117,7 @@ def test_turnpike_sums_respect_theorem_15_bound(monkeypatch, system, ends):
     problem = phverify.TransitionProblem(x0=x0, xN=xN, u_max=None, horizons=(4, 8))
     model = phverify.discretize(system, scheme="ddr", step=1)
     ctx = SchemeContext(model, problem, Box.around([x0, xN], n), 0, timeout=10)
-    for mod in (energy_balance, manifold, assumption_1, strict_dissipativity, steady_state, turnpike):
+    for mod in (energy_balance, manifold, assumption_8, strict_dissipativity, steady_state, turnpike):
         f = mod.check(ctx)
         ctx.findings[f.name] = f
     tp = ctx.findings["turnpike"]
@@ -140,7 +140,7 @@ def test_turnpike_bound_not_applied_below_construction_length():
     model = phverify.discretize(case.system, scheme="ddr", step=case.step)
     ctx = SchemeContext(model, problem, Box.around([problem.x0, problem.xN], 3), 0)
     ctx.findings["manifold"] = manifold.check(ctx)
-    ctx.findings["assumption_1"] = assumption_1.check(ctx)
+    ctx.findings["assumption_8"] = assumption_8.check(ctx)
     tp = turnpike.check(ctx)
     construction = tp.details["construction"]
     assert construction is not None

@@ -5,10 +5,10 @@ import pytest
 import sympy as sp
 
 import phverify
-from phverify.findings import Status
+from phverify.core.findings import Status
 from phverify.properties import energy_balance
-from phverify.properties.base import SchemeContext
-from phverify.region import Box
+from phverify.properties.spec import SchemeContext
+from phverify.core.region import Box
 
 CASES = Path(__file__).resolve().parents[1] / "cases"
 

@@ -4,7 +4,7 @@ import pytest
 
 # imported before pytester's inline runs: they restore sys.modules afterwards, and numpy
 # cannot be imported twice in one process
-import phverify.pipeline  # noqa: F401
+import phverify.run.pipeline  # noqa: F401
 import phverify.api  # noqa: F401
 import phverify.pytest_plugin  # noqa: F401
 import phverify.testing  # noqa: F401
@@ -43,14 +43,8 @@ def test_items_are_case_scheme_property(pytester, folder):
     assert "cases/small_case.py::midpoint::strict_dissipativity" in ids
     assert "cases/small_case.py::structure" in ids
     assert not any("helper" in i for i in ids)
-    from phverify.properties import PROPERTIES
-    assert len(ids) == 1 + 2 * len(PROPERTIES)
-
-
-def test_plugin_group_table_matches_the_properties():
-    from phverify.properties import PROPERTIES
-    from phverify.pytest_plugin import GROUP_OF
-    assert GROUP_OF == {p.NAME: p.GROUP for p in PROPERTIES}
+    from phverify.properties import REGISTRY
+    assert len(ids) == 1 + 2 * len(REGISTRY)
 
 
 def test_k_selects_by_property_and_scheme(pytester, folder):
@@ -62,9 +56,9 @@ def test_k_selects_by_property_and_scheme(pytester, folder):
 
 
 def test_theory_expected_failure_is_xfail_and_exit_zero(pytester, folder):
-    from phverify.properties import PROPERTIES
+    from phverify.properties import REGISTRY
     result = pytester.runpytest("--phverify", str(folder), *CHEAP, "-rx")
-    cheap = [p for p in PROPERTIES if p.GROUP != "turnpike"]
+    cheap = [p for p in REGISTRY if p.group != "turnpike"]
     result.assert_outcomes(passed=1 + 2 * len(cheap) - 1, xfailed=1)
     assert result.ret == 0
     result.stdout.fnmatch_lines(["*XFAIL*midpoint::strict_dissipativity*Proposition 4*"])

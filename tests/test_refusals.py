@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from phverify.cli import main
-from phverify.errors import PHVerifyError
+from phverify.core.errors import PHVerifyError
 
 HERE = Path(__file__).resolve().parent
 MALFORMED = HERE / "malformed"
@@ -158,12 +158,12 @@ def test_good_case_still_reported_beside_a_bad_one(tmp_path, capsys):
 
 
 def test_unexpected_exception_is_one_line_exit_two(tmp_path, capsys, monkeypatch):
-    import phverify.pipeline
+    import phverify.run.pipeline
 
     def broken(case, options):
         raise RuntimeError("boom\nsecond line")
 
-    monkeypatch.setattr(phverify.pipeline, "analyse_case", broken)
+    monkeypatch.setattr(phverify.run.pipeline, "analyse_case", broken)
     code = main(["check", str(CASES / "rlc_circuit.py"), "--report-dir", str(tmp_path), *FAST])
     assert code == 2
     line = assert_one_line_refusal(capsys.readouterr().err, "internal error RuntimeError: boom second line")

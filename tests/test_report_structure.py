@@ -42,7 +42,7 @@ def test_section_order(report):
     for scheme in ("ddr", "midpoint"):
         body = text.split(f"## Scheme: {scheme}")[1].split("\n## ")[0]
         names = [h.split(" — ")[0] for h in _headings(body, 3)]
-        assert names == ["Derived discrete-time model", "invertibility", "energy_balance", "manifold", "assumption_1",
+        assert names == ["Derived discrete-time model", "invertibility", "energy_balance", "manifold", "assumption_8",
                          "strict_dissipativity", "steady_state", "turnpike"]
 
 
@@ -58,7 +58,7 @@ def test_table_columns(report):
 
 def test_findings_cite_the_paper_with_names(report):
     _, _, _, text = report
-    assert "### assumption_1 — Assumption 8 (the manifold M)" in text
+    assert "### assumption_8 — Assumption 8 (the manifold M)" in text
     assert "### turnpike — Definition 12, Theorem 15 (sum turnpike)" in text
     assert "### strict_dissipativity — Definition 2, Proposition 4 (midpoint strict dissipativity): **failed** " \
            "(expected: Proposition 4 (midpoint rule))" in text

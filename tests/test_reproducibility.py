@@ -7,10 +7,10 @@ import numpy as np
 
 import phverify
 from phverify.cli import main
-from phverify.ocp import TransitionOCP
-from phverify.starts import manifold_bridge, rest_point
-from phverify.geometry import derive_manifold
-from phverify.numeric import CompiledModel
+from phverify.ocp.transcription import TransitionOCP
+from phverify.ocp.starts import manifold_bridge, rest_point
+from phverify.numeric.geometry import derive_manifold
+from phverify.numeric.compile import CompiledModel
 
 CASES = Path(__file__).resolve().parent.parent / "cases"
 

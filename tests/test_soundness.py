@@ -8,11 +8,11 @@ import pytest
 import sympy as sp
 
 import phverify
-from phverify.findings import Status
-from phverify.properties import (assumption_1, energy_balance, invertibility, manifold, steady_state,
+from phverify.core.findings import Status
+from phverify.properties import (assumption_8, energy_balance, invertibility, manifold, steady_state,
                                  strict_dissipativity, turnpike)
-from phverify.properties.base import SchemeContext
-from phverify.region import Box
+from phverify.properties.spec import SchemeContext
+from phverify.core.region import Box
 
 CASES = Path(__file__).resolve().parent.parent / "cases"
 ROTATION = sp.Matrix([[0, 1, 0], [-1, 0, 0], [0, 0, 1]])   # a rotation of the (p1, p2) plane
@@ -49,7 +49,7 @@ def test_energy_balance_fails_for_a_wrong_sign_in_the_output(example_1):
     model = phverify.discretize(example_1.system, "ddr", 1)
     L = dataclasses.replace(model.linear, Cy=-model.linear.Cy)
     z = list(model.states) + list(model.inputs)
-    from phverify.exact import linear_forms
+    from phverify.core.qq import linear_forms
     bad = dataclasses.replace(model, linear=L, output=linear_forms(sp.Matrix.hstack(L.Cy, L.Dy), z))
     finding = energy_balance.check(context(bad))
     assert finding.status is Status.FAILED and "W[" in finding.evidence
@@ -63,7 +63,7 @@ def test_energy_balance_fails_for_a_wrong_factor_in_J_minus(example_1):
     A = 2 * wrong_inv - sp.eye(3)
     model = phverify.discretize(system, "ddr", 1)
     z = list(model.states) + list(model.inputs)
-    from phverify.exact import linear_forms
+    from phverify.core.qq import linear_forms
     L = dataclasses.replace(model.linear, A=A, Cy=system.B.T * system.Q * A)
     bad = dataclasses.replace(model, linear=L, next_state=linear_forms(sp.Matrix.hstack(L.A, L.Bd), z),
                               output=linear_forms(sp.Matrix.hstack(L.Cy, L.Dy), z))
@@ -80,8 +80,8 @@ def test_assumption_1_fails_for_full_rank_damping():
     x1, x2 = sp.symbols("x1 x2")
     system = phverify.PHSystem(states=(x1, x2), J=[[0, 1], [-1, 0]], R=sp.eye(2), Q=sp.eye(2), B=[[1], [0]])
     ctx = context(phverify.discretize(system, "ddr", 1), n=2)
-    findings = run(ctx, energy_balance, manifold, assumption_1)
-    assert findings["assumption_1"].status is Status.FAILED and "s = dim ker DF = 0" in findings["assumption_1"].evidence
+    findings = run(ctx, energy_balance, manifold, assumption_8)
+    assert findings["assumption_8"].status is Status.FAILED and "s = dim ker DF = 0" in findings["assumption_8"].evidence
 
 
 def test_strict_dissipativity_fails_with_a_counterexample_for_a_rotated_manifold(example_1):
@@ -116,7 +116,7 @@ def test_turnpike_fails_for_a_rotated_manifold(example_1):
     problem = phverify.TransitionProblem(x0=example_1.problem.x0, xN=example_1.problem.xN, u_max=50,
                                          horizons=(10, 20, 40))
     ctx = context(model, problem)
-    run(ctx, manifold, assumption_1)
+    run(ctx, manifold, assumption_8)
     finding = turnpike.check(ctx)
     assert finding.status is Status.FAILED
     assert "exceeds C" in finding.evidence

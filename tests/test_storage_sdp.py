@@ -8,12 +8,12 @@ import sympy as sp
 from hypothesis import HealthCheck, given, settings
 
 import phverify
-from phverify.exact import ldl_psd
-from phverify.geometry import derive_manifold
+from phverify.core.qq import ldl_psd
+from phverify.numeric.geometry import derive_manifold
 from phverify.strategies import linear_ph_systems, steps
 
 pytest.importorskip("cvxpy")
-from phverify.storage_sdp import lmi, lmi_data, search  # noqa: E402
+from phverify.certify.storage_sdp import lmi, lmi_data, search  # noqa: E402
 
 # each example solves SDPs or exact eliminations: 10 by default, 12x more under PHVERIFY_PROFILE=thorough
 EXAMPLES = 10 * (12 if os.environ.get("PHVERIFY_PROFILE") == "thorough" else 1)
@@ -60,7 +60,7 @@ def test_example_1_ddr_certificate_is_the_hamiltonian():
 def test_ddr_sdp_reaches_at_least_the_hamiltonians_constant(system, h):
     """Theorem 9: P = Q is feasible for the DDR, so the SDP optimum is at least the exact c^2 of storage
     H (up to the solver's accuracy), and a certificate, when found, passes the exact re-check."""
-    from phverify.dissipativity_decision import decide_model
+    from phverify.certify.linear_decision import decide_model
     model = phverify.discretize(system, "ddr", h)
     normal = derive_manifold(model).normal
     if normal.rows == 0:

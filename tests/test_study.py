@@ -7,8 +7,8 @@ import pytest
 import sympy as sp
 
 from phverify.cli import main
-from phverify.errors import DeclarationError
-from phverify.study import horizon, parse_steps, run_study
+from phverify.core.errors import DeclarationError
+from phverify.run.study import horizon, parse_steps, run_study
 
 CASE = "cases/paper_example_1.py"
 KEYS = {"scheme", "step", "T", "N", "params", "cost", "weighted_sum", "weighted_sum_M0", "c",
@@ -111,11 +111,11 @@ def test_example_2_manifold_is_2x1_plus_h_x2(h):
     R^{1/2} Q J_-^{-1} is proportional to (1, h/2): M_h = {2 x1 + h x2 = 0} (hand-derived), which tends
     to M_0 = ker R^{1/2} Q = {x1 = 0}; the angle between the normals (2, h) and (1, 0) is atan(h / 2)."""
     from phverify import discretize, load_case
-    from phverify.geometry import derive_manifold
+    from phverify.numeric.geometry import derive_manifold
     M = derive_manifold(discretize(load_case("cases/paper_example_2.py").system, "ddr", h))
     normal = M.normal
     assert normal.shape == (1, 2) and normal[0, 0] * h == 2 * normal[0, 1]
-    from phverify.study import _angle_deg, _m0, _orthonormal_normal
+    from phverify.run.study import _angle_deg, _m0, _orthonormal_normal
     N0, _ = _m0(load_case("cases/paper_example_2.py").system)
     angle = _angle_deg(_orthonormal_normal(normal, 2), N0)
     assert angle == pytest.approx(np.degrees(np.arctan(float(h) / 2)), rel=1e-9)
@@ -153,7 +153,7 @@ def test_dask_local_cluster_gives_identical_rows(tmp_path):
     """The same four-step study of Example 1 on a dask.distributed LocalCluster started here (skipped
     when the optional extra phverify[dask] is not installed)."""
     distributed = pytest.importorskip("distributed")
-    from phverify.executor import ExecutorSpec
+    from phverify.run.executor import ExecutorSpec
     sequential = run_study(CASE, "1,1/2,1/10,1/100", "10,20")
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
         on_dask = run_study(CASE, "1,1/2,1/10,1/100", "10,20", executor=ExecutorSpec(dask=cluster.scheduler_address))
@@ -161,8 +161,8 @@ def test_dask_local_cluster_gives_identical_rows(tmp_path):
 
 
 def test_dask_unreachable_or_missing_is_refused(tmp_path, capsys):
-    from phverify.errors import UnsupportedError
-    from phverify.executor import ExecutorSpec
+    from phverify.core.errors import UnsupportedError
+    from phverify.run.executor import ExecutorSpec
     with pytest.raises(UnsupportedError, match="Dask scheduler|phverify\\[dask\\]"):
         run_study(CASE, "1", "10", executor=ExecutorSpec(dask="tcp://127.0.0.1:9", connect_timeout=0.5))
     with pytest.raises(SystemExit) as stop:                          # argparse: the flags exclude each other
@@ -173,7 +173,7 @@ def test_dask_unreachable_or_missing_is_refused(tmp_path, capsys):
 
 def test_progress_bar_counts_units():
     import io
-    from phverify.executor import ExecutorSpec, Progress, run_units
+    from phverify.run.executor import ExecutorSpec, Progress, run_units
     stream = io.StringIO()
     bar = Progress(3, "units", stream=stream, enabled=True)
     for _ in range(3):
@@ -232,8 +232,8 @@ def test_nonlinear_c_is_converted_to_the_study_convention():
     """The check pipeline's c is per unit time (slack h (||F||^2 - c^2 dist^2)); the study's c satisfies
     d >= c^2 dist^2, so study c = c_check sqrt(h) and c_rate = c_check (Example 2 at h = 1/2, and the
     linear RLC circuit, whose study c comes from the exact decision, at h = 1/2)."""
-    from phverify.case import load_case
-    from phverify.pipeline import Options, analyse_case
+    from phverify.run.case import load_case
+    from phverify.run.pipeline import Options, analyse_case
     for path, h in (("cases/paper_example_2.py", "1/2"), ("cases/rlc_circuit.py", "1/2")):
         result = analyse_case(load_case(path), Options(schemes=("ddr",), step=sp.Rational(h),
                                                       checks=("structure", "energy", "manifold", "dissipativity")))
@@ -263,8 +263,8 @@ def test_unsolved_rows_carry_no_numbers(tmp_path):
 
 def test_dask_scheduler_without_workers_is_refused():
     distributed = pytest.importorskip("distributed")
-    from phverify.errors import UnsupportedError
-    from phverify.executor import ExecutorSpec
+    from phverify.core.errors import UnsupportedError
+    from phverify.run.executor import ExecutorSpec
     with distributed.LocalCluster(n_workers=0, processes=False, dashboard_address=None) as cluster:
         with pytest.raises(UnsupportedError, match="no workers"):
             run_study(CASE, "1", "10", executor=ExecutorSpec(dask=cluster.scheduler_address, connect_timeout=1))

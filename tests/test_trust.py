@@ -16,11 +16,12 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 import phverify
-from phverify.findings import Status
-from phverify.ocp import UnreachableError
-from phverify.properties import assumption_1, energy_balance, manifold, strict_dissipativity, turnpike
-from phverify.properties.base import SchemeContext
-from phverify.region import Box
+from phverify.core.findings import Status
+from phverify.ocp.transcription import UnreachableError
+from phverify.properties import energy_balance, manifold, strict_dissipativity, turnpike
+from phverify.properties import assumption_8
+from phverify.properties.spec import SchemeContext
+from phverify.core.region import Box
 from phverify.strategies import linear_ph_systems
 
 from test_ocp import numeric_maps, qp_optimum
@@ -33,7 +34,7 @@ def analysed(model, problem, region=None):
     """A scheme context with the checks the turnpike rule depends on already run."""
     region = region or Box.around([problem.x0, problem.xN], model.n)
     ctx = SchemeContext(model, problem, region, 0)
-    for prop in (manifold, assumption_1):
+    for prop in (manifold, assumption_8):
         ctx.findings[prop.NAME] = prop.check(ctx)
     return ctx
 
@@ -82,7 +83,7 @@ def test_turnpike_verdict_agrees_with_an_independent_long_horizon_qp(system, h, 
     model = phverify.discretize(system, scheme, h)
     try:
         for N in HORIZONS:
-            phverify.ocp.check_reachable(model, problem, N)
+            phverify.ocp.transcription.check_reachable(model, problem, N)
         independent = kkt_sums(system, scheme, float(h), x0, xN, HORIZONS + (320,))
     except (UnreachableError, AssertionError, np.linalg.LinAlgError):
         assume(False)
@@ -91,7 +92,7 @@ def test_turnpike_verdict_agrees_with_an_independent_long_horizon_qp(system, h, 
     # the sums phverify reports are the independent ones (IPOPT vs KKT, both global for the convex QP)
     np.testing.assert_allclose(finding.details["sum_dist2"], independent[:-1], rtol=1e-5, atol=1e-7)
     assert not any("local minim" in note for note in finding.notes)   # a QP is solved globally
-    a8 = ctx.findings["assumption_1"]
+    a8 = ctx.findings["assumption_8"]
     if scheme == "ddr" and a8.status.holds:
         assert finding.status is not Status.FAILED, finding.evidence
     verdict = truth(independent)
@@ -135,7 +136,7 @@ def test_radicand_that_sympy_cannot_sign_is_not_failed():
     model = phverify.discretize(system, "ddr", 1)
     ctx = SchemeContext(model, None, Box((-2, -2), (2, 2)), 0)
     ctx.findings["manifold"] = manifold.check(ctx)
-    finding = assumption_1.check(ctx)
+    finding = assumption_8.check(ctx)
     assert finding.status is not Status.FAILED, finding.evidence
     assert finding.details["C2"], finding.details["C2_reason"]
 
@@ -147,7 +148,7 @@ def test_a_failed_assumption_8_carries_a_witness():
     system = phverify.PHSystem(states=(x1, x2), J=[[0, 1], [-1, 0]], R=[[1 - x1**2 / 16, 0], [0, 0]],
                                Q=[[1, 0], [0, 1]], B=[[1], [0]], R_sqrt=G)
     model = phverify.discretize(system, "ddr", 1)
-    smooth = assumption_1.is_c2(model, Box((-6, -1), (6, 1)), 0)
+    smooth = assumption_8.is_c2(model, Box((-6, -1), (6, 1)), 0)
     assert smooth.verdict == "refuted"
     x = smooth.witness["x"]
     assert 1 - x[0] ** 2 / 16 < 0
@@ -163,7 +164,7 @@ def test_certified_c_of_example_2_on_the_issue_box():
     case, model = example_2()
     ctx = SchemeContext(model, case.problem, Box((-4, -2.5), (4, 2.5)), 0)
     ctx.findings["manifold"] = manifold.check(ctx)
-    finding = assumption_1.check(ctx)
+    finding = assumption_8.check(ctx)
     r = 22.25
     exact = 2 * np.sqrt(5) * (4 * r + 1) / (16 * r**2 + 8 * r + 7)
     certified = finding.details["c_certified"]
@@ -171,7 +172,7 @@ def test_certified_c_of_example_2_on_the_issue_box():
     assert finding.details["c_sampled"] >= exact * (1 - 1e-9)     # sampling can only overestimate the minimum
     assert finding.status is Status.PROVED and "on V" in finding.evidence
     ctx.findings["energy_balance"] = energy_balance.check(ctx)
-    ctx.findings["assumption_1"] = finding
+    ctx.findings["assumption_8"] = finding
     sd = strict_dissipativity.check(ctx)
     assert sd.status is Status.PROVED
 
@@ -279,6 +280,6 @@ def test_solve_ocp_raises_when_ipopt_fails():
     problem = phverify.TransitionProblem(x0=(2, 1), xN=(1, 1), u_max=50, horizons=(10,))
     sol = phverify.solve_ocp(model, problem, horizon=10)
     assert sol.status == "Solve_Succeeded" and sol.success
-    with pytest.raises(phverify.ocp.OCPFailure) as info:
+    with pytest.raises(phverify.ocp.solution.OCPFailure) as info:
         phverify.solve_ocp(model, problem, horizon=10, timeout=1e-9)
     assert not info.value.solution.success and "timeout" in str(info.value)

@@ -6,10 +6,10 @@ import sympy as sp
 from hypothesis import given, strategies as st
 
 from phverify import DeclarationError, DimensionError, PHSystem, StructureError, UnsupportedError
-from phverify.findings import Status
-from phverify.region import Box
+from phverify.core.findings import Status
+from phverify.core.region import Box
 from phverify.strategies import linear_ph_systems, psd_matrices
-from phverify.validation import validate
+from phverify.run.validation import validate
 
 EPS = sp.Rational(1, 1000)
 
@@ -191,9 +191,9 @@ def test_both_or_neither_Q_and_H_is_refused():
         PHSystem(**data, Q=[[1, 0], [0, 1]], H=x1**2 / 2 + x2**2 / 2)
 
 
-# --- the exact linear algebra behind the proofs (phverify.exact) ----------------------
+# --- the exact linear algebra behind the proofs (phverify.core.qq) ----------------------
 
-from phverify.exact import nullspace_qq, primitive, rowspace_qq  # noqa: E402
+from phverify.core.qq import nullspace_qq, primitive, rowspace_qq  # noqa: E402
 from phverify.strategies import small_rationals  # noqa: E402
 
 

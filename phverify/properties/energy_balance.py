@@ -20,9 +20,9 @@ import random
 import sympy as sp
 from sympy.polys.domains import QQ
 
-from ..exact import linear_forms, mul_qq, qq, quadratic_form
-from ..findings import Finding, Status
-from .base import SchemeContext
+from phverify.core.qq import linear_forms, mul_qq, qq, quadratic_form
+from phverify.core.findings import Finding, Status
+from phverify.properties.spec import PropertySpec, SchemeContext
 
 NAME = "energy_balance"
 GROUP = "energy"
@@ -245,7 +245,7 @@ def _implicit(ctx, formula) -> Finding:
 
 def _implicit_sampled(ctx, formulas) -> Finding:
     import numpy as np
-    from ..numeric import batch
+    from phverify.numeric.compile import batch
     f = ctx.compiled
     rng = np.random.default_rng(ctx.seed + 5)
     X = ctx.region.sample(IMPLICIT_SAMPLES, rng)
@@ -261,3 +261,9 @@ def _implicit_sampled(ctx, formulas) -> Finding:
                        details, formulas)
     return Finding(NAME, Status.INCONCLUSIVE, f"the energy balance misses by up to {worst:.3g} at samples",
                    details, formulas)
+
+
+SPEC = PropertySpec(NAME, GROUP, {"midpoint": "energy balance of the implicit midpoint rule (Section 3)",
+             "ddr": "Definition 5 and Proposition 7 (DDR energy balance)",
+             None: "discrete energy balance"},
+                    check, requires=())

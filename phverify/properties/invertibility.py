@@ -10,8 +10,8 @@ from __future__ import annotations
 import numpy as np
 import sympy as sp
 
-from ..findings import Finding, Status
-from .base import SchemeContext
+from phverify.core.findings import Finding, Status
+from phverify.properties.spec import PropertySpec, SchemeContext
 
 NAME = "invertibility"
 GROUP = "energy"
@@ -73,3 +73,7 @@ def _implicit_step(ctx: SchemeContext) -> Finding:
                    f"by Newton's method at all {len(points)} samples of {ctx.region.describe()} (residual <= "
                    f"{details['max_residual']:.2g}); Lemma 6 covers quadratic H only, so this is numerical evidence",
                    details)
+
+
+SPEC = PropertySpec(NAME, GROUP, {None: "Lemmas 3 and 6 (J_- invertible)"},
+                    check, requires=())

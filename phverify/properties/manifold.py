@@ -8,11 +8,11 @@ import numpy as np
 import sympy as sp
 from sympy.polys.domains import QQ
 
-from ..exact import is_rational_matrix, qq, rank_qq
-from ..geometry import exact_gram
-from ..findings import Finding, Status
-from ..schemes.base import latex_matrix
-from .base import SchemeContext, manifold_of
+from phverify.core.qq import is_rational_matrix, qq, rank_qq
+from phverify.numeric.geometry import exact_gram
+from phverify.core.findings import Finding, Status
+from phverify.core.discrete import latex_matrix
+from phverify.properties.spec import PropertySpec, JacobianRank, SchemeContext, manifold_of
 
 NAME = "manifold"
 GROUP = "manifold"
@@ -25,7 +25,7 @@ _GRAMS: dict = {}   # id(model) -> (model, F^T F): the manifold and Assumption 8
 
 def gram_of(model) -> sp.Matrix:
     """exact_gram(model), computed once per model (the model is kept alive with its id)."""
-    from ..cache import per_model
+    from phverify.numeric.cache import per_model
     return per_model(_GRAMS, model, exact_gram)
 
 
@@ -51,26 +51,12 @@ def dissipation_mismatch(model) -> str | None:
     return None if sp.cancel(sp.together(residual)) == 0 else "d(x, 0) - h||F(x)||^2 does not vanish"
 
 
-@dataclass(frozen=True)
-class JacobianRank:
-    """The rank of DF on and near M (Assumption 8 (2)), for the checks that follow."""
-
-    rank: int | None
-    kernel_dim: int | None
-    rank_range: tuple | None     # (min, max) over sampled points; None when decided exactly
-    proved: bool
-
-    @property
-    def constant(self) -> bool:
-        return self.rank_range is None or self.rank_range[0] == self.rank_range[1]
-
-
 def check(ctx: SchemeContext) -> Finding:
-    """The manifold finding, with its typed rank facts in ``artifacts["rank"]``."""
+    """The manifold finding; its rank facts are published as ``ctx.facts.rank`` for Assumption 8."""
     finding = (_implicit if ctx.model.implicit else _explicit)(ctx)
     d = finding.details
     rank_range = tuple(d["rank_range"]) if d.get("rank_range") else None
-    finding.artifacts["rank"] = JacobianRank(d.get("jacobian_rank"), d.get("kernel_dim"), rank_range,
+    ctx.facts.rank = JacobianRank(d.get("jacobian_rank"), d.get("kernel_dim"), rank_range,
                                              finding.status is Status.PROVED)
     return finding
 
@@ -196,3 +182,7 @@ def _implicit(ctx: SchemeContext) -> Finding:
                    [("F(x, a)", sp.latex(F)), ("\\mathcal{M}", M.latex())],
                    ["Definition 5's DDR with a non-quadratic H: the paper's Theorems 9 and 15 are proved for "
                     "quadratic H, so the findings below are numerical evidence."])
+
+
+SPEC = PropertySpec(NAME, GROUP, {None: "the manifold M = {R^(1/2) Q J_-^(-1) x = 0}"},
+                    check, requires=())

@@ -16,9 +16,9 @@ from __future__ import annotations
 import numpy as np
 import sympy as sp
 
-from ..exact import nullspace_qq
-from ..findings import Finding, Status
-from .base import SchemeContext, manifold_of
+from phverify.core.qq import nullspace_qq
+from phverify.core.findings import Finding, Status
+from phverify.properties.spec import PropertySpec, SchemeContext, manifold_of
 
 NAME = "steady_state"
 GROUP = "dissipativity"
@@ -36,7 +36,7 @@ def check(ctx: SchemeContext) -> Finding:
 def _implicit(ctx: SchemeContext) -> Finding:
     """Definition 5's DDR: x is a steady state with input u iff x = x^aut(x) + h B u, i.e.
     x - x^aut(x) in ran(hB); on M it costs d = h||F||^2 = 0. Checked at sampled points of M."""
-    from ..numeric import batch
+    from phverify.numeric.compile import batch
     model, M = ctx.model, manifold_of(ctx)
     B = float(model.step) * np.array(model.system.B, dtype=float)
     rng = np.random.default_rng(ctx.seed + 3)
@@ -56,7 +56,7 @@ def _implicit(ctx: SchemeContext) -> Finding:
 
 
 def _linear(ctx: SchemeContext) -> Finding:
-    from ..exact import is_rational_matrix, mul_qq, primitive
+    from phverify.core.qq import is_rational_matrix, mul_qq, primitive
     model = ctx.model
     L, n = model.linear, model.n
     steady = sp.Matrix.hstack(L.A - sp.eye(n), L.Bd)
@@ -133,3 +133,7 @@ def _sampled_nonlinear(ctx, force, pinv) -> Finding:
                    f"{count} of {len(points)} sampled points of M are zero-cost steady states (-J Q J_-^(-1) x in "
                    "ran B to 1e-8)" + ("; M_opt is non-empty" if count else "; no point of M_opt found"),
                    {"sampled_points": len(points), "zero_cost_points": count, "M_opt_nonempty": bool(count)})
+
+
+SPEC = PropertySpec(NAME, GROUP, {None: "Proposition 11 (steady states)"},
+                    check, requires=())

@@ -21,10 +21,10 @@ import sympy as sp
 from hypothesis import HealthCheck, Phase, given, seed, settings
 from hypothesis import strategies as st
 
-from ..findings import Finding, Status
-from ..numeric import batch
-from .assumption_1 import manifold_constant
-from .base import SchemeContext, manifold_of
+from phverify.core.findings import Finding, Status
+from phverify.numeric.compile import batch
+from phverify.properties.assumption_8 import manifold_constant
+from phverify.properties.spec import PropertySpec, SchemeContext, manifold_of
 
 NAME = "strict_dissipativity"
 GROUP = "dissipativity"
@@ -159,7 +159,7 @@ def _ddr(ctx: SchemeContext) -> Finding:
         ce = dict(search["counterexample"])
         return Finding(NAME, Status.FAILED, f"the dissipation inequality fails at x = {ce['x0']}, u = {ce['u']}",
                        _details(estimate, search, ce))
-    energy = ctx.findings.get("energy_balance")
+    energy = ctx.prior("energy_balance")
     exact = estimate.rigorous and energy is not None and energy.status is Status.PROVED
     notes = _assumption_notes(ctx, estimate)
     where = f"{search['samples']} fresh samples (independent of those that estimated c) of V x " \
@@ -187,7 +187,7 @@ def _input_box(bounds) -> str:
 def _assumption_notes(ctx: SchemeContext, estimate) -> list[str]:
     """Say when the inequality holds although Theorem 9's hypotheses do not."""
     notes = []
-    a1 = ctx.findings.get("assumption_1")
+    a1 = ctx.prior("assumption_8")
     if a1 is not None and a1.status is Status.FAILED:
         notes.append("Assumption 8 fails here (" + a1.evidence + "), so Theorem 9 does not apply; the inequality "
                      "was checked directly.")
@@ -247,9 +247,15 @@ def _midpoint(ctx: SchemeContext) -> Finding:
     if search["counterexample"]:
         return Finding(NAME, Status.FAILED, f"the dissipation inequality fails at {search['counterexample']}",
                        _details(estimate, search, search["counterexample"]))
-    energy = ctx.findings.get("energy_balance")
+    energy = ctx.prior("energy_balance")
     exact = energy is not None and energy.status is Status.PROVED
     return Finding(NAME, Status.PROVED if exact else Status.PASSED,
                    "ran B lies in ker R^(1/2) Q J_-^(-1) (exact), so the midpoint dissipation equals h||F(x)||^2 for "
                    f"every u and the inequality holds with c = {estimate.c:.6g} (Proposition 4, 'if' direction); "
                    f"confirmed on {search['samples']} samples", _details(estimate, search))
+
+
+SPEC = PropertySpec(NAME, GROUP, {"midpoint": "Definition 2, Proposition 4 (midpoint strict dissipativity)",
+             "ddr": "Definition 2, Theorem 9 (DDR strictly dissipative w.r.t. M)",
+             None: "Definition 2 (strict dissipativity)"},
+                    check, requires=("energy_balance",), after=("assumption_8",))

@@ -7,7 +7,7 @@ where C_1 is the cost of the control of eq. ``control_construction``: reach the
 zero-cost steady state x_bar = 0 of M_opt from x0 in k_1 steps, rest there, and reach
 xN in k_2 steps (which also proves C(M_opt, x_N) != {}).
 
-Each horizon is solved from a portfolio of starts (:mod:`phverify.starts`; one start
+Each horizon is solved from a portfolio of starts (:mod:`phverify.ocp.starts`; one start
 for a linear model, whose QP is convex); the best is reported with the energy lower
 bound and its gap. The rule that decides (written into the finding as ``rule``):
 
@@ -30,13 +30,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import starts
-from ..findings import Finding, Status
-from ..numeric import batch
-from ..ocp import MultiStart, TransitionOCP, advice, best_of, check_reachable, energy_lower_bound
-from ..region import Box
-from .assumption_1 import ManifoldConstant, manifold_constant
-from .base import SchemeContext, manifold_of
+from phverify.ocp import starts
+from phverify.core.findings import Finding, Status
+from phverify.numeric.compile import batch
+from phverify.ocp.transcription import MultiStart, TransitionOCP, advice, best_of, check_reachable, energy_lower_bound
+from phverify.core.region import Box
+from phverify.properties.assumption_8 import ManifoldConstant, manifold_constant
+from phverify.properties.spec import PropertySpec, SchemeContext, manifold_of
 
 NAME = "turnpike"
 GROUP = "turnpike"
@@ -230,7 +230,7 @@ def theorem_applies(ctx: SchemeContext) -> str | None:
         return "the dissipation depends on u, so Theorem 9 (and with it Theorem 15) does not apply"
     if not ctx.model.theorems_apply:
         return "Theorem 15 (sum turnpike) is proved for quadratic H (Proposition 7's DDR), not for this Hamiltonian"
-    a8 = ctx.findings.get("assumption_1")
+    a8 = ctx.prior("assumption_8")
     if a8 is None:
         return "Assumption 8 was not checked (run --checks manifold too)"
     if not a8.status.holds:
@@ -246,7 +246,7 @@ def optimum_is_unique(model) -> str | None:
     F dx_k, so dx_k lies in M and dist(x_k, M) is unchanged. Midpoint: the step-k term
     is ||G Q J_-^{-1}(2 dx_k + h B du_k)||^2; when G Q J_-^{-1} B has full column rank,
     dx_0 = 0 forces du_0 = 0, then dx_1 = 0, and so on: the optimum is a single point."""
-    from ..exact import rank_qq
+    from phverify.core.qq import rank_qq
     if not model.dissipation_depends_on_input:
         return "the sum is constant on the optimal set (optima differ only by directions in M)"
     n, m = model.n, model.m
@@ -265,7 +265,7 @@ def second_stage(ctx: SchemeContext, result: HorizonResult) -> None:
     if optimum_is_unique(ctx.model):
         result.sum_dist2_range = (result.sum_dist2, result.sum_dist2)
         return
-    from ..ocp import sum_dist2_extremes
+    from phverify.ocp.transcription import sum_dist2_extremes
     result.sum_dist2_range = sum_dist2_extremes(ctx.compiled, ctx.problem, result.best, manifold_of(ctx),
                                                 ctx.timeout)
 
@@ -442,3 +442,7 @@ def _warnings(ctx: SchemeContext, results) -> list[str]:
         if r.inequality_violations:
             out.append(f"Warning: the dissipation inequality fails at {r.inequality_violations} steps for N = {r.N}.")
     return out
+
+
+SPEC = PropertySpec(NAME, GROUP, {None: "Definition 12, Theorem 15 (sum turnpike)"},
+                    check, after=("assumption_8",))

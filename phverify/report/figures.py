@@ -25,10 +25,10 @@ from typing import TYPE_CHECKING  # noqa: E402
 
 from matplotlib.collections import LineCollection  # noqa: E402
 
-from .io import write_atomic  # noqa: E402
+from phverify.report.io import write_atomic  # noqa: E402
 
 if TYPE_CHECKING:
-    from ..pipeline import CaseResult
+    from phverify.run.pipeline import CaseResult
 
 plt.rcParams.update({"figure.dpi": 100, "font.size": 9, "svg.hashsalt": "phverify"})
 
@@ -212,8 +212,8 @@ def _manifold_curve(ax, M, lo, hi) -> None:
 
 def _implicit_manifold_curve(ax, M, lo, hi) -> None:
     """F(x) = R(x)^{1/2} grad_bar H|_x^{x^aut(x)} on a 121 x 121 grid (Newton per point), zero levels."""
-    from ..implicit import compile_model
-    from ..numeric import batch
+    from phverify.numeric.implicit import compile_model
+    from phverify.numeric.compile import batch
     G1, G2 = np.meshgrid(np.linspace(lo[0], hi[0], 121), np.linspace(lo[1], hi[1], 121))
     F = batch(compile_model(M.model).F, np.column_stack([G1.ravel(), G2.ravel()]))
     for j in range(F.shape[1]):

@@ -6,21 +6,21 @@ from pathlib import Path
 
 import numpy as np
 
-from ..pipeline import CaseResult
+from phverify.run.pipeline import CaseResult
 
 
 def case_json(result: CaseResult) -> dict:
     """One case: every scheme maps property names to findings; an unsupported scheme has
     every selected property ``skipped`` with the reason; model facts sit under ``models``."""
-    from ..properties import PROPERTIES
+    from phverify.properties import REGISTRY
     schemes, models = {}, {}
     for scheme, sr in result.schemes.items():
         if sr.unsupported:
-            schemes[scheme] = {p.NAME: {"status": "skipped", "evidence": sr.unsupported} for p in PROPERTIES
-                               if p.GROUP in result.checks}
+            schemes[scheme] = _with_aliases({p.name: {"status": "skipped", "evidence": sr.unsupported}
+                                             for p in REGISTRY if p.group in result.checks})
             models[scheme] = {"supported": False, "reason": sr.unsupported}
             continue
-        schemes[scheme] = {f.name: _finding_json(result, scheme, f) for f in sr.findings}
+        schemes[scheme] = _with_aliases({f.name: _finding_json(result, scheme, f) for f in sr.findings})
         models[scheme] = {"supported": True, "dissipation_factor": sr.model.factor_description}
     return {
         "name": result.name,
@@ -40,6 +40,18 @@ def case_json(result: CaseResult) -> dict:
     }
 
 
+def _with_aliases(by_name: dict) -> dict:
+    """Each property under its name and, for one release, under its former names too
+    (``assumption_1`` for ``assumption_8``), placed where the former name stood."""
+    from phverify.properties import BY_NAME
+    out = {}
+    for name, value in by_name.items():
+        for alias in BY_NAME[name].aliases:
+            out[alias] = value
+        out[name] = value
+    return out
+
+
 def _finding_json(result: CaseResult, scheme: str, finding) -> dict:
     """The finding plus what it was measured against: ``expected`` (holds / failed / ...)
     and ``expected_source`` (case, theory, default); ``expected_by`` names the paper's result."""
@@ -48,7 +60,7 @@ def _finding_json(result: CaseResult, scheme: str, finding) -> dict:
     out["expected"] = e.expected
     out["expected_source"] = e.source
     if finding.name == "turnpike":
-        from ..pipeline import solver_advice
+        from phverify.ocp.solution import solver_advice
         advice = solver_advice(finding)
         if advice:
             out["solver_advice"] = advice
@@ -56,7 +68,7 @@ def _finding_json(result: CaseResult, scheme: str, finding) -> dict:
 
 
 def _tunables() -> dict:
-    from ..tunables import tunables
+    from phverify.run.tunables import tunables
     return tunables()
 
 
@@ -65,7 +77,7 @@ def error_json(name: str, message: str, path=None, source=None) -> dict:
     read (they differ on a Dask worker in another directory)."""
     out = {"name": name, "exit_code": 2, "error": message, "schemes": {}}
     if path is not None:
-        from ..case import sha256_hex
+        from phverify.run.case import sha256_hex
         out["file"] = str(path)
         try:
             out["sha256"] = sha256_hex(Path(source if source is not None else path).read_bytes())
@@ -77,7 +89,7 @@ def error_json(name: str, message: str, path=None, source=None) -> dict:
 def run_json(documents: list, exit_code: int, skipped=()) -> dict:
     """The top level of ``--json``: the run's exit code, the phverify version, the cases
     and the files a folder run skipped (no ``system``)."""
-    from .. import __version__
+    from phverify.core.version import __version__
     return {"phverify_version": __version__, "exit_code": exit_code, "cases": documents,
             "skipped": [{"file": str(p), "reason": "defines no `system`"} for p in skipped]}
 

@@ -21,26 +21,12 @@ from fractions import Fraction
 
 import sympy as sp
 
-from ..pipeline import CaseResult, solver_advice
-from ..findings import Finding
+from phverify.ocp.solution import solver_advice
+from phverify.run.pipeline import CaseResult
+from phverify.core.findings import Finding
 
 STATUS_MARK = {"proved": "proved", "passed": "passed", "failed": "**failed**", "inconclusive": "*inconclusive*",
                "skipped": "skipped", "error": "**error**"}
-
-# The paper's result behind each property, with its name (the paper's one-counter numbering).
-RESULTS = {
-    "invertibility": "Lemmas 3 and 6 (J_- invertible)",
-    "energy_balance": {"midpoint": "energy balance of the implicit midpoint rule (Section 3)",
-                       "ddr": "Definition 5 and Proposition 7 (DDR energy balance)",
-                       None: "discrete energy balance"},
-    "manifold": "the manifold M = {R^(1/2) Q J_-^(-1) x = 0}",
-    "assumption_1": "Assumption 8 (the manifold M)",
-    "strict_dissipativity": {"midpoint": "Definition 2, Proposition 4 (midpoint strict dissipativity)",
-                             "ddr": "Definition 2, Theorem 9 (DDR strictly dissipative w.r.t. M)",
-                             None: "Definition 2 (strict dissipativity)"},
-    "steady_state": "Proposition 11 (steady states)",
-    "turnpike": "Definition 12, Theorem 15 (sum turnpike)",
-}
 
 RUN_HEADING = "## Run (the only section that varies between identical runs)"
 TURNPIKE_HEADING = "## Turnpike across schemes and horizons"
@@ -49,10 +35,9 @@ INDEX_COLUMNS = ("case", "exit", "schemes", "findings", "report")
 
 
 def result_name(prop: str, scheme: str | None = None) -> str:
-    entry = RESULTS.get(prop)
-    if isinstance(entry, dict):
-        return entry.get(scheme, entry[None])
-    return entry or prop
+    """The paper's result that property ``prop`` checks for ``scheme`` (from the registry)."""
+    from phverify.properties import BY_NAME
+    return BY_NAME[prop].result(scheme) if prop in BY_NAME else prop
 
 
 # ---------------------------------------------------------------- rationals ---------
@@ -226,7 +211,7 @@ def _run_section(result: CaseResult, seed: int, timings: bool) -> list[str]:
     import numpy
     import scipy
 
-    from .. import __version__
+    from phverify.core.version import __version__
     lines = [RUN_HEADING, "", f"- seed: {seed}",
              f"- case file: `{result.case.path.name}`, SHA-256 `{result.sha256}`"]
     if timings:
@@ -264,7 +249,7 @@ def index_line(name: str, exit_code: int, result=None, error: str = "") -> str:
 def render_index(rows, skipped, report_dir) -> str:
     """``reports/index.md`` of a folder run: one row per case with its exit code, the
     status of every finding per scheme and a link to its report."""
-    from .. import __version__
+    from phverify.core.version import __version__
     lines = ["# phverify reports", "", f"phverify {__version__}; one row per case of the run "
              f"(exit 0: as expected, 1: contradicts the expectations, 2: not analysed).", "",
              "| " + " | ".join(INDEX_COLUMNS) + " |", "|" + "---|" * len(INDEX_COLUMNS)]

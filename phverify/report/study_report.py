@@ -1,4 +1,4 @@
-"""The Markdown report and figures of ``phverify study`` (document of :func:`phverify.study.run_study`).
+"""The Markdown report and figures of ``phverify study`` (document of :func:`phverify.run.study.run_study`).
 
 - one table, one row per (params, scheme, h, T);
 - the manifolds M_h and the strict-dissipativity decision per (params, scheme, h), with the
@@ -14,7 +14,7 @@ import math
 from fractions import Fraction
 from pathlib import Path
 
-from .figures import _save, plain_log_axis, plt
+from phverify.report.figures import _save, plain_log_axis, plt
 
 GROWTH = 1.5     # sums at the largest T more than GROWTH x those at the smallest: "grow with T"
 

@@ -6,9 +6,9 @@ state), ``dissipation_depends_on_input`` (Proposition 4 instead of Theorem 9) an
 from a scheme's name."""
 from __future__ import annotations
 
-from ..errors import DeclarationError
-from . import ddr, midpoint
-from .base import DiscreteModel, LinearMaps, exact_step
+from phverify.core.errors import DeclarationError
+from phverify.schemes import ddr, midpoint
+from phverify.core.discrete import DiscreteModel, LinearMaps, exact_step
 
 SCHEMES = {ddr.NAME: ddr, midpoint.NAME: midpoint}
 
@@ -18,7 +18,7 @@ def discretize(system, scheme: str = "ddr", step=1, gradient: str = "mean") -> D
     ``gradient`` (mean or coordinate) chooses the DDR's discrete gradient."""
     if scheme not in SCHEMES:
         raise DeclarationError(f"unknown scheme {scheme!r}", f"use one of {', '.join(SCHEMES)}")
-    from ..gradients import GRADIENTS
+    from phverify.schemes.gradients import GRADIENTS
     if gradient not in GRADIENTS:
         raise DeclarationError(f"unknown discrete gradient {gradient!r}", f"use one of {', '.join(GRADIENTS)}")
     return SCHEMES[scheme].discretize(system, exact_step(step), gradient)

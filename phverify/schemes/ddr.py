@@ -15,11 +15,11 @@ from __future__ import annotations
 
 import sympy as sp
 
-from ..errors import UnsupportedError
-from ..exact import linear_forms, mul_qq, quadratic_form
-from ..factor import dissipation_factor, factor_times
-from ..model import PHSystem
-from .base import DiscreteModel, LinearMaps, exact_inverse, input_symbols, j_minus_plus, latex_matrix
+from phverify.core.errors import UnsupportedError
+from phverify.core.qq import linear_forms, mul_qq, quadratic_form
+from phverify.core.factor import dissipation_factor, factor_times
+from phverify.core.model import PHSystem
+from phverify.core.discrete import DiscreteModel, LinearMaps, exact_inverse, input_symbols, j_minus_plus, latex_matrix
 
 NAME = "ddr"
 ADJUGATE_MAX_N = 6  # beyond this, solve J_-(x) w = x by LU instead of the adjugate
@@ -34,7 +34,7 @@ def discretize(system: PHSystem, h: sp.Rational, gradient: str = "mean") -> Disc
     """Proposition 7's explicit DDR for quadratic H with the mean-value gradient 1/2 Q (v + w);
     otherwise the implicit DDR of Definition 5 (:mod:`phverify.schemes.ddr_general`)."""
     if not system.is_quadratic or gradient != "mean":
-        from .ddr_general import discretize as general
+        from phverify.schemes.ddr_general import discretize as general
         return general(system, h, gradient, NAME)
     Jm, Jp = j_minus_plus(system, h)
     try:

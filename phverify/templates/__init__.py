@@ -5,7 +5,7 @@ from __future__ import annotations
 from importlib import resources
 from pathlib import Path
 
-from ..errors import CaseError
+from phverify.core.errors import CaseError
 
 EXPECT = '{"midpoint": {"turnpike": "failed"}}'
 

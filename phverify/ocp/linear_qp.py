@@ -31,10 +31,13 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+import sympy as sp
 from scipy.linalg import blas, lapack
 
-from .errors import UnsupportedError
-from .ocp import OCPSolution
+from phverify.core.errors import UnsupportedError
+from phverify.core.discrete import DiscreteModel
+from phverify.ocp.solution import OCPSolution
+from phverify.schemes.zoh import ZOHModel
 
 MAX_ITERATIONS = 80
 FRACTION_TO_BOUNDARY = 0.995
@@ -47,8 +50,33 @@ TOLERANCE = 1e-10            # relative residuals and complementarity
 
 
 def _np(M) -> np.ndarray:
-    from .numeric import _np as exact_floats
+    from phverify.numeric.compile import _np as exact_floats
     return exact_floats(M)
+
+
+@dataclass(frozen=True)
+class QuadraticStage:
+    """The float data of a linear DT-OCP: x+ = A x + Bd u, supplied energy z^T S z, dissipated
+    energy z^T W z with z = (x, u), and H = 1/2 x^T Q x."""
+
+    A: np.ndarray
+    Bd: np.ndarray
+    S: np.ndarray
+    W: np.ndarray
+    Q: np.ndarray
+    exact_W: sp.Matrix | None = None    # the exact rational W, when there is one (its rank is then exact)
+
+
+def quadratic_stage(model: DiscreteModel | ZOHModel) -> QuadraticStage:
+    """The QP data of a linear model: a DiscreteModel's exact matrices correctly rounded, or the
+    zero-order-hold model's float matrices as they are."""
+    if isinstance(model, ZOHModel):
+        return QuadraticStage(*(np.asarray(M, dtype=float) for M in (model.Ad, model.Bd, model.S, model.W, model.Q)))
+    if model.linear is None:
+        raise UnsupportedError("the structured QP solver needs a linear model (constant J, R)",
+                               "use phverify.solve_ocp (IPOPT) for state-dependent J(x), R(x)")
+    L = model.linear
+    return QuadraticStage(_np(L.A), _np(L.Bd), _np(model.stage_cost_matrix()), _np(L.W), _np(model.system.Q), L.W)
 
 
 @dataclass(frozen=True)
@@ -64,15 +92,10 @@ class _Pattern:
 class LinearQP:
     """Structured solver of the linear DT-OCP for one linear model; build once, solve many."""
 
-    def __init__(self, model):
-        if model.linear is None:
-            raise UnsupportedError("the structured QP solver needs a linear model (constant J, R)",
-                                   "use phverify.solve_ocp (IPOPT) for state-dependent J(x), R(x)")
-        L = model.linear
+    def __init__(self, model: DiscreteModel | ZOHModel):
+        stage = quadratic_stage(model)
         self.model = model
-        self.A, self.Bd = _np(L.A), _np(L.Bd)
-        self.Q = _np(model.system.Q)
-        self.S = _np(model.stage_cost_matrix())
+        self.A, self.Bd, self.Q, self.S = stage.A, stage.Bd, stage.Q, stage.S
         n, m = self.A.shape[0], self.Bd.shape[1]
         self.n, self.m = n, m
         # W: the model's exact dissipation form (correctly rounded: its structural zeros stay zero, which
@@ -80,7 +103,7 @@ class LinearQP:
         AB = np.hstack([self.A, self.Bd])
         E = 0.5 * AB.T @ self.Q @ AB
         E[:n, :n] -= 0.5 * self.Q
-        W = _np(L.W)
+        W = stage.W
         W = (W + W.T) / 2
         scale = max(1.0, np.abs(self.S).max(), np.abs(E).max())
         if np.abs(self.S - E - W).max() > 1e-9 * scale or np.linalg.eigvalsh(W).min() < -1e-9 * scale:
@@ -91,7 +114,7 @@ class LinearQP:
         # the objective is evaluated as sum_k ||G z_k||^2 with G^T G = W (rank r rows): the quadratic form
         # z^T W z itself cancels catastrophically when |z| is large and G z small (on M)
         lam, V = np.linalg.eigh(W)
-        r = _exact_rank(L.W, lam)
+        r = _exact_rank(stage.exact_W, lam)
         keep = np.argsort(lam)[::-1][:r]
         self.G = (np.sqrt(np.maximum(lam[keep], 0.0))[:, None] * V[:, keep].T)
         self.hessian = 2 * W                                  # of z^T W z
@@ -399,8 +422,8 @@ class LinearQP:
 
 def _exact_rank(W, eigenvalues) -> int:
     """rank of the exact W (rational: fraction-free elimination), else by a relative tolerance."""
-    from .exact import is_rational_matrix, rank_qq
-    if is_rational_matrix(W):
+    from phverify.core.qq import is_rational_matrix, rank_qq
+    if W is not None and is_rational_matrix(W):
         return rank_qq(W)
     return int(np.sum(eigenvalues > 1e-12 * max(1.0, float(np.abs(eigenvalues).max()))))
 
@@ -423,7 +446,7 @@ _SOLVERS: dict = {}   # id(model) -> (model, LinearQP); the model is kept alive 
 
 
 def _cached_solver(model) -> LinearQP:
-    from .cache import per_model
+    from phverify.numeric.cache import per_model
     return per_model(_SOLVERS, model, LinearQP, limit=32)
 
 

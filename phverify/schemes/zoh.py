@@ -14,23 +14,22 @@ weight C, int_0^h e^{Abar^T t} C e^{Abar t} dt = F22^T F12 where
 expm([[-Abar^T, C], [0, Abar]] h) = [[F11, F12], [0, F22]].
 
 The matrices are floating point (scipy.linalg.expm), not exact rationals, so this scheme
-has its own model type :class:`ExactModel`: it is not a :class:`DiscreteModel`, it is not
-registered in ``phverify.schemes.SCHEMES`` (``phverify check`` does not run it), and no
+has its own model type :class:`ZOHModel`: it is not a :class:`DiscreteModel`, it is not
+registered in ``phverify.schemes.SCHEMES`` (``phverify check`` does not run it; :mod:`phverify.ocp.zoh` solves its OCPs), and no
 property can claim ``proved`` for it. ``phverify study`` uses it as the reference model
 (the continuous-time problem restricted to piecewise-constant inputs).
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
-from types import SimpleNamespace
 
 import numpy as np
 import scipy.linalg
 import sympy as sp
 
-from ..errors import UnsupportedError
-from ..model import PHSystem
-from .base import exact_step
+from phverify.core.errors import UnsupportedError
+from phverify.core.model import PHSystem
+from phverify.core.discrete import exact_step
 
 NAME = "exact"
 PROVABLE = False          # float matrices: never routed through the exact LinearMaps proofs
@@ -74,7 +73,7 @@ def van_loan_gramian(Abar: np.ndarray, C: np.ndarray, h: float) -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class ExactModel:
+class ZOHModel:
     """The zero-order-hold model (float matrices; see the module docstring).
 
     ``Ad``, ``Bd``: x+ = Ad x + Bd u. ``S``: supplied energy z^T S z; ``W``: dissipated energy
@@ -111,17 +110,8 @@ class ExactModel:
         z = np.concatenate([x, u])
         return 0.5 * xp @ self.Q @ xp - 0.5 * x @ self.Q @ x - (z @ self.S @ z - z @ self.W @ z)
 
-    def qp_view(self):
-        """A duck-typed view that :class:`phverify.linear_qp.LinearQP` accepts (float matrices only)."""
-        view = SimpleNamespace(linear=SimpleNamespace(A=sp.Matrix(self.Ad), Bd=sp.Matrix(self.Bd),
-                                                      W=sp.Matrix(self.W)),
-                               system=SimpleNamespace(Q=sp.Matrix(self.Q)), n=self.n, m=self.m)
-        S = sp.Matrix(self.S)
-        view.stage_cost_matrix = lambda: S
-        return view
 
-
-def discretize(system: PHSystem, h=1, gradient: str = "mean") -> ExactModel:
+def discretize(system: PHSystem, h=1, gradient: str = "mean") -> ZOHModel:
     """The zero-order-hold model of the linear ``system`` with step ``h`` (``gradient`` is ignored)."""
     reason = supports(system)
     if reason:
@@ -142,18 +132,4 @@ def discretize(system: PHSystem, h=1, gradient: str = "mean") -> ExactModel:
     Cdis[:n, :n] = Q @ R @ Q
     S = van_loan_gramian(Abar, Csup, hf)
     W = van_loan_gramian(Abar, (Cdis + Cdis.T) / 2, hf)
-    return ExactModel(system, h, Ad, Bd, S, W, Q)
-
-
-def solve(model: ExactModel, problem, horizon: int, timeout: float | None = None):
-    """The DT-OCP of the exact model (min sum_k z_k^T S z_k, x_0, x_N fixed, input/state bounds) by the
-    structured convex QP solver of phverify.linear_qp (the same solver ``solve_ocp`` uses for linear models);
-    IPOPT on a direct transcription decides when that solver does not report success or the bounds
-    differ per component (which phverify.linear_qp does not take)."""
-    from ..linear_qp import LinearQP
-    if not isinstance(problem.u_max, tuple) and not isinstance(problem.x_max, tuple):
-        sol = LinearQP(model.qp_view()).solve(problem, horizon, timeout=timeout)
-        if sol.success:
-            return sol
-    from ..ocp import ipopt_linear_qp
-    return ipopt_linear_qp(model.Ad, model.Bd, model.S, problem, horizon, timeout)
+    return ZOHModel(system, h, Ad, Bd, S, W, Q)

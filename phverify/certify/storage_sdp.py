@@ -9,7 +9,7 @@ dissipative w.r.t. M = ker N with storage S iff
 Pi the orthogonal projector onto ran N^T. L comes from the energy balance the scheme proves:
 L = W + 1/2 [A Bd]^T Q [A Bd] - 1/2 diag(Q, 0) (W: dissipation form, H = 1/2 x^T Q x), so the
 storage H (P = Q) gives LMI(Q, g) = W - g diag(Pi, 0), the exact decision of
-:mod:`phverify.dissipativity_decision`.
+:mod:`phverify.certify.linear_decision`.
 
 The search maximises g over (P, g) with cvxpy and an open-source conic solver (Clarabel, else SCS;
 the optional extra ``phverify[sdp]``). A numerical optimum is not a proof, so every candidate is
@@ -29,7 +29,7 @@ from fractions import Fraction
 import numpy as np
 import sympy as sp
 
-from .exact import ldl_psd
+from phverify.core.qq import ldl_psd
 
 G_CAP = 1e6               # g <= G_CAP keeps the SDP bounded when M is (nearly) the whole space
 G_ZERO = 1e-6             # an optimum g below this (relative to the data's scale) counts as 0
@@ -60,7 +60,7 @@ class StorageSearch:
 
 
 def lmi_data(model) -> tuple[sp.Matrix, sp.Matrix, sp.Matrix, bool]:
-    """(L, [A Bd], Q, exact) of a linear DiscreteModel or an ExactModel, as rational matrices
+    """(L, [A Bd], Q, exact) of a linear DiscreteModel or a ZOHModel, as rational matrices
     (floats converted exactly; ``exact`` says whether the model itself was rational)."""
     if getattr(model, "linear", None) is not None:
         lin, Q = model.linear, model.system.Q

@@ -17,7 +17,7 @@ import casadi as ca
 import numpy as np
 import sympy as sp
 
-from .schemes.base import DiscreteModel
+from phverify.core.discrete import DiscreteModel
 
 CASADI_FUNCTIONS = {
     "sqrt": ca.sqrt, "Abs": ca.fabs, "exp": ca.exp, "log": ca.log, "sin": ca.sin, "cos": ca.cos,

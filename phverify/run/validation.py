@@ -9,11 +9,11 @@ from __future__ import annotations
 import numpy as np
 import sympy as sp
 
-from .errors import DeclarationError, StructureError
-from .exact import first_nonpositive_leading_minor, is_rational_matrix, ldl_psd
-from .findings import Finding, Status
-from .model import PHSystem
-from .region import Box
+from phverify.core.errors import DeclarationError, StructureError
+from phverify.core.qq import first_nonpositive_leading_minor, is_rational_matrix, ldl_psd
+from phverify.core.findings import Finding, Status
+from phverify.core.model import PHSystem
+from phverify.core.region import Box
 
 PSD_SAMPLES = 2000      # state samples for a PSD check sympy cannot decide
 PSD_TOLERANCE = 1e-12   # smallest eigenvalue accepted as >= 0 on samples (relative)
@@ -38,8 +38,7 @@ def validate(system: PHSystem, region: Box, seed: int = 0) -> list[Finding]:
 def check_hamiltonian(system: PHSystem) -> Finding:
     """A general H must be smooth of the form the discrete gradients handle: a polynomial
     plus terms g(l(x)) (raises UnsupportedError otherwise)."""
-    from .gradients import split_hamiltonian
-    from .properties.assumption_1 import NON_SMOOTH
+    from phverify.core.hamiltonian import NON_SMOOTH, split_hamiltonian
     if any(system.H.has(f) for f in NON_SMOOTH):
         raise StructureError(f"H = {system.H} contains a non-smooth function", "give a smooth Hamiltonian")
     polynomial, terms = split_hamiltonian(system.H, system.states)

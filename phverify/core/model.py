@@ -4,7 +4,7 @@
 
 Construction coerces the user's data to exact sympy matrices and checks what can be
 checked without algebra (types, shapes, parameter values). The pH *structure*
-(J skew, R PSD, Q PD, ...) is decided in :mod:`phverify.validation`.
+(J skew, R PSD, Q PD, ...) is decided in :mod:`phverify.run.validation`.
 """
 from __future__ import annotations
 
@@ -15,8 +15,8 @@ from typing import Any, Mapping
 import numpy as np
 import sympy as sp
 
-from .errors import DeclarationError, DimensionError
-from .exact import to_exact
+from phverify.core.errors import DeclarationError, DimensionError
+from phverify.core.qq import to_exact
 
 
 def _exact_entry(name: str, index: str, value: Any) -> sp.Expr:
@@ -233,7 +233,7 @@ class PHSystem:
     def _hamiltonian(H, user_states, real_states, values) -> tuple[sp.Matrix | None, sp.Expr]:
         """(Q, H) with Q the Hessian when H = 1/2 x^T Q x (Q constant), else (None, H): a general
         Hamiltonian, for which the DDR of Definition 5 uses a discrete gradient."""
-        from .gradients import is_quadratic_form
+        from phverify.core.hamiltonian import is_quadratic_form
         try:
             H = to_exact(H)
         except TypeError as err:

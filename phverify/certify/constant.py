@@ -7,7 +7,7 @@ With Gamma = N N^T = C C^T (Cholesky) and y = N x = C w, dist(x, M)^2 = y^T Gamm
     c = min_{x in V} sigma_min(A(x) C)
 
 is valid. It is bounded from below rigorously by interval arithmetic with outward
-rounding and branch-and-bound (:mod:`phverify.interval`); C is a floating-point
+rounding and branch-and-bound (:mod:`phverify.numeric.interval`); C is a floating-point
 Cholesky factor of a constant rational matrix, whose relative error (~1e-16) is covered
 by a safety factor of 1 - 1e-12 on the bound.
 """
@@ -18,8 +18,8 @@ from dataclasses import dataclass
 import numpy as np
 import sympy as sp
 
-from .interval import NotEnclosable, box_intervals, certified_minimum, compile_interval
-from .region import Box
+from phverify.numeric.interval import NotEnclosable, box_intervals, certified_minimum, compile_interval
+from phverify.core.region import Box
 
 SAFETY = 1 - 1e-12
 TARGET_RATIO = 0.95       # stop refining when the certified bound is >= 95 % of the best point value

@@ -12,7 +12,7 @@ from typing import Callable
 
 import numpy as np
 
-from .numeric import CompiledModel
+from phverify.numeric.compile import CompiledModel
 
 Guess = tuple[np.ndarray, np.ndarray]
 RANDOM_STARTS = 6          # seeded random starts per horizon N <= RANDOM_STARTS_UP_TO (nonlinear models)

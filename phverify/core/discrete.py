@@ -13,8 +13,8 @@ from dataclasses import dataclass, field
 
 import sympy as sp
 
-from ..factor import DissipationFactor
-from ..model import PHSystem
+from phverify.core.factor import DissipationFactor
+from phverify.core.model import PHSystem
 
 
 @dataclass(frozen=True)
@@ -51,7 +51,7 @@ class DiscreteModel:
     factor_problem: str | None = None              # why there is no factor (and so no F)
     aut: tuple = ()                                # implicit schemes: the symbols a of x^aut
     residual: sp.Matrix | None = None              # implicit schemes: r(x, a) = 0 defines a = x^aut(x)
-    gradient: object = None                        # the discrete gradient (phverify.gradients), if any
+    gradient: object = None                        # the discrete gradient (phverify.schemes.gradients), if any
 
     @property
     def implicit(self) -> bool:
@@ -112,8 +112,8 @@ def input_symbols(m: int) -> tuple:
 
 def exact_step(step) -> sp.Rational:
     """The step size h as an exact positive rational."""
-    from ..errors import DeclarationError
-    from ..exact import to_exact
+    from phverify.core.errors import DeclarationError
+    from phverify.core.qq import to_exact
     try:
         h = to_exact(step)
     except TypeError as err:
@@ -133,7 +133,7 @@ def j_minus_plus(system: PHSystem, h: sp.Rational) -> tuple[sp.Matrix, sp.Matrix
 def exact_inverse(Jm: sp.Matrix) -> tuple[sp.Matrix, sp.Rational]:
     """J_-^{-1} and det J_- of a constant rational J_-, in exact QQ arithmetic
     (fraction-free elimination for the inverse, sparse exact LU for the determinant)."""
-    from ..exact import inverse_det_qq
+    from phverify.core.qq import inverse_det_qq
     return inverse_det_qq(Jm)
 
 

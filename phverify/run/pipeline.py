@@ -9,15 +9,15 @@ import dataclasses
 import time
 from dataclasses import dataclass, field
 
-from . import properties as props
-from .case import Case
-from .errors import DeclarationError, PHVerifyError, UnsupportedError
-from .findings import Finding, Status
-from .properties.base import SchemeContext
-from .region import Box
-from .schemes import SCHEMES, discretize, exact_step
-from .schemes.base import DiscreteModel
-from .validation import validate
+from phverify import properties as props
+from phverify.run.case import Case
+from phverify.core.errors import DeclarationError, PHVerifyError, UnsupportedError
+from phverify.core.findings import Finding, Status
+from phverify.properties.spec import PropertySpec, SchemeContext
+from phverify.core.region import Box
+from phverify.schemes import SCHEMES, discretize, exact_step
+from phverify.core.discrete import DiscreteModel
+from phverify.run.validation import validate
 
 
 @dataclass(frozen=True)
@@ -130,7 +130,7 @@ def with_horizons(case: Case, horizons) -> Case:
     if case.problem is None:
         raise DeclarationError(f"{case.path.name}: horizons were given but the case declares no `problem`",
                                "add problem = phverify.TransitionProblem(...) to the case or drop the horizons")
-    from .model import TransitionProblem
+    from phverify.core.model import TransitionProblem
     p = case.problem
     try:
         problem = TransitionProblem(p.x0, p.xN, p.u_max, tuple(horizons), p.x_max)
@@ -171,27 +171,28 @@ def analyse_scheme(case: Case, scheme: str, step, region: Box, options: Options)
                         options.figure_dir and f"{options.figure_dir}/{scheme}", case.claims.get(scheme, {}),
                         options.timeout, options.progress)
     result = SchemeResult(scheme, model)
-    for prop in props.PROPERTIES:
-        if prop.GROUP not in options.checks:
+    for prop in props.REGISTRY:
+        if prop.group not in options.checks:
             continue
         if options.progress:
-            options.progress(f"{case.name}: {scheme}: {prop.NAME}")
+            options.progress(f"{case.name}: {scheme}: {prop.name}")
+        ctx.current = prop
         finding = _run(prop, ctx)
-        ctx.findings[prop.NAME] = finding
+        ctx.findings[prop.name] = finding
         result.findings.append(finding)
     result.seconds = time.perf_counter() - start
     return result
 
 
-def _run(prop, ctx: SchemeContext) -> Finding:
+def _run(prop: PropertySpec, ctx: SchemeContext) -> Finding:
     try:
         return prop.check(ctx)
     except UnsupportedError as err:
-        return Finding(prop.NAME, Status.INCONCLUSIVE, str(err))
+        return Finding(prop.name, Status.INCONCLUSIVE, str(err))
     except DeclarationError:
         raise                      # bad input (e.g. an unreachable target): refuse the whole case
     except PHVerifyError as err:
-        return Finding(prop.NAME, Status.ERROR, str(err))
+        return Finding(prop.name, Status.ERROR, str(err))
 
 
 def matches(expected: str, status: Status) -> bool:
@@ -229,37 +230,3 @@ def contradictions(case: Case, schemes: dict[str, SchemeResult]) -> list[Contrad
             if not matches(expected, finding.status):
                 found.append(Contradiction(scheme, finding.name, expected, finding.status.value))
     return found
-
-
-IPOPT_ADVICE = {
-    "infeasible": "IPOPT found no transition satisfying the constraints: x_N may be unreachable in N steps under the "
-                  "bounds; raise u_max (or x_max), drop the shortest horizons, or choose a reachable x_N",
-    "time": "the solves hit the --timeout wall-clock limit; raise --timeout or drop the largest horizons "
-            "(--horizons ...)",
-    "iterations": "IPOPT hit its iteration limit; drop the largest horizons (--horizons ...), bound the states "
-                  "(x_max=...) or scale the model so that its entries are of moderate size",
-    "numerical": "IPOPT broke down numerically (the model may be undefined or badly scaled along the iterates); "
-                 "bound the states (x_max=...) or change x0, xN, the horizons",
-}
-
-
-def failed_solves(finding: Finding) -> list[dict]:
-    return [s for s in finding.details.get("solves", []) if not s.get("success", True)]
-
-
-def solver_advice(finding: Finding) -> str | None:
-    """Advice that matches why the OCP solves of a turnpike finding failed, read from the
-    IPOPT return status in ``details["solves"]`` (infeasible vs time vs iteration limit)."""
-    statuses = [str(s.get("status", "")) for s in failed_solves(finding)]
-    if not statuses:
-        return None
-    text = " ".join(statuses).lower()
-    if "infeasible" in text:
-        kind = "infeasible"
-    elif "walltime" in text or "cputime" in text or "time" in text:
-        kind = "time"
-    elif "iteration" in text:
-        kind = "iterations"
-    else:
-        kind = "numerical"
-    return f"{IPOPT_ADVICE[kind]} (IPOPT: {', '.join(dict.fromkeys(statuses))})"

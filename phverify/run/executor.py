@@ -18,7 +18,7 @@ import time
 from dataclasses import dataclass
 from typing import Callable, Sequence
 
-from .errors import DeclarationError, UnsupportedError
+from phverify.core.errors import DeclarationError, UnsupportedError
 
 
 @dataclass(frozen=True)
@@ -98,8 +98,9 @@ def warm_imports() -> None:
     first of its process or not (see the module docstring on round-off)."""
     import importlib
     import pkgutil
-    import phverify
-    for info in pkgutil.walk_packages(phverify.__path__, "phverify."):
+    from pathlib import Path
+    package = str(Path(__file__).resolve().parents[1])     # the phverify folder, walked by path
+    for info in pkgutil.walk_packages([package], "phverify."):
         if not info.name.endswith(("__main__", "pytest_plugin")):
             importlib.import_module(info.name)
 

@@ -18,35 +18,14 @@ from dataclasses import dataclass, replace
 import casadi as ca
 import numpy as np
 
-from .errors import DeclarationError, SolverError
-from .model import TransitionProblem
-from .numeric import CompiledModel
+from phverify.core.errors import DeclarationError
+from phverify.core.model import TransitionProblem
+from phverify.numeric.compile import CompiledModel
+from phverify.ocp.solution import OCPFailure, OCPSolution, advice
 
 IPOPT_OPTIONS = {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-10,
                  "ipopt.acceptable_tol": 1e-8, "ipopt.max_iter": 3000}
 LINEAR_QP_OPTIONS = {"ipopt.hessian_constant": "yes", "ipopt.jac_c_constant": "yes", "ipopt.jac_d_constant": "yes"}
-
-
-@dataclass
-class OCPSolution:
-    x: np.ndarray          # (N + 1, n)
-    u: np.ndarray          # (N, m)
-    cost: float
-    status: str            # IPOPT's return status
-    success: bool
-    iterations: int
-    constraint_violation: float
-    seconds: float
-    start: str = "cold"
-
-    @property
-    def horizon(self) -> int:
-        return self.u.shape[0]
-
-    def summary(self) -> dict:
-        return {"N": self.horizon, "cost": self.cost, "status": self.status, "success": self.success,
-                "iterations": self.iterations, "constraint_violation": self.constraint_violation,
-                "start": self.start}   # wall time is reported in the run section, not here (reproducibility)
 
 
 @contextmanager
@@ -77,7 +56,7 @@ class TransitionOCP:
 
     def __init__(self, compiled: CompiledModel, problem: TransitionProblem, N: int, timeout: float | None = None,
                  x0=None, xN=None, solver: str = "auto"):
-        """``solver``: "auto" solves a linear model's QP by its structure (phverify.linear_qp), falling
+        """``solver``: "auto" solves a linear model's QP by its structure (phverify.ocp.linear_qp), falling
         back to IPOPT when that does not report success; "ipopt" always uses IPOPT."""
         if solver not in ("auto", "ipopt"):
             raise ValueError(f"solver must be 'auto' or 'ipopt', not {solver!r}")
@@ -139,17 +118,17 @@ class TransitionOCP:
 
     def cold_start(self) -> tuple[np.ndarray, np.ndarray]:
         """States on the straight line from x0 to xN, zero input."""
-        from .starts import straight_line
+        from phverify.ocp.starts import straight_line
         return straight_line(self.N, self.x0, self.xN, self.m)
 
     def solve(self, guess: tuple[np.ndarray, np.ndarray] | None = None, start: str = "straight-line") -> OCPSolution:
         """Solve from ``guess``. A linear model's QP (convex: the optimum does not depend on the start) is
-        solved once by phverify.linear_qp, status "linear_qp: optimal"; when that solve does not report
+        solved once by phverify.ocp.linear_qp, status "linear_qp: optimal"; when that solve does not report
         success, IPOPT decides and the status is IPOPT's own return status."""
         if self.structured:
             if self._structured_solution is None:
-                from .errors import UnsupportedError
-                from .linear_qp import solve_linear_ocp
+                from phverify.core.errors import UnsupportedError
+                from phverify.ocp.linear_qp import solve_linear_ocp
                 try:
                     sol = solve_linear_ocp(self.compiled.model, self.problem, self.N, self.x0, self.xN,
                                            timeout=self.timeout)
@@ -207,7 +186,7 @@ def ipopt_linear_qp(A: np.ndarray, Bd: np.ndarray, S: np.ndarray, problem: Trans
     lbx[:, 0] = ubx[:, 0] = problem.x0
     lbx[:, N] = ubx[:, N] = problem.xN
     u_bound = np.tile(problem.input_bounds(m), N)
-    from .starts import straight_line
+    from phverify.ocp.starts import straight_line
     X0, U0 = straight_line(N, np.asarray(problem.x0, float), np.asarray(problem.xN, float), m)
     w0 = np.zeros(X0.size + U0.size) if zero_start else np.concatenate([X0.ravel(), U0.ravel()])
     start = "zero" if zero_start else "straight-line"
@@ -305,27 +284,6 @@ def reachable(A: np.ndarray, Bd: np.ndarray, problem: TransitionProblem, N: int)
     return None
 
 
-class OCPFailure(SolverError):
-    """No start of the DT-OCP ended with IPOPT's success; ``solution`` is the least infeasible attempt."""
-
-    def __init__(self, problem: str, fix: str, solution: OCPSolution):
-        super().__init__(problem, fix)
-        self.solution = solution
-
-
-SOLVER_ADVICE = {
-    "Infeasible_Problem_Detected": "the target may be unreachable under the bounds: raise u_max or x_max, "
-                                   "lengthen the horizon, or move x_N",
-    "Maximum_WallTime_Exceeded": "raise --timeout",
-    "Maximum_CpuTime_Exceeded": "raise --timeout",
-    "Maximum_Iterations_Exceeded": "the solve needs more iterations: try other horizons or scale the problem",
-}
-
-
-def advice(status: str) -> str:
-    return SOLVER_ADVICE.get(status, "try other horizons, bounds or --timeout")
-
-
 @dataclass
 class MultiStart:
     """The best of K starts of one DT-OCP, with how the starts agreed and how far the best
@@ -398,9 +356,9 @@ def solve_ocp(model, problem: TransitionProblem, horizon: int, guess=None, timeo
     manifold starts), keeping the lowest cost; the returned solution's ``start`` names the
     winner. Raises :class:`OCPFailure` when no start succeeded, unless ``check=False``.
     """
-    from .implicit import ImplicitCompiledModel, compile_model
-    from .geometry import derive_manifold
-    from . import starts
+    from phverify.numeric.implicit import ImplicitCompiledModel, compile_model
+    from phverify.numeric.geometry import derive_manifold
+    from phverify.ocp import starts
     compiled = model if isinstance(model, (CompiledModel, ImplicitCompiledModel)) else compile_model(model)
     ocp = TransitionOCP(compiled, problem, horizon, timeout)
     m = compiled.model.m

@@ -35,7 +35,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import sympy as sp
 
-from .exact import is_rational_matrix, ldl_psd, nullspace_qq, quadratic_value_qq, row_basis_qq
+from phverify.core.qq import is_rational_matrix, ldl_psd, nullspace_qq, quadratic_value_qq, row_basis_qq
+from phverify.schemes.zoh import ZOHModel
 
 RANK_TOLERANCE = 1e-10      # float case: eigenvalues below this times max(1, |W|) count as zero
 
@@ -176,13 +177,13 @@ def _decide_float(W: np.ndarray, N: np.ndarray | None, n: int) -> Decision:
 
 def decide_model(model, normal=None) -> Decision:
     """Decide (*) for a linear DiscreteModel (``model.linear.W``, M = its manifold unless ``normal`` is
-    given) or a phverify.schemes.exact.ExactModel (M = ``normal``, default: ker S itself)."""
-    if getattr(model, "scheme", None) == "exact" and getattr(model, "linear", None) is None:
+    given) or a phverify.schemes.zoh.ZOHModel (M = ``normal``, default: ker S itself)."""
+    if isinstance(model, ZOHModel):
         if normal is None:
             normal = schur_normal(model)
         return decide(model.W, normal, model.n)
     if normal is None:
-        from .geometry import derive_manifold
+        from phverify.numeric.geometry import derive_manifold
         normal = derive_manifold(model).normal
     return decide(model.linear.W, normal, model.n)
 

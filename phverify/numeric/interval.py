@@ -17,7 +17,7 @@ import numpy as np
 import sympy as sp
 from mpmath import iv
 
-from .region import Box
+from phverify.core.region import Box
 
 UNARY = {sp.sin: iv.sin, sp.cos: iv.cos, sp.exp: iv.exp, sp.log: iv.log,
          **{f: getattr(iv, f.__name__) for f in (sp.tan, sp.atan, sp.sinh, sp.cosh) if hasattr(iv, f.__name__)}}

@@ -3,8 +3,8 @@
 The autonomous step a = x^aut(x) solves r(x, a) = a - x - h (J(x) - R(x)) grad_bar H|_x^a = 0;
 sampling and simulation solve it with CasADi's Newton rootfinder (started at a = x), while
 the DT-OCP keeps a as decision variables with r = 0 as equality constraints (see
-:mod:`phverify.ocp`). The discrete gradients are evaluated in their CasADi form, which is
-finite on the diagonal a = x. The interface matches :class:`phverify.numeric.CompiledModel`:
+:mod:`phverify.ocp.transcription`). The discrete gradients are evaluated in their CasADi form, which is
+finite on the diagonal a = x. The interface matches :class:`phverify.numeric.compile.CompiledModel`:
 step(x, u), stage_cost(x, u), dissipation(x, u), F(x), H(x), plus residual(x, a),
 next_from_aut(a, u) and stage_from_aut(a, u) for the OCP.
 """
@@ -17,8 +17,9 @@ import casadi as ca
 import numpy as np
 import sympy as sp
 
-from .numeric import CompiledModel, to_casadi
-from .schemes.base import DiscreteModel
+from phverify.numeric.compile import CompiledModel, to_casadi
+from phverify.numeric.gradients import casadi_gradient
+from phverify.core.discrete import DiscreteModel
 
 NEWTON_OPTIONS = {"abstol": 1e-13, "max_iter": 100, "error_on_fail": False}
 
@@ -37,10 +38,10 @@ def implicit_expressions(model: DiscreteModel, x, a, u) -> dict:
     K = _matrix(system.J - system.R, system.states, x)
     R = _matrix(system.R, system.states, x)
     B = ca.DM(np.array(system.B, dtype=float))
-    g_aut = grad.casadi(x, a)
+    g_aut = casadi_gradient(grad)(x, a)
     x_next = a + h * ca.mtimes(B, u)
     out = {"residual": a - x - h * ca.mtimes(K, g_aut), "next": x_next,
-           "stage": h * ca.dot(u, ca.mtimes(B.T, grad.casadi(a, x_next))),
+           "stage": h * ca.dot(u, ca.mtimes(B.T, casadi_gradient(grad)(a, x_next))),
            "diss": h * ca.mtimes([g_aut.T, R, g_aut]),
            "H": to_casadi([system.H], list(system.states), [x[i] for i in range(system.n)])}
     G = model.factor.G if model.factor is not None else None
@@ -115,7 +116,7 @@ class ImplicitCompiledModel:
 
     def aut_residual(self, X: np.ndarray) -> np.ndarray:
         """||r(x, x^aut(x))|| at each row of X: how well Newton solved the implicit step."""
-        from .numeric import batch
+        from phverify.numeric.compile import batch
         A = batch(self.aut, X)
         return np.linalg.norm(batch(self.residual, X, A), axis=1)
 
@@ -126,5 +127,5 @@ _COMPILED: dict = {}
 def compile_model(model: DiscreteModel):
     """The numeric twin of a discrete model, explicit or implicit: one per model, so that the checks,
     the figures and the OCPs share its compiled Functions."""
-    from .cache import per_model
+    from phverify.numeric.cache import per_model
     return per_model(_COMPILED, model, lambda m: ImplicitCompiledModel(m) if m.implicit else CompiledModel(m))

@@ -10,9 +10,9 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-from .errors import UnsupportedError
-from .exact import is_rational_matrix
-from .model import PHSystem
+from phverify.core.errors import UnsupportedError
+from phverify.core.qq import is_rational_matrix
+from phverify.core.model import PHSystem
 
 
 @dataclass(frozen=True)
@@ -66,7 +66,7 @@ def pivoted_ldl(R: sp.Matrix) -> tuple[list, list]:
 
 def factor_times(factor: DissipationFactor, M: sp.Matrix) -> tuple[sp.Matrix, sp.Matrix | None]:
     """(G M, rational rows times M) with the rational part computed exactly in QQ."""
-    from .exact import mul_qq, scaled_rows
+    from phverify.core.qq import mul_qq, scaled_rows
     if factor.rational_rows is None:
         return factor.G * M, None
     normal = mul_qq(factor.rational_rows, M) if factor.rational_rows.rows else sp.zeros(0, M.cols)

@@ -11,14 +11,12 @@ from pathlib import Path
 
 import sympy as sp
 
-from .errors import CaseError, DeclarationError, PHVerifyError
-from .exact import to_exact
-from .model import PHSystem, TransitionProblem
-from .schemes import SCHEMES, exact_step
-from .validation import check_free_symbols
+from phverify.core.errors import CaseError, DeclarationError, PHVerifyError
+from phverify.core.qq import to_exact
+from phverify.core.model import PHSystem, TransitionProblem
+from phverify.schemes import SCHEMES, exact_step
+from phverify.run.validation import check_free_symbols
 
-EXPECTABLE = ("energy_balance", "invertibility", "manifold", "assumption_1", "strict_dissipativity",
-              "steady_state", "turnpike")
 OUTCOMES = ("holds", "failed", "inconclusive", "skipped")
 
 
@@ -44,7 +42,7 @@ class Case:
 
     def expected(self, scheme: str, prop: str) -> str:
         """The case's own expectation, ``holds`` when it states none (see also
-        :func:`phverify.pipeline.expectation`, which adds the paper's predictions)."""
+        :func:`phverify.run.pipeline.expectation`, which adds the paper's predictions)."""
         return self.expect.get(scheme, {}).get(prop, "holds")
 
     def explicit(self, scheme: str, prop: str) -> str | None:
@@ -106,7 +104,7 @@ def load_case(path) -> Case:
     claims = namespace.get("claims", {})
     if not isinstance(claims, dict):
         raise CaseError(f"{path.name}: `claims` is not a dict", 'write claims = {"ddr": {"kernel_dim": 1}}')
-    from .gradients import GRADIENTS
+    from phverify.schemes.gradients import GRADIENTS
     gradient = namespace.get("gradient", "mean")
     if gradient not in GRADIENTS:
         raise CaseError(f"{path.name}: gradient = {gradient!r} is not a discrete gradient",
@@ -115,6 +113,8 @@ def load_case(path) -> Case:
 
 
 def _expectations(path: Path, expect) -> dict:
+    """The case's ``expect``, checked, with former property names (``assumption_1``) renamed."""
+    from phverify.properties import ALIASES, BY_NAME
     if not isinstance(expect, dict):
         raise CaseError(f"{path.name}: `expect` is not a dict", 'write expect = {"midpoint": {"turnpike": "failed"}}')
     for scheme, props in expect.items():
@@ -123,13 +123,13 @@ def _expectations(path: Path, expect) -> dict:
         if not isinstance(props, dict):
             raise CaseError(f"{path.name}: expect[{scheme!r}] is not a dict", 'write {"turnpike": "failed"}')
         for prop, outcome in props.items():
-            if prop not in EXPECTABLE:
+            if prop not in BY_NAME and prop not in ALIASES:
                 raise CaseError(f"{path.name}: expect names the unknown property {prop!r}",
-                                f"use one of {', '.join(EXPECTABLE)}")
+                                f"use one of {', '.join(BY_NAME)}")
             if outcome not in OUTCOMES:
                 raise CaseError(f"{path.name}: expect[{scheme!r}][{prop!r}] = {outcome!r} is not an outcome",
                                 f"use one of {', '.join(OUTCOMES)}")
-    return expect
+    return {scheme: {ALIASES.get(p, p): o for p, o in props.items()} for scheme, props in expect.items()}
 
 
 def defines_system(path: Path) -> bool:

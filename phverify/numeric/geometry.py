@@ -19,9 +19,9 @@ import casadi as ca
 import numpy as np
 import sympy as sp
 
-from .exact import mul_qq, nullspace_qq, row_basis_qq
-from .numeric import to_casadi
-from .schemes.base import DiscreteModel
+from phverify.core.qq import mul_qq, nullspace_qq, row_basis_qq
+from phverify.numeric.compile import to_casadi
+from phverify.core.discrete import DiscreteModel
 
 
 ANCHOR_COUNT = 64       # points projected once to seed nearest-point solves on curved M
@@ -211,7 +211,7 @@ class ImplicitManifold(Manifold):
 
     @cached_property
     def _constraints(self) -> ca.Function:
-        from .implicit import implicit_expressions
+        from phverify.numeric.implicit import implicit_expressions
         n = len(self.states)
         y, a = ca.SX.sym("y", n), ca.SX.sym("a", n)
         e = implicit_expressions(self.model, y, a, ca.SX(self.model.m, 1))

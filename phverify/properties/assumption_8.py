@@ -6,7 +6,7 @@
 For linear F the estimate holds on all of R^n with c the smallest non-zero singular
 value of F's matrix, certified in exact arithmetic. For nonlinear F over a subspace M,
 F = A(x) N x and c is certified on V by interval branch-and-bound
-(:mod:`phverify.certify`); the sampled minimum of ||F(x)|| / dist(x, M) (samples plus
+(:mod:`phverify.certify.constant`); the sampled minimum of ||F(x)|| / dist(x, M) (samples plus
 local minimisation) is kept beside it as a cross-check. A ``failed`` finding always
 names a witness point; what cannot be decided either way is ``inconclusive``.
 """
@@ -18,21 +18,21 @@ import numpy as np
 import scipy.optimize as so
 import sympy as sp
 
-from ..exact import mul_qq
-from ..certify import certified_constant
-from ..findings import Finding, Status
-from ..positivity import positive
-from ..numeric import batch
-from ..region import Box
-from .base import SchemeContext, manifold_of
+from phverify.core.hamiltonian import NON_SMOOTH
+from phverify.core.qq import mul_qq
+from phverify.certify.constant import certified_constant
+from phverify.core.findings import Finding, Status
+from phverify.certify.positivity import positive
+from phverify.numeric.compile import batch
+from phverify.core.region import Box
+from phverify.properties.spec import PropertySpec, SchemeContext, manifold_of
 
-NAME = "assumption_1"
+NAME = "assumption_8"
 GROUP = "manifold"
 C_SAMPLES = 20000          # samples of V for c when M is a subspace (cheap distances)
 C_SAMPLES_NONLINEAR = 400  # samples when dist needs a nearest-point solve
 CURVED_REFINEMENT_ITERATIONS = 5   # L-BFGS-B iterations per refinement on a curved M (each needs nearest points)
 MIN_DISTANCE = 1e-6        # points closer to M are left out of the ratio ||F|| / dist
-NON_SMOOTH = (sp.Abs, sp.sign, sp.Piecewise, sp.Min, sp.Max, sp.floor, sp.ceiling, sp.Heaviside)
 
 
 @dataclass(frozen=True)
@@ -56,7 +56,7 @@ class ManifoldConstant:
 
 def manifold_constant(ctx: SchemeContext, region: Box | None = None) -> ManifoldConstant:
     """c for ctx's model on ``region`` (default V), computed once per region and cached on ctx."""
-    cache = ctx.__dict__.setdefault("_manifold_constants", {})
+    cache = ctx.facts.constants
     key = None if ctx.model.linear is not None else (region or ctx.region)
     if key not in cache:
         cache[key] = _manifold_constant(ctx, region)
@@ -101,8 +101,8 @@ def _linear_constant(model, M) -> ManifoldConstant:
     F^T F - c^2 P >= 0 on R^n iff the r x r matrix N F^T F N^T - c^2 N N^T >= 0: decided by one
     exact LDL^T (no inverse of N N^T, smaller matrix, smaller numbers)."""
     from scipy.linalg import eigh
-    from ..exact import ldl_psd
-    from .manifold import gram_of
+    from phverify.core.qq import ldl_psd
+    from phverify.properties.manifold import gram_of
     N = M.normal
     if N.rows == 0:
         return ManifoldConstant(0.0, True, None, "F = 0, M = R^n: dist(x, M) = 0 for every x")
@@ -148,7 +148,7 @@ class Smoothness:
 
 def is_c2(model, region: Box, seed: int = 0) -> Smoothness:
     """F is C^2 where it has no non-smooth functions, its radicands are positive and its
-    denominators do not vanish (:mod:`phverify.positivity`: sympy, sums of squares, intervals)."""
+    denominators do not vanish (:mod:`phverify.certify.positivity`: sympy, sums of squares, intervals)."""
     if model.linear is not None:
         return Smoothness("everywhere", "F is linear")
     if model.implicit:
@@ -167,7 +167,7 @@ def is_c2(model, region: Box, seed: int = 0) -> Smoothness:
 
 
 def _signs_shown(expr: sp.Matrix, label: str, states, region: Box, seed: int) -> bool | Smoothness:
-    """Radicands of ``expr`` positive and its denominators non-zero (phverify.positivity):
+    """Radicands of ``expr`` positive and its denominators non-zero (phverify.certify.positivity):
     True when some sign holds on V only, False when all hold on R^n, else the failing Smoothness."""
     checks = [(p.base, False, "radicand") for p in expr.atoms(sp.Pow) if not p.exp.is_integer]
     checks += [(den, True, "denominator") for entry in expr
@@ -199,11 +199,10 @@ def _implicit_smoothness(model, region: Box, seed: int) -> Smoothness:
 def check(ctx: SchemeContext) -> Finding:
     model = ctx.model
     manifold_of(ctx)   # raises UnsupportedError when F is not available
-    manifold = ctx.findings.get("manifold")
     smooth = is_c2(model, ctx.region, ctx.seed)
     c2, c2_reason = smooth.verdict in ("everywhere", "on V"), smooth.reason
     nonempty = True   # F(0) = R(0)^{1/2} Q J_-(0)^{-1} 0 = 0, so 0 is in M
-    rank = manifold.artifacts.get("rank") if manifold else None
+    rank = ctx.facts.rank
     s = rank.kernel_dim if rank else None
     constant_s = rank is None or rank.constant
     estimate = manifold_constant(ctx)
@@ -251,3 +250,7 @@ def _paper_comparison(ctx: SchemeContext, s) -> list[str]:
     return [f"The paper states s = {claimed}; the Assumption's own definition, s = dim ker DF(x), gives s = {s} "
             f"(the paper's value equals rank DF = codim M = {ctx.model.n - s}). Both satisfy 0 < s < n, so the "
             "conclusion of Theorem 9 is unaffected."]
+
+
+SPEC = PropertySpec(NAME, GROUP, {None: "Assumption 8 (the manifold M)"},
+                    check, requires=("manifold",), aliases=("assumption_1",))

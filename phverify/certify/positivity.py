@@ -18,8 +18,8 @@ from dataclasses import dataclass
 import numpy as np
 import sympy as sp
 
-from .interval import NotEnclosable, box_intervals, certified_minimum, compile_interval
-from .region import Box
+from phverify.numeric.interval import NotEnclosable, box_intervals, certified_minimum, compile_interval
+from phverify.core.region import Box
 
 SAMPLES = 2000
 
@@ -77,7 +77,7 @@ def _polynomial_positive(p: sp.Expr, states) -> bool:
 def _quadratic_positive(p: sp.Expr, states) -> bool:
     """p of total degree <= 2 written as (1, x)^T G (1, x): p > 0 on R^n when G >= 0 (exact)
     and no kernel vector of G has a non-zero first entry (p(x) = 0 iff (1, x) in ker G)."""
-    from .exact import charpoly_psd, nullspace_qq
+    from phverify.core.qq import charpoly_psd, nullspace_qq
     poly = sp.Poly(p, *states)
     if poly.total_degree() > 2:
         return False

@@ -7,11 +7,11 @@ from __future__ import annotations
 import importlib
 
 MODULES = ("phverify.properties.invertibility", "phverify.properties.energy_balance",
-           "phverify.properties.manifold", "phverify.properties.assumption_1",
+           "phverify.properties.manifold", "phverify.properties.assumption_8",
            "phverify.properties.strict_dissipativity", "phverify.properties.steady_state",
-           "phverify.properties.turnpike", "phverify.ocp", "phverify.starts", "phverify.geometry",
-           "phverify.certify", "phverify.positivity", "phverify.gradients", "phverify.implicit",
-           "phverify.validation", "phverify.linear_qp")
+           "phverify.properties.turnpike", "phverify.ocp.transcription", "phverify.ocp.starts", "phverify.numeric.geometry",
+           "phverify.certify.constant", "phverify.certify.positivity", "phverify.numeric.gradients", "phverify.numeric.implicit",
+           "phverify.run.validation", "phverify.ocp.linear_qp")
 
 
 def tunables() -> dict:

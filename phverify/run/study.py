@@ -8,7 +8,7 @@ For each scheme (ddr, midpoint, exact) and each step h, one independent *unit*:
   dissipates nothing over one step (floating point; the smallest subspace w.r.t. which strict
   dissipativity with storage H can hold).
 - its largest principal angle to M_0 = ker R^{1/2} Q (Proposition 1, continuous time);
-- the decision of :mod:`phverify.dissipativity_decision`: strict dissipativity with storage H
+- the decision of :mod:`phverify.certify.linear_decision`: strict dissipativity with storage H
   w.r.t. M_h, alpha = c^2 dist^2, d(x, u) >= c^2 dist(x, M_h)^2 (c includes the step's factor h;
   ``c_rate`` = c / sqrt(h) is the per-unit-time constant);
 - the turnpike sweep over fixed physical times T: N = round(T / h) steps, the optimal cost, and
@@ -16,12 +16,12 @@ For each scheme (ddr, midpoint, exact) and each step h, one independent *unit*:
 
 Linear cases (constant J, R, quadratic H) get all three schemes with the exact decision. Nonlinear
 cases get the DDR only (the paper's midpoint rule and the exact scheme are linear): M_h from
-:mod:`phverify.geometry`, the strict-dissipativity finding and the turnpike sweep of
-:mod:`phverify.pipeline` (each horizon the best of the start portfolio, with its gap to the energy
+:mod:`phverify.numeric.geometry`, the strict-dissipativity finding and the turnpike sweep of
+:mod:`phverify.run.pipeline` (each horizon the best of the start portfolio, with its gap to the energy
 lower bound), so a nonlinear row's cost is "the best of K starts", never "the optimum".
 
 ``--param k=1,2,4`` (repeatable) adds a grid over the case's params, crossed with the steps. Units run
-through :mod:`phverify.executor` (sequential, ``--jobs N``, ``--dask ADDRESS``); each unit is a pure
+through :mod:`phverify.run.executor` (sequential, ``--jobs N``, ``--dask ADDRESS``); each unit is a pure
 function of (case path, scheme, step, times, params), so the rows are identical whatever runs them.
 """
 from __future__ import annotations
@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 import sympy as sp
 
-from .errors import DeclarationError
+from phverify.core.errors import DeclarationError
 
 STUDY_SCHEMES = ("ddr", "midpoint", "exact")
 
@@ -169,9 +169,9 @@ def validated_system(case, params: tuple):
     """The case's system at one params point, refused (exit 2) unless it passes the structure checks
     of ``phverify check`` (J skew, R >= 0, Q > 0, ...): a study reports nothing for a system that
     check would refuse."""
-    from .errors import PHVerifyError
-    from .pipeline import default_region
-    from .validation import validate
+    from phverify.core.errors import PHVerifyError
+    from phverify.run.pipeline import default_region
+    from phverify.run.validation import validate
     where = f" at {', '.join(f'{k} = {v}' for k, v in params)}" if params else ""
     try:
         system = _system_at(case, params)
@@ -192,15 +192,15 @@ def validated_system(case, params: tuple):
 def run_unit(case_path: str, scheme: str, step_label: str, times: tuple, params: tuple = ()) -> list[dict]:
     """All rows of one (scheme, step, params): a pure function of its arguments (picklable, so it runs
     in a process pool or on a Dask worker unchanged)."""
-    from .case import load_case
-    from .executor import warm_imports
+    from phverify.run.case import load_case
+    from phverify.run.executor import warm_imports
     warm_imports()                  # the same process state in any executor
     case = load_case(case_path)
     system = _system_at(case, params)
     (label, h), = parse_steps(step_label)
     unit = _Unit(scheme, label, h, times, system, _m0(system))
-    from .schemes import exact as exact_scheme
-    if exact_scheme.supports(system) is None:
+    from phverify.schemes import zoh
+    if zoh.supports(system) is None:
         return _linear_rows(unit, case.problem)
     return _nonlinear_rows(unit, case)
 
@@ -250,16 +250,18 @@ class _LinearScheme:
 
 
 def _linear_scheme(unit: _Unit, problem) -> _LinearScheme:
-    from .dissipativity_decision import decide_model, schur_normal
+    from phverify.certify.linear_decision import decide_model, schur_normal
     if unit.scheme == "exact":
-        from .schemes import exact as exact_scheme
-        model = exact_scheme.discretize(unit.system, unit.h)
+        from phverify.ocp.zoh import solve as solve_zoh
+        from phverify.schemes import zoh
+        model = zoh.discretize(unit.system, unit.h)
         normal = schur_normal(model)
         equations = _float_equations(normal, unit.system.states) if normal.size else []
         return _LinearScheme(model, normal, equations, decide_model(model, normal), model.Ad, model.Bd,
-                             lambda N: exact_scheme.solve(model, problem, N))
-    from . import discretize, solve_ocp
-    from .geometry import derive_manifold
+                             lambda N: solve_zoh(model, problem, N))
+    from phverify.ocp.transcription import solve_ocp
+    from phverify.schemes import discretize
+    from phverify.numeric.geometry import derive_manifold
     model = discretize(unit.system, unit.scheme, unit.h)
     manifold = derive_manifold(model)
     A, Bd = (np.array(M, dtype=float) for M in (model.linear.A, model.linear.Bd))
@@ -269,8 +271,8 @@ def _linear_scheme(unit: _Unit, problem) -> _LinearScheme:
 
 
 def _linear_rows(unit: _Unit, problem) -> list[dict]:
-    from .ocp import reachable
-    from .storage_sdp import search
+    from phverify.ocp.transcription import reachable
+    from phverify.certify.storage_sdp import search
     scheme = _linear_scheme(unit, problem)
     Nh = _orthonormal_normal(scheme.normal, unit.system.n)
     decision = scheme.decision
@@ -304,7 +306,7 @@ def _linear_rows(unit: _Unit, problem) -> list[dict]:
 def _nonlinear_rows(unit: _Unit, case) -> list[dict]:
     """DDR rows of a nonlinear case from the check pipeline at step h, horizons N = round(T / h)."""
     import dataclasses
-    from .pipeline import Options, analyse_scheme, default_region
+    from phverify.run.pipeline import Options, analyse_scheme, default_region
     if unit.scheme != "ddr":
         return unit.skipped(f"the {unit.scheme} scheme needs a linear system (constant J, R, quadratic H)")
     Ns = [horizon(T, unit.h) for T in unit.times]
@@ -363,7 +365,7 @@ def _m0(system) -> tuple[np.ndarray | None, str]:
 
 
 def _m0_normal_at(system, point) -> sp.Matrix:
-    from .exact import row_basis_qq
+    from phverify.core.qq import row_basis_qq
     return row_basis_qq(system.R.xreplace(point) * system.Q)
 
 
@@ -394,9 +396,9 @@ def _counterexample_fit(decision, problem) -> float | None:
 def applicable_schemes(case, schemes: tuple | None) -> tuple[tuple, dict]:
     """(schemes to run, {scheme left out: why}). A nonlinear case runs the DDR only; naming another
     scheme for it explicitly is refused."""
-    from .errors import UnsupportedError
-    from .schemes import exact as exact_scheme
-    reason = exact_scheme.supports(case.system)
+    from phverify.core.errors import UnsupportedError
+    from phverify.schemes import zoh
+    reason = zoh.supports(case.system)
     if reason is None:
         return schemes or STUDY_SCHEMES, {}
     why = f"needs a linear system (constant J, R, quadratic H): {reason}"
@@ -409,9 +411,9 @@ def applicable_schemes(case, schemes: tuple | None) -> tuple[tuple, dict]:
 def run_study(case_path, steps: str, times: str = "10,20,40", schemes=None, params=(),
               executor=None, progress: bool | None = None) -> dict:
     """The study document {"study": {"case": ..., "rows": [...]}}, rows ordered by params, scheme, step, T.
-    ``params``: ``--param`` items (``'k=1,2'``); ``executor``: an :class:`phverify.executor.ExecutorSpec`."""
-    from .case import load_case
-    from .executor import ExecutorSpec, run_units
+    ``params``: ``--param`` items (``'k=1,2'``); ``executor``: an :class:`phverify.run.executor.ExecutorSpec`."""
+    from phverify.run.case import load_case
+    from phverify.run.executor import ExecutorSpec, run_units
     case = load_case(case_path)
     if case.problem is None:
         raise DeclarationError(f"{case.name} declares no transition problem", "add problem = TransitionProblem(...)")

@@ -1,0 +1,118 @@
+"""What a property is and what its check receives.
+
+A :class:`PropertySpec` declares one property once: its JSON name, the ``--checks`` group
+that selects it, the paper's result it checks (per scheme where that differs), the
+properties it requires, and its check function. :mod:`phverify.properties` collects the
+specs into the registry that the runner, the report, the CLI and the pytest plugin read.
+
+A :class:`SchemeContext` is the input of a check. Facts that several properties use are
+typed objects on it (:class:`SchemeFacts`): the manifold M, the rank facts of its
+Jacobian, the constant c of Assumption 8. A check reads the verdict of another property
+only through :meth:`SchemeContext.prior`, and only of a property it declared in
+``requires``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import TYPE_CHECKING, Any, Callable
+
+from phverify.core.discrete import DiscreteModel
+from phverify.core.errors import UnsupportedError
+from phverify.core.findings import Finding
+from phverify.core.model import TransitionProblem
+from phverify.core.region import Box
+
+if TYPE_CHECKING:
+    from phverify.numeric.compile import CompiledModel
+    from phverify.numeric.geometry import Manifold
+
+
+@dataclass(frozen=True)
+class PropertySpec:
+    """One property, declared once.
+
+    ``results`` maps a scheme name (or None, the default) to the paper's result with its
+    name, e.g. ``{None: "Proposition 11 (steady states)"}``. ``requires``: the properties whose
+    verdict this one's depends on; selecting this property selects their groups too, and they
+    run first. ``after``: properties that run first when they are selected, whose verdicts only
+    add notes or narrow the theory that applies. Both may be read with
+    :meth:`SchemeContext.prior`. ``aliases``: former JSON names, still accepted in ``expect``
+    and written beside the name for one release."""
+
+    name: str
+    group: str
+    results: dict[str | None, str]
+    check: Callable[[SchemeContext], Finding]
+    requires: tuple[str, ...] = ()
+    after: tuple[str, ...] = ()
+    aliases: tuple[str, ...] = ()
+
+    def result(self, scheme: str | None = None) -> str:
+        """The paper's result this property checks for ``scheme``."""
+        return self.results.get(scheme, self.results[None])
+
+
+@dataclass(frozen=True)
+class JacobianRank:
+    """Typed rank facts of DF on M, from the manifold property (used by Assumption 8)."""
+
+    rank: int | None
+    kernel_dim: int | None
+    rank_range: tuple | None     # (min, max) over sampled points; None when decided exactly
+    proved: bool
+
+    @property
+    def constant(self) -> bool:
+        return self.rank_range is None or self.rank_range[0] == self.rank_range[1]
+
+
+@dataclass
+class SchemeFacts:
+    """Facts computed once per scheme and shared by the properties that use them."""
+
+    rank: JacobianRank | None = None                                  # set by the manifold property
+    constants: dict[Any, Any] = field(default_factory=dict)          # region -> ManifoldConstant (Assumption 8)
+
+
+@dataclass
+class SchemeContext:
+    """Input of a property check for one scheme of one case."""
+
+    model: DiscreteModel
+    problem: TransitionProblem | None
+    region: Box
+    seed: int
+    figure_dir: str | None = None
+    claims: dict = field(default_factory=dict)   # the paper's stated values, compared in the report
+    timeout: float | None = None                 # seconds per OCP solve
+    progress: Callable[[str], None] | None = None
+    facts: SchemeFacts = field(default_factory=SchemeFacts)
+    findings: dict[str, Finding] = field(default_factory=dict)   # the verdicts so far (the runner writes them)
+    current: PropertySpec | None = None                          # the property being checked
+
+    @cached_property
+    def compiled(self) -> CompiledModel:
+        from phverify.numeric.implicit import compile_model
+        return compile_model(self.model)
+
+    @cached_property
+    def manifold(self) -> Manifold:
+        """The scheme's manifold M, derived once per context."""
+        if self.model.manifold_map is None:
+            reason = (self.model.factor_problem or "no factor of R").split("; ")[0]
+            raise UnsupportedError(reason, "supply R_sqrt=G with G^T G = R")
+        from phverify.numeric.geometry import derive_manifold
+        return derive_manifold(self.model)
+
+    def prior(self, name: str) -> Finding | None:
+        """The finding of property ``name``, declared in ``requires`` or ``after`` (None when it was
+        not selected)."""
+        if self.current is not None and name not in self.current.requires + self.current.after:
+            raise RuntimeError(f"property {self.current.name!r} reads {name!r} without requiring it")
+        return self.findings.get(name)
+
+
+def manifold_of(ctx: SchemeContext) -> Manifold:
+    """The scheme's manifold M (:attr:`SchemeContext.manifold`)."""
+    return ctx.manifold
