@@ -1,4 +1,4 @@
-"""Paper, Example 2 with a small step h = 1/10 (DESIGN.md, issue 4 item 6).
+"""Paper, Example 2 with a small step h = 1/10 (docs/design.md, "Mathematics").
 
 The DDR manifold depends on h: M_h = {2 x1 + h x2 = 0}, which tends to the
 continuous-time conservative subspace ker R^{1/2} Q = {x1 = 0} as h -> 0. With

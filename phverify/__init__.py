@@ -19,7 +19,8 @@ _EXPORTS = {
     "CaseResult": "run.pipeline", "SchemeResult": "run.pipeline",
     "Finding": "core.findings", "Status": "core.findings",
     "mass_spring_damper_chain": "examples",
-    "PHVerifyError": "core.errors", "CaseError": "core.errors", "DeclarationError": "core.errors", "DimensionError": "core.errors",
+    "PHVerifyError": "core.errors", "CaseError": "core.errors", "DeclarationError": "core.errors",
+    "DimensionError": "core.errors",
     "StructureError": "core.errors", "UnsupportedError": "core.errors", "SolverError": "core.errors",
 }
 

@@ -18,15 +18,15 @@ import casadi as ca
 import numpy as np
 import sympy as sp
 
-from phverify.run.case import load_case
+from phverify.core.region import Box
 from phverify.examples import mass_spring_damper_chain
 from phverify.ocp.transcription import TransitionOCP
-from phverify.properties import energy_balance
+from phverify.properties import energy_balance, turnpike
 from phverify.properties.spec import SchemeContext, manifold_of
 from phverify.properties.strict_dissipativity import slack
-from phverify.core.region import Box
-from phverify.schemes import discretize
+from phverify.run.case import load_case
 from phverify.run.validation import validate
+from phverify.schemes import discretize
 
 CASES = Path(__file__).resolve().parent.parent / "cases"
 
@@ -178,8 +178,10 @@ def _dynamics_residual(model, X, U) -> float:
 
 
 def bench_chain(n: int) -> None:
-    from phverify.run.pipeline import Options, analyse_case
     import tempfile
+
+    from phverify.run.options import Options
+    from phverify.run.pipeline import analyse_case
     print(f"== chain n = {n}: check --checks structure,energy,manifold,dissipativity vs the calibration loop")
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / f"chain_{n}.py"
@@ -188,7 +190,7 @@ def bench_chain(n: int) -> None:
                         f"x0 = [0.0] * {n}; x0[0] = 1.0\n"
                         f"problem = phverify.TransitionProblem(x0=x0, xN=[0.0] * {n}, u_max=20, horizons=(20,))\n")
         case = load_case(path)
-        result, t, ratio = against_calibration(lambda: analyse_case(case, Options(checks=(
+        result, t, ratio = against_calibration(lambda: analyse_case(case, Options.build(checks=(
             "structure", "energy", "manifold", "dissipativity"))))
     proved = sum(f.status.value == "proved" for r in result.schemes.values() for f in r.findings)
     print(f"n = {n}: {t:.2f} s {ratio}; {proved} proved findings")
@@ -196,7 +198,8 @@ def bench_chain(n: int) -> None:
 
 def bench_sampling(points: int = 1_000_000) -> None:
     print("== dissipation inequality sampling (strict_dissipativity.slack), warm, vs a CasADi map without twins")
-    from phverify.numeric.compile import _TWINS
+    from phverify.core.cache import RUN_CACHE
+    twins = RUN_CACHE.numpy_twins
     for name, scheme in (("paper_example_2.py", "ddr"), ("paper_example_1.py", "ddr")):
         case = load_case(CASES / name)
         model = discretize(case.system, scheme, 1)
@@ -208,11 +211,12 @@ def bench_sampling(points: int = 1_000_000) -> None:
         slack(ctx, 0.05, X[:10], U[:10])
         _, t_fast = _timed(lambda: slack(ctx, 0.05, X, U))
         f = ctx.compiled
-        saved = {k: _TWINS.pop(k) for k in [id(f.step), id(f.H), id(f.stage_cost)] if k in _TWINS}
+        saved = {g: twins.pop(g) for g in (f.step, f.H, f.stage_cost) if twins.peek(g) is not None}
         few = min(points, 200_000)
         slack(ctx, 0.05, X[:few], U[:few])
         _, t_map = _timed(lambda: slack(ctx, 0.05, X[:few], U[:few]))
-        _TWINS.update(saved)
+        for g, twin in saved.items():
+            twins.put(g, twin)
         print(f"{name} ({scheme}): {points / t_fast:,.0f} points/s (NumPy twins); CasADi map {few / t_map:,.0f} "
               f"points/s; ratio {(points / t_fast) / (few / t_map):.1f}x")
 
@@ -260,16 +264,18 @@ def independent_sweep(model, problem) -> tuple[list, float]:
 
 def bench_example_2_sweep() -> None:
     print("== Example 2 (DDR) turnpike sweep: phverify check --checks turnpike vs an independent sweep")
-    from phverify.run.pipeline import Options, analyse_case
+    from phverify.run.options import Options
+    from phverify.run.pipeline import analyse_case
     case = load_case(CASES / "paper_example_2.py")
     model = discretize(case.system, "ddr", 1)
     costs, t_ind = independent_sweep(model, case.problem)
-    result, t = _timed(lambda: analyse_case(case, Options(schemes=("ddr",), checks=("turnpike",))))
-    finding = next(f for f in result.schemes["ddr"].findings if f.name == "turnpike")
-    ours = finding.details.get("costs", [])
+    result, t = _timed(lambda: analyse_case(case, Options.build(schemes=("ddr",), checks=("turnpike",))))
+    finding = result.finding("ddr", turnpike.NAME)
+    sweep = turnpike.sweep_of(finding)
+    ours = sweep.costs if sweep else []
     better = sum(1 for a, b in zip(ours, costs) if np.isfinite(b) and a <= b + 1e-9 * (1 + abs(b)))
     print(f"horizons {list(case.problem.horizons)}: phverify {t:.2f} s ({finding.status.value}; "
-          f"{finding.details.get('starts', [{}])[0].get('tried', '?') if finding.details.get('starts') else '?'} "
+          f"{len(sweep.results[0].solve.attempts) if sweep and sweep.results else '?'} "
           f"starts at N = {case.problem.horizons[0]}); independent sweep {t_ind:.2f} s; ratio {t / t_ind:.1f}x; "
           f"phverify's cost <= the independent one at {better} of the {sum(np.isfinite(costs))} horizons where "
           f"the independent solve converged (of {len(costs)})")

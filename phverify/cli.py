@@ -16,6 +16,7 @@ from pathlib import Path
 
 from phverify.core.errors import PHVerifyError
 from phverify.properties import GROUPS
+from phverify.run.options import Options
 from phverify.schemes import SCHEMES
 
 
@@ -48,12 +49,14 @@ def build_parser() -> argparse.ArgumentParser:
                        help="only the issue-12 rows at their smaller sizes (under a minute)")
     study = sub.add_parser("study", help="a step-size study of one case (schemes ddr, midpoint, exact)")
     study.add_argument("case", metavar="CASE")
-    study.add_argument("--steps", required=True, metavar="H1,H2,...", help="step sizes, exact as written, e.g. 1,1/2,1/10")
+    study.add_argument("--steps", required=True, metavar="H1,H2,...",
+                       help="step sizes, exact as written, e.g. 1,1/2,1/10")
     study.add_argument("--times", default="10,20,40", metavar="T1,T2,...",
                        help="physical horizons T (N = round(T/h)); default 10,20,40")
     study.add_argument("--schemes", metavar="S1,S2", help="comma-separated subset of ddr,midpoint,exact (default all)")
     study.add_argument("--json", metavar="FILE", help="write the study document to FILE")
-    study.add_argument("--report-dir", default="reports", help="where the Markdown study report goes (default: reports)")
+    study.add_argument("--report-dir", default="reports",
+                       help="where the Markdown study report goes (default: reports)")
     study.add_argument("--param", action="append", metavar="NAME=V1,V2",
                        help="sweep a case param (repeatable; grids are crossed with each other and with --steps)")
     _executor_flags(study, "the (params, scheme, step) units")
@@ -115,22 +118,11 @@ def run_study_command(args) -> int:
     rows = document["study"]["rows"]
     unsolved = sum(1 for r in rows if r["solver_status"] not in ("skipped", "unreachable") and not r["success"])
     unreachable = sum(1 for r in rows if r["solver_status"] == "unreachable")
+    unreachable_text = (f"; {unreachable} rows unreachable (x_N not reachable in N steps under the bounds)"
+                        if unreachable else "")
     print(f"{name}: study of {len(rows)} row{'s' if len(rows) != 1 else ''} in {time.perf_counter() - began:.1f} s"
-          f"{f'; {unsolved} solves did not succeed' if unsolved else ''}"
-          f"{f'; {unreachable} rows unreachable (x_N not reachable in N steps under the bounds)' if unreachable else ''}"
-          f"; report {report}")
+          f"{f'; {unsolved} solves did not succeed' if unsolved else ''}{unreachable_text}; report {report}")
     return 2 if unsolved else 0
-
-
-def parse_checks(text: str | None) -> tuple:
-    if not text:
-        return GROUPS
-    chosen = tuple(c.strip() for c in text.split(",") if c.strip())
-    unknown = [c for c in chosen if c not in GROUPS]
-    if unknown or not chosen:
-        raise PHVerifyError(f"--checks names unknown check {unknown[0] if unknown else '(none)'!r}",
-                            f"use a comma-separated subset of {','.join(GROUPS)}")
-    return chosen
 
 
 def main(argv=None) -> int:
@@ -164,18 +156,12 @@ def main(argv=None) -> int:
 
 @dataclass(frozen=True)
 class CheckSettings:
-    """Everything one case's check needs from the command line (picklable: runs in a worker)."""
+    """Everything one case's check needs from the command line (picklable: runs in a worker):
+    the run's :class:`~phverify.run.options.Options` and where the files go."""
 
-    schemes: tuple
-    checks: tuple
-    step: float | None
-    seed: int
+    options: Options
     report_dir: str
     cwd: str                      # the client's working directory: relative paths are read and written there
-    timeout: float | None
-    horizons: tuple | None
-    requested: str | None
-    gradient: str | None
     progress_lines: bool
     debug: bool
 
@@ -195,11 +181,11 @@ class CaseOutcome:
 
 def check_case_file(path: Path, settings: CheckSettings) -> CaseOutcome:
     """Check one case file and write its report: the unit of ``phverify check`` (``--jobs``, ``--dask``)."""
-    from phverify.run.case import load_case
-    from phverify.run.pipeline import Options, analyse_case
     from phverify.report import figures, json_report, markdown
     from phverify.report.io import write_atomic
+    from phverify.run.case import load_case
     from phverify.run.executor import warm_imports
+    from phverify.run.pipeline import analyse_case
     warm_imports()                   # the same process state for the first case of a process as for later ones
     start = time.perf_counter()
     report_dir = Path(settings.report_dir)
@@ -208,12 +194,10 @@ def check_case_file(path: Path, settings: CheckSettings) -> CaseOutcome:
     progress = (lambda line: print(f"  … {line}", file=sys.stderr, flush=True)) if settings.progress_lines else None
     try:
         case = dataclasses.replace(load_case(source), path=Path(path))   # reported as the user wrote it
-        options = Options(schemes=settings.schemes, checks=settings.checks, step=settings.step, seed=settings.seed,
-                          figure_dir=str(report_dir / path.stem), timeout=settings.timeout, progress=progress,
-                          horizons=settings.horizons, requested=settings.requested, gradient=settings.gradient)
+        options = dataclasses.replace(settings.options, figure_dir=str(report_dir / path.stem), progress=progress)
         result = analyse_case(case, options)
         drawn = figures.draw(result, report_dir / result.name, report_dir)
-        text = markdown.render(result, settings.seed, figures=drawn)
+        text = markdown.render(result, options.seed, figures=drawn)
         document = json_report.case_json(result)
         write_atomic(report_dir / f"{result.name}.md", text)   # last: a failure above writes nothing
     except Exception as err:   # refusals (PHVerifyError) and phverify bugs alike: one line, exit 2
@@ -237,11 +221,11 @@ def check_case_file(path: Path, settings: CheckSettings) -> CaseOutcome:
 
 
 def _unanalysed_line(result, report_dir: Path) -> str:
-    from phverify.ocp.solution import solver_advice
+    from phverify.properties.turnpike import advice_for
     first = result.unanalysed[0]
     finding = result.finding(first.scheme, first.prop)
     others = f" (and {len(result.unanalysed) - 1} more)" if len(result.unanalysed) > 1 else ""
-    advice = solver_advice(finding) if finding.name == "turnpike" else None
+    advice = advice_for(finding)
     evidence = " ".join(finding.evidence.split())
     if advice:   # replace the finding's generic hint by advice that matches the IPOPT status
         evidence = evidence.split("; raise --timeout")[0]
@@ -250,11 +234,10 @@ def _unanalysed_line(result, report_dir: Path) -> str:
 
 
 def run_check(args) -> int:
-    from phverify.api import parse_horizons
-    from phverify.run.case import discover
-    from phverify.run.executor import run_units
     from phverify.report import json_report, markdown
     from phverify.report.io import write_atomic
+    from phverify.run.case import discover
+    from phverify.run.executor import run_units
 
     began = time.perf_counter()
     check_output_paths(args)
@@ -262,12 +245,12 @@ def run_check(args) -> int:
     paths, skipped = discover(args.paths)
     folder_run = any(Path(p).is_dir() for p in args.paths)
     interactive = not args.quiet and sys.stderr.isatty()
-    settings = CheckSettings(
-        schemes=tuple(dict.fromkeys(args.scheme)) if args.scheme else tuple(SCHEMES), checks=parse_checks(args.checks),
-        step=args.step, seed=args.seed, report_dir=args.report_dir, cwd=str(Path.cwd()), timeout=args.timeout,
-        horizons=parse_horizons(args.horizons) if args.horizons is not None else None,
-        requested="--scheme" if args.scheme else None, gradient=args.gradient,
-        progress_lines=interactive and spec.jobs == 1 and not spec.dask, debug=args.debug)
+    options = Options.build(
+        schemes=args.scheme, checks=args.checks or None, step=args.step, seed=args.seed, timeout=args.timeout,
+        horizons=args.horizons, gradient=args.gradient, requested="--scheme" if args.scheme else None,
+        flags={"schemes": "--scheme", "checks": "--checks", "horizons": "--horizons"})
+    settings = CheckSettings(options, report_dir=args.report_dir, cwd=str(Path.cwd()),
+                             progress_lines=interactive and spec.jobs == 1 and not spec.dask, debug=args.debug)
     report_dir = Path(args.report_dir)
     for path in skipped:
         print(f"{path.name}: skipped (defines no `system`, so it is not a case)")

@@ -24,7 +24,6 @@ from pathlib import Path
 import pytest
 
 
-
 def pytest_addoption(parser):
     group = parser.getgroup("phverify", "phverify case files as tests")
     group.addoption("--phverify", action="append", nargs="?", const="", default=None, metavar="PATH",
@@ -66,8 +65,8 @@ def pytest_collection_modifyitems(session, config, items):
     paths = _requested(config)
     if not paths:
         return
-    from phverify.run.case import discover
     from phverify.core.errors import PHVerifyError
+    from phverify.run.case import discover
     try:
         cases, _ = discover([Path(p) for p in paths])
     except PHVerifyError as err:
@@ -93,11 +92,11 @@ class CaseFile(pytest.File):
     """One case file: its scheme nodes, each holding one item per property."""
 
     def collect(self):
-        from phverify.run.case import load_case
         from phverify.core.errors import PHVerifyError
-        from phverify.schemes import SCHEMES
+        from phverify.run.case import load_case
         from phverify.run.pipeline import default_region
         from phverify.run.validation import validate
+        from phverify.schemes import SCHEMES
         try:
             self.case = load_case(self.path)
             validate(self.case.system, default_region(self.case), self.config.getoption("phverify_seed"))
@@ -118,9 +117,9 @@ class CaseFile(pytest.File):
     def result(self):
         """The case's analysis, run once for the schemes and groups of its selected items."""
         if self.analysis is None:
-            from phverify.run.pipeline import Options, analyse_case
-            from phverify.api import parse_horizons
             from phverify.core.errors import PHVerifyError
+            from phverify.run.options import Options
+            from phverify.run.pipeline import analyse_case
             mine = [i for i in self.session.items if getattr(i, "case_file", None) is self]
             schemes = tuple(dict.fromkeys(i.scheme for i in mine if i.scheme))
             from phverify.properties import BY_NAME, GROUPS, groups_needed
@@ -128,11 +127,12 @@ class CaseFile(pytest.File):
             opt = self.config.getoption
             horizons = opt("phverify_horizons")
             try:
-                self.analysis = analyse_case(self.case, Options(
+                self.analysis = analyse_case(self.case, Options.build(
                     schemes=schemes, checks=tuple(g for g in GROUPS if g in groups or g == "structure"),
                     step=opt("phverify_step"), seed=opt("phverify_seed"), timeout=opt("phverify_timeout"),
-                    horizons=parse_horizons(horizons) if horizons else None,
-                    requested="--phverify-scheme" if opt("phverify_scheme") else None))
+                    horizons=horizons or None, requested="--phverify-scheme" if opt("phverify_scheme") else None,
+                    flags={"schemes": "--phverify-scheme", "checks": "--phverify-checks",
+                           "horizons": "--phverify-horizons"}))
             except PHVerifyError as err:
                 self.analysis = err
         if isinstance(self.analysis, Exception):

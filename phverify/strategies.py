@@ -180,7 +180,8 @@ def hamiltonians(draw, states, transcendental: bool = False) -> sp.Expr:
     if transcendental:
         coeffs = [draw(st.integers(-1, 1)) for _ in range(n)]
         if any(coeffs):
-            H += draw(st.sampled_from([sp.Rational(1, 2), 1])) * (1 - sp.cos(sum(c * s for c, s in zip(coeffs, states))))
+            weight = draw(st.sampled_from([sp.Rational(1, 2), 1]))
+            H += weight * (1 - sp.cos(sum(c * s for c, s in zip(coeffs, states))))
     return sp.expand(H)
 
 

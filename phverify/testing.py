@@ -19,10 +19,10 @@ __all__ = ["assert_holds", "assert_expected", "verdict", "describe"]
 
 
 def _result(case, scheme: str, prop: str, **kwargs):
-    from phverify.run.pipeline import CaseResult
     from phverify.api import check
     from phverify.core.errors import DeclarationError
     from phverify.properties import ALIASES, BY_NAME, GROUPS, groups_needed
+    from phverify.run.pipeline import CaseResult
     prop = ALIASES.get(prop, prop)
     if prop not in BY_NAME:
         raise DeclarationError(f"unknown property {prop!r}", f"use one of {', '.join(BY_NAME)}")
@@ -38,15 +38,16 @@ def _result(case, scheme: str, prop: str, **kwargs):
 def describe(result, scheme: str, prop: str) -> str:
     """The finding of (scheme, prop) as a few lines: status, expectation, evidence,
     counterexample and, for the turnpike, solver advice."""
-    from phverify.ocp.solution import solver_advice
     from phverify.properties import ALIASES
+    from phverify.properties.turnpike import advice_for
     prop = ALIASES.get(prop, prop)
     finding = result.finding(scheme, prop)
     if finding is None:
         return f"{result.name}: {scheme} {prop}: not checked"
     e = result.expectation(scheme, finding)
     lines = [f"{result.name}: {scheme} {prop}: {finding.status.value} "
-             f"(expected {e.expected}{', by ' + e.by if e.by else ''}{', from the case' if e.source == 'case' else ''})",
+             f"(expected {e.expected}{', by ' + e.by if e.by else ''}"
+             f"{', from the case' if e.source == 'case' else ''})",
              f"evidence: {' '.join(finding.evidence.split())}"]
     ce = finding.details.get("counterexample")
     if ce:
@@ -54,10 +55,9 @@ def describe(result, scheme: str, prop: str) -> str:
         lines.append(f"counterexample: {json.dumps(shown, default=str)}")
         if ce.get("exact"):
             lines.append(f"counterexample (exact): {json.dumps(ce['exact'], default=str)}")
-    if prop == "turnpike":
-        advice = solver_advice(finding)
-        if advice:
-            lines.append(f"solver advice: {advice}")
+    advice = advice_for(finding)
+    if advice:
+        lines.append(f"solver advice: {advice}")
     return "\n".join(lines)
 
 

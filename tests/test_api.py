@@ -71,4 +71,4 @@ def test_public_names_resolve():
     for name in phverify.__all__:
         assert getattr(phverify, name) is not None
     with pytest.raises(AttributeError):
-        phverify.no_such_name
+        _ = phverify.no_such_name

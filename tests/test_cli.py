@@ -1,4 +1,4 @@
-"""Command line contracts (DESIGN.md, "Command line" and "JSON")."""
+"""Command line contracts (docs/design.md, "Command line" and "JSON")."""
 import json
 from pathlib import Path
 

@@ -5,15 +5,14 @@ import hashlib
 import json
 import re
 import shutil
-import tomllib
 from pathlib import Path
 
 import pytest
+import tomllib
 
 import phverify
-from phverify.ocp.solution import solver_advice
 from phverify.cli import main
-from phverify.core.findings import Finding, Status
+from phverify.ocp.solution import solver_advice
 
 ROOT = Path(__file__).resolve().parents[1]
 CASES = ROOT / "cases"
@@ -57,7 +56,8 @@ def test_new_refuses_an_existing_file_unless_forced(tmp_path, capsys):
 
 def test_horizons_override_the_case(tmp_path):
     main(["new", str(tmp_path / "h")])
-    code = main(["check", str(tmp_path / "h.py"), "--scheme", "ddr", "--checks", "turnpike", "--horizons", "5,10,20,40,80",
+    code = main(["check", str(tmp_path / "h.py"), "--scheme", "ddr", "--checks", "turnpike",
+                 "--horizons", "5,10,20,40,80",
                  "--quiet", "--report-dir", str(tmp_path / "r"), "--json", str(tmp_path / "r.json")])
     turnpike = json.loads((tmp_path / "r.json").read_text())["cases"][0]["schemes"]["ddr"]["turnpike"]
     assert code == 0 and turnpike["horizons"] == [5, 10, 20, 40, 80] and len(turnpike["costs"]) == 5
@@ -123,8 +123,8 @@ def test_default_scheme_list_still_reports_unsupported_as_not_analysed(tmp_path)
 
 
 def _turnpike(statuses):
-    solves = [{"N": 10 * (i + 1), "status": s, "success": s == "Solve_Succeeded"} for i, s in enumerate(statuses)]
-    return Finding("turnpike", Status.INCONCLUSIVE, "IPOPT did not converge", {"solves": solves})
+    """The statuses of the failed solves among ``statuses`` (as a turnpike sweep reports them)."""
+    return [s for s in statuses if s != "Solve_Succeeded"]
 
 
 @pytest.mark.parametrize("status, words", [
@@ -158,6 +158,7 @@ def test_theory_expectation_keeps_exit_zero_and_case_expect_overrides(tmp_path, 
     assert main(["check", str(plain), *checks]) == 0
     assert "strict_dissipativity=failed (expected: Proposition 4" in capsys.readouterr().out
     strict = tmp_path / "says_holds.py"
-    strict.write_text(plain.read_text().replace("expect = {}", 'expect = {"midpoint": {"strict_dissipativity": "holds"}}'))
+    strict.write_text(plain.read_text().replace("expect = {}",
+                                                'expect = {"midpoint": {"strict_dissipativity": "holds"}}'))
     assert main(["check", str(strict), *checks]) == 1
     assert "contradiction: midpoint strict_dissipativity: expected holds, found failed" in capsys.readouterr().out

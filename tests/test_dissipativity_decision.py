@@ -8,9 +8,9 @@ import sympy as sp
 from hypothesis import HealthCheck, given, settings
 
 import phverify
-from phverify.run.case import load_case
 from phverify.certify.linear_decision import decide, decide_model
 from phverify.numeric.geometry import derive_manifold
+from phverify.run.case import load_case
 from phverify.schemes import zoh as exact
 from phverify.strategies import linear_ph_systems, steps
 

@@ -1,21 +1,30 @@
 """Discrete energy balances of both schemes on random linear pH systems, checked
-(a) by the verifier's own proof, (b) against the DESIGN.md formulas recomputed here
+(a) by the verifier's own proof, (b) against the formulas of docs/design.md recomputed here
 independently in exact arithmetic, (c) against a numpy solve of the midpoint rule,
 and (d) for soundness: a wrong model must be reported ``failed``."""
 import dataclasses
 
 import numpy as np
 import sympy as sp
-from hypothesis import assume, given, settings, strategies as st
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 
+import phverify
 from phverify import PHSystem, discretize
 from phverify.core.findings import Status
+from phverify.core.region import Box
 from phverify.properties import energy_balance
 from phverify.properties.spec import SchemeContext
-from phverify.core.region import Box
-import phverify
-from phverify.strategies import (inputs, linear_ph_systems, nonlinear_ph_systems, pd_matrices, psd_matrices,
-                                 skew_matrices, states, steps)
+from phverify.strategies import (
+    inputs,
+    linear_ph_systems,
+    nonlinear_ph_systems,
+    pd_matrices,
+    psd_matrices,
+    skew_matrices,
+    states,
+    steps,
+)
 
 SCHEMES = st.sampled_from(["ddr", "midpoint"])
 
@@ -30,7 +39,7 @@ def at(expr, model, x, u):
 
 
 def design_formulas(system, scheme, h, x, u):
-    """x_{k+1}, l and d at (x, u) straight from DESIGN.md, in exact rationals."""
+    """x_{k+1}, l and d at (x, u) straight from docs/design.md, in exact rationals."""
     J, R, Q, B, n = system.J, system.R, system.Q, system.B, system.n
     x, u = sp.Matrix(x), sp.Matrix(u)
     K = J - R
@@ -64,7 +73,7 @@ def test_energy_balance_proved_and_independently_true(system, h, scheme, data):
     H = system.hamiltonian
     # the identity H(x+) - H(x) = l - d, exactly, on the model's own maps
     assert H(x_next) - H(sp.Matrix(x)) - (l_model - d_model) == 0
-    # ... and the model's maps are the DESIGN.md formulas (recomputed independently)
+    # ... and the model's maps are the formulas of docs/design.md (recomputed independently)
     x_ref, l_ref, d_ref = design_formulas(system, scheme, h, x, u)
     assert (x_next - x_ref).is_zero_matrix
     assert l_model == l_ref
@@ -175,6 +184,7 @@ def test_ddr_energy_balance_is_proved_symbolically_for_state_dependent_systems(s
     model = phverify.discretize(system, "ddr", h)
     finding = energy_balance.check(SchemeContext(model, None, Box.around([], system.n), 0))
     assert finding.status is Status.PROVED and finding.details["method"] == "symbolic"
-    point = {x: sp.Rational(k + 1, 3) for k, x in enumerate(system.states)} | {u: sp.Rational(-1, 2) for u in model.inputs}
+    point = ({x: sp.Rational(k + 1, 3) for k, x in enumerate(system.states)}
+             | {u: sp.Rational(-1, 2) for u in model.inputs})
     residual = energy_balance.residual(model).xreplace(point)
     assert sp.nsimplify(residual) == 0

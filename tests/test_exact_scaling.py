@@ -6,9 +6,20 @@ import sympy as sp
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from phverify.core.qq import (charpoly_coefficients_psd, charpoly_psd, det_qq, first_nonpositive_leading_minor,
-                            inverse_det_qq, ldl_psd, mul_qq, nullspace_qq, primitive, quadratic_value_qq, rank_qq,
-                            rowspace_qq)
+from phverify.core.qq import (
+    charpoly_coefficients_psd,
+    charpoly_psd,
+    det_qq,
+    first_nonpositive_leading_minor,
+    inverse_det_qq,
+    ldl_psd,
+    mul_qq,
+    nullspace_qq,
+    primitive,
+    quadratic_value_qq,
+    rank_qq,
+    rowspace_qq,
+)
 from phverify.numeric.compile import CompiledModel, batch
 
 rationals = st.builds(sp.Rational, st.integers(-4, 4), st.integers(1, 3))
@@ -84,9 +95,11 @@ def test_ldl_pivots_of_a_dense_spd_matrix_multiply_to_its_determinant():
 
 
 def test_numpy_twins_match_casadi():
-    from phverify import discretize, load_case
     from pathlib import Path
+
     import casadi as ca
+
+    from phverify import discretize, load_case
     cases = Path(__file__).resolve().parent.parent / "cases"
     for name, scheme in (("paper_example_1.py", "midpoint"), ("paper_example_2.py", "ddr")):
         model = discretize(load_case(cases / name).system, scheme, 1)
@@ -123,6 +136,7 @@ def test_forms_are_the_canonical_sympy_expressions(names, data):
 
 def test_float_conversion_is_correctly_rounded():
     from fractions import Fraction
+
     from phverify.numeric.compile import _np
     M = sp.Matrix([[sp.Rational(10**30 + 1, 3 * 10**29 + 7), sp.Rational(-2, 3)],
                    [sp.sqrt(3) * sp.Rational(5, 10**25 + 3), 0]])
@@ -138,11 +152,11 @@ def test_steady_states_and_the_constant_c_against_sympy(n, m, scheme, data):
     """Proposition 11's kernels (computed after multiplying by J_-) and Assumption 8's c (an r x r
     LDL^T on M's normal basis) against sympy's nullspace and singular values of F's matrix."""
     from phverify import discretize
+    from phverify.core.region import Box
     from phverify.numeric.geometry import derive_manifold
     from phverify.properties import steady_state
     from phverify.properties.assumption_8 import _linear_constant
     from phverify.properties.spec import SchemeContext
-    from phverify.core.region import Box
     from phverify.strategies import linear_ph_systems
     system = data.draw(linear_ph_systems(n=st.just(n), m=st.just(m)))
     model = discretize(system, scheme, sp.Rational(1, 2))

@@ -3,13 +3,13 @@ dissipated energies against an independent fine-step integration of the continuo
 import numpy as np
 import pytest
 import sympy as sp
-from hypothesis import given, settings, HealthCheck
+from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
+from phverify.ocp.zoh import solve as solve_zoh
 from phverify.run.case import load_case
 from phverify.schemes import SCHEMES
-from phverify.ocp.zoh import solve as solve_zoh
 from phverify.schemes import zoh as exact
 from phverify.strategies import linear_ph_systems, steps
 
@@ -104,6 +104,7 @@ def test_costs_approach_the_continuous_time_optimum_as_h_goes_to_0():
     positive and shrinks at least like h (first order in the hold time). The DDR approaches the same
     limit: |J_ddr(h) - J_exact(h)| shrinks as h -> 0."""
     import sympy as sp
+
     from phverify import discretize, load_case, solve_ocp
     from phverify.schemes import zoh as exact_scheme
     case = load_case("cases/paper_example_1.py")
@@ -128,7 +129,9 @@ def test_ipopt_fallback_agrees_with_the_structured_qp_and_takes_per_component_bo
     per component) reaches the structured QP's optimum of the same convex QP, and with u_max given per
     input it keeps every input within its own bound."""
     import dataclasses
+
     import sympy as sp
+
     from phverify import load_case
     from phverify.ocp.linear_qp import LinearQP
     from phverify.schemes import zoh as exact_scheme
@@ -169,6 +172,7 @@ def test_reachability_decided_where_the_simplex_fails(N):
     (at N = 20 it decides itself), and ``reachable`` must still decide (by the interior-point method),
     not report reachable. With u_max = 50 it is reachable."""
     import dataclasses
+
     from phverify.ocp.transcription import reachable
     case = load_case("cases/msd_chain_5.py")
     model = exact.discretize(case.system, sp.Integer(1))

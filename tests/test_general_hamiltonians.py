@@ -10,11 +10,11 @@ from hypothesis import strategies as st
 
 import phverify
 from phverify.core.findings import Status
-from phverify.schemes.gradients import discrete_gradient
+from phverify.numeric.geometry import derive_manifold
 from phverify.numeric.gradients import casadi_gradient
 from phverify.numeric.implicit import compile_model
-from phverify.numeric.geometry import derive_manifold
 from phverify.schemes import ddr_general
+from phverify.schemes.gradients import discrete_gradient
 from phverify.strategies import hamiltonians, linear_ph_systems, nonlinear_ph_systems
 
 SETTINGS = dict(deadline=None, suppress_health_check=list(HealthCheck))
@@ -112,6 +112,7 @@ def test_energy_balance_of_definition_5_is_proved_for_random_hamiltonians(H, kin
 
 def _case(system, problem=None):
     from pathlib import Path
+
     from phverify.run.case import Case
     return Case(Path("generated.py"), system, problem)
 

@@ -3,6 +3,7 @@ IPOPT on the same problem (phverify.solve_ocp), and a dense KKT solve of the
 equality-constrained QP with the active bounds fixed (numpy.linalg.solve on the full KKT
 matrix built here from A, Bd, S, not from the solver's banded structure)."""
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,12 +13,11 @@ from hypothesis import strategies as st
 
 from phverify import discretize, load_case
 from phverify.core.errors import PHVerifyError
-from phverify.ocp.linear_qp import LinearQP, solve_linear_ocp
 from phverify.core.model import TransitionProblem
 from phverify.numeric.implicit import compile_model
+from phverify.ocp.linear_qp import LinearQP, solve_linear_ocp
 from phverify.ocp.transcription import OCPSolution, TransitionOCP
 from phverify.strategies import linear_ph_systems
-from pathlib import Path
 
 CASES = Path(__file__).resolve().parent.parent / "cases"
 

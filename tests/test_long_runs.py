@@ -6,7 +6,6 @@ import sys
 import time
 from pathlib import Path
 
-import phverify.properties.turnpike as turnpike
 from phverify.cli import main
 
 CASES = Path(__file__).resolve().parent.parent / "cases"
@@ -20,7 +19,7 @@ def test_timeout_makes_the_turnpike_inconclusive(tmp_path, capsys):
     assert tp["status"] == "inconclusive"
     assert "did not solve" in tp["evidence"] and "WallTime" in tp["evidence"]
     assert "raise --timeout" in tp["evidence"]       # the advice matches the failure
-    assert code == 2   # a solver that gave up: the case could not be analysed (DESIGN.md exit codes)
+    assert code == 2   # a solver that gave up: the case could not be analysed (docs/design.md, "Expectations and exit codes")
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "turnpike is inconclusive" in err[0]
 

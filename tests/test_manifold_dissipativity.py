@@ -9,10 +9,9 @@ from hypothesis import strategies as st
 
 import phverify
 from phverify.core.findings import Status
-from phverify.properties import energy_balance, manifold, steady_state, strict_dissipativity
-from phverify.properties import assumption_8
-from phverify.properties.spec import SchemeContext
 from phverify.core.region import Box
+from phverify.properties import assumption_8, energy_balance, manifold, steady_state, strict_dissipativity
+from phverify.properties.spec import SchemeContext
 from phverify.strategies import linear_ph_systems, pd_matrices, psd_matrices, skew_matrices
 
 ORDER = [energy_balance, manifold, assumption_8, strict_dissipativity, steady_state]

@@ -1,5 +1,5 @@
 """No report, message, docstring or README cites the paper's results under the old
-numbering (by kind) instead of the paper's own one-counter numbering (DESIGN.md)."""
+numbering (by kind) instead of the paper's own one-counter numbering (docs/design.md)."""
 import re
 from pathlib import Path
 

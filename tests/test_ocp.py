@@ -8,16 +8,15 @@ from hypothesis import strategies as st
 
 import phverify
 from phverify.core.findings import Status
-from phverify.ocp.transcription import solve_ocp
-from phverify.properties import (assumption_8, energy_balance, manifold, steady_state, strict_dissipativity,
-                                 turnpike)
-from phverify.properties.spec import SchemeContext
 from phverify.core.region import Box
+from phverify.ocp.transcription import solve_ocp
+from phverify.properties import assumption_8, energy_balance, manifold, steady_state, strict_dissipativity, turnpike
+from phverify.properties.spec import SchemeContext
 from phverify.strategies import linear_ph_systems
 
 
 def numeric_maps(system, scheme, h):
-    """x+ = A x + Bd u, y = Cy x + Dy u straight from DESIGN.md's formulas (numpy)."""
+    """x+ = A x + Bd u, y = Cy x + Dy u straight from the formulas of docs/design.md (numpy)."""
     n = system.n
     J, R, Q, B = (np.array(getattr(system, k), dtype=float) for k in "JRQB")
     K = (J - R) @ Q
@@ -153,7 +152,8 @@ def test_turnpike_bound_not_applied_below_construction_length():
 
 
 def test_python_api_contract():
-    """DESIGN.md: load_case -> .system .problem .step .expect; discretize; solve_ocp -> .x (N+1, n), .u (N, m), .cost, .status."""
+    """docs/design.md (Python API): load_case -> .system .problem .step .expect; discretize;
+    solve_ocp -> .x (N+1, n), .u (N, m), .cost, .status."""
     from pathlib import Path
     case = phverify.load_case(Path(__file__).resolve().parent.parent / "cases" / "paper_example_1.py")
     assert (case.system, case.problem, case.step, case.expect) is not None

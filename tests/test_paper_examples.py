@@ -1,4 +1,4 @@
-"""Exact checks against the formulas stated in the paper (Section 6) and DESIGN.md."""
+"""Exact checks against the formulas stated in the paper (Section 6) and docs/design.md."""
 from pathlib import Path
 
 import pytest
@@ -6,9 +6,9 @@ import sympy as sp
 
 import phverify
 from phverify.core.findings import Status
+from phverify.core.region import Box
 from phverify.properties import energy_balance
 from phverify.properties.spec import SchemeContext
-from phverify.core.region import Box
 
 CASES = Path(__file__).resolve().parents[1] / "cases"
 

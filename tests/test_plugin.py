@@ -2,11 +2,12 @@
 small cases in temporary folders."""
 import pytest
 
+import phverify.api  # noqa: F401
+import phverify.pytest_plugin  # noqa: F401
+
 # imported before pytester's inline runs: they restore sys.modules afterwards, and numpy
 # cannot be imported twice in one process
 import phverify.run.pipeline  # noqa: F401
-import phverify.api  # noqa: F401
-import phverify.pytest_plugin  # noqa: F401
 import phverify.testing  # noqa: F401
 from phverify.templates import template_text
 

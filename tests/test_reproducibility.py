@@ -7,10 +7,10 @@ import numpy as np
 
 import phverify
 from phverify.cli import main
-from phverify.ocp.transcription import TransitionOCP
-from phverify.ocp.starts import manifold_bridge, rest_point
-from phverify.numeric.geometry import derive_manifold
 from phverify.numeric.compile import CompiledModel
+from phverify.numeric.geometry import derive_manifold
+from phverify.ocp.starts import manifold_bridge, rest_point
+from phverify.ocp.transcription import TransitionOCP
 
 CASES = Path(__file__).resolve().parent.parent / "cases"
 
@@ -100,9 +100,9 @@ def test_a_worker_in_another_directory_reads_and_writes_where_the_client_is(tmp_
     resolved against the client's directory (CheckSettings.cwd), and the case is reported as written."""
     from phverify.cli import CheckSettings, check_case_file
     client = Path.cwd()
-    settings = CheckSettings(schemes=("ddr",), checks=("structure", "energy"), step=None, seed=0,
-                             report_dir="rep_rel", cwd=str(tmp_path), timeout=None, horizons=None, requested=None,
-                             gradient=None, progress_lines=False, debug=True)
+    from phverify.run.options import Options
+    settings = CheckSettings(Options.build(schemes=("ddr",), checks=("structure", "energy")),
+                             report_dir="rep_rel", cwd=str(tmp_path), progress_lines=False, debug=True)
     (tmp_path / "cases").mkdir()
     (tmp_path / "cases" / "paper_example_1.py").write_text((CASES / "paper_example_1.py").read_text())
     elsewhere = tmp_path / "worker"

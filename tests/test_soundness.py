@@ -9,10 +9,17 @@ import sympy as sp
 
 import phverify
 from phverify.core.findings import Status
-from phverify.properties import (assumption_8, energy_balance, invertibility, manifold, steady_state,
-                                 strict_dissipativity, turnpike)
-from phverify.properties.spec import SchemeContext
 from phverify.core.region import Box
+from phverify.properties import (
+    assumption_8,
+    energy_balance,
+    invertibility,
+    manifold,
+    steady_state,
+    strict_dissipativity,
+    turnpike,
+)
+from phverify.properties.spec import SchemeContext
 
 CASES = Path(__file__).resolve().parent.parent / "cases"
 ROTATION = sp.Matrix([[0, 1, 0], [-1, 0, 0], [0, 0, 1]])   # a rotation of the (p1, p2) plane
@@ -81,7 +88,8 @@ def test_assumption_1_fails_for_full_rank_damping():
     system = phverify.PHSystem(states=(x1, x2), J=[[0, 1], [-1, 0]], R=sp.eye(2), Q=sp.eye(2), B=[[1], [0]])
     ctx = context(phverify.discretize(system, "ddr", 1), n=2)
     findings = run(ctx, energy_balance, manifold, assumption_8)
-    assert findings["assumption_8"].status is Status.FAILED and "s = dim ker DF = 0" in findings["assumption_8"].evidence
+    a8 = findings["assumption_8"]
+    assert a8.status is Status.FAILED and "s = dim ker DF = 0" in a8.evidence
 
 
 def test_strict_dissipativity_fails_with_a_counterexample_for_a_rotated_manifold(example_1):

@@ -173,6 +173,7 @@ def test_dask_unreachable_or_missing_is_refused(tmp_path, capsys):
 
 def test_progress_bar_counts_units():
     import io
+
     from phverify.run.executor import ExecutorSpec, Progress, run_units
     stream = io.StringIO()
     bar = Progress(3, "units", stream=stream, enabled=True)
@@ -233,9 +234,10 @@ def test_nonlinear_c_is_converted_to_the_study_convention():
     d >= c^2 dist^2, so study c = c_check sqrt(h) and c_rate = c_check (Example 2 at h = 1/2, and the
     linear RLC circuit, whose study c comes from the exact decision, at h = 1/2)."""
     from phverify.run.case import load_case
-    from phverify.run.pipeline import Options, analyse_case
+    from phverify.run.options import Options
+    from phverify.run.pipeline import analyse_case
     for path, h in (("cases/paper_example_2.py", "1/2"), ("cases/rlc_circuit.py", "1/2")):
-        result = analyse_case(load_case(path), Options(schemes=("ddr",), step=sp.Rational(h),
+        result = analyse_case(load_case(path), Options.build(schemes=("ddr",), step=sp.Rational(h),
                                                       checks=("structure", "energy", "manifold", "dissipativity")))
         c_check = result.finding("ddr", "strict_dissipativity").details["c"]
         row = run_study(path, h, "5", schemes=("ddr",))["study"]["rows"][0]

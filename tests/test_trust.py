@@ -1,7 +1,7 @@
 """Verdicts you can trust (issue 8), each against independent truth:
 
 * the turnpike verdict on random linear pH systems against sums of an independent KKT
-  solve of the DT-OCP up to N = 320 (numpy, written here from DESIGN.md's formulas);
+  solve of the DT-OCP up to N = 320 (numpy, written here from the formulas of docs/design.md);
 * nonlinear best-of-K optima against an independent multi-start CasADi transcription;
 * the certified c of Example 2 against the paper's closed form;
 * no false ``failed`` from round-off (C = 0) or from sympy's sign limits (radicands).
@@ -14,17 +14,15 @@ import pytest
 import sympy as sp
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
+from test_ocp import numeric_maps, qp_optimum
 
 import phverify
 from phverify.core.findings import Status
-from phverify.ocp.transcription import UnreachableError
-from phverify.properties import energy_balance, manifold, strict_dissipativity, turnpike
-from phverify.properties import assumption_8
-from phverify.properties.spec import SchemeContext
 from phverify.core.region import Box
+from phverify.ocp.transcription import UnreachableError
+from phverify.properties import assumption_8, energy_balance, manifold, strict_dissipativity, turnpike
+from phverify.properties.spec import SchemeContext
 from phverify.strategies import linear_ph_systems
-
-from test_ocp import numeric_maps, qp_optimum
 
 THOROUGH = os.environ.get("PHVERIFY_PROFILE") == "thorough"
 HORIZONS = (10, 20, 40, 80, 160)
@@ -180,7 +178,7 @@ def test_certified_c_of_example_2_on_the_issue_box():
 # --- nonlinear optima against an independent multi-start ------------------------------
 
 def independent_ddr_step(system, h):
-    """DDR step written from DESIGN.md in CasADi: x+ = J_-(x)^{-1} J_+(x) x + h B u,
+    """DDR step written from docs/design.md in CasADi: x+ = J_-(x)^{-1} J_+(x) x + h B u,
     stage cost h u^T (B^T Q x_aut + h/2 B^T Q B u)."""
     n, m = system.n, system.m
     x, u = ca.SX.sym("x", n), ca.SX.sym("u", m)
@@ -272,7 +270,7 @@ def test_example_2_optimum_rests_on_M_near_the_energy_lower_bound():
     assert all(g > 0 for g in gaps) and gaps[-1] < gaps[0] / 4
     reference = independent_multistart(case.system, 1.0, (2, 1), (1, 1), 50, 10)
     assert finding.details["costs"][0] <= reference + 1e-7
-    assert np.abs(finding.artifacts["results"][-1].best.x).max() < 3     # no excursion to |x1| ~ 50
+    assert np.abs(finding.payload.results[-1].best.x).max() < 3     # no excursion to |x1| ~ 50
 
 
 def test_solve_ocp_raises_when_ipopt_fails():

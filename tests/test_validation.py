@@ -3,13 +3,14 @@ is refused with a StructureError that names the violated property; refusals at
 construction name the problem."""
 import pytest
 import sympy as sp
-from hypothesis import given, strategies as st
+from hypothesis import given
+from hypothesis import strategies as st
 
 from phverify import DeclarationError, DimensionError, PHSystem, StructureError, UnsupportedError
 from phverify.core.findings import Status
 from phverify.core.region import Box
-from phverify.strategies import linear_ph_systems, psd_matrices
 from phverify.run.validation import validate
+from phverify.strategies import linear_ph_systems, psd_matrices
 
 EPS = sp.Rational(1, 1000)
 

@@ -18,8 +18,8 @@ from dataclasses import dataclass
 import numpy as np
 import sympy as sp
 
-from phverify.numeric.interval import NotEnclosable, box_intervals, certified_minimum, compile_interval
 from phverify.core.region import Box
+from phverify.numeric.interval import NotEnclosable, box_intervals, certified_minimum, compile_interval
 
 SAFETY = 1 - 1e-12
 TARGET_RATIO = 0.95       # stop refining when the certified bound is >= 95 % of the best point value

@@ -164,7 +164,8 @@ def _decide_float(W: np.ndarray, N: np.ndarray | None, n: int) -> Decision:
             u = -K @ v
             return Decision("failed", False,
                             f"(floating point) ker S is not contained in M: x = {np.round(v, 6).tolist()} with "
-                            f"u = {np.round(u, 6).tolist()} dissipates {float(np.concatenate([v, u]) @ W @ np.concatenate([v, u])):.2g}"
+                            f"u = {np.round(u, 6).tolist()} dissipates "
+                            f"{float(np.concatenate([v, u]) @ W @ np.concatenate([v, u])):.2g}"
                             " while dist(x, M) > 0", c2=0.0, c=0.0, counterexample=(list(v), list(u)),
                             schur=S, kernel_schur=kernel)
     Sp = np.linalg.pinv(S, rcond=RANK_TOLERANCE, hermitian=True)

@@ -18,8 +18,8 @@ from dataclasses import dataclass
 import numpy as np
 import sympy as sp
 
-from phverify.numeric.interval import NotEnclosable, box_intervals, certified_minimum, compile_interval
 from phverify.core.region import Box
+from phverify.numeric.interval import NotEnclosable, box_intervals, certified_minimum, compile_interval
 
 SAMPLES = 2000
 
@@ -43,7 +43,8 @@ def positive(expr: sp.Expr, states, region: Box, seed: int = 0, nonzero_only: bo
     for sign in ((1, -1) if nonzero_only else (1,)):
         if _polynomial_positive(sign * e, states):
             return Positivity("everywhere", f"{expr} = a sum of squares plus a positive constant "
-                              f"(exact: its Gram matrix G in (1, x) is PSD and no (1, x) lies in ker G){' after a sign change' if sign < 0 else ''}")
+                              "(exact: its Gram matrix G in (1, x) is PSD and no (1, x) lies in ker G)"
+                              f"{' after a sign change' if sign < 0 else ''}")
     shown = _interval_positive(e, states, region, nonzero_only)
     if shown:
         return Positivity("on V", shown)

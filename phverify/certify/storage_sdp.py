@@ -116,7 +116,8 @@ def search(model, normal) -> StorageSearch:
     solver = _solve(problem, cp)
     g_opt = None if solver is None or g.value is None else float(g.value) * scale
     if g_opt is not None and g_opt > G_ZERO * scale:
-        candidates = [np.asarray(P.value) * scale] + [Pc * scale for Pc in _centred(cp, lmi_expression, n, g_opt / scale)]
+        centred = _centred(cp, lmi_expression, n, g_opt / scale)
+        candidates = [np.asarray(P.value) * scale] + [Pc * scale for Pc in centred]
         found = _certify(L, AB, Q, Pi, n, m, candidates, g_opt, exact, solver)
         if found.status != "inconclusive":
             return found
@@ -150,8 +151,10 @@ def _probe(cp, lmi_expression, n: int, scale: float, g_opt, solver) -> StorageSe
     else:
         before = f"the SDP's optimum c^2 = {g_opt:.3g} is ~0; "
     if status in ("infeasible", "infeasible_inaccurate"):
-        return StorageSearch("none-found", f"SDP ({solver}): {before}no quadratic storage P >= 0 reaches c^2 = {g0:.3g} "
-                             f"(the solver's certificate of infeasibility{', inaccurate' if 'inacc' in status else ''}); "
+        return StorageSearch("none-found", f"SDP ({solver}): {before}no quadratic storage P >= 0 reaches "
+                             f"c^2 = {g0:.3g} "
+                             "(the solver's certificate of infeasibility"
+                             f"{', inaccurate' if 'inacc' in status else ''}); "
                              "numerical evidence, not a proof", g_sdp=g_opt, solver=solver)
     return StorageSearch("inconclusive", f"SDP: {before}the feasibility probe at c^2 = {g0:.3g} ended {status}",
                          g_sdp=g_opt, solver=solver)

@@ -2,7 +2,7 @@
 
 The dissipated energy uses R^{1/2} only through ||R^{1/2} v||^2 = v^T R v, and
 ker G = ker R, so any factor gives the same manifold M and the same costs
-(DESIGN.md). Which factor was used is recorded for the report.
+(docs/design.md). Which factor was used is recorded for the report.
 """
 from __future__ import annotations
 
@@ -11,8 +11,8 @@ from dataclasses import dataclass
 import sympy as sp
 
 from phverify.core.errors import UnsupportedError
-from phverify.core.qq import is_rational_matrix
 from phverify.core.model import PHSystem
+from phverify.core.qq import is_rational_matrix
 
 
 @dataclass(frozen=True)

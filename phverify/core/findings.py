@@ -1,6 +1,6 @@
 """Findings: the typed result of every check, with how it was established.
 
-Status vocabulary (DESIGN.md): ``proved`` (symbolic identity or exact rational
+Status vocabulary (docs/design.md): ``proved`` (symbolic identity or exact rational
 arithmetic), ``passed`` (numerical evidence, stated), ``failed`` (a reproducible
 counterexample), ``inconclusive`` (with the reason), ``skipped``, ``error``.
 """
@@ -26,7 +26,8 @@ class Status(str, Enum):
 
 @dataclass
 class Finding:
-    """One property's verdict. ``details`` must be JSON-serialisable."""
+    """One property's verdict. ``details`` is its JSON (serialisable); ``payload``, when a
+    property has one, is the same result as a typed object for the report, figures and study."""
 
     name: str
     status: Status
@@ -35,7 +36,7 @@ class Finding:
     formulas: list[tuple[str, str]] = field(default_factory=list)  # (label, LaTeX)
     notes: list[str] = field(default_factory=list)
     figures: list[tuple[str, str]] = field(default_factory=list)  # (caption, path relative to report)
-    artifacts: dict[str, Any] = field(default_factory=dict, repr=False)  # in-memory data for figures, not JSON
+    payload: Any = field(default=None, repr=False)  # the property's typed result (e.g. a TurnpikeSweep), not JSON
     expected_by: str | None = None   # the paper's result that predicts this outcome, e.g. "Proposition 4"
 
     def to_json(self) -> dict[str, Any]:

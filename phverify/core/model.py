@@ -9,8 +9,9 @@ checked without algebra (types, shapes, parameter values). The pH *structure*
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 import sympy as sp
@@ -190,7 +191,7 @@ class PHSystem:
         object.__setattr__(self, "name", str(name) if name is not None else "system")
         object.__setattr__(self, "_declaration", declaration)
 
-    def with_params(self, values: Mapping) -> "PHSystem":
+    def with_params(self, values: Mapping) -> PHSystem:
         """The same declaration with some parameter values replaced, ``values`` = {name: number}
         (names as the case declared its param symbols): one point of a ``--param`` grid."""
         declared = dict(self._declaration)

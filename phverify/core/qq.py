@@ -14,6 +14,8 @@ import sympy as sp
 from sympy.polys.domains import QQ, ZZ
 from sympy.polys.matrices import DomainMatrix
 
+from phverify.core.cache import RUN_CACHE
+
 
 def to_exact(value) -> sp.Expr:
     """Convert a number or sympy expression to an exact sympy object.
@@ -153,7 +155,7 @@ class LDLResult:
 
 def ldl_psd(M: sp.Matrix) -> LDLResult:
     """See :func:`_ldl_psd` (results cached by the matrix's entries)."""
-    return _LDLS.get(M, _ldl_psd)
+    return RUN_CACHE.ldl.get((M.shape, tuple(M)), lambda: _ldl_psd(M))
 
 
 def _ldl_psd(M: sp.Matrix) -> LDLResult:
@@ -307,34 +309,13 @@ def nullspace_qq(M: sp.Matrix) -> list[sp.Matrix]:
     return [primitive(rows.row(i).T) for i in range(rows.rows)]
 
 
-class _ContentCache:
-    """Results of exact eliminations keyed by the matrix's entries (not its identity): the DDR and
-    midpoint models of one system share F's row space and the Assumption 8 matrix, and at n = 160
-    each elimination costs seconds. The few most recent matrices are kept."""
-
-    def __init__(self, size: int = 8):
-        self.size, self.entries = size, {}
-
-    def get(self, M: sp.Matrix, compute):
-        key = (M.shape, tuple(M))
-        if key not in self.entries:
-            if len(self.entries) >= self.size:
-                self.entries.pop(next(iter(self.entries)))
-            self.entries[key] = compute(M)
-        return self.entries[key]
-
-
-_ROWSPACES = _ContentCache()
-_LDLS = _ContentCache()
-
-
 def rowspace_qq(M: sp.Matrix) -> list[sp.Matrix]:
     """An exact rational basis of the row space of M (as integer column vectors): the non-zero
     rows of its reduced row echelon form, by fraction-free elimination over ZZ (each row first
     scaled to coprime integers, which leaves the RREF unchanged and keeps the integers small)."""
     if M.rows == 0 or M.cols == 0:
         return []
-    return [v.copy() for v in _ROWSPACES.get(M, _rowspace)]
+    return [v.copy() for v in RUN_CACHE.row_spaces.get((M.shape, tuple(M)), lambda: _rowspace(M))]
 
 
 def row_basis_qq(M: sp.Matrix) -> sp.Matrix:

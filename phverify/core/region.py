@@ -14,7 +14,7 @@ class Box:
     upper: tuple
 
     @classmethod
-    def around(cls, points, n: int, margin: float = 1.0, scale: float = 1.5) -> "Box":
+    def around(cls, points, n: int, margin: float = 1.0, scale: float = 1.5) -> Box:
         """A symmetric box that contains ``points`` scaled by ``scale`` plus ``margin``.
 
         Without points it is [-margin, margin]^n.

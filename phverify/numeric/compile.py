@@ -16,7 +16,9 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 import sympy as sp
+from sympy.printing.numpy import NumPyPrinter
 
+from phverify.core.cache import RUN_CACHE
 from phverify.core.discrete import DiscreteModel
 
 CASADI_FUNCTIONS = {
@@ -79,7 +81,7 @@ class CompiledModel:
         function = ca.Function(name, args, [self._expressions[key]])
         twin = self.numpy.get(key)
         if twin is not None:
-            _TWINS[id(function)] = (function, twin)
+            RUN_CACHE.numpy_twins.put(function, twin)
         return function
 
     @cached_property
@@ -181,9 +183,6 @@ def _np(M: sp.Matrix) -> np.ndarray:
     return np.array(M.evalf(17), dtype=float).reshape(M.rows, M.cols)
 
 
-from sympy.printing.numpy import NumPyPrinter
-
-
 class _ProductPowers(NumPyPrinter):
     """x**k for small integers k printed as a product (NumPy's power is fast only for k = 2 and
     k = -1: np.power takes ~20 ns per element for k = 3, 4, 5, a product ~1 ns per factor)."""
@@ -214,20 +213,14 @@ def _lambdified(exprs, symbols, n: int, with_u: bool = True):
     return twin
 
 
-_MAPPED: dict = {}
-_TWINS: dict = {}   # id(Function) -> (Function, NumPy twin); the Function is kept alive with its id
-
-
 def batch(function: ca.Function, *arrays: np.ndarray) -> np.ndarray:
     """Evaluate ``function`` at many points: each array has shape (count, dim);
     returns shape (count, out_dim). The mapped Function is built once per (function, count)."""
-    twin = _TWINS.get(id(function))
-    if twin is not None and twin[0] is function:
-        return twin[1](*[np.asarray(a, dtype=float) for a in arrays])
+    twin = RUN_CACHE.numpy_twins.peek(function)
+    if twin is not None:
+        return twin(*[np.asarray(a, dtype=float) for a in arrays])
     count = arrays[0].shape[0]
-    key = (id(function), count)
-    if key not in _MAPPED:
-        _MAPPED[key] = (function, function.map(count, "serial"))   # keep function alive with its id
-    mapped = _MAPPED[key][1]
+    mapped = RUN_CACHE.mapped.get((id(function), count),
+                                  lambda: (function, function.map(count, "serial")))[1]   # keeps function alive
     out = mapped(*[ca.DM(np.ascontiguousarray(a.T)) for a in arrays])
     return np.array(out).T

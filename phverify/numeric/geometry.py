@@ -19,10 +19,9 @@ import casadi as ca
 import numpy as np
 import sympy as sp
 
+from phverify.core.discrete import DiscreteModel
 from phverify.core.qq import mul_qq, nullspace_qq, row_basis_qq
 from phverify.numeric.compile import to_casadi
-from phverify.core.discrete import DiscreteModel
-
 
 ANCHOR_COUNT = 64       # points projected once to seed nearest-point solves on curved M
 ANCHOR_RADIUS = 5.0
@@ -97,7 +96,8 @@ class Manifold:
             Y, A, P = ca.SX.sym("Y", n, K), ca.SX.sym("A", k, K), ca.SX.sym("P", n, K)
             g = self._constraints.map(K)(Y, A)
             nlp = {"x": ca.vertcat(ca.vec(Y), ca.vec(A)), "p": ca.vec(P), "f": ca.sumsqr(Y - P), "g": ca.vec(g)}
-            opts = {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-12, "ipopt.max_iter": 150,
+            opts = {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-12,
+                    "ipopt.max_iter": 150,
                     "show_eval_warnings": False}   # trial steps may leave the domain (e.g. cosh overflow)
             cache[K] = ca.nlpsol("nearest", "ipopt", nlp, opts), int(g.numel())
         return cache[K]
@@ -193,7 +193,7 @@ class Manifold:
 
     def latex(self) -> str:
         if not self.equations:
-            return "\\mathbb{R}^{%d}" % len(self.states)
+            return f"\\mathbb{{R}}^{{{len(self.states)}}}"
         return "\\{x : " + ",\\ ".join(f"{sp.latex(e)} = 0" for e in self.equations) + "\\}"
 
 

@@ -4,11 +4,10 @@ as g'((s + t)/2) + g'''((s + t)/2)(t - s)^2 / 24 when |t - s| is tiny, so that n
 appears as w -> v (the error of that form is ~ |t - s|^4)."""
 from __future__ import annotations
 
-from functools import lru_cache
-
 import casadi as ca
 import sympy as sp
 
+from phverify.core.cache import RUN_CACHE
 from phverify.core.hamiltonian import T
 from phverify.numeric.compile import to_casadi
 from phverify.schemes.gradients import DiscreteGradient
@@ -16,11 +15,14 @@ from phverify.schemes.gradients import DiscreteGradient
 NEAR_DIAGONAL = 1e-4     # |t - s| below this: the Taylor form of the divided difference (error ~ |t - s|^4)
 
 
-@lru_cache(maxsize=32)
 def casadi_gradient(grad: DiscreteGradient) -> ca.Function:
     """(v, w) -> grad_bar H|_v^w, built once per gradient (the polynomial part is integrated
     or divided by sympy, which is the slow step). An SX Function called on SX arguments is
     inlined, so ``casadi_gradient(grad)(x, a)`` builds expressions."""
+    return RUN_CACHE.gradients.get(grad, _build)
+
+
+def _build(grad: DiscreteGradient) -> ca.Function:
     n = len(grad.states)
     v, w = ca.SX.sym("v", n), ca.SX.sym("w", n)
     V, W = sp.symbols(f"v1:{n + 1}", real=True), sp.symbols(f"w1:{n + 1}", real=True)

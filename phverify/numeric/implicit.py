@@ -17,9 +17,9 @@ import casadi as ca
 import numpy as np
 import sympy as sp
 
+from phverify.core.discrete import DiscreteModel
 from phverify.numeric.compile import CompiledModel, to_casadi
 from phverify.numeric.gradients import casadi_gradient
-from phverify.core.discrete import DiscreteModel
 
 NEWTON_OPTIONS = {"abstol": 1e-13, "max_iter": 100, "error_on_fail": False}
 
@@ -121,11 +121,8 @@ class ImplicitCompiledModel:
         return np.linalg.norm(batch(self.residual, X, A), axis=1)
 
 
-_COMPILED: dict = {}
-
-
 def compile_model(model: DiscreteModel):
     """The numeric twin of a discrete model, explicit or implicit: one per model, so that the checks,
     the figures and the OCPs share its compiled Functions."""
-    from phverify.numeric.cache import per_model
-    return per_model(_COMPILED, model, lambda m: ImplicitCompiledModel(m) if m.implicit else CompiledModel(m))
+    from phverify.core.cache import RUN_CACHE
+    return RUN_CACHE.compiled.get(model, lambda m: ImplicitCompiledModel(m) if m.implicit else CompiledModel(m))

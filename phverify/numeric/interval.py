@@ -10,8 +10,8 @@ fraction of the best value seen at box centres, or a box budget is spent.
 from __future__ import annotations
 
 import heapq
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 import sympy as sp

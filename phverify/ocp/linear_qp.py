@@ -34,8 +34,8 @@ import numpy as np
 import sympy as sp
 from scipy.linalg import blas, lapack
 
-from phverify.core.errors import UnsupportedError
 from phverify.core.discrete import DiscreteModel
+from phverify.core.errors import UnsupportedError
 from phverify.ocp.solution import OCPSolution
 from phverify.schemes.zoh import ZOHModel
 
@@ -232,7 +232,7 @@ class LinearQP:
         factor = self._factor(N, zeros_x, zeros_u + self.rho, fixed)
         iterations, previous, settled = 0, np.inf, 0
         cost_scale = 1.0 + 0.5 * abs(float(x0 @ self.Q @ x0)) + 0.5 * abs(float(xN @ self.Q @ xN))
-        for iterations in range(1, PROXIMAL_STEPS + 1):
+        for _ in range(1, PROXIMAL_STEPS + 1):
             if time.perf_counter() > deadline:
                 break
             rX, rU, rL = self._residuals(X, U, Lam, x0, None, None)
@@ -363,7 +363,7 @@ class LinearQP:
         suu = np.where(mask_u, hi_u - U, 1.0)
         slx = np.where(mask_x, X - lo_x, 1.0)
         sux = np.where(mask_x, hi_x - X, 1.0)
-        for iteration in range(1, MAX_ITERATIONS + 1):
+        for _ in range(1, MAX_ITERATIONS + 1):
             if time.perf_counter() > deadline:
                 status = "Maximum_WallTime_Exceeded"
                 break
@@ -442,12 +442,9 @@ def _max_step(s, ds, mask) -> float:
     return float(np.min(-s[neg] / ds[neg]))
 
 
-_SOLVERS: dict = {}   # id(model) -> (model, LinearQP); the model is kept alive with its id
-
-
 def _cached_solver(model) -> LinearQP:
-    from phverify.numeric.cache import per_model
-    return per_model(_SOLVERS, model, LinearQP, limit=32)
+    from phverify.core.cache import RUN_CACHE
+    return RUN_CACHE.qp_solvers.get(model, LinearQP)
 
 
 def solve_linear_ocp(model, problem, horizon: int, x0=None, xN=None, timeout: float | None = None) -> OCPSolution:

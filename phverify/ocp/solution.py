@@ -65,14 +65,9 @@ IPOPT_ADVICE = {
 }
 
 
-def failed_solves(finding) -> list[dict]:
-    return [s for s in finding.details.get("solves", []) if not s.get("success", True)]
-
-
-def solver_advice(finding) -> str | None:
-    """Advice that matches why the OCP solves of a turnpike finding failed, read from the
-    IPOPT return status in ``details["solves"]`` (infeasible vs time vs iteration limit)."""
-    statuses = [str(s.get("status", "")) for s in failed_solves(finding)]
+def solver_advice(statuses: list[str]) -> str | None:
+    """Advice that matches why OCP solves failed, from the IPOPT return statuses of the failed
+    solves (infeasible vs time vs iteration limit); None when no solve failed."""
     if not statuses:
         return None
     text = " ".join(statuses).lower()

@@ -8,7 +8,7 @@ A linear model's QP is convex, so one start suffices there (see :func:`portfolio
 """
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 

@@ -89,7 +89,8 @@ class TransitionOCP:
         self.lbw = np.concatenate([lbx.ravel(order="F"), -bound, np.full(aut, -np.inf)])
         self.ubw = np.concatenate([ubx.ravel(order="F"), bound, np.full(aut, np.inf)])
         self.ng = int(defects.numel())
-        uniform = not isinstance(problem.u_max, tuple) and not isinstance(problem.x_max, tuple)   # linear_qp: one bound each
+        # linear_qp takes one bound for all inputs and one for all states
+        uniform = not isinstance(problem.u_max, tuple) and not isinstance(problem.x_max, tuple)
         self.structured = solver == "auto" and compiled.model.linear is not None and not self.implicit and uniform
         self._structured_solution = None
 
@@ -356,8 +357,8 @@ def solve_ocp(model, problem: TransitionProblem, horizon: int, guess=None, timeo
     manifold starts), keeping the lowest cost; the returned solution's ``start`` names the
     winner. Raises :class:`OCPFailure` when no start succeeded, unless ``check=False``.
     """
-    from phverify.numeric.implicit import ImplicitCompiledModel, compile_model
     from phverify.numeric.geometry import derive_manifold
+    from phverify.numeric.implicit import ImplicitCompiledModel, compile_model
     from phverify.ocp import starts
     compiled = model if isinstance(model, (CompiledModel, ImplicitCompiledModel)) else compile_model(model)
     ocp = TransitionOCP(compiled, problem, horizon, timeout)

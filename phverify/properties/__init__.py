@@ -3,8 +3,15 @@
 or names properties reads :data:`REGISTRY` (the runner, the report, the CLI, the plugin)."""
 from __future__ import annotations
 
-from phverify.properties import (assumption_8, energy_balance, invertibility, manifold, steady_state,
-                                 strict_dissipativity, turnpike)
+from phverify.properties import (
+    assumption_8,
+    energy_balance,
+    invertibility,
+    manifold,
+    steady_state,
+    strict_dissipativity,
+    turnpike,
+)
 from phverify.properties.spec import PropertySpec
 
 GROUPS = ("structure", "energy", "manifold", "dissipativity", "turnpike")   # --checks words, in pipeline order

@@ -18,13 +18,13 @@ import numpy as np
 import scipy.optimize as so
 import sympy as sp
 
+from phverify.certify.constant import certified_constant
+from phverify.certify.positivity import positive
+from phverify.core.findings import Finding, Status
 from phverify.core.hamiltonian import NON_SMOOTH
 from phverify.core.qq import mul_qq
-from phverify.certify.constant import certified_constant
-from phverify.core.findings import Finding, Status
-from phverify.certify.positivity import positive
-from phverify.numeric.compile import batch
 from phverify.core.region import Box
+from phverify.numeric.compile import batch
 from phverify.properties.spec import PropertySpec, SchemeContext, manifold_of
 
 NAME = "assumption_8"
@@ -101,6 +101,7 @@ def _linear_constant(model, M) -> ManifoldConstant:
     F^T F - c^2 P >= 0 on R^n iff the r x r matrix N F^T F N^T - c^2 N N^T >= 0: decided by one
     exact LDL^T (no inverse of N N^T, smaller matrix, smaller numbers)."""
     from scipy.linalg import eigh
+
     from phverify.core.qq import ldl_psd
     from phverify.properties.manifold import gram_of
     N = M.normal
@@ -155,7 +156,8 @@ def is_c2(model, region: Box, seed: int = 0) -> Smoothness:
         return _implicit_smoothness(model, region, seed)
     F = model.manifold_map
     if any(F.has(f) for f in NON_SMOOTH):
-        return Smoothness("unknown", "F contains a function that may be non-smooth (Abs, sign, Piecewise, Min/Max, ...)")
+        return Smoothness("unknown",
+                          "F contains a function that may be non-smooth (Abs, sign, Piecewise, Min/Max, ...)")
     found = _signs_shown(F, "F", model.states, region, seed)
     if isinstance(found, Smoothness):
         return found

@@ -20,8 +20,8 @@ import random
 import sympy as sp
 from sympy.polys.domains import QQ
 
-from phverify.core.qq import linear_forms, mul_qq, qq, quadratic_form
 from phverify.core.findings import Finding, Status
+from phverify.core.qq import linear_forms, mul_qq, qq, quadratic_form
 from phverify.properties.spec import PropertySpec, SchemeContext
 
 NAME = "energy_balance"
@@ -245,6 +245,7 @@ def _implicit(ctx, formula) -> Finding:
 
 def _implicit_sampled(ctx, formulas) -> Finding:
     import numpy as np
+
     from phverify.numeric.compile import batch
     f = ctx.compiled
     rng = np.random.default_rng(ctx.seed + 5)
@@ -252,7 +253,8 @@ def _implicit_sampled(ctx, formulas) -> Finding:
     U = np.vstack([rng.uniform(-1, 1, (len(X) // 2, ctx.model.m)),
                    rng.uniform(-1e-9, 1e-9, (len(X) - len(X) // 2, ctx.model.m))])   # near the diagonal too
     Xn = batch(f.step, X, U)
-    r = (batch(f.H, Xn) - batch(f.H, X)).ravel() - batch(f.stage_cost, X, U).ravel() + batch(f.dissipation, X, U).ravel()
+    r = ((batch(f.H, Xn) - batch(f.H, X)).ravel() - batch(f.stage_cost, X, U).ravel()
+         + batch(f.dissipation, X, U).ravel())
     worst = float(np.nanmax(np.abs(r))) if np.isfinite(r).all() else float("nan")
     details = {"method": "numerical", "samples": len(X), "max_residual": worst}
     if np.isfinite(worst) and worst <= 1e-9:

@@ -39,7 +39,8 @@ def check(ctx: SchemeContext) -> Finding:
     undefined = ~np.isfinite(values)
     if undefined.any():
         at = ", ".join(f"{v:.4g}" for v in points[np.argmax(undefined)])
-        return Finding(NAME, Status.FAILED, f"det J_-(x) is undefined at x = ({at}) in the box {ctx.region.describe()}: "
+        return Finding(NAME, Status.FAILED, f"det J_-(x) is undefined at x = ({at}) in the box "
+                       f"{ctx.region.describe()}: "
                        "J(x) or R(x) is singular there", {"det": str(det)}, formulas)
     status = Status.PASSED if values.min() > 0 else Status.FAILED
     return Finding(NAME, status,

@@ -2,17 +2,16 @@
 with the rank of the Jacobian DF on M (paper, Assumption 8(2), Proposition 4)."""
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 import sympy as sp
 from sympy.polys.domains import QQ
 
+from phverify.core.cache import RUN_CACHE
+from phverify.core.discrete import latex_matrix
+from phverify.core.findings import Finding, Status
 from phverify.core.qq import is_rational_matrix, qq, rank_qq
 from phverify.numeric.geometry import exact_gram
-from phverify.core.findings import Finding, Status
-from phverify.core.discrete import latex_matrix
-from phverify.properties.spec import PropertySpec, JacobianRank, SchemeContext, manifold_of
+from phverify.properties.spec import JacobianRank, PropertySpec, SchemeContext, manifold_of
 
 NAME = "manifold"
 GROUP = "manifold"
@@ -20,13 +19,10 @@ RANK_SAMPLES = 400
 RANK_TOLERANCE = 1e-9
 
 
-_GRAMS: dict = {}   # id(model) -> (model, F^T F): the manifold and Assumption 8 checks share one product
-
-
 def gram_of(model) -> sp.Matrix:
-    """exact_gram(model), computed once per model (the model is kept alive with its id)."""
-    from phverify.numeric.cache import per_model
-    return per_model(_GRAMS, model, exact_gram)
+    """exact_gram(model), computed once per model (the run cache): the manifold and Assumption 8
+    checks share one product."""
+    return RUN_CACHE.grams.get(model, exact_gram)
 
 
 def dissipation_mismatch(model) -> str | None:
@@ -176,7 +172,8 @@ def _implicit(ctx: SchemeContext) -> Finding:
                    rank_range=[int(ranks.min()), int(ranks.max())] if len(ranks) else None,
                    rank_method=f"numerical SVD (tol {RANK_TOLERANCE:g}) of DF at {len(points)} points on and near M")
     return Finding(NAME, Status.PASSED,
-                   "F is the dissipation factor (d = h||F||^2, sympy); M = {x : R(x)^(1/2) grad_bar H|_x^(x^aut(x)) = 0} "
+                   "F is the dissipation factor (d = h||F||^2, sympy); "
+                   "M = {x : R(x)^(1/2) grad_bar H|_x^(x^aut(x)) = 0} "
                    f"traced numerically (no closed form in x alone); rank DF = {details['jacobian_rank']} at "
                    f"{len(points)} points on and near M", details,
                    [("F(x, a)", sp.latex(F)), ("\\mathcal{M}", M.latex())],

@@ -13,9 +13,10 @@ only through :meth:`SchemeContext.prior`, and only of a property it declared in
 """
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import TYPE_CHECKING, Any, Callable
+from typing import TYPE_CHECKING, Any
 
 from phverify.core.discrete import DiscreteModel
 from phverify.core.errors import UnsupportedError

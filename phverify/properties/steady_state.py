@@ -16,8 +16,8 @@ from __future__ import annotations
 import numpy as np
 import sympy as sp
 
-from phverify.core.qq import nullspace_qq
 from phverify.core.findings import Finding, Status
+from phverify.core.qq import nullspace_qq
 from phverify.properties.spec import PropertySpec, SchemeContext, manifold_of
 
 NAME = "steady_state"

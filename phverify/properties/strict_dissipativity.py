@@ -168,7 +168,7 @@ def _ddr(ctx: SchemeContext) -> Finding:
             f"worst relative slack {search['worst_slack']:.3g})"
     formulas = [("\\alpha(s)", f"h c^2 s^2,\\ c = {estimate.c:.6g}")]
     if exact:
-        region = "the exact c = {:.6g} of the linear F on R^n".format(estimate.c) if estimate.exact else \
+        region = f"the exact c = {estimate.c:.6g} of the linear F on R^n" if estimate.exact else \
             f"c = {estimate.c:.6g} certified on V = {ctx.region.describe()} (interval arithmetic), so on V x R^m"
         return Finding(NAME, Status.PROVED,
                        "Theorem 9 (DDR strictly dissipative w.r.t. M): the proved energy balance gives slack "

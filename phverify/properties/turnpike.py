@@ -30,11 +30,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from phverify.ocp import starts
 from phverify.core.findings import Finding, Status
-from phverify.numeric.compile import batch
-from phverify.ocp.transcription import MultiStart, TransitionOCP, advice, best_of, check_reachable, energy_lower_bound
 from phverify.core.region import Box
+from phverify.numeric.compile import batch
+from phverify.numeric.geometry import Manifold
+from phverify.ocp import starts
+from phverify.ocp.solution import solver_advice
+from phverify.ocp.transcription import MultiStart, TransitionOCP, advice, best_of, check_reachable, energy_lower_bound
 from phverify.properties.assumption_8 import ManifoldConstant, manifold_constant
 from phverify.properties.spec import PropertySpec, SchemeContext, manifold_of
 
@@ -284,12 +286,79 @@ def check(ctx: SchemeContext) -> Finding:
         along_solution(ctx, r, estimate.c)
         second_stage(ctx, r)
     verdict = decide(ctx, results, bound, estimate, why_not)
-    details = _details(ctx, results, bound, estimate, verdict)
-    finding = Finding(NAME, verdict.status, verdict.evidence, details,
-                      notes=[_table(results), f"Rule: {verdict.rule_text}"] + notes + _warnings(ctx, results))
-    finding.artifacts = {"results": results, "manifold": manifold_of(ctx),
-                         "solve_seconds": [[a.seconds for a in r.solve.attempts] for r in results]}
-    return finding
+    found = TurnpikeSweep(results, bound, estimate, verdict, manifold_of(ctx))
+    return Finding(NAME, verdict.status, verdict.evidence, found.to_json(),
+                   notes=[_table(results), f"Rule: {verdict.rule_text}"] + notes + _warnings(ctx, results),
+                   payload=found)
+
+
+@dataclass
+class TurnpikeSweep:
+    """The turnpike finding's typed payload: the best optimum of every horizon (ascending N),
+    the bound C of Theorem 15 when it was constructed, the constant c it used, the verdict
+    and the manifold M the distances are measured to."""
+
+    results: list[HorizonResult]
+    bound: TurnpikeBound | None
+    estimate: ManifoldConstant
+    verdict: Verdict
+    manifold: Manifold
+
+    @property
+    def horizons(self) -> list[int]:
+        return [r.N for r in self.results]
+
+    @property
+    def sum_dist2(self) -> list[float]:
+        return [r.sum_dist2 for r in self.results]
+
+    @property
+    def costs(self) -> list[float]:
+        return [r.best.cost for r in self.results]
+
+    @property
+    def C(self) -> float | None:
+        """C of Theorem 15, or None when no bound applies."""
+        return self.bound.C(self.estimate.c) if self.bound and self.estimate.c > 0 else None
+
+    @property
+    def failed_statuses(self) -> list[str]:
+        """IPOPT's status of every horizon whose best start did not succeed."""
+        return [str(r.best.status) for r in self.results if not r.best.success]
+
+    @property
+    def solve_seconds(self) -> list[list[float]]:
+        return [[a.seconds for a in r.solve.attempts] for r in self.results]
+
+    def to_json(self) -> dict:
+        bound, estimate, verdict, results = self.bound, self.estimate, self.verdict, self.results
+        return {
+            "horizons": self.horizons, "sum_dist2": self.sum_dist2, "costs": self.costs, "bound": self.C,
+            "construction": bound.to_json(estimate.c) if bound and estimate.c > 0 else None,
+            "rule": verdict.rule, "rule_text": verdict.rule_text, "tolerance": verdict.tolerance,
+            "trend": vars(verdict.trend) if verdict.trend else None, "counterexample": verdict.counterexample,
+            "lower_bounds": [r.solve.lower_bound for r in results], "gaps": [r.solve.gap for r in results],
+            "starts": [r.solve.starts_summary() for r in results],
+            "sum_dist2_range": [list(r.sum_dist2_range) if r.sum_dist2_range else None for r in results],
+            "c": estimate.c, "c_exact": estimate.exact,
+            "c_certified": estimate.c if estimate.exact else estimate.certified,
+            "c_region": estimate.region.to_json() if estimate.region else "R^n",
+            "solves": [dict(r.best.summary(), attempts=[a.summary() for a in r.solve.attempts]) for r in results],
+            "energy_balance_residuals": [r.balance_residual for r in results],
+            "inequality_violations": [r.inequality_violations for r in results],
+        }
+
+
+def sweep_of(finding: Finding | None) -> TurnpikeSweep | None:
+    """The sweep behind a turnpike finding (None for any other finding, or when no sweep ran)."""
+    payload = finding.payload if finding is not None else None
+    return payload if isinstance(payload, TurnpikeSweep) else None
+
+
+def advice_for(finding: Finding) -> str | None:
+    """Advice matching why the finding's OCP solves failed (None when none failed, or no sweep)."""
+    sweep = sweep_of(finding)
+    return solver_advice(sweep.failed_statuses) if sweep else None
 
 
 @dataclass(frozen=True)
@@ -376,25 +445,6 @@ def _by_bound(ctx, results, bound, estimate, trend, tol, table) -> Verdict:
                    f"every sum with N >= k1 + k2 = {bound.k1 + bound.k2} is <= C + tol = {C:.4g} + {tol:.2g} "
                    f"(Theorem 15 (sum turnpike), C1 = {bound.C1:.6g}, c = {estimate.c:.6g}, {how}){span}; "
                    f"trend: {trend.describe()}; {table}", "theorem-15-bound", RULE_BOUND, trend, tol)
-
-
-def _details(ctx, results, bound, estimate, verdict: Verdict) -> dict:
-    return {
-        "horizons": [r.N for r in results], "sum_dist2": [r.sum_dist2 for r in results],
-        "costs": [r.best.cost for r in results],
-        "bound": bound.C(estimate.c) if bound and estimate.c > 0 else None,
-        "construction": bound.to_json(estimate.c) if bound and estimate.c > 0 else None,
-        "rule": verdict.rule, "rule_text": verdict.rule_text, "tolerance": verdict.tolerance,
-        "trend": vars(verdict.trend) if verdict.trend else None, "counterexample": verdict.counterexample,
-        "lower_bounds": [r.solve.lower_bound for r in results], "gaps": [r.solve.gap for r in results],
-        "starts": [r.solve.starts_summary() for r in results],
-        "sum_dist2_range": [list(r.sum_dist2_range) if r.sum_dist2_range else None for r in results],
-        "c": estimate.c, "c_exact": estimate.exact, "c_certified": estimate.c if estimate.exact else estimate.certified,
-        "c_region": estimate.region.to_json() if estimate.region else "R^n",
-        "solves": [dict(r.best.summary(), attempts=[a.summary() for a in r.solve.attempts]) for r in results],
-        "energy_balance_residuals": [r.balance_residual for r in results],
-        "inequality_violations": [r.inequality_violations for r in results],
-    }
 
 
 def _table(results) -> str:

@@ -19,12 +19,13 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
 from typing import TYPE_CHECKING  # noqa: E402
 
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
 from matplotlib.collections import LineCollection  # noqa: E402
 
+from phverify.properties.turnpike import TurnpikeSweep, sweep_of  # noqa: E402
 from phverify.report.io import write_atomic  # noqa: E402
 
 if TYPE_CHECKING:
@@ -48,12 +49,13 @@ def _save(fig, path: Path) -> None:
     write_atomic(path, buffer.getvalue())
 
 
-def _turnpike(result: CaseResult):
+def _turnpike(result: CaseResult) -> dict[str, TurnpikeSweep]:
+    """The turnpike sweep of every scheme that solved one."""
     out = {}
     for scheme, sr in result.schemes.items():
-        f = next((f for f in sr.findings if f.name == "turnpike" and f.artifacts.get("results")), None)
-        if f is not None:
-            out[scheme] = f
+        sweep = next((s for s in map(sweep_of, sr.findings) if s is not None and s.results), None)
+        if sweep is not None:
+            out[scheme] = sweep
     return out
 
 
@@ -75,7 +77,7 @@ def draw(result: CaseResult, figure_dir: Path, report_dir: Path) -> dict:
 
 
 def _sweep_panels(scheme, f, names, figure_dir, report_dir):
-    last = f.artifacts["results"][-1]
+    last = f.results[-1]
     k = np.arange(last.N + 1)
     fig, axes = plt.subplots(3, 1, figsize=(6, 7), sharex=True, gridspec_kw=_MARGINS["solution"])
     for i, name in enumerate(names[:8]):
@@ -100,11 +102,11 @@ def _sweep_panels(scheme, f, names, figure_dir, report_dir):
 def _sums(findings, figure_dir, report_dir):
     fig, ax = plt.subplots(figsize=(5, 3.5), gridspec_kw=_MARGINS["sums"])
     for scheme, f in sorted(findings.items()):
-        ax.loglog(f.details["horizons"], np.maximum(f.details["sum_dist2"], 1e-16), "o-", label=scheme)
-        if f.details.get("bound"):
-            ax.axhline(f.details["bound"], ls="--", color="gray", label=f"{scheme}: bound C (Theorem 15)")
+        ax.loglog(f.horizons, np.maximum(f.sum_dist2, 1e-16), "o-", label=scheme)
+        if f.C:
+            ax.axhline(f.C, ls="--", color="gray", label=f"{scheme}: bound C (Theorem 15)")
     from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
-    plain_log_axis(ax, [N for f in findings.values() for N in f.details["horizons"]])   # ticks at the horizons
+    plain_log_axis(ax, [N for f in findings.values() for N in f.horizons])   # ticks at the horizons
     ax.yaxis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0), numticks=8))
     ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:.3g}"))
     ax.yaxis.set_minor_formatter(NullFormatter())                # no overlapping minor labels
@@ -159,8 +161,8 @@ def _window(points: np.ndarray, margin: float = 0.15, equal: bool = False):
 
 
 def _phase_plane(scheme, f, names, figure_dir, report_dir):
-    last = f.artifacts["results"][-1]
-    X, N, M = last.best.x, last.N, f.artifacts["manifold"]
+    last = f.results[-1]
+    X, N, M = last.best.x, last.N, f.manifold
     rest = rest_segment(last.dist)
     k0, k1 = int(rest[0]), int(rest[-1])
     panels = [(_window(X, 0.05), "whole trajectory"),
@@ -212,8 +214,8 @@ def _manifold_curve(ax, M, lo, hi) -> None:
 
 def _implicit_manifold_curve(ax, M, lo, hi) -> None:
     """F(x) = R(x)^{1/2} grad_bar H|_x^{x^aut(x)} on a 121 x 121 grid (Newton per point), zero levels."""
-    from phverify.numeric.implicit import compile_model
     from phverify.numeric.compile import batch
+    from phverify.numeric.implicit import compile_model
     G1, G2 = np.meshgrid(np.linspace(lo[0], hi[0], 121), np.linspace(lo[1], hi[1], 121))
     F = batch(compile_model(M.model).F, np.column_stack([G1.ravel(), G2.ravel()]))
     for j in range(F.shape[1]):

@@ -1,4 +1,4 @@
-"""The machine-readable result (DESIGN.md, "JSON")."""
+"""The machine-readable result (docs/design.md, "JSON")."""
 from __future__ import annotations
 
 import json
@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from phverify.properties.turnpike import advice_for, sweep_of
 from phverify.run.pipeline import CaseResult
 
 
@@ -34,9 +35,10 @@ def case_json(result: CaseResult) -> dict:
         "models": models,
         "contradictions": [vars(c) for c in result.contradictions],
         # the only part that varies between identical runs: wall-clock times
-        "run": {"tunables": _tunables(), "scheme_seconds": {s: round(sr.seconds, 3) for s, sr in result.schemes.items()},
-                "solve_seconds": {s: f.artifacts.get("solve_seconds") for s, sr in result.schemes.items()
-                                  for f in sr.findings if f.name == "turnpike" and f.artifacts}},
+        "run": {"tunables": _tunables(),
+                "scheme_seconds": {s: round(sr.seconds, 3) for s, sr in result.schemes.items()},
+                "solve_seconds": {s: sweep.solve_seconds for s, sr in result.schemes.items()
+                                  for sweep in map(sweep_of, sr.findings) if sweep is not None}},
     }
 
 
@@ -59,11 +61,9 @@ def _finding_json(result: CaseResult, scheme: str, finding) -> dict:
     e = result.expectation(scheme, finding)
     out["expected"] = e.expected
     out["expected_source"] = e.source
-    if finding.name == "turnpike":
-        from phverify.ocp.solution import solver_advice
-        advice = solver_advice(finding)
-        if advice:
-            out["solver_advice"] = advice
+    advice = advice_for(finding)
+    if advice:
+        out["solver_advice"] = advice
     return out
 
 

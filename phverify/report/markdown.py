@@ -8,7 +8,7 @@ per scheme (derived maps, then each finding with its evidence, formulas, notes a
 figures that support it); Contradictions (when any); Run (the only section that varies
 between identical runs: seed, versions, the case file's SHA-256, timings).
 
-Results are cited under the paper's own numbering (DESIGN.md, "Numbering"). Long exact
+Results are cited under the paper's own numbering (docs/design.md, "Numbering"). Long exact
 rationals in prose get their decimal value beside them. LaTeX is written for GitHub's
 math renderer.
 """
@@ -21,9 +21,9 @@ from fractions import Fraction
 
 import sympy as sp
 
-from phverify.ocp.solution import solver_advice
-from phverify.run.pipeline import CaseResult
 from phverify.core.findings import Finding
+from phverify.properties.turnpike import advice_for, sweep_of
+from phverify.run.pipeline import CaseResult
 
 STATUS_MARK = {"proved": "proved", "passed": "passed", "failed": "**failed**", "inconclusive": "*inconclusive*",
                "skipped": "skipped", "error": "**error**"}
@@ -138,25 +138,22 @@ def _fmt(value, spec=".8g") -> str:
 
 def _turnpike_comparison(result: CaseResult, figures) -> list[str]:
     """One row per horizon and scheme, from each scheme's turnpike finding."""
-    found = {s: f for s, f in result.findings() if f.name == "turnpike" and f.details.get("horizons")}
+    found = {s: (f, sweep) for s, f in result.findings() if (sweep := sweep_of(f)) is not None and sweep.horizons}
     if not found:
         return []
     lines = [TURNPIKE_HEADING, "", "From each scheme's turnpike finding (Theorem 15 (sum turnpike)); the bound C is "
              "constructed for DDR only (it needs Theorem 9).", "",
              "| " + " | ".join(TURNPIKE_COLUMNS) + " |", "|" + "---|" * len(TURNPIKE_COLUMNS)]
-    horizons = sorted({N for f in found.values() for N in f.details["horizons"]})
+    horizons = sorted({N for _, sweep in found.values() for N in sweep.horizons})
     for N in horizons:
-        for scheme, f in found.items():
-            d = f.details
-            if N not in d["horizons"]:
+        for scheme, (_, sweep) in found.items():
+            if N not in sweep.horizons:
                 continue
-            i = d["horizons"].index(N)
-            solves = d.get("solves") or []
-            status = solves[i].get("status", "—") if i < len(solves) else "—"
-            lines.append(f"| {N} | {scheme} | {_fmt(d['costs'][i])} | {_fmt(d['sum_dist2'][i], '.6g')} | "
-                         f"{_fmt(d.get('bound'), '.6g')} | {status} |")
+            r = sweep.results[sweep.horizons.index(N)]
+            lines.append(f"| {N} | {scheme} | {_fmt(r.best.cost)} | {_fmt(r.sum_dist2, '.6g')} | "
+                         f"{_fmt(sweep.C, '.6g')} | {r.best.status} |")
     lines.append("")
-    lines += [f"- {scheme}: turnpike {_cell(result, scheme, f)}" for scheme, f in found.items()] + [""]
+    lines += [f"- {scheme}: turnpike {_cell(result, scheme, f)}" for scheme, (f, _) in found.items()] + [""]
     for caption, path in figures:
         lines += [f"![{caption}]({path})", "", f"*{caption}*", ""]
     return lines
@@ -193,10 +190,9 @@ def _finding(result: CaseResult, scheme: str, f: Finding, figures) -> list[str]:
         lines += [f"This failure is predicted by {f.expected_by}" + (
             "; it is not a contradiction." if e.source == "theory" else
             f"; the case's own `expect` ({e.expected}) decides whether it is a contradiction."), ""]
-    if f.name == "turnpike":
-        advice = solver_advice(f)
-        if advice:
-            lines += [f"Solver advice: {advice}.", ""]
+    advice = advice_for(f)
+    if advice:
+        lines += [f"Solver advice: {advice}.", ""]
     for label, latex in f.formulas:
         lines += ["$$", f"{label} = {latex}", "$$", ""]
     lines += [item for note in f.notes for item in (_prose(note), "")]

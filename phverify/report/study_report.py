@@ -107,7 +107,8 @@ def conclusion(scheme: str, rows: list) -> str:
                 f"{method}; the minimising input cancels the dissipation off M_h — Proposition 4 when ran B ⊄ M_h — "
                 "and the counterexample is homogeneous, so it scales into any input bound; a state bound is not "
                 f"considered); {sums_text}{optima}{tail}.")
-    return (f"**{scheme}**: strictly dissipative at h = {', '.join(holds) or '–'}, not at h = {', '.join(fails) or '–'} "
+    return (f"**{scheme}**: strictly dissipative at h = {', '.join(holds) or '–'}, "
+            f"not at h = {', '.join(fails) or '–'} "
             f"(decided by {method}); {sums_text}{optima}.")
 
 
@@ -117,7 +118,8 @@ def _table(rows, grid: bool) -> list[str]:
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
         cells = ([_point(r)] if grid else []) + [
-            r["scheme"], r["step"], r["T"], str(r["N"]), _fmt(r["cost"], 8), _fmt(r.get("optimum")), _fmt(r.get("gap"), 3),
+            r["scheme"], r["step"], r["T"], str(r["N"]), _fmt(r["cost"], 8), _fmt(r.get("optimum")),
+            _fmt(r.get("gap"), 3),
             _fmt(r["weighted_sum"]), _fmt(r["weighted_sum_M0"]), _fmt(r["c"]), _fmt(r["c_rate"]),
             r["strict_dissipativity"], _fmt(r["angle_to_M0_deg"], 3), r["solver_status"]]
         lines.append("| " + " | ".join(cells) + " |")

@@ -1,9 +1,8 @@
 """Loading case files: Python files that define ``system`` and optionally ``problem``,
-``step`` and ``expect`` (DESIGN.md, "Case files")."""
+``step`` and ``expect`` (docs/design.md, "Case files")."""
 from __future__ import annotations
 
 import hashlib
-
 import math
 import runpy
 from dataclasses import dataclass, field
@@ -12,10 +11,10 @@ from pathlib import Path
 import sympy as sp
 
 from phverify.core.errors import CaseError, DeclarationError, PHVerifyError
-from phverify.core.qq import to_exact
 from phverify.core.model import PHSystem, TransitionProblem
-from phverify.schemes import SCHEMES, exact_step
+from phverify.core.qq import to_exact
 from phverify.run.validation import check_free_symbols
+from phverify.schemes import SCHEMES, exact_step
 
 OUTCOMES = ("holds", "failed", "inconclusive", "skipped")
 
@@ -30,7 +29,7 @@ class Case:
     path: Path
     system: PHSystem
     problem: TransitionProblem | None = None
-    step: object = 1
+    step: sp.Rational = sp.Integer(1)
     expect: dict = field(default_factory=dict)
     claims: dict = field(default_factory=dict)   # the paper's stated values per scheme, shown beside ours
     gradient: str = "mean"                        # the DDR's discrete gradient (Definition 5): mean or coordinate
@@ -69,7 +68,8 @@ def load_case(path) -> Case:
     except PHVerifyError as err:
         raise type(err)(f"{path.name}: {err.problem}", err.fix) from None
     except SyntaxError as err:
-        raise CaseError(f"{path.name}:{err.lineno}: syntax error: {err.msg}", "fix the Python syntax of the case file") \
+        raise CaseError(f"{path.name}:{err.lineno}: syntax error: {err.msg}",
+                        "fix the Python syntax of the case file") \
             from None
     except SystemExit as err:  # sys.exit() in a case file must not end phverify
         raise CaseError(f"{path.name}: the case file called sys.exit({err.code!r})",
@@ -95,9 +95,8 @@ def load_case(path) -> Case:
             check_defined(system, problem)
         except PHVerifyError as err:
             raise type(err)(f"{path.name}: {err.problem}", err.fix) from None
-    step = namespace.get("step", 1)
     try:
-        exact_step(step)
+        step = exact_step(namespace.get("step", 1))     # the case's h, as an exact rational from here on
     except PHVerifyError as err:
         raise type(err)(f"{path.name}: {err.problem}", err.fix) from None
     expect = _expectations(path, namespace.get("expect", {}))

@@ -10,29 +10,15 @@ import time
 from dataclasses import dataclass, field
 
 from phverify import properties as props
-from phverify.run.case import Case
+from phverify.core.discrete import DiscreteModel
 from phverify.core.errors import DeclarationError, PHVerifyError, UnsupportedError
 from phverify.core.findings import Finding, Status
-from phverify.properties.spec import PropertySpec, SchemeContext
 from phverify.core.region import Box
-from phverify.schemes import SCHEMES, discretize, exact_step
-from phverify.core.discrete import DiscreteModel
+from phverify.properties.spec import PropertySpec, SchemeContext
+from phverify.run.case import Case
+from phverify.run.options import Options
 from phverify.run.validation import validate
-
-
-@dataclass(frozen=True)
-class Options:
-    schemes: tuple = tuple(SCHEMES)
-    checks: tuple = props.GROUPS
-    step: object = None          # overrides the case's step when given
-    seed: int = 0
-    figure_dir: str | None = None
-    timeout: float | None = None  # seconds per OCP solve
-    progress: object = None      # callable(str) for progress lines, or None
-    horizons: tuple | None = None  # overrides the case's horizons when given
-    gradient: str | None = None    # overrides the case's discrete gradient (mean or coordinate) when given
-    requested: str | None = None  # how the schemes were chosen explicitly ("--scheme", "schemes="), or None:
-                                  # an explicitly requested scheme that cannot analyse the case is refused
+from phverify.schemes import SCHEMES, discretize
 
 
 @dataclass
@@ -141,7 +127,7 @@ def with_horizons(case: Case, horizons) -> Case:
 
 def analyse_case(case: Case, options: Options) -> CaseResult:
     case = with_horizons(case, options.horizons)
-    step = exact_step(options.step if options.step is not None else case.step)
+    step = options.step if options.step is not None else case.step
     region = default_region(case)
     result = CaseResult(case, step, region, checks=options.checks)
     result.structure = validate(case.system, region, options.seed)

@@ -27,9 +27,11 @@ function of (case path, scheme, step, times, params), so the rows are identical 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
+from enum import Enum
 from fractions import Fraction
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import sympy as sp
@@ -189,7 +191,7 @@ def validated_system(case, params: tuple):
     return system
 
 
-def run_unit(case_path: str, scheme: str, step_label: str, times: tuple, params: tuple = ()) -> list[dict]:
+def run_unit(case_path: str, scheme: str, step_label: str, times: tuple, params: tuple = ()) -> list[StudyRow]:
     """All rows of one (scheme, step, params): a pure function of its arguments (picklable, so it runs
     in a process pool or on a Dask worker unchanged)."""
     from phverify.run.case import load_case
@@ -205,6 +207,54 @@ def run_unit(case_path: str, scheme: str, step_label: str, times: tuple, params:
     return _nonlinear_rows(unit, case)
 
 
+class _Absent(Enum):
+    """A StudyRow field that a row of its kind does not carry (left out of the JSON); an Enum
+    member, so that it stays itself through pickling (rows come back from worker processes)."""
+
+    ABSENT = "absent"
+
+
+_UNSET: Any = _Absent.ABSENT
+
+
+@dataclass
+class StudyRow:
+    """One row of the study: one (scheme, step h, physical time T, params) with N = round(T / h).
+
+    Every row carries the fields up to ``counterexample_fits_up_to``; a linear scheme's rows add
+    ``counterexample_admissible_at_x0`` and ``other_storage``, a nonlinear row ``turnpike``, and a
+    row whose solve failed ``unreachable`` or ``reachability``. ``to_json`` writes the fields a
+    row carries, in this order."""
+
+    scheme: str
+    step: str
+    T: str
+    N: int
+    params: dict
+    cost: float | None
+    optimum: str | None
+    gap: float | None
+    solver_status: str
+    success: bool
+    weighted_sum: float | None                  # h sum_{k<N} dist^2(x_k, M_h)
+    weighted_sum_M0: float | None               # the same for M_0 = ker R^{1/2} Q
+    c: float | None                             # d >= c^2 dist^2 (the study's convention)
+    c_rate: float | None                        # c / sqrt(h): the check pipeline's c
+    strict_dissipativity: str
+    strict_dissipativity_detail: dict
+    manifold: list
+    angle_to_M0_deg: float | None
+    counterexample_fits_up_to: Any
+    counterexample_admissible_at_x0: Any = _UNSET
+    other_storage: Any = _UNSET
+    turnpike: Any = _UNSET
+    unreachable: Any = _UNSET
+    reachability: Any = _UNSET
+
+    def to_json(self) -> dict:
+        return {f.name: getattr(self, f.name) for f in fields(self) if getattr(self, f.name) is not _UNSET}
+
+
 class _Unit:
     """What every row of a unit shares: scheme, step, times, system, M_0's orthonormal normal basis."""
 
@@ -213,11 +263,10 @@ class _Unit:
         self.N0, _ = m0
         self.params = {str(k): str(v) for k, v in system.params.items()}
 
-    def row(self, T, N, **fields) -> dict:
-        base = {"scheme": self.scheme, "step": self.label, "T": T, "N": N, "params": self.params}
-        return {**base, **fields}
+    def row(self, T, N, **values) -> StudyRow:
+        return StudyRow(scheme=self.scheme, step=self.label, T=T, N=N, params=self.params, **values)
 
-    def skipped(self, reason: str) -> list[dict]:
+    def skipped(self, reason: str) -> list[StudyRow]:
         return [self.row(T, horizon(T, self.h), cost=None, optimum=None, gap=None, solver_status="skipped",
                          success=False, weighted_sum=None, weighted_sum_M0=None, c=None, c_rate=None,
                          strict_dissipativity="skipped",
@@ -259,9 +308,9 @@ def _linear_scheme(unit: _Unit, problem) -> _LinearScheme:
         equations = _float_equations(normal, unit.system.states) if normal.size else []
         return _LinearScheme(model, normal, equations, decide_model(model, normal), model.Ad, model.Bd,
                              lambda N: solve_zoh(model, problem, N))
+    from phverify.numeric.geometry import derive_manifold
     from phverify.ocp.transcription import solve_ocp
     from phverify.schemes import discretize
-    from phverify.numeric.geometry import derive_manifold
     model = discretize(unit.system, unit.scheme, unit.h)
     manifold = derive_manifold(model)
     A, Bd = (np.array(M, dtype=float) for M in (model.linear.A, model.linear.Bd))
@@ -270,9 +319,9 @@ def _linear_scheme(unit: _Unit, problem) -> _LinearScheme:
                          lambda N: solve_ocp(model, problem, N, check=False))
 
 
-def _linear_rows(unit: _Unit, problem) -> list[dict]:
-    from phverify.ocp.transcription import reachable
+def _linear_rows(unit: _Unit, problem) -> list[StudyRow]:
     from phverify.certify.storage_sdp import search
+    from phverify.ocp.transcription import reachable
     scheme = _linear_scheme(unit, problem)
     Nh = _orthonormal_normal(scheme.normal, unit.system.n)
     decision = scheme.decision
@@ -292,7 +341,8 @@ def _linear_rows(unit: _Unit, problem) -> list[dict]:
                 why = {"solver_status": "unreachable", "unreachable": f"x_N cannot be reached from x_0 in N = {N} "
                        f"steps with {problem.describe_bounds()} (an LP on the dynamics, HiGHS)"}
             else:
-                why = {"reachability": "reachable (LP)" if decided else "undecided (HiGHS stopped in numerical trouble)"}
+                why = {"reachability": "reachable (LP)" if decided else
+                       "undecided (HiGHS stopped in numerical trouble)"}
             rows.append(unit.row(T, N, cost=None, optimum=None, gap=None, success=False, weighted_sum=None,
                                  weighted_sum_M0=None, **shared, **{"solver_status": sol.status, **why}))
             continue
@@ -303,24 +353,28 @@ def _linear_rows(unit: _Unit, problem) -> list[dict]:
     return rows
 
 
-def _nonlinear_rows(unit: _Unit, case) -> list[dict]:
+def _nonlinear_rows(unit: _Unit, case) -> list[StudyRow]:
     """DDR rows of a nonlinear case from the check pipeline at step h, horizons N = round(T / h)."""
     import dataclasses
-    from phverify.run.pipeline import Options, analyse_scheme, default_region
+
+    from phverify.properties.turnpike import sweep_of
+    from phverify.run.options import Options
+    from phverify.run.pipeline import analyse_scheme, default_region
     if unit.scheme != "ddr":
         return unit.skipped(f"the {unit.scheme} scheme needs a linear system (constant J, R, quadratic H)")
     Ns = [horizon(T, unit.h) for T in unit.times]
     problem = dataclasses.replace(case.problem, horizons=tuple(sorted(set(Ns))))
     case = dataclasses.replace(case, system=unit.system, problem=problem)
-    result = analyse_scheme(case, "ddr", unit.h, default_region(case), Options(schemes=("ddr",), step=unit.h))
+    result = analyse_scheme(case, "ddr", unit.h, default_region(case), Options.build(schemes=("ddr",), step=unit.h))
     if result.unsupported:
         return unit.skipped(result.unsupported)
     found = {f.name: f for f in result.findings}
     manifold_f, diss, turnpike = found["manifold"], found["strict_dissipativity"], found["turnpike"]
-    M = turnpike.artifacts.get("manifold")
+    sweep = sweep_of(turnpike)
+    M = sweep.manifold if sweep else None
     Nh = _orthonormal_normal(M.normal, unit.system.n) if getattr(M, "normal", None) is not None else None
     angle = _angle_deg(Nh, unit.N0) if Nh is not None and unit.N0 is not None else None
-    by_N = {r.N: r for r in turnpike.artifacts.get("results", [])}
+    by_N = {r.N: r for r in sweep.results} if sweep else {}
     if not by_N:                      # the sweep did not run (e.g. no factor G of R(x)): its reason, no numbers
         return unit.skipped(f"turnpike {turnpike.status.value}: {' '.join(turnpike.evidence.split())}")
     # the pipeline's c is per unit time (slack h (||F||^2 - c^2 dist^2)); the study's c has d >= c^2 dist^2
@@ -427,7 +481,7 @@ def run_study(case_path, steps: str, times: str = "10,20,40", schemes=None, para
     path = str(Path(case_path).resolve())   # a Dask worker may run in another working directory
     units = [(path, s, label, time_list, point) for point in points for s in schemes for label, _ in step_list]
     results = run_units(run_unit, units, executor or ExecutorSpec(), label=f"{case.name} study", progress=progress)
-    rows = [row for unit in results for row in unit]
+    rows = [row.to_json() for unit in results for row in unit]
     return {"study": {"case": case.name, "steps": [label for label, _ in step_list], "times": list(time_list),
                       "schemes": list(schemes), "schemes_left_out": left_out,
                       "params": {name: labels for name, labels in grid}, "rows": rows}}

@@ -9,8 +9,10 @@ import importlib
 MODULES = ("phverify.properties.invertibility", "phverify.properties.energy_balance",
            "phverify.properties.manifold", "phverify.properties.assumption_8",
            "phverify.properties.strict_dissipativity", "phverify.properties.steady_state",
-           "phverify.properties.turnpike", "phverify.ocp.transcription", "phverify.ocp.starts", "phverify.numeric.geometry",
-           "phverify.certify.constant", "phverify.certify.positivity", "phverify.numeric.gradients", "phverify.numeric.implicit",
+           "phverify.properties.turnpike", "phverify.ocp.transcription", "phverify.ocp.starts",
+           "phverify.numeric.geometry",
+           "phverify.certify.constant", "phverify.certify.positivity", "phverify.numeric.gradients",
+           "phverify.numeric.implicit",
            "phverify.run.validation", "phverify.ocp.linear_qp")
 
 

@@ -1,4 +1,4 @@
-"""Structural validation of a pH system, symbolic first (DESIGN.md step 1).
+"""Structural validation of a pH system, symbolic first (docs/design.md, "Purpose and pipeline").
 
 Each check either raises :class:`StructureError` with the offending entry and the
 fix, or returns a :class:`Finding` that says how the property was established:
@@ -10,9 +10,9 @@ import numpy as np
 import sympy as sp
 
 from phverify.core.errors import DeclarationError, StructureError
-from phverify.core.qq import first_nonpositive_leading_minor, is_rational_matrix, ldl_psd
 from phverify.core.findings import Finding, Status
 from phverify.core.model import PHSystem
+from phverify.core.qq import first_nonpositive_leading_minor, is_rational_matrix, ldl_psd
 from phverify.core.region import Box
 
 PSD_SAMPLES = 2000      # state samples for a PSD check sympy cannot decide
@@ -20,7 +20,7 @@ PSD_TOLERANCE = 1e-12   # smallest eigenvalue accepted as >= 0 on samples (relat
 
 
 def validate(system: PHSystem, region: Box, seed: int = 0) -> list[Finding]:
-    """All structure checks of DESIGN.md step 1, in order; raises on the first violation."""
+    """All structure checks of docs/design.md, "Purpose and pipeline", in order; raises on the first violation."""
     check_free_symbols(system)
     findings = [check_constant(system.B, "B", "the paper's setting has a constant input matrix B"),
                 check_skew(system.J), check_symmetric(system.R, "R")]
@@ -112,7 +112,8 @@ def check_positive_definite(Q: sp.Matrix) -> Finding:
         if not result.positive_definite:
             k, minor = first_nonpositive_leading_minor(Q)   # Sylvester's criterion names the failing minor
             what = "Q is singular" if minor == 0 else "Q is indefinite or negative"
-            detail = f"; v = {list(result.witness)} gives v^T Q v = {result.value}" if result.witness is not None else ""
+            detail = (f"; v = {list(result.witness)} gives v^T Q v = {result.value}"
+                      if result.witness is not None else "")
             raise StructureError(f"Q is not positive definite: leading principal minor {k} = {minor} ({what}{detail})",
                                  "give a symmetric positive definite Q (H must be a positive definite quadratic form)")
         return Finding("Q_positive_definite", Status.PROVED,

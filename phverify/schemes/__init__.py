@@ -6,9 +6,9 @@ state), ``dissipation_depends_on_input`` (Proposition 4 instead of Theorem 9) an
 from a scheme's name."""
 from __future__ import annotations
 
+from phverify.core.discrete import DiscreteModel, LinearMaps, exact_step
 from phverify.core.errors import DeclarationError
 from phverify.schemes import ddr, midpoint
-from phverify.core.discrete import DiscreteModel, LinearMaps, exact_step
 
 SCHEMES = {ddr.NAME: ddr, midpoint.NAME: midpoint}
 

@@ -15,11 +15,11 @@ from __future__ import annotations
 
 import sympy as sp
 
+from phverify.core.discrete import DiscreteModel, LinearMaps, exact_inverse, input_symbols, j_minus_plus, latex_matrix
 from phverify.core.errors import UnsupportedError
-from phverify.core.qq import linear_forms, mul_qq, quadratic_form
 from phverify.core.factor import dissipation_factor, factor_times
 from phverify.core.model import PHSystem
-from phverify.core.discrete import DiscreteModel, LinearMaps, exact_inverse, input_symbols, j_minus_plus, latex_matrix
+from phverify.core.qq import linear_forms, mul_qq, quadratic_form
 
 NAME = "ddr"
 ADJUGATE_MAX_N = 6  # beyond this, solve J_-(x) w = x by LU instead of the adjugate

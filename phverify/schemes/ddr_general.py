@@ -16,11 +16,11 @@ from __future__ import annotations
 
 import sympy as sp
 
+from phverify.core.discrete import DiscreteModel, input_symbols, latex_matrix
 from phverify.core.errors import UnsupportedError
 from phverify.core.factor import dissipation_factor
-from phverify.schemes.gradients import discrete_gradient
 from phverify.core.model import PHSystem
-from phverify.core.discrete import DiscreteModel, input_symbols, latex_matrix
+from phverify.schemes.gradients import discrete_gradient
 
 
 def _gradient_label(system: PHSystem, gradient: str) -> str:

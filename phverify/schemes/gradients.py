@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import sympy as sp
 
 from phverify.core.errors import UnsupportedError
-from phverify.core.hamiltonian import T, Term, split_hamiltonian
+from phverify.core.hamiltonian import T, split_hamiltonian
 
 GRADIENTS = ("mean", "coordinate")
 

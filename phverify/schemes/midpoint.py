@@ -9,11 +9,11 @@ from __future__ import annotations
 
 import sympy as sp
 
+from phverify.core.discrete import DiscreteModel, LinearMaps, exact_inverse, input_symbols, j_minus_plus, latex_matrix
 from phverify.core.errors import UnsupportedError
-from phverify.core.qq import linear_forms, mul_qq, quadratic_form
 from phverify.core.factor import dissipation_factor, factor_times
 from phverify.core.model import PHSystem
-from phverify.core.discrete import DiscreteModel, LinearMaps, exact_inverse, input_symbols, j_minus_plus, latex_matrix
+from phverify.core.qq import linear_forms, mul_qq, quadratic_form
 
 NAME = "midpoint"
 
@@ -56,7 +56,8 @@ def discretize(system: PHSystem, h: sp.Rational, gradient: str = "mean") -> Disc
         ("x_{k+1} = J_-^{-1} J_+ x_k + h J_-^{-1} B u_k,\\ J_-^{-1}J_+", latex_matrix(A)),
         ("h J_-^{-1} B", latex_matrix(Bd)),
         ("y_k = \\tfrac12 B^\\top Q J_-^{-1}(2x_k + hBu_k)", latex_matrix(output)),
-        ("\\text{dissipated} = \\tfrac{h}{4}\\|R^{1/2}QJ_-^{-1}(2x_k+hBu_k)\\|^2", "z^\\top W z,\\ W = " + latex_matrix(W)),
+        ("\\text{dissipated} = \\tfrac{h}{4}\\|R^{1/2}QJ_-^{-1}(2x_k+hBu_k)\\|^2",
+         "z^\\top W z,\\ W = " + latex_matrix(W)),
         ("F(x) = R^{1/2} Q J_-^{-1} x", latex_matrix(F)),
     ]
     return DiscreteModel(

@@ -15,7 +15,8 @@ expm([[-Abar^T, C], [0, Abar]] h) = [[F11, F12], [0, F22]].
 
 The matrices are floating point (scipy.linalg.expm), not exact rationals, so this scheme
 has its own model type :class:`ZOHModel`: it is not a :class:`DiscreteModel`, it is not
-registered in ``phverify.schemes.SCHEMES`` (``phverify check`` does not run it; :mod:`phverify.ocp.zoh` solves its OCPs), and no
+registered in ``phverify.schemes.SCHEMES`` (``phverify check`` does not run it; :mod:`phverify.ocp.zoh`
+solves its OCPs), and no
 property can claim ``proved`` for it. ``phverify study`` uses it as the reference model
 (the continuous-time problem restricted to piecewise-constant inputs).
 """
@@ -27,9 +28,9 @@ import numpy as np
 import scipy.linalg
 import sympy as sp
 
+from phverify.core.discrete import exact_step
 from phverify.core.errors import UnsupportedError
 from phverify.core.model import PHSystem
-from phverify.core.discrete import exact_step
 
 NAME = "exact"
 PROVABLE = False          # float matrices: never routed through the exact LinearMaps proofs

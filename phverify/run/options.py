@@ -1,0 +1,90 @@
+"""One options object for a run, normalised once: the command line, the Python API, the
+pytest plugin, the study and the bench all build an :class:`Options` with :meth:`Options.build`,
+which checks every value and says how to fix a bad one. Lists of names go through one
+validator (:func:`choose`), horizons through :func:`positive_integers`, and the step is turned
+into an exact positive rational here (:func:`phverify.core.discrete.exact_step`)."""
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+
+import sympy as sp
+
+from phverify.core.discrete import exact_step
+from phverify.core.errors import DeclarationError
+
+
+def choose(value, allowed: Iterable[str], what: str, flag: str, how: str | None = None) -> tuple[str, ...] | None:
+    """The names in ``value`` (a comma-separated string or an iterable; None: not given), each
+    once, in the order given; an unknown name or an empty list is refused naming ``flag``."""
+    if value is None:
+        return None
+    allowed = tuple(allowed)
+    if isinstance(value, str):
+        value = [v.strip() for v in value.split(",") if v.strip()]
+    if not isinstance(value, Iterable):
+        raise DeclarationError(f"{flag}={value!r} is not a list of {what}s", f"pass e.g. {flag}={list(allowed)[:1]}")
+    chosen = tuple(dict.fromkeys(value))
+    unknown = [v for v in chosen if v not in allowed]
+    if unknown or not chosen:
+        raise DeclarationError(f"{flag} names the unknown {what} {unknown[0] if unknown else '(none)'!r}",
+                               how or f"pass a subset of {list(allowed)}")
+    return chosen
+
+
+def positive_integers(text, flag: str = "--horizons") -> tuple[int, ...]:
+    """``"10,20,40"`` -> (10, 20, 40); refuses anything but positive integers."""
+    out = []
+    for part in str(text).split(","):
+        part = part.strip()
+        if not part:
+            continue
+        if not part.isdigit() or int(part) <= 0:
+            raise DeclarationError(f"{flag} {text!r}: {part!r} is not a positive integer horizon",
+                                   f"write {flag} 10,20,40 (positive integers, comma-separated)")
+        out.append(int(part))
+    if not out:
+        raise DeclarationError(f"{flag} {text!r} names no horizon", f"write {flag} 10,20,40")
+    return tuple(out)
+
+
+@dataclass(frozen=True)
+class Options:
+    """What to run and how. ``step``, ``horizons`` and ``gradient`` override the case's when
+    given; ``requested`` says how the schemes were chosen explicitly (``--scheme``,
+    ``schemes=``), or None: an explicitly requested scheme that cannot analyse the case is
+    refused, while by default it is reported as not analysed."""
+
+    schemes: tuple[str, ...]
+    checks: tuple[str, ...]
+    step: sp.Rational | None = None
+    seed: int = 0
+    figure_dir: str | None = None
+    timeout: float | None = None                    # seconds per OCP solve
+    progress: Callable[[str], None] | None = None   # receives progress lines, or None
+    horizons: tuple[int, ...] | None = None
+    gradient: str | None = None
+    requested: str | None = None
+
+    @classmethod
+    def build(cls, *, schemes=None, checks=None, step=None, seed: int = 0, figure_dir=None,
+              timeout: float | None = None, progress=None, horizons=None, gradient: str | None = None,
+              requested: str | None = None, flags: dict[str, str] | None = None) -> Options:
+        """Check and normalise every option once. ``schemes``/``checks``: names (None: all);
+        ``horizons``: positive integers or their comma-separated text; ``step``: any exact or
+        float number > 0. ``flags`` names the options as the caller's user wrote them (e.g.
+        ``{"checks": "--checks"}``) so that a refusal points at the right flag."""
+        from phverify.properties import GROUPS
+        from phverify.schemes import SCHEMES
+        flags = flags or {}
+        chosen = choose(schemes, SCHEMES, "scheme", flags.get("schemes", "schemes"))
+        groups = choose(checks, GROUPS, "check", flags.get("checks", "checks"))
+        if isinstance(seed, bool) or not isinstance(seed, int):
+            raise DeclarationError(f"seed={seed!r} is not an integer", "pass seed=0 (or any int)")
+        if horizons is not None:
+            horizons = (positive_integers(horizons, flags.get("horizons", "horizons="))
+                        if isinstance(horizons, str) else tuple(horizons))
+        return cls(schemes=chosen or tuple(SCHEMES), checks=groups or GROUPS,
+                   step=exact_step(step) if step is not None else None, seed=seed,
+                   figure_dir=str(figure_dir) if figure_dir else None, timeout=timeout, progress=progress,
+                   horizons=horizons, gradient=gradient, requested=requested)
