@@ -12,7 +12,9 @@ in the same run, so the ratios mean something on any machine.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import TypeVar
 
 import casadi as ca
 import numpy as np
@@ -29,6 +31,7 @@ from phverify.run.validation import validate
 from phverify.schemes import discretize
 
 CASES = Path(__file__).resolve().parent.parent / "cases"
+T = TypeVar("T")
 
 
 def _timed(fn):
@@ -60,29 +63,6 @@ def bench_foundation(sizes) -> None:
           f"proof {t_exact:.3f} s (ratio {t_naive / t_exact:.1f}x)")
 
 
-def bench_dissipation(points: int = 100_000) -> None:
-    print("== dissipation inequality evaluations, Example 2 (DDR)")
-    case = load_case(CASES / "paper_example_2.py")
-    model = discretize(case.system, "ddr", 1)
-    ctx = SchemeContext(model, case.problem, Box.around([case.problem.x0, case.problem.xN], 2), 0)
-    manifold_of(ctx)
-    rng = np.random.default_rng(0)
-    X = ctx.region.sample(points - 1, rng)
-    U = rng.uniform(-50, 50, size=(len(X), 1))
-    slack(ctx, 0.05, X[:10], U[:10])   # compile once
-    _, t_vec = _timed(lambda: slack(ctx, 0.05, X, U))
-    loop = 2000
-    f = ctx.compiled
-
-    def python_loop():
-        for x, u in zip(X[:loop], U[:loop]):
-            float(f.H(f.step(x, u))) - float(f.H(x)) - float(f.stage_cost(x, u))
-    _, t_loop = _timed(python_loop)
-    vec_rate, loop_rate = len(X) / t_vec, loop / t_loop
-    print(f"vectorised: {vec_rate:,.0f} points/s ({len(X)} points in {t_vec:.3f} s); Python loop baseline: "
-          f"{loop_rate:,.0f} points/s; ratio {vec_rate / loop_rate:.0f}x")
-
-
 def opti_loop_solve(case, model, N: int) -> float:
     """Baseline: CasADi Opti, constraints added one step at a time in a Python loop."""
     L = model.linear
@@ -92,7 +72,7 @@ def opti_loop_solve(case, model, N: int) -> float:
     opti = ca.Opti()
     X = opti.variable(model.n, N + 1)
     U = opti.variable(model.m, N)
-    cost = 0
+    cost: ca.MX | int = 0
     for k in range(N):
         opti.subject_to(X[:, k + 1] == ca.mtimes(A, X[:, k]) + ca.mtimes(Bd, U[:, k]))
         cost += h * ca.dot(U[:, k], ca.mtimes(Cy, X[:, k]) + ca.mtimes(Dy, U[:, k]))
@@ -109,6 +89,7 @@ def bench_ocp(horizons=(100, 1000, 10000), baseline_max: int = 10000) -> None:
           "built in a Python loop")
     from phverify.numeric.compile import CompiledModel
     case = load_case(CASES / "paper_example_1.py")
+    assert case.problem is not None, "Example 1 declares its transition problem"
     model = discretize(case.system, "ddr", 1)
     compiled = CompiledModel(model)
     for N in horizons:
@@ -127,7 +108,7 @@ def calibration() -> float:
     return _timed(lambda: sum(i * i for i in range(10**7)))[1]
 
 
-def against_calibration(run) -> tuple[object, float, str]:
+def against_calibration(run: Callable[[], T]) -> tuple[T, float, str]:
     """(result, seconds, "= R x the calibration loop (before/after s)") for ``run()``, the loop timed
     right before and right after it: this machine's speed drifts by up to 1.6x within minutes, so a
     calibration taken at the start of the suite can be far from the one that applies."""
@@ -202,6 +183,7 @@ def bench_sampling(points: int = 1_000_000) -> None:
     twins = RUN_CACHE.numpy_twins
     for name, scheme in (("paper_example_2.py", "ddr"), ("paper_example_1.py", "ddr")):
         case = load_case(CASES / name)
+        assert case.problem is not None, f"{name} declares its transition problem"
         model = discretize(case.system, scheme, 1)
         ctx = SchemeContext(model, case.problem, Box.around([case.problem.x0, case.problem.xN], model.n), 0)
         manifold_of(ctx)
@@ -267,6 +249,7 @@ def bench_example_2_sweep() -> None:
     from phverify.run.options import Options
     from phverify.run.pipeline import analyse_case
     case = load_case(CASES / "paper_example_2.py")
+    assert case.problem is not None, "Example 2 declares its transition problem"
     model = discretize(case.system, "ddr", 1)
     costs, t_ind = independent_sweep(model, case.problem)
     result, t = _timed(lambda: analyse_case(case, Options.build(schemes=("ddr",), checks=("turnpike",))))

@@ -221,6 +221,7 @@ def check_case_file(path: Path, settings: CheckSettings) -> CaseOutcome:
 
 
 def _unanalysed_line(result, report_dir: Path) -> str:
+    from phverify.ocp.solution import ADVICE
     from phverify.properties.turnpike import advice_for
     first = result.unanalysed[0]
     finding = result.finding(first.scheme, first.prop)
@@ -228,7 +229,7 @@ def _unanalysed_line(result, report_dir: Path) -> str:
     advice = advice_for(finding)
     evidence = " ".join(finding.evidence.split())
     if advice:   # replace the finding's generic hint by advice that matches the IPOPT status
-        evidence = evidence.split("; raise --timeout")[0]
+        evidence = evidence.split("; " + ADVICE["time"].short)[0]
     return (f"phverify: error: {result.name}: {first.scheme} {first.prop} is inconclusive{others}: "
             f"{evidence}; {advice + '; ' if advice else ''}details in {report_dir / (result.name + '.md')}")
 

@@ -141,15 +141,15 @@ class CaseFile(pytest.File):
 
 
 def _groups(text):
+    from phverify.core.errors import DeclarationError
     from phverify.properties import GROUPS
+    from phverify.run.options import choose
     if not text:
         return GROUPS
-    chosen = tuple(g.strip() for g in text.split(",") if g.strip())
-    unknown = [g for g in chosen if g not in GROUPS]
-    if unknown or not chosen:
-        raise pytest.UsageError(f"--phverify-checks: unknown group {unknown[0] if unknown else '(none)'!r}; "
-                                f"use a subset of {','.join(GROUPS)}")
-    return chosen
+    try:
+        return choose(text, GROUPS, "group", "--phverify-checks", f"use a subset of {','.join(GROUPS)}")
+    except DeclarationError as err:
+        raise pytest.UsageError(str(err)) from None
 
 
 class SchemeNode(pytest.Collector):
@@ -172,6 +172,7 @@ class _CaseItem(pytest.Item):
     def case_file(self) -> CaseFile:
         node = self.parent
         while not isinstance(node, CaseFile):
+            assert node is not None, "every phverify item is collected under its CaseFile"
             node = node.parent
         return node
 

@@ -31,6 +31,7 @@ tolerances, and the status is never ``proved``.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 import sympy as sp
@@ -98,6 +99,7 @@ def _decide_exact(W: sp.Matrix, N: sp.Matrix, n: int) -> Decision:
     ldl = ldl_psd(W)
     if not ldl.psd:
         z = ldl.witness
+        assert z is not None, "ldl_psd gives a witness when the matrix is not psd"
         return Decision("failed", True, f"the dissipation form is not positive semidefinite: d(z) = {ldl.value} < 0",
                         counterexample=(list(z[:n]), list(z[n:])))
     N = row_basis_qq(N)
@@ -193,7 +195,7 @@ def schur_normal(model) -> np.ndarray:
     """Float rows N with ker N = ker S (S: Schur complement of the float dissipation form): the smallest
     subspace w.r.t. which (*) can hold; phverify study uses it as the exact scheme's M_h."""
     d = _decide_float(np.asarray(model.W), None, model.n)
-    S = d.schur
+    S = cast(np.ndarray, d.schur)    # _decide_float's Schur complement (None only when W is not psd)
     mu, U = np.linalg.eigh(S)
     tol = RANK_TOLERANCE * max(1.0, float(np.abs(model.W).max()))
     return U[:, mu > tol].T

@@ -102,6 +102,7 @@ class DiscreteModel:
     def stage_cost_matrix(self) -> sp.Matrix:
         """Symmetric S with l(x, u) = z^T S z, z = (x, u) (linear models only)."""
         L, n, m = self.linear, self.n, self.m
+        assert L is not None, "stage_cost_matrix needs a linear model"
         E = self.step * sp.Matrix.vstack(sp.zeros(n, n + m), sp.Matrix.hstack(L.Cy, L.Dy))   # l = z^T E z
         return (E + E.T) / 2
 

@@ -21,6 +21,7 @@ class Status(str, Enum):
 
     @property
     def holds(self) -> bool:
+        """True for ``proved`` and ``passed``."""
         return self in (Status.PROVED, Status.PASSED)
 
 
@@ -40,6 +41,7 @@ class Finding:
     expected_by: str | None = None   # the paper's result that predicts this outcome, e.g. "Proposition 4"
 
     def to_json(self) -> dict[str, Any]:
+        """The finding as JSON: status, evidence, the details and the predicting result."""
         out = {"status": self.status.value, "evidence": self.evidence, **self.details}
         if self.expected_by:
             out["expected_by"] = self.expected_by

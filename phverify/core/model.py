@@ -159,8 +159,9 @@ class PHSystem:
     params: Mapping = field(default_factory=dict)
     H: sp.Expr = None
 
-    def __init__(self, states, J, R, B, Q=None, H=None, params=None, R_sqrt=None, name=None):
+    def __init__(self, states, J, R, B, Q=None, H=None, params=None, R_sqrt=None, name=None) -> None:
         declaration = dict(states=states, J=J, R=R, B=B, Q=Q, H=H, params=params, R_sqrt=R_sqrt, name=name)
+        self._declaration: dict[str, Any]   # declared only (not a dataclass field); set below
         user_states = _states(states)
         real_states = tuple(sp.Symbol(s.name, real=True) for s in user_states)
         n = len(real_states)
@@ -246,14 +247,17 @@ class PHSystem:
 
     @property
     def n(self) -> int:
+        """The number of states."""
         return len(self.states)
 
     @property
     def m(self) -> int:
+        """The number of inputs (columns of B)."""
         return self.B.cols
 
     @property
     def x(self) -> sp.Matrix:
+        """The state vector x as a column of the state symbols."""
         return sp.Matrix(self.states)
 
     @property
@@ -268,6 +272,7 @@ class PHSystem:
         return not any(e.free_symbols & xs for e in list(self.J) + list(self.R))
 
     def hamiltonian(self, x: sp.Matrix | None = None) -> sp.Expr:
+        """H at ``x`` (default: the state symbols): 1/2 x^T Q x, or the declared H."""
         if x is None:
             return self.H
         return self.H.xreplace(dict(zip(self.states, list(x))))
@@ -325,6 +330,7 @@ class TransitionProblem:
                                        f"|x_i| <= {outside[0][1]:g}", "raise x_max or move x0, xN inside it")
 
     def check_dimension(self, n: int, m: int | None = None) -> None:
+        """Refuse (DimensionError) x0, xN or bounds whose lengths do not fit n states and m inputs."""
         for label, vec in (("x0", self.x0), ("xN", self.xN)):
             if len(vec) != n:
                 entries = "1 entry" if len(vec) == 1 else f"{len(vec)} entries"

@@ -8,6 +8,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from fractions import Fraction
 from numbers import Number
+from typing import Any, SupportsComplex, cast
 
 import numpy as np
 import sympy as sp
@@ -45,7 +46,8 @@ def to_exact(value) -> sp.Expr:
             expr = expr.xreplace({f: sp.Rational(str(f)) for f in floats})
         return expr
     if isinstance(value, Number):
-        return to_exact(complex(value).real) if complex(value).imag == 0 else sp.sympify(value)
+        number = cast(SupportsComplex, value)   # every numbers.Number in practice: int, float, complex, numpy
+        return to_exact(complex(number).real) if complex(number).imag == 0 else sp.sympify(value)
     raise TypeError(f"a {type(value).__name__}")
 
 
@@ -57,13 +59,6 @@ def is_rational_matrix(M: sp.Matrix) -> bool:
 def qq(M: sp.Matrix) -> DomainMatrix:
     """The rational matrix M as a DomainMatrix over QQ (M must be rational)."""
     return DomainMatrix.from_Matrix(M).convert_to(QQ)
-
-
-def solve_qq(A: DomainMatrix, B: DomainMatrix) -> DomainMatrix:
-    """Exact solution X of A X = B over QQ (A square and invertible), by fraction-free
-    elimination (``solve_den``: Bareiss-type RREF over ZZ, one division at the end)."""
-    num, den = A.convert_to(QQ).solve_den(B.convert_to(QQ))
-    return num.to_field() * (QQ.one / QQ.convert(den))
 
 
 def inverse_det_qq(M: sp.Matrix) -> tuple[sp.Matrix, sp.Rational]:
@@ -78,7 +73,7 @@ def inverse_det_qq(M: sp.Matrix) -> tuple[sp.Matrix, sp.Rational]:
 
 def _sparse_rows(M: sp.Matrix) -> dict:
     """Row i -> {j: M[i, j] != 0} with QQ elements (gmpy2's mpq when installed)."""
-    rows = {i: {} for i in range(M.rows)}
+    rows: dict[int, dict[int, Any]] = {i: {} for i in range(M.rows)}
     for i, row in qq(M).to_sdm().items():
         rows[i] = dict(row)
     return rows
@@ -247,11 +242,6 @@ def first_nonpositive_leading_minor(M: sp.Matrix) -> tuple[int, sp.Rational] | N
     return None
 
 
-def is_positive_definite_qq(M: sp.Matrix) -> bool:
-    """M = M^T > 0 exactly (one LDL^T elimination: n positive pivots)."""
-    return ldl_psd(M).positive_definite
-
-
 def charpoly_psd(M: sp.Matrix) -> tuple[bool, list]:
     """Decide exactly whether the symmetric rational matrix M is positive semidefinite.
 
@@ -271,22 +261,6 @@ def charpoly_coefficients_psd(M: sp.Matrix) -> tuple[bool, list]:
     coeffs = qq(-M).charpoly()  # det(t I - (-M)) = det(t I + M)
     coeffs = [QQ.to_sympy(c) for c in coeffs]
     return all(c >= 0 for c in coeffs), coeffs
-
-
-def negative_direction(M: sp.Matrix) -> tuple[sp.Matrix, sp.Rational] | None:
-    """An exact rational witness v with v^T M v < 0, or None if none was found.
-
-    The eigenvector of the smallest eigenvalue is rounded to rationals and the
-    quadratic form re-evaluated exactly, so the witness is checked, not trusted.
-    """
-    values, vectors = np.linalg.eigh(np.array(M.evalf(), dtype=float))
-    v = vectors[:, 0]
-    for digits in (6, 9, 12):
-        vq = sp.Matrix([sp.Rational(round(float(c) * 10**digits), 10**digits) for c in v])
-        form = (vq.T * M * vq)[0, 0]
-        if form < 0:
-            return vq, form
-    return None
 
 
 def zz(M: sp.Matrix) -> tuple[int, DomainMatrix]:

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
+from typing import Protocol
 
 import casadi as ca
 import numpy as np
@@ -36,6 +37,30 @@ def to_casadi(exprs, symbols, casadi_args) -> ca.SX:
     f = sp.lambdify(symbols, exprs, modules=[CASADI_FUNCTIONS, "math"])
     values = f(*[casadi_args[i] for i in range(len(symbols))])
     return ca.vertcat(*[ca.SX(v) if not isinstance(v, ca.SX) else v for v in values])
+
+
+class NumericModel(Protocol):
+    """What the numeric twins of an explicit (:class:`CompiledModel`) and an implicit model
+    (:class:`phverify.numeric.implicit.ImplicitCompiledModel`) share: the discrete model and its
+    CasADi Functions step(x, u), stage_cost(x, u), dissipation(x, u), F(x), H(x)."""
+
+    @property
+    def model(self) -> DiscreteModel: ...
+
+    @property
+    def step(self) -> ca.Function: ...
+
+    @property
+    def stage_cost(self) -> ca.Function: ...
+
+    @property
+    def dissipation(self) -> ca.Function: ...
+
+    @property
+    def F(self) -> ca.Function: ...
+
+    @property
+    def H(self) -> ca.Function: ...
 
 
 def _dm(M: sp.Matrix) -> ca.DM:
@@ -92,14 +117,6 @@ class CompiledModel:
             return _numpy_twins(self.model)
         except Exception:   # an expression NumPy cannot evaluate: the CasADi path stays
             return {}
-
-    def balance_terms(self, X: np.ndarray, U: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(H(f(x, u)) - H(x), l(x, u)) at each row of X, U: the two sides of the dissipation
-        inequality in one vectorised pass (NumPy twins when available)."""
-        X, U = np.asarray(X, dtype=float), np.asarray(U, dtype=float)
-        Xn = batch(self.step, X, U)
-        dH = (batch(self.H, Xn) - batch(self.H, X)).ravel()
-        return dH, batch(self.stage_cost, X, U).ravel()
 
     @cached_property
     def step(self) -> ca.Function:

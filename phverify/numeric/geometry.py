@@ -47,7 +47,7 @@ class Manifold:
 
     @property
     def dimension(self) -> int | None:
-        return len(self.states) - self.normal.rows if self.is_subspace else None
+        return len(self.states) - self.normal.rows if self.normal is not None else None   # self.is_subspace
 
     @cached_property
     def tangent_basis(self) -> list:
@@ -55,6 +55,7 @@ class Manifold:
 
     @cached_property
     def _normal_orthonormal(self) -> np.ndarray:
+        assert self.normal is not None, "only a subspace M has a normal space"
         N = np.array(self.normal.evalf(), dtype=float).reshape(self.normal.rows, len(self.states))
         if N.shape[0] == 0:
             return np.zeros((len(self.states), 0))
@@ -96,9 +97,9 @@ class Manifold:
             Y, A, P = ca.SX.sym("Y", n, K), ca.SX.sym("A", k, K), ca.SX.sym("P", n, K)
             g = self._constraints.map(K)(Y, A)
             nlp = {"x": ca.vertcat(ca.vec(Y), ca.vec(A)), "p": ca.vec(P), "f": ca.sumsqr(Y - P), "g": ca.vec(g)}
-            opts = {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-12,
-                    "ipopt.max_iter": 150,
-                    "show_eval_warnings": False}   # trial steps may leave the domain (e.g. cosh overflow)
+            opts: dict[str, str | int | float | bool] = {
+                "ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-12, "ipopt.max_iter": 150,
+                "show_eval_warnings": False}   # trial steps may leave the domain (e.g. cosh overflow)
             cache[K] = ca.nlpsol("nearest", "ipopt", nlp, opts), int(g.numel())
         return cache[K]
 
@@ -135,7 +136,7 @@ class Manifold:
         rows = [self._solve(s[None], x[None]) for s, x in zip(starts, X)] if len(X) > 1 else [None]
         return np.array([y[0] if y is not None else np.full(X.shape[1], np.nan) for y in rows])
 
-    def _on_manifold(self, x: np.ndarray) -> bool:
+    def _on_manifold(self, x: np.ndarray) -> bool | np.bool_:
         y = self._solve(x[None], x[None])
         return y is not None and np.linalg.norm(y[0] - x) < 1e-9
 
@@ -212,6 +213,7 @@ class ImplicitManifold(Manifold):
     @cached_property
     def _constraints(self) -> ca.Function:
         from phverify.numeric.implicit import implicit_expressions
+        assert self.model is not None, "derive_manifold gives an ImplicitManifold its model"
         n = len(self.states)
         y, a = ca.SX.sym("y", n), ca.SX.sym("a", n)
         e = implicit_expressions(self.model, y, a, ca.SX(self.model.m, 1))
@@ -228,6 +230,7 @@ def exact_gram(model: DiscreteModel) -> sp.Matrix:
     """F^T F for linear F(x) = Fx x, exactly: with G = diag(s) N the product is N^T diag(s^2) N
     (rational even when the factor has square roots)."""
     L = model.linear
+    assert L is not None and model.factor is not None, "exact_gram needs a linear model (it has a factor)"
     scales = model.factor.row_scales
     if L.normal is not None and scales is not None and len(scales) == L.normal.rows:
         return mul_qq(L.normal.T, sp.diag(*[s**2 for s in scales]), L.normal) if L.normal.rows \
@@ -238,6 +241,7 @@ def exact_gram(model: DiscreteModel) -> sp.Matrix:
 def derive_manifold(model: DiscreteModel) -> Manifold:
     states = model.states
     if model.implicit:
+        assert model.manifold_map is not None, "callers check that the model has an F"
         return ImplicitManifold(states, tuple(model.manifold_map), None, model=model,
                                 notes=("a = x^aut(x) solves the implicit step; M is traced numerically",))
     if model.linear is not None:

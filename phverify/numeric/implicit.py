@@ -12,14 +12,16 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
+from typing import cast
 
 import casadi as ca
 import numpy as np
 import sympy as sp
 
 from phverify.core.discrete import DiscreteModel
-from phverify.numeric.compile import CompiledModel, to_casadi
+from phverify.numeric.compile import CompiledModel, NumericModel, to_casadi
 from phverify.numeric.gradients import casadi_gradient
+from phverify.schemes.gradients import DiscreteGradient
 
 NEWTON_OPTIONS = {"abstol": 1e-13, "max_iter": 100, "error_on_fail": False}
 
@@ -34,7 +36,7 @@ def _matrix(M: sp.Matrix, states, x) -> ca.SX:
 def implicit_expressions(model: DiscreteModel, x, a, u) -> dict:
     """The implicit DDR's pieces as CasADi expressions in x, a (= x^aut) and u."""
     system, h = model.system, float(model.step)
-    grad = model.gradient
+    grad = cast(DiscreteGradient, model.gradient)   # an implicit model's gradient (typed object in core, a layer below)
     K = _matrix(system.J - system.R, system.states, x)
     R = _matrix(system.R, system.states, x)
     B = ca.DM(np.array(system.B, dtype=float))
@@ -121,7 +123,7 @@ class ImplicitCompiledModel:
         return np.linalg.norm(batch(self.residual, X, A), axis=1)
 
 
-def compile_model(model: DiscreteModel):
+def compile_model(model: DiscreteModel) -> NumericModel:
     """The numeric twin of a discrete model, explicit or implicit: one per model, so that the checks,
     the figures and the OCPs share its compiled Functions."""
     from phverify.core.cache import RUN_CACHE

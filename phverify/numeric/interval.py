@@ -51,7 +51,7 @@ def compile_interval(expr: sp.Expr, states) -> Callable:
         if e.is_number:
             c = _constant(e)
             return lambda X: c
-        args = [build(a) for a in e.args] if not e.is_Pow else None
+        args = [build(a) for a in e.args] if not e.is_Pow else []   # a power reads e.base and e.exp
         if e.is_Add:
             return lambda X: _fold(args, X, lambda a, b: a + b)
         if e.is_Mul:

@@ -232,7 +232,7 @@ class LinearQP:
         factor = self._factor(N, zeros_x, zeros_u + self.rho, fixed)
         iterations, previous, settled = 0, np.inf, 0
         cost_scale = 1.0 + 0.5 * abs(float(x0 @ self.Q @ x0)) + 0.5 * abs(float(xN @ self.Q @ xN))
-        for _ in range(1, PROXIMAL_STEPS + 1):
+        for iterations in range(1, PROXIMAL_STEPS + 1):  # noqa: B007 (the count is read after the loop)
             if time.perf_counter() > deadline:
                 break
             rX, rU, rL = self._residuals(X, U, Lam, x0, None, None)
@@ -363,7 +363,7 @@ class LinearQP:
         suu = np.where(mask_u, hi_u - U, 1.0)
         slx = np.where(mask_x, X - lo_x, 1.0)
         sux = np.where(mask_x, hi_x - X, 1.0)
-        for _ in range(1, MAX_ITERATIONS + 1):
+        for iteration in range(1, MAX_ITERATIONS + 1):  # noqa: B007 (the count is read after the loop)
             if time.perf_counter() > deadline:
                 status = "Maximum_WallTime_Exceeded"
                 break

@@ -23,9 +23,11 @@ class OCPSolution:
 
     @property
     def horizon(self) -> int:
+        """N, the number of steps."""
         return self.u.shape[0]
 
     def summary(self) -> dict:
+        """The solve as JSON (no wall time: that goes to the run section)."""
         return {"N": self.horizon, "cost": self.cost, "status": self.status, "success": self.success,
                 "iterations": self.iterations, "constraint_violation": self.constraint_violation,
                 "start": self.start}   # wall time is reported in the run section, not here (reproducibility)
@@ -39,30 +41,57 @@ class OCPFailure(SolverError):
         self.solution = solution
 
 
-SOLVER_ADVICE = {
-    "Infeasible_Problem_Detected": "the target may be unreachable under the bounds: raise u_max or x_max, "
-                                   "lengthen the horizon, or move x_N",
-    "Maximum_WallTime_Exceeded": "raise --timeout",
-    "Maximum_CpuTime_Exceeded": "raise --timeout",
-    "Maximum_Iterations_Exceeded": "the solve needs more iterations: try other horizons or scale the problem",
+@dataclass(frozen=True)
+class Advice:
+    """What to do about one kind of solver failure: ``short`` is appended to a finding's
+    evidence for the IPOPT ``statuses`` listed; ``full`` is the command line's and the JSON's
+    advice for a sweep whose failed solves are of this kind."""
+
+    statuses: tuple[str, ...]
+    short: str
+    full: str
+
+
+ADVICE = {
+    "infeasible": Advice(
+        ("Infeasible_Problem_Detected",),
+        "the target may be unreachable under the bounds: raise u_max or x_max, lengthen the horizon, or move x_N",
+        "IPOPT found no transition satisfying the constraints: x_N may be unreachable in N steps under the "
+        "bounds; raise u_max (or x_max), drop the shortest horizons, or choose a reachable x_N"),
+    "time": Advice(
+        ("Maximum_WallTime_Exceeded", "Maximum_CpuTime_Exceeded"),
+        "raise --timeout",
+        "the solves hit the --timeout wall-clock limit; raise --timeout or drop the largest horizons "
+        "(--horizons ...)"),
+    "iterations": Advice(
+        ("Maximum_Iterations_Exceeded",),
+        "the solve needs more iterations: try other horizons or scale the problem",
+        "IPOPT hit its iteration limit; drop the largest horizons (--horizons ...), bound the states "
+        "(x_max=...) or scale the model so that its entries are of moderate size"),
+    "numerical": Advice(
+        (),
+        "try other horizons, bounds or --timeout",
+        "IPOPT broke down numerically (the model may be undefined or badly scaled along the iterates); "
+        "bound the states (x_max=...) or change x0, xN, the horizons"),
 }
 
 
 def advice(status: str) -> str:
-    return SOLVER_ADVICE.get(status, "try other horizons, bounds or --timeout")
+    """The short advice for one IPOPT return status (appended to evidence)."""
+    return next((a.short for a in ADVICE.values() if status in a.statuses), ADVICE["numerical"].short)
 
 
-
-IPOPT_ADVICE = {
-    "infeasible": "IPOPT found no transition satisfying the constraints: x_N may be unreachable in N steps under the "
-                  "bounds; raise u_max (or x_max), drop the shortest horizons, or choose a reachable x_N",
-    "time": "the solves hit the --timeout wall-clock limit; raise --timeout or drop the largest horizons "
-            "(--horizons ...)",
-    "iterations": "IPOPT hit its iteration limit; drop the largest horizons (--horizons ...), bound the states "
-                  "(x_max=...) or scale the model so that its entries are of moderate size",
-    "numerical": "IPOPT broke down numerically (the model may be undefined or badly scaled along the iterates); "
-                 "bound the states (x_max=...) or change x0, xN, the horizons",
-}
+def failure_kind(statuses: list[str]) -> str:
+    """The kind of failure (a key of ADVICE) that a list of IPOPT statuses shows, the most
+    actionable first: infeasible, then time, then iterations, else numerical."""
+    text = " ".join(statuses).lower()
+    if "infeasible" in text:
+        return "infeasible"
+    if "walltime" in text or "cputime" in text or "time" in text:
+        return "time"
+    if "iteration" in text:
+        return "iterations"
+    return "numerical"
 
 
 def solver_advice(statuses: list[str]) -> str | None:
@@ -70,13 +99,4 @@ def solver_advice(statuses: list[str]) -> str | None:
     solves (infeasible vs time vs iteration limit); None when no solve failed."""
     if not statuses:
         return None
-    text = " ".join(statuses).lower()
-    if "infeasible" in text:
-        kind = "infeasible"
-    elif "walltime" in text or "cputime" in text or "time" in text:
-        kind = "time"
-    elif "iteration" in text:
-        kind = "iterations"
-    else:
-        kind = "numerical"
-    return f"{IPOPT_ADVICE[kind]} (IPOPT: {', '.join(dict.fromkeys(statuses))})"
+    return f"{ADVICE[failure_kind(statuses)].full} (IPOPT: {', '.join(dict.fromkeys(statuses))})"

@@ -12,14 +12,14 @@ from collections.abc import Callable
 
 import numpy as np
 
-from phverify.numeric.compile import CompiledModel
+from phverify.numeric.compile import NumericModel
 
 Guess = tuple[np.ndarray, np.ndarray]
 RANDOM_STARTS = 6          # seeded random starts per horizon N <= RANDOM_STARTS_UP_TO (nonlinear models)
 RANDOM_STARTS_UP_TO = 40   # beyond it, 1: continuation from the previous horizon carries what they found
 
 
-def affine_input(compiled: CompiledModel, x: np.ndarray, target: np.ndarray) -> np.ndarray:
+def affine_input(compiled: NumericModel, x: np.ndarray, target: np.ndarray) -> np.ndarray:
     """The input u minimising ||f(x, u) - target|| (both schemes' steps are affine in u)."""
     m = compiled.model.m
     f0 = np.array(compiled.step(x, np.zeros(m))).ravel()
@@ -28,7 +28,7 @@ def affine_input(compiled: CompiledModel, x: np.ndarray, target: np.ndarray) -> 
     return u
 
 
-def steady_input(compiled: CompiledModel, x: np.ndarray) -> np.ndarray:
+def steady_input(compiled: NumericModel, x: np.ndarray) -> np.ndarray:
     """The input that holds x best: argmin_u ||f(x, u) - x||."""
     return affine_input(compiled, x, x)
 
@@ -53,7 +53,7 @@ def rest_point(x0, project: Callable) -> np.ndarray:
     return p if np.all(np.isfinite(p)) else np.zeros(len(x0))
 
 
-def rest_on_manifold(compiled: CompiledModel, N: int, x0, xN, p: np.ndarray) -> Guess:
+def rest_on_manifold(compiled: NumericModel, N: int, x0, xN, p: np.ndarray) -> Guess:
     """Jump from x0 to the rest point p of M in one step, hold p by the steady input u_bar,
     leave for xN in the last step (the turnpike shape of Definition 12)."""
     X = np.repeat(p[None], N + 1, axis=0)
@@ -73,7 +73,7 @@ def manifold_bridge(N: int, x0, xN, m: int, rest: np.ndarray) -> Guess:
     return X, np.zeros((N, m))
 
 
-def continuation(compiled: CompiledModel, previous_x, previous_u, N: int, previous_dist) -> Guess:
+def continuation(compiled: NumericModel, previous_x, previous_u, N: int, previous_dist) -> Guess:
     """Hold the previous horizon's optimum at its point nearest M (``previous_dist`` holds
     dist(x_k, M) along it) for the N - N_prev extra steps."""
     extra = N - len(previous_u)
@@ -98,7 +98,7 @@ def construction(legs, N: int, x_bar: np.ndarray, u_bar: np.ndarray) -> Guess | 
     return X, U
 
 
-def random_start(N: int, x0, xN, m: int, lower, upper, u_bound: float, rng: np.random.Generator) -> Guess:
+def random_start(N: int, x0, xN, m: int, lower, upper, u_bound: float | np.ndarray, rng: np.random.Generator) -> Guess:
     """Seeded random interior states in the box [lower, upper] and inputs in [-u_bound, u_bound]."""
     X = rng.uniform(lower, upper, size=(N + 1, len(x0)))
     X[0], X[-1] = x0, xN

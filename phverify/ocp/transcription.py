@@ -20,11 +20,12 @@ import numpy as np
 
 from phverify.core.errors import DeclarationError
 from phverify.core.model import TransitionProblem
-from phverify.numeric.compile import CompiledModel
+from phverify.numeric.compile import CompiledModel, NumericModel
 from phverify.ocp.solution import OCPFailure, OCPSolution, advice
 
-IPOPT_OPTIONS = {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-10,
-                 "ipopt.acceptable_tol": 1e-8, "ipopt.max_iter": 3000}
+IPOPT_OPTIONS: dict[str, str | int | float] = {
+    "ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-10, "ipopt.acceptable_tol": 1e-8,
+    "ipopt.max_iter": 3000}
 LINEAR_QP_OPTIONS = {"ipopt.hessian_constant": "yes", "ipopt.jac_c_constant": "yes", "ipopt.jac_d_constant": "yes"}
 
 
@@ -54,7 +55,7 @@ def interruptible():
 class TransitionOCP:
     """DT-OCP for one compiled model, one problem and one horizon N."""
 
-    def __init__(self, compiled: CompiledModel, problem: TransitionProblem, N: int, timeout: float | None = None,
+    def __init__(self, compiled: NumericModel, problem: TransitionProblem, N: int, timeout: float | None = None,
                  x0=None, xN=None, solver: str = "auto"):
         """``solver``: "auto" solves a linear model's QP by its structure (phverify.ocp.linear_qp), falling
         back to IPOPT when that does not report success; "ipopt" always uses IPOPT."""
@@ -92,7 +93,7 @@ class TransitionOCP:
         # linear_qp takes one bound for all inputs and one for all states
         uniform = not isinstance(problem.u_max, tuple) and not isinstance(problem.x_max, tuple)
         self.structured = solver == "auto" and compiled.model.linear is not None and not self.implicit and uniform
-        self._structured_solution = None
+        self._structured_solution: OCPSolution | None = None
 
     @property
     def solver(self):
@@ -206,7 +207,7 @@ SECOND_STAGE_EPSILON = 1e-7     # relative: the eps-optimal set {cost <= J* + ep
 SECOND_STAGE_ITERATIONS = 300   # per second-stage solve; an unfinished one leaves the bound at the optimum's sum
 
 
-def sum_dist2_extremes(compiled: CompiledModel, problem: TransitionProblem, best: OCPSolution, manifold,
+def sum_dist2_extremes(compiled: NumericModel, problem: TransitionProblem, best: OCPSolution, manifold,
                        timeout: float | None = None) -> tuple[float, float]:
     """(min, max) of sum_{k<N} dist^2(x_k, M) over the eps-optimal set of a linear DT-OCP
     (M a subspace). The min is a convex problem; the max is not, so it is the best of
@@ -329,7 +330,7 @@ def best_of(ocp: TransitionOCP, guesses: list, lower_bound: float) -> MultiStart
     return MultiStart(best, attempts, lower_bound, ocp.compiled.model.linear is not None)
 
 
-def energy_lower_bound(compiled: CompiledModel, x0, xN) -> float:
+def energy_lower_bound(compiled: NumericModel, x0, xN) -> float:
     """J* >= H(x_N) - H(x_0) + min_u d(x_0, u): the energy balance sums to
     cost = H(x_N) - H(x_0) + sum_k d(x_k, u_k) with d >= 0, and x_0 is fixed. For DDR
     d does not depend on u (d(x_0) = h||F(x_0)||^2); for a quadratic d(x, u) = z^T W z the

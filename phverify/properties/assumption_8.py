@@ -223,6 +223,7 @@ def check(ctx: SchemeContext) -> Finding:
         problems.append(f"s = dim ker DF = {s} violates 0 < s < n = {n}"
                         + (" (R > 0 on the image: M = {0})" if s == 0 else " (F = 0: M = R^n)"))
     if not constant_s:
+        assert rank is not None and rank.rank_range is not None   # what `not rank.constant` means
         undecided.append(f"dim ker DF is not constant near M (numerical ranks {list(rank.rank_range)})")
     if estimate.c <= 0 and s != n:
         (problems if estimate.exact else undecided).append(

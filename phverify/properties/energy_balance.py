@@ -16,6 +16,7 @@ with l the stage cost (supplied energy) and d the dissipated energy of the model
 from __future__ import annotations
 
 import random
+from typing import Any
 
 import sympy as sp
 from sympy.polys.domains import QQ
@@ -94,14 +95,14 @@ def _quadratic_mismatch(expr, W: sp.Matrix, z) -> bool | None:
     coeffs = _coefficients(expr, z, 2)
     if coeffs is None:
         return None
-    expected = {}
+    expected: dict[tuple[int, ...], Any] = {}
     for i in range(W.rows):
         for j in range(W.cols):
             if W[i, j] != 0:
-                key = [0] * len(z)
-                key[i] += 1
-                key[j] += 1
-                key = tuple(key)
+                exponents = [0] * len(z)
+                exponents[i] += 1
+                exponents[j] += 1
+                key = tuple(exponents)
                 expected[key] = expected.get(key, 0) + W[i, j]
     return coeffs != {k: v for k, v in expected.items() if v != 0}
 

@@ -60,8 +60,11 @@ NEWTON_TOLERANCE = 1e-9
 def _implicit_step(ctx: SchemeContext) -> Finding:
     """Definition 5's implicit step r(x, a) = 0: Lemma 6 (J_-(x) invertible) covers quadratic H
     only; here Newton's method must solve it at every sample of V (numerical evidence)."""
+    from phverify.numeric.implicit import ImplicitCompiledModel
     points = ctx.region.sample(SAMPLES // 4, np.random.default_rng(ctx.seed))
-    residuals = ctx.compiled.aut_residual(points)
+    compiled = ctx.compiled
+    assert isinstance(compiled, ImplicitCompiledModel), "compile_model gives an implicit model its implicit twin"
+    residuals = compiled.aut_residual(points)
     bad = ~(residuals <= NEWTON_TOLERANCE)
     details = {"samples": len(points), "max_residual": float(np.nanmax(residuals)) if np.isfinite(residuals).any()
                else None, "unsolved": int(bad.sum())}

@@ -134,6 +134,7 @@ def points_on_and_near(ctx: SchemeContext, count: int) -> np.ndarray:
 
 def jacobian_ranks(ctx: SchemeContext):
     model = ctx.model
+    assert model.manifold_map is not None, "the caller has derived M, which needs F"
     DF = model.manifold_map.jacobian(sp.Matrix(model.states))
     f = sp.lambdify([model.states], DF, "numpy")
     points = points_on_and_near(ctx, RANK_SAMPLES // 2)
@@ -153,6 +154,7 @@ def _implicit(ctx: SchemeContext) -> Finding:
     import casadi as ca
     model, M = ctx.model, manifold_of(ctx)
     F = model.manifold_map
+    assert F is not None, "manifold_of(ctx) raises when there is no F"
     mismatch = sp.cancel(sp.together(model.dissipation - model.step * sum(f**2 for f in F))) != 0
     details = {"equations": M.equation_strings(), "subspace": False, "implicit": True}
     if mismatch:
@@ -161,12 +163,12 @@ def _implicit(ctx: SchemeContext) -> Finding:
     x = ca.MX.sym("x", model.n)
     DF = ca.Function("DF", [x], [ca.jacobian(ctx.compiled.F(x), x)])
     points = points_on_and_near(ctx, RANK_SAMPLES // 4)
-    ranks = []
+    sampled = []
     for p in points:
         J = np.atleast_2d(np.array(DF(p), dtype=float))
         sv = np.linalg.svd(J, compute_uv=False)
-        ranks.append(int(np.sum(sv > RANK_TOLERANCE * max(1.0, sv.max() if sv.size else 1.0))))
-    ranks = np.array(ranks)
+        sampled.append(int(np.sum(sv > RANK_TOLERANCE * max(1.0, sv.max() if sv.size else 1.0))))
+    ranks = np.array(sampled)
     details.update(jacobian_rank=int(ranks.max()) if len(ranks) else None,
                    kernel_dim=int(model.n - ranks.max()) if len(ranks) else None,
                    rank_range=[int(ranks.min()), int(ranks.max())] if len(ranks) else None,

@@ -25,7 +25,7 @@ from phverify.core.model import TransitionProblem
 from phverify.core.region import Box
 
 if TYPE_CHECKING:
-    from phverify.numeric.compile import CompiledModel
+    from phverify.numeric.compile import NumericModel
     from phverify.numeric.geometry import Manifold
 
 
@@ -93,7 +93,7 @@ class SchemeContext:
     current: PropertySpec | None = None                          # the property being checked
 
     @cached_property
-    def compiled(self) -> CompiledModel:
+    def compiled(self) -> NumericModel:
         from phverify.numeric.implicit import compile_model
         return compile_model(self.model)
 

@@ -37,6 +37,7 @@ def _implicit(ctx: SchemeContext) -> Finding:
     """Definition 5's DDR: x is a steady state with input u iff x = x^aut(x) + h B u, i.e.
     x - x^aut(x) in ran(hB); on M it costs d = h||F||^2 = 0. Checked at sampled points of M."""
     from phverify.numeric.compile import batch
+    from phverify.numeric.implicit import ImplicitCompiledModel
     model, M = ctx.model, manifold_of(ctx)
     B = float(model.step) * np.array(model.system.B, dtype=float)
     rng = np.random.default_rng(ctx.seed + 3)
@@ -44,7 +45,9 @@ def _implicit(ctx: SchemeContext) -> Finding:
     points = points[np.all(np.isfinite(points), axis=1)]
     if not len(points):
         return Finding(NAME, Status.INCONCLUSIVE, "no point of M was found in V", {"M_opt_nonempty": None})
-    gap = points - batch(ctx.compiled.aut, points)
+    compiled = ctx.compiled
+    assert isinstance(compiled, ImplicitCompiledModel), "compile_model gives an implicit model its implicit twin"
+    gap = points - batch(compiled.aut, points)
     u, *_ = np.linalg.lstsq(B, gap.T, rcond=None)
     ok = np.linalg.norm(B @ u - gap.T, axis=0) <= 1e-8 * (1 + np.linalg.norm(gap, axis=1))
     count = int(ok.sum())
@@ -59,6 +62,7 @@ def _linear(ctx: SchemeContext) -> Finding:
     from phverify.core.qq import is_rational_matrix, mul_qq, primitive
     model = ctx.model
     L, n = model.linear, model.n
+    assert L is not None, "check() takes this path for a linear model"
     steady = sp.Matrix.hstack(L.A - sp.eye(n), L.Bd)
     # ker [A - I, Bd] = ker J_- [A - I, Bd] (J_- invertible, det exact and non-zero): the product has
     # the small entries of J_+ - J_- and J_- Bd where A's carry det J_- as denominator, so the

@@ -170,6 +170,7 @@ def horizon_starts(ctx, ocp, previous, bound, rng, rest) -> list:
 
 def sweep(ctx: SchemeContext, bound: TurnpikeBound | None, progress=None) -> list[HorizonResult]:
     compiled, problem, M = ctx.compiled, ctx.problem, manifold_of(ctx)
+    assert problem is not None, "check() returns early when the case declares no TransitionProblem"
     rng = np.random.default_rng(ctx.seed + 11)
     lower = energy_lower_bound(compiled, problem.x0, problem.xN)
     rest = starts.rest_point(problem.x0, M.project) if ctx.model.linear is None else None
@@ -206,6 +207,7 @@ def theorem_15_bound(ctx: SchemeContext) -> TurnpikeBound | None:
     """The control construction with x_bar = 0 (a zero-cost steady state in M_opt): the
     shortest legs x0 -> 0 and 0 -> xN that IPOPT solves, each the best of its starts."""
     compiled, problem, model = ctx.compiled, ctx.problem, ctx.model
+    assert problem is not None, "check() returns early when the case declares no TransitionProblem"
     n, m = model.n, model.m
     x_bar, u_bar = np.zeros(n), np.zeros(m)
     if np.linalg.norm(np.array(compiled.step(x_bar, u_bar)).ravel()) > 1e-12:
@@ -268,6 +270,7 @@ def second_stage(ctx: SchemeContext, result: HorizonResult) -> None:
         result.sum_dist2_range = (result.sum_dist2, result.sum_dist2)
         return
     from phverify.ocp.transcription import sum_dist2_extremes
+    assert ctx.problem is not None, "check() returns early when the case declares no TransitionProblem"
     result.sum_dist2_range = sum_dist2_extremes(ctx.compiled, ctx.problem, result.best, manifold_of(ctx),
                                                 ctx.timeout)
 

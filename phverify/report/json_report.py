@@ -22,6 +22,7 @@ def case_json(result: CaseResult) -> dict:
             models[scheme] = {"supported": False, "reason": sr.unsupported}
             continue
         schemes[scheme] = _with_aliases({f.name: _finding_json(result, scheme, f) for f in sr.findings})
+        assert sr.model is not None, "analyse_scheme leaves the model None only when the scheme is unsupported"
         models[scheme] = {"supported": True, "dissipation_factor": sr.model.factor_description}
     return {
         "name": result.name,

@@ -85,6 +85,7 @@ def render(result: CaseResult, seed: int, timings: bool = True, figures=()) -> s
         if sr.unsupported:
             lines += [f"Not analysed: {sr.unsupported}.", ""]
             continue
+        assert sr.model is not None, "analyse_scheme leaves the model None only when the scheme is unsupported"
         lines += [f"Dissipation factor: {sr.model.factor_description}.", "", "### Derived discrete-time model", ""]
         for label, latex in sr.model.equations:
             lines += ["$$", f"{label} = {latex}" if latex else label, "$$", ""]
@@ -179,6 +180,7 @@ def _model(result: CaseResult) -> list[str]:
         bounds = p.describe_bounds().replace("<=", "\\le")
         lines += [f"Transition problem: $x_0 = {list(p.x0)}$, $x_N = {list(p.xN)}$, bounds: ${bounds}$"
                   f", horizons {list(p.horizons)}.", ""]
+    assert result.region is not None, "analyse_case always sets the region"
     lines += [f"Sampled checks use the box V = {result.region.describe()}.", ""]
     return lines
 
@@ -211,8 +213,9 @@ def _run_section(result: CaseResult, seed: int, timings: bool) -> list[str]:
     lines = [RUN_HEADING, "", f"- seed: {seed}",
              f"- case file: `{result.case.path.name}`, SHA-256 `{result.sha256}`"]
     if timings:
+        casadi_version = casadi.__version__  # type: ignore[attr-defined]  # casadi's stubs omit __version__
         lines += [f"- phverify {__version__}, Python {platform.python_version()}, sympy {sp.__version__}, "
-                  f"numpy {numpy.__version__}, scipy {scipy.__version__}, casadi {casadi.__version__}, "
+                  f"numpy {numpy.__version__}, scipy {scipy.__version__}, casadi {casadi_version}, "
                   f"hypothesis {hypothesis.__version__}"]
         lines += [f"- {scheme}: {sr.seconds:.2f} s" for scheme, sr in result.schemes.items()]
     return lines + [""]
@@ -232,7 +235,7 @@ def index_line(name: str, exit_code: int, result=None, error: str = "") -> str:
             schemes.append(f"{scheme} (n/a)")
             continue
         schemes.append(scheme)
-        counts = {}
+        counts: dict[str, int] = {}
         for f in sr.findings:
             e = result.expectation(scheme, f)
             key = f.status.value + (" as expected" if e.expected != "holds" and f.status.value == e.expected else "")

@@ -42,7 +42,9 @@ def _groups(rows, grid: bool):
 def _sum_trend(rows, steps) -> tuple[list, list, list]:
     """(growing, steady, zero): per step, the sums at the last solved T against the first solved T,
     each as 'h (T = a to b)'; 'zero' lists the steps whose sums vanish (trajectories on M_h)."""
-    grows, steady, zero = [], [], []
+    grows: list[str] = []
+    steady: list[str] = []
+    zero: list[str] = []
     for s in steps:
         solved = [r for r in rows if r["step"] == s and r["weighted_sum"] is not None]
         if len(solved) < 2:
@@ -211,7 +213,7 @@ def draw(document: dict, figure_dir: Path, report_dir: Path) -> dict:
     return out
 
 
-def _lines(rows, key_of):
+def _lines(rows, key_of) -> dict:
     """{label: [(x, y), ...]} for the rows, x and y chosen by ``key_of(row) -> (label, x, y)``."""
     series: dict = {}
     for r in rows:
@@ -252,7 +254,7 @@ def _draw_sums(rows, path: Path, point: str) -> None:
 
 def _draw_angle_and_c(rows, grid: bool, path: Path) -> None:
     fig, axes = plt.subplots(1, 2, figsize=(9, 3.6))
-    first_T = {}
+    first_T: dict[tuple[str, str], str] = {}
     for r in rows:
         first_T.setdefault((_point(r), r["scheme"]), r["T"])
     once = [r for r in rows if r["T"] == first_T[(_point(r), r["scheme"])]]

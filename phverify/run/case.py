@@ -37,6 +37,7 @@ class Case:
 
     @property
     def name(self) -> str:
+        """The case's name: the file name without ``.py``."""
         return self.path.stem
 
     def expected(self, scheme: str, prop: str) -> str:
@@ -50,6 +51,7 @@ class Case:
 
     @property
     def sha256(self) -> str:
+        """SHA-256 of the case file's bytes as loaded."""
         return sha256_hex(self.source if self.source is not None else self.path.read_bytes())
 
     @property
@@ -162,17 +164,13 @@ def defines_system(path: Path) -> bool:
     return False
 
 
-def find_cases(paths) -> list[Path]:
-    """Expand folders into their *.py case files (sorted); refuse missing paths."""
-    return discover(paths)[0]
-
-
 def discover(paths) -> tuple[list[Path], list[Path]]:
     """(case files, skipped files): folders expand into their *.py files (sorted); a file
     in a folder that defines no ``system`` is skipped (a helper module, a test file); a
     file named explicitly is always a case. Missing paths and folders without any case
     file are refused."""
-    found, skipped = [], []
+    found: list[Path] = []
+    skipped: list[Path] = []
     for p in map(Path, paths):
         if p.is_dir():
             files = sorted(f for f in p.glob("*.py") if not f.name.startswith("_"))

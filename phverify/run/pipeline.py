@@ -9,6 +9,8 @@ import dataclasses
 import time
 from dataclasses import dataclass, field
 
+import sympy as sp
+
 from phverify import properties as props
 from phverify.core.discrete import DiscreteModel
 from phverify.core.errors import DeclarationError, PHVerifyError, UnsupportedError
@@ -58,7 +60,7 @@ class Expectation:
 @dataclass
 class CaseResult:
     case: Case
-    step: object
+    step: sp.Rational
     region: Box | None
     structure: list[Finding] = field(default_factory=list)
     schemes: dict[str, SchemeResult] = field(default_factory=dict)
@@ -67,6 +69,7 @@ class CaseResult:
 
     @property
     def name(self) -> str:
+        """The case's name."""
         return self.case.name
 
     @property
@@ -84,10 +87,12 @@ class CaseResult:
         return [(s, f) for s, sr in self.schemes.items() for f in sr.findings]
 
     def expectation(self, scheme: str, finding: Finding) -> Expectation:
+        """What ``finding`` of ``scheme`` was measured against (see :func:`expectation`)."""
         return expectation(self.case, scheme, finding)
 
     @property
     def ok(self) -> bool:
+        """True when every finding matches its expectation (exit code 0)."""
         return self.exit_code == 0
 
     @property
@@ -100,6 +105,7 @@ class CaseResult:
 
     @property
     def unanalysed(self) -> list[Contradiction]:
+        """The contradictions whose finding is inconclusive (no verdict was reached)."""
         return [c for c in self.contradictions if c.found == Status.INCONCLUSIVE.value]
 
 
@@ -134,7 +140,9 @@ def analyse_case(case: Case, options: Options) -> CaseResult:
     for scheme in options.schemes:
         result.schemes[scheme] = analyse_scheme(case, scheme, step, region, options)
         if options.requested and result.schemes[scheme].unsupported:
-            _refuse_unsupported(case, scheme, result.schemes[scheme].unsupported_error, options.requested)
+            err = result.schemes[scheme].unsupported_error
+            assert err is not None, "analyse_scheme records the error beside its message"
+            _refuse_unsupported(case, scheme, err, options.requested)
     result.contradictions = contradictions(case, result.schemes)
     return result
 

@@ -31,12 +31,20 @@ from dataclasses import dataclass, fields
 from enum import Enum
 from fractions import Fraction
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import sympy as sp
 
 from phverify.core.errors import DeclarationError
+
+if TYPE_CHECKING:
+    from collections.abc import Callable
+
+    from phverify.certify.linear_decision import Decision
+    from phverify.core.discrete import DiscreteModel
+    from phverify.ocp.solution import OCPSolution
+    from phverify.schemes.zoh import ZOHModel
 
 STUDY_SCHEMES = ("ddr", "midpoint", "exact")
 
@@ -64,7 +72,7 @@ def parse_times(text: str) -> list[str]:
 
 def _distinct(values, reverse: bool = False) -> list:
     """Sorted by value, the first label of each value kept."""
-    seen = {}
+    seen: dict[Fraction, tuple[str, Fraction]] = {}
     for label, v in values:
         seen.setdefault(v, (label, v))
     return sorted(seen.values(), key=lambda lv: lv[1], reverse=reverse)
@@ -72,19 +80,16 @@ def _distinct(values, reverse: bool = False) -> list:
 
 def parse_schemes(text: str | None) -> tuple | None:
     """The schemes named by ``--schemes`` (None: not given, all that apply)."""
+    from phverify.run.options import choose
     if not text:
         return None
-    chosen = tuple(dict.fromkeys(s.strip() for s in text.split(",") if s.strip()))
-    unknown = [s for s in chosen if s not in STUDY_SCHEMES]
-    if unknown or not chosen:
-        raise DeclarationError(f"--schemes names unknown scheme {unknown[0] if unknown else '(none)'!r}",
-                               f"use a comma-separated subset of {','.join(STUDY_SCHEMES)}")
-    return chosen
+    return choose(text, STUDY_SCHEMES, "scheme", "--schemes",
+                  f"use a comma-separated subset of {','.join(STUDY_SCHEMES)}")
 
 
 def parse_params(items) -> list[tuple[str, list[str]]]:
     """['k=1,2,4', 'c=1/2'] -> [('k', ['1', '2', '4']), ('c', ['1/2'])]: a grid over case params."""
-    grid = []
+    grid: list[tuple[str, list[str]]] = []
     for item in items or ():
         name, sep, values = item.partition("=")
         name = name.strip()
@@ -277,6 +282,7 @@ class _Unit:
         """(h sum_{k<N} dist^2(x_k, M_h), the same for M_0) along the states X (rows x_0..x_{N-1})."""
         hf = float(self.h)
         if dist_h is None:
+            assert Nh is not None, "M_h's normal basis measures the distances when they are not given"
             dist_h = np.linalg.norm(X @ Nh, axis=1) if Nh.shape[1] else np.zeros(len(X))
         on_m0 = None
         if self.N0 is not None:
@@ -289,13 +295,13 @@ class _LinearScheme:
     """One linear scheme at one step: its model, M_h (normal rows and equations), the decision and
     the OCP solver (``solve(N)``) with its dynamics (A, Bd) for the reachability LP."""
 
-    model: object
-    normal: object
+    model: ZOHModel | DiscreteModel
+    normal: np.ndarray | sp.Matrix | None
     equations: list
-    decision: object
+    decision: Decision
     A: np.ndarray
     Bd: np.ndarray
-    solve: object
+    solve: Callable[[int], OCPSolution]
 
 
 def _linear_scheme(unit: _Unit, problem) -> _LinearScheme:
@@ -311,12 +317,13 @@ def _linear_scheme(unit: _Unit, problem) -> _LinearScheme:
     from phverify.numeric.geometry import derive_manifold
     from phverify.ocp.transcription import solve_ocp
     from phverify.schemes import discretize
-    model = discretize(unit.system, unit.scheme, unit.h)
-    manifold = derive_manifold(model)
-    A, Bd = (np.array(M, dtype=float) for M in (model.linear.A, model.linear.Bd))
-    return _LinearScheme(model, manifold.normal, [f"{e} = 0" for e in manifold.equations],
-                         decide_model(model, manifold.normal), A, Bd,
-                         lambda N: solve_ocp(model, problem, N, check=False))
+    discrete = discretize(unit.system, unit.scheme, unit.h)
+    manifold = derive_manifold(discrete)
+    assert discrete.linear is not None, "run_unit gives _linear_rows a linear system only"
+    A, Bd = (np.array(M, dtype=float) for M in (discrete.linear.A, discrete.linear.Bd))
+    return _LinearScheme(discrete, manifold.normal, [f"{e} = 0" for e in manifold.equations],
+                         decide_model(discrete, manifold.normal), A, Bd,
+                         lambda N: solve_ocp(discrete, problem, N, check=False))
 
 
 def _linear_rows(unit: _Unit, problem) -> list[StudyRow]:
@@ -372,7 +379,7 @@ def _nonlinear_rows(unit: _Unit, case) -> list[StudyRow]:
     manifold_f, diss, turnpike = found["manifold"], found["strict_dissipativity"], found["turnpike"]
     sweep = sweep_of(turnpike)
     M = sweep.manifold if sweep else None
-    Nh = _orthonormal_normal(M.normal, unit.system.n) if getattr(M, "normal", None) is not None else None
+    Nh = _orthonormal_normal(M.normal, unit.system.n) if M is not None and M.normal is not None else None
     angle = _angle_deg(Nh, unit.N0) if Nh is not None and unit.N0 is not None else None
     by_N = {r.N: r for r in sweep.results} if sweep else {}
     if not by_N:                      # the sweep did not run (e.g. no factor G of R(x)): its reason, no numbers
@@ -383,6 +390,7 @@ def _nonlinear_rows(unit: _Unit, case) -> list[StudyRow]:
     rows = []
     for T, N in zip(unit.times, Ns):
         r = by_N[N]
+        assert r.dist is not None, "sweep() measures dist(x_k, M) along every horizon's optimum"
         solved = bool(r.best.success)
         weighted, weighted_0 = (unit.sums(np.asarray(r.best.x, dtype=float)[:N], Nh, dist_h=r.dist[:N]) if solved
                                 else (None, None))

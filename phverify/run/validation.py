@@ -110,7 +110,9 @@ def check_positive_definite(Q: sp.Matrix) -> Finding:
     if is_rational_matrix(Q):
         result = ldl_psd(Q)
         if not result.positive_definite:
-            k, minor = first_nonpositive_leading_minor(Q)   # Sylvester's criterion names the failing minor
+            failing = first_nonpositive_leading_minor(Q)   # Sylvester's criterion names the failing minor
+            assert failing is not None, "Q is not positive definite, so a leading minor is <= 0"
+            k, minor = failing
             what = "Q is singular" if minor == 0 else "Q is indefinite or negative"
             detail = (f"; v = {list(result.witness)} gives v^T Q v = {result.value}"
                       if result.witness is not None else "")
@@ -133,6 +135,7 @@ def check_psd(R: sp.Matrix, states, region: Box, seed: int) -> Finding:
     if is_rational_matrix(R):
         result = ldl_psd(R)
         if not result.psd:
+            assert result.witness is not None, "ldl_psd gives a witness when the matrix is not psd"
             raise StructureError(f"R is not positive semidefinite: v = {list(result.witness)} gives v^T R v = "
                                  f"{result.value} < 0 (exact LDL^T elimination)",
                                  "give a symmetric positive semidefinite R (it models dissipation)")
@@ -180,6 +183,7 @@ def sampled_psd(R: sp.Matrix, states, region: Box, seed: int) -> Finding:
         if values[0] / scale < worst:
             worst, worst_point = values[0] / scale, p
     if worst < -PSD_TOLERANCE:
+        assert worst_point is not None   # worst started at inf, so some sample set it
         point = ", ".join(f"{v:.4g}" for v in worst_point)
         raise StructureError(f"R(x) is not positive semidefinite at x = ({point}): smallest eigenvalue {worst:.3g}",
                              "give an R(x) that is positive semidefinite for every state")

@@ -28,7 +28,7 @@ def _gradient_label(system: PHSystem, gradient: str) -> str:
     if gradient == "mean":
         return "\\text{discrete gradient: mean value (AVF), } \\int_0^1 \\nabla H(v + s(w - v))\\,ds"
     text = "\\text{discrete gradient: coordinate increments (the paper's definition before Definition 5)}"
-    if system.is_quadratic and not system.Q.is_diagonal():
+    if system.Q is not None and not system.Q.is_diagonal():   # system.is_quadratic
         text += ("\\ \\text{— for this non-diagonal Q it differs from } \\tfrac12 Q(v + w)"
                  "\\text{, so the model is not Proposition 7's explicit DDR}")
     return text

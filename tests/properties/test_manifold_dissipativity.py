@@ -291,6 +291,7 @@ def test_random_midpoint_input_inside_manifold_is_proved(fast_search, system):
     assert sd.status is Status.PROVED, sd.evidence
 
 
+@pytest.mark.slow
 def test_hypothesis_search_finds_a_violation_the_samples_missed():
     """Example 1's DDR with c three times its exact value (c^2 = 12/25 at h = 1): the inequality
     fails wherever dist(x, M) dominates. Without samples the batched Hypothesis search must find such
@@ -318,6 +319,7 @@ def test_hypothesis_search_finds_a_violation_the_samples_missed():
     assert found is None and covered >= 0.9 * 5 * strict_dissipativity.HYPOTHESIS_BATCH   # distinct points
 
 
+@pytest.mark.slow
 def test_hypothesis_search_batches_fit_a_large_state():
     """n = 160 (the chain benchmark's size): ten points of 161 floats overflow a Hypothesis example's
     buffer, so the batch shrinks to fit; the search still covers its points and finds no violation

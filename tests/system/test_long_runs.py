@@ -6,9 +6,11 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
+
 from phverify.cli import main
 
-CASES = Path(__file__).resolve().parent.parent / "cases"
+CASES = Path(__file__).resolve().parents[2] / "cases"
 
 
 def test_timeout_makes_the_turnpike_inconclusive(tmp_path, capsys):
@@ -19,7 +21,8 @@ def test_timeout_makes_the_turnpike_inconclusive(tmp_path, capsys):
     assert tp["status"] == "inconclusive"
     assert "did not solve" in tp["evidence"] and "WallTime" in tp["evidence"]
     assert "raise --timeout" in tp["evidence"]       # the advice matches the failure
-    assert code == 2   # a solver that gave up: the case could not be analysed (docs/design.md, "Expectations and exit codes")
+    # a solver that gave up: the case could not be analysed (docs/design.md, "Expectations and exit codes")
+    assert code == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "turnpike is inconclusive" in err[0]
 
@@ -53,6 +56,7 @@ problem = phverify.TransitionProblem(x0=(2, 1), xN=(1, 1), u_max=50, horizons=(4
 """
 
 
+@pytest.mark.slow
 def test_ctrl_c_during_an_ipopt_solve_exits_130_quickly(tmp_path):
     """CasADi swallows KeyboardInterrupt inside IPOPT; phverify must still stop (exit 130)."""
     case = tmp_path / "long_solves.py"

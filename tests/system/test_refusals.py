@@ -10,7 +10,7 @@ import pytest
 from phverify.cli import main
 from phverify.core.errors import PHVerifyError
 
-HERE = Path(__file__).resolve().parent
+HERE = Path(__file__).resolve().parents[1]
 MALFORMED = HERE / "malformed"
 CASES = HERE.parent / "cases"
 FAST = ["--checks", "structure,energy"]

@@ -28,6 +28,7 @@ def study():
     return run_study(CASE, "1,1/2,1/10,1/100", "10,20,40")["study"]
 
 
+@pytest.mark.slow
 def test_rows_and_contract(study):
     rows = study["rows"]
     assert len(rows) == 3 * 4 * 3
@@ -65,6 +66,7 @@ def test_exact_costs_do_not_increase_when_the_step_is_halved(study):
         assert costs["1/100"] <= costs["1/10"] * (1 + 1e-9)   # 1/100 refines 1/10
 
 
+@pytest.mark.slow
 def test_sequential_equals_jobs_2(tmp_path, capsys):
     a, b = tmp_path / "a.json", tmp_path / "b.json"
     args = [CASE, "--steps", "1,1/2,1/10,1/100", "--times", "10,20"]
@@ -88,6 +90,7 @@ def test_scheme_subset_and_bad_scheme(tmp_path, capsys):
     assert main(["study", CASE, "--steps", "1/0", "--report-dir", str(tmp_path)]) == 2
 
 
+@pytest.mark.slow
 def test_nonlinear_case_runs_the_ddr_only(tmp_path, capsys):
     """Example 2 (nonlinear R(x)): the DDR rows come from the check pipeline, their costs are the best of
     K starts with a gap to the energy lower bound; naming the midpoint scheme for it is refused."""
@@ -121,6 +124,7 @@ def test_example_2_manifold_is_2x1_plus_h_x2(h):
     assert angle == pytest.approx(np.degrees(np.arctan(float(h) / 2)), rel=1e-9)
 
 
+@pytest.mark.slow
 def test_param_grid_crossed_with_steps(tmp_path):
     """--param L=1/2,2 on the RLC circuit: 2 param points x 2 steps x 3 schemes units; each row carries
     its params, and a row at L = 2 equals a plain study of a copy of the case declared with L = 2."""
@@ -229,6 +233,7 @@ def test_every_param_point_is_validated_before_any_work(tmp_path, capsys):
         assert not out.exists()
 
 
+@pytest.mark.slow
 def test_nonlinear_c_is_converted_to_the_study_convention():
     """The check pipeline's c is per unit time (slack h (||F||^2 - c^2 dist^2)); the study's c satisfies
     d >= c^2 dist^2, so study c = c_check sqrt(h) and c_rate = c_check (Example 2 at h = 1/2, and the
@@ -251,6 +256,7 @@ def test_times_and_steps_are_sorted_and_deduplicated():
     assert a["rows"] == b["rows"] and a["times"] == ["10", "40"] and a["steps"] == ["1", "1/2"]
 
 
+@pytest.mark.slow
 def test_unsolved_rows_carry_no_numbers(tmp_path):
     """msd_chain_5 at h = 1, T = 10: x_N is unreachable in 10 steps under |u| <= 20 (an LP decides);
     such a row has no cost or sums and is named in the report, and the study still exits 0."""

@@ -6,7 +6,7 @@ import pytest
 
 from phverify.cli import main
 
-CASES = Path(__file__).resolve().parents[1] / "cases"
+CASES = Path(__file__).resolve().parents[2] / "cases"
 # restricted to the fast groups so the test stays quick as heavier properties are added
 FAST = ["--checks", "structure,energy"]
 
@@ -27,6 +27,7 @@ def folder_run(tmp_path_factory):
     return code, out
 
 
+@pytest.mark.slow
 def test_cases_folder_exits_zero_with_json(folder_run):
     code, out = folder_run
     assert code == 0

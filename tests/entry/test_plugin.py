@@ -109,6 +109,7 @@ def test_ini_paths_for_a_bare_flag(pytester, folder):
     assert ids == ["cases/small_case.py::ddr::energy_balance"]
 
 
+@pytest.mark.slow
 def test_no_effect_without_the_flag(pytester, folder):
     pytester.makepyfile(test_light="""
         import sys

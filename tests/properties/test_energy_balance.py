@@ -5,6 +5,7 @@ and (d) for soundness: a wrong model must be reported ``failed``."""
 import dataclasses
 
 import numpy as np
+import pytest
 import sympy as sp
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
@@ -106,6 +107,7 @@ def test_midpoint_step_matches_numpy_solve(system, h, data):
 
 
 @given(system=linear_ph_systems(dissipative=True), h=steps(), scheme=SCHEMES)
+@pytest.mark.slow
 def test_wrong_dissipation_form_is_reported_failed(system, h, scheme):
     model = discretize(system, scheme, h)
     n, m = model.n, model.m
@@ -123,6 +125,7 @@ def test_wrong_dissipation_form_is_reported_failed(system, h, scheme):
 
 
 @given(system=linear_ph_systems(dissipative=True), h=steps(), scheme=SCHEMES)
+@pytest.mark.slow
 def test_wrong_dissipation_symbolic_path_is_reported_failed(system, h, scheme):
     model = discretize(system, scheme, h)
     wrong = dataclasses.replace(model, dissipation=sp.Integer(0), linear=None)
@@ -130,6 +133,7 @@ def test_wrong_dissipation_symbolic_path_is_reported_failed(system, h, scheme):
 
 
 @given(system=linear_ph_systems(n=st.integers(1, 3)), h=steps(), scheme=SCHEMES)
+@pytest.mark.slow
 def test_symbolic_path_agrees_with_exact_path(system, h, scheme):
     model = discretize(system, scheme, h)
     assert energy_balance.check(context(dataclasses.replace(model, linear=None))).status is Status.PROVED
@@ -177,6 +181,7 @@ def test_strategies_build_the_structure_they_promise(n, data):
 
 @settings(max_examples=5, deadline=None)
 @given(nonlinear_ph_systems(), steps(min_value=sp.Rational(1, 4), max_denominator=4))
+@pytest.mark.slow
 def test_ddr_energy_balance_is_proved_symbolically_for_state_dependent_systems(system, h):
     """Paper eq. DT-pH_energybal for state-dependent J(x), R(x): the DDR residual vanishes
     identically (symbolic route), and at an exact rational point by direct substitution."""

@@ -10,7 +10,7 @@ from phverify.core.region import Box
 from phverify.properties import energy_balance
 from phverify.properties.spec import SchemeContext
 
-CASES = Path(__file__).resolve().parents[1] / "cases"
+CASES = Path(__file__).resolve().parents[2] / "cases"
 
 
 @pytest.fixture(scope="module")

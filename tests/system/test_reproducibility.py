@@ -4,6 +4,7 @@ import re
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 import phverify
 from phverify.cli import main
@@ -12,7 +13,7 @@ from phverify.numeric.geometry import derive_manifold
 from phverify.ocp.starts import manifold_bridge, rest_point
 from phverify.ocp.transcription import TransitionOCP
 
-CASES = Path(__file__).resolve().parent.parent / "cases"
+CASES = Path(__file__).resolve().parents[2] / "cases"
 
 
 def _run(tmp_path, name):
@@ -28,6 +29,7 @@ def _run(tmp_path, name):
     return code, doc, markdown, figures
 
 
+@pytest.mark.slow
 def test_two_runs_with_the_same_seed_agree(tmp_path):
     a, b = _run(tmp_path, "a"), _run(tmp_path, "b")
     assert a[0] == b[0] == 0
@@ -80,6 +82,7 @@ def _folder_run(tmp_path, name, *flags):
     return code, doc, texts, figures
 
 
+@pytest.mark.slow
 def test_check_with_two_jobs_equals_sequential(tmp_path):
     """Issue 10: `phverify check cases/ --jobs 2` gives the same JSON, Markdown (outside the run
     section), index and figures as a sequential run; duffing_oscillator has a curved M whose nearest

@@ -29,6 +29,7 @@ def symbols(n, name):
 @settings(max_examples=20, **SETTINGS)
 @given(st.integers(1, 3).flatmap(lambda n: st.tuples(st.just(n), hamiltonians(symbols(n, "x"), transcendental=True))),
        st.sampled_from(["mean", "coordinate"]))
+@pytest.mark.slow
 def test_discrete_gradient_property_holds_exactly(n_and_H, kind):
     """(w - v)^T grad_bar H|_v^w = H(w) - H(v) as a symbolic identity."""
     n, H = n_and_H
@@ -43,6 +44,7 @@ def test_discrete_gradient_property_holds_exactly(n_and_H, kind):
 @settings(max_examples=20, **SETTINGS)
 @given(st.integers(1, 3).flatmap(lambda n: st.tuples(st.just(n), hamiltonians(symbols(n, "x"), transcendental=True))),
        st.sampled_from(["mean", "coordinate"]), st.integers(0, 2**16))
+@pytest.mark.slow
 def test_numeric_gradient_is_finite_and_consistent_near_and_on_the_diagonal(n_and_H, kind, seed):
     n, H = n_and_H
     xs = symbols(n, "x")
@@ -85,6 +87,7 @@ def test_mean_gradient_of_a_quadratic_is_half_Q_v_plus_w_and_coordinate_differs_
 @settings(max_examples=12, **SETTINGS)
 @given(st.one_of(linear_ph_systems(n=st.integers(1, 3)), nonlinear_ph_systems(n=st.integers(2, 3))),
        st.sampled_from([1, sp.Rational(1, 2)]))
+@pytest.mark.slow
 def test_quadratic_H_through_definition_5_equals_the_explicit_ddr_exactly(system, h):
     explicit = phverify.discretize(system, "ddr", h)
     general = ddr_general.discretize(system, sp.Rational(h), "mean")
@@ -101,6 +104,7 @@ def test_quadratic_H_through_definition_5_equals_the_explicit_ddr_exactly(system
 
 @settings(max_examples=8, **SETTINGS)
 @given(hamiltonians(symbols(2, "x"), transcendental=True), st.sampled_from(["mean", "coordinate"]))
+@pytest.mark.slow
 def test_energy_balance_of_definition_5_is_proved_for_random_hamiltonians(H, kind):
     x1, x2 = symbols(2, "x")
     system = phverify.PHSystem(states=(x1, x2), J=[[0, 1 + x1**2], [-(1 + x1**2), 0]],
@@ -180,6 +184,7 @@ def independent_solve(name, h, x0, xN, u_max, N, guesses):
 
 @pytest.mark.parametrize("name, path", [("pendulum", "cases/damped_pendulum.py"),
                                         ("duffing", "cases/duffing_oscillator.py")])
+@pytest.mark.slow
 def test_solve_ocp_agrees_with_an_independent_transcription(name, path):
     case = phverify.load_case(path)
     h, p = float(case.step), case.problem
@@ -203,6 +208,7 @@ def test_solve_ocp_agrees_with_an_independent_transcription(name, path):
         assert abs(supplied - dissipated - dH) < 1e-8
 
 
+@pytest.mark.slow
 def test_case_with_a_general_hamiltonian_runs_end_to_end():
     result = phverify.check("cases/duffing_oscillator.py", horizons=(5, 10, 20, 40, 80))
     ddr = {f.name: f for f in result.schemes["ddr"].findings}

@@ -8,7 +8,7 @@ import pytest
 import phverify
 from phverify.testing import assert_expected, assert_holds
 
-CASES = Path(__file__).resolve().parents[1] / "cases"
+CASES = Path(__file__).resolve().parents[2] / "cases"
 CHEAP = ["structure", "energy", "manifold", "dissipativity"]
 
 

@@ -8,7 +8,7 @@ from hypothesis import strategies as st
 import phverify
 from phverify.numeric.geometry import derive_manifold
 
-CASES = Path(__file__).resolve().parent.parent / "cases"
+CASES = Path(__file__).resolve().parents[2] / "cases"
 points = st.tuples(st.floats(-3, 3), st.floats(-3, 3))
 
 

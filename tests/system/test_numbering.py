@@ -7,7 +7,7 @@ import pytest
 
 from phverify.cli import main
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 OLD = re.compile(r"\b(Assumption 1|Theorem 2|Theorem 3|Proposition 2|Lemma 1|Lemmas 1 and 3|Prop\. 4)\b(?![\d.]\d)")
 SOURCES = sorted((ROOT / "phverify").rglob("*.py")) + sorted((ROOT / "phverify").rglob("*.txt")) + \
     sorted((ROOT / "cases").glob("*.py")) + [ROOT / "README.md"]
@@ -28,6 +28,7 @@ def test_sources_use_the_papers_numbering(path):
     assert _hits(path.read_text(encoding="utf-8")) == []
 
 
+@pytest.mark.slow
 def test_a_generated_report_uses_the_papers_numbering(tmp_path, capsys):
     main(["new", str(tmp_path / "numbering")])
     main(["check", str(tmp_path / "numbering.py"), "--horizons", "5,10,20,40,80", "--quiet",

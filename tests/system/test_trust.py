@@ -14,7 +14,7 @@ import pytest
 import sympy as sp
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
-from test_ocp import numeric_maps, qp_optimum
+from independent import numeric_maps, qp_optimum
 
 import phverify
 from phverify.core.findings import Status
@@ -73,6 +73,7 @@ def truth(sums):
 @given(linear_ph_systems(n=st.integers(2, 6), m=st.integers(1, 2)), st.sampled_from([1, sp.Rational(1, 2),
                                                                                       sp.Rational(1, 5)]),
        st.sampled_from(["ddr", "midpoint"]), st.integers(0, 2**16))
+@pytest.mark.slow
 def test_turnpike_verdict_agrees_with_an_independent_long_horizon_qp(system, h, scheme, seed):
     rng = np.random.default_rng(seed)
     x0 = tuple(np.round(rng.uniform(-1, 1, system.n), 2))
@@ -242,6 +243,7 @@ NONLINEAR = {
 
 
 @pytest.mark.parametrize("name", sorted(NONLINEAR))
+@pytest.mark.slow
 def test_best_of_k_is_no_worse_than_an_independent_multistart(name):
     data, x0, xN, u_max = NONLINEAR[name]
     system = phverify.PHSystem(states=(x1, x2), name=name, **data)
@@ -257,6 +259,7 @@ def test_best_of_k_is_no_worse_than_an_independent_multistart(name):
         assert starts["tried"] >= 6 and 1 <= starts["reached_best"] <= starts["converged"] <= starts["tried"]
 
 
+@pytest.mark.slow
 def test_example_2_optimum_rests_on_M_near_the_energy_lower_bound():
     """The issue's measurement: the best optimum jumps onto M = {2 x1 + x2 = 0}, rests, leaves;
     sum dist^2 is about 5 and the gap to J* >= Delta H + h||F(x0)||^2 shrinks with N."""

@@ -21,7 +21,7 @@ from phverify.properties import (
 )
 from phverify.properties.spec import SchemeContext
 
-CASES = Path(__file__).resolve().parent.parent / "cases"
+CASES = Path(__file__).resolve().parents[2] / "cases"
 ROTATION = sp.Matrix([[0, 1, 0], [-1, 0, 0], [0, 0, 1]])   # a rotation of the (p1, p2) plane
 
 

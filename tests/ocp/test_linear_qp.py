@@ -19,7 +19,7 @@ from phverify.ocp.linear_qp import LinearQP, solve_linear_ocp
 from phverify.ocp.transcription import OCPSolution, TransitionOCP
 from phverify.strategies import linear_ph_systems
 
-CASES = Path(__file__).resolve().parent.parent / "cases"
+CASES = Path(__file__).resolve().parents[2] / "cases"
 
 
 def solve_ocp(model, problem, N):
@@ -73,6 +73,7 @@ def dense_kkt(model, problem, N, fixed_u=None):
 
 @pytest.mark.parametrize("case", ["paper_example_1.py", "rlc_circuit.py"])
 @pytest.mark.parametrize("scheme", ["ddr", "midpoint"])
+@pytest.mark.slow
 def test_matches_ipopt_and_dense_kkt_without_active_bounds(case, scheme):
     c = load_case(CASES / case)
     model = discretize(c.system, scheme, c.step)
@@ -168,6 +169,7 @@ def reduced_cost(model, X, U):
 
 
 @pytest.mark.parametrize("scheme, fraction", [("ddr", None), ("midpoint", 0.99)])
+@pytest.mark.slow
 def test_long_horizon_matches_ipopt(scheme, fraction):
     """N = 10^4, Example 1: the optimum drifts along M's undamped mode to |x| ~ 2500, so sum z^T S z on a
     trajectory that meets the dynamics to 1e-12 |x| carries ~1e-7 of cancellation; the exact comparison

@@ -14,7 +14,7 @@ import phverify
 from phverify.cli import main
 from phverify.ocp.solution import solver_advice
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 CASES = ROOT / "cases"
 FAST = ["--checks", "structure,energy", "--quiet"]
 
@@ -27,6 +27,7 @@ def test_version_matches_the_package(capsys):
     assert capsys.readouterr().out.strip() == f"phverify {version}" == f"phverify {phverify.__version__}"
 
 
+@pytest.mark.slow
 def test_new_writes_a_template_that_passes_check_unchanged(tmp_path, capsys):
     target = tmp_path / "my_system"
     assert main(["new", str(target)]) == 0

@@ -35,6 +35,7 @@ def _table_header(section_text):
     return next(line for line in section_text.splitlines() if line.startswith("| "))
 
 
+@pytest.mark.slow
 def test_section_order(report):
     _, _, _, text = report
     assert _headings(text, 2) == ["Summary", TURNPIKE_HEADING[3:], "Model", "Structure validation", "Scheme: ddr",
@@ -82,6 +83,7 @@ def test_run_section_has_the_case_hash(report):
     assert f"SHA-256 `{hashlib.sha256(case.read_bytes()).hexdigest()}`" in run
 
 
+@pytest.mark.slow
 def test_figures_are_byte_identical_on_regeneration(report, tmp_path):
     _, case, reports, _ = report
     again = tmp_path / "again"

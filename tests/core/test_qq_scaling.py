@@ -100,7 +100,7 @@ def test_numpy_twins_match_casadi():
     import casadi as ca
 
     from phverify import discretize, load_case
-    cases = Path(__file__).resolve().parent.parent / "cases"
+    cases = Path(__file__).resolve().parents[2] / "cases"
     for name, scheme in (("paper_example_1.py", "midpoint"), ("paper_example_2.py", "ddr")):
         model = discretize(load_case(cases / name).system, scheme, 1)
         compiled = CompiledModel(model)
