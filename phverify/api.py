@@ -8,7 +8,7 @@ from phverify.core.errors import DeclarationError
 
 
 def check(path_or_case, *, schemes=None, checks=None, step=None, seed: int = 0, horizons=None,
-          timeout: float | None = None, figure_dir=None, gradient: str | None = None):
+          timeout: float | None = None, figure_dir=None, gradient: str | None = None, exact_horizons: bool = False):
     """Verify one case and return its :class:`~phverify.run.pipeline.CaseResult`.
 
     ``path_or_case``: a case file path (str or Path) or a :class:`~phverify.Case` from
@@ -18,10 +18,11 @@ def check(path_or_case, *, schemes=None, checks=None, step=None, seed: int = 0, 
     ``checks``: groups ``structure, energy, manifold, dissipativity, turnpike`` (default:
     all). ``step`` overrides the case's step h, ``horizons`` its horizons, ``timeout``
     limits each OCP solve (seconds), ``gradient`` (mean or coordinate) the DDR's discrete
-    gradient for a general H. ``seed`` fixes all randomness. ``figure_dir``, when
+    gradient for a general H, ``exact_horizons=True`` forbids the turnpike to add horizons when
+    its growth fit needs more span. ``seed`` fixes all randomness. ``figure_dir``, when
     given, is where the turnpike sweep may write its files (default: none).
 
-    The result has ``.exit_code`` (0/1/2 as on the command line), ``.ok``,
+    The result has ``.exit_code`` (0/1/2/3 as on the command line), ``.ok``,
     ``.finding(scheme, property)`` -> :class:`~phverify.Finding` (``.status``,
     ``.evidence``, ``.details``, ``.expected_by``), ``.contradictions`` and
     ``.expectation(scheme, finding)``. Bad input raises a
@@ -39,6 +40,6 @@ def check(path_or_case, *, schemes=None, checks=None, step=None, seed: int = 0, 
         raise DeclarationError(f"check() got a {type(path_or_case).__name__}, not a case file path or a Case",
                                "pass a path to a case file or phverify.load_case(path)")
     options = Options.build(schemes=schemes, checks=checks, step=step, seed=seed, figure_dir=figure_dir,
-                            timeout=timeout, horizons=horizons, gradient=gradient,
+                            timeout=timeout, horizons=horizons, gradient=gradient, exact_horizons=exact_horizons,
                             requested="schemes=" if schemes is not None else None)
     return analyse_case(case, options)

@@ -29,11 +29,14 @@ def build_parser() -> argparse.ArgumentParser:
     check.add_argument("paths", nargs="+", metavar="PATH")
     check.add_argument("--report-dir", default="reports", help="where reports go (default: reports)")
     check.add_argument("--json", metavar="FILE", help="write the machine-readable result to FILE")
-    check.add_argument("--step", type=float, help="override the case's step size h")
+    check.add_argument("--step", help="override the case's step size h, exact as written (e.g. 1/2 or 0.1)")
     check.add_argument("--scheme", action="append", choices=sorted(SCHEMES), help="restrict schemes (repeatable)")
     check.add_argument("--seed", type=int, default=0, help="fixes all randomness (default 0)")
     check.add_argument("--checks", help=f"comma-separated subset of {','.join(GROUPS)}")
     check.add_argument("--horizons", metavar="N1,N2,...", help="override the case's horizons, e.g. 10,20,40,80")
+    check.add_argument("--exact-horizons", action="store_true",
+                       help="solve exactly the given horizons (by default the turnpike's growth fit adds doublings "
+                            "up to N = 1280 when the horizons are too few or span less than 16x)")
     check.add_argument("--timeout", type=float, help="seconds per OCP solve (a solve that hits it is inconclusive)")
     check.add_argument("--gradient", choices=("mean", "coordinate"),
                        help="the DDR's discrete gradient for a general H (default: the case's, else mean)")
@@ -122,7 +125,7 @@ def run_study_command(args) -> int:
                         if unreachable else "")
     print(f"{name}: study of {len(rows)} row{'s' if len(rows) != 1 else ''} in {time.perf_counter() - began:.1f} s"
           f"{f'; {unsolved} solves did not succeed' if unsolved else ''}{unreachable_text}; report {report}")
-    return 2 if unsolved else 0
+    return 3 if unsolved else 0
 
 
 def main(argv=None) -> int:
@@ -230,7 +233,7 @@ def _unanalysed_line(result, report_dir: Path) -> str:
     evidence = " ".join(finding.evidence.split())
     if advice:   # replace the finding's generic hint by advice that matches the IPOPT status
         evidence = evidence.split("; " + ADVICE["time"].short)[0]
-    return (f"phverify: error: {result.name}: {first.scheme} {first.prop} is inconclusive{others}: "
+    return (f"phverify: inconclusive: {result.name}: {first.scheme} {first.prop} is inconclusive{others}: "
             f"{evidence}; {advice + '; ' if advice else ''}details in {report_dir / (result.name + '.md')}")
 
 
@@ -249,6 +252,7 @@ def run_check(args) -> int:
     options = Options.build(
         schemes=args.scheme, checks=args.checks or None, step=args.step, seed=args.seed, timeout=args.timeout,
         horizons=args.horizons, gradient=args.gradient, requested="--scheme" if args.scheme else None,
+        exact_horizons=args.exact_horizons,
         flags={"schemes": "--scheme", "checks": "--checks", "horizons": "--horizons"})
     settings = CheckSettings(options, report_dir=args.report_dir, cwd=str(Path.cwd()),
                              progress_lines=interactive and spec.jobs == 1 and not spec.dask, debug=args.debug)
@@ -265,7 +269,8 @@ def run_check(args) -> int:
                              progress=interactive)
         for outcome in outcomes:
             _print_outcome(outcome)
-    worst = max((o.exit_code for o in outcomes), default=0)
+    from phverify.run.pipeline import worst_exit
+    worst = worst_exit(o.exit_code for o in outcomes)
     if folder_run:
         rows = [{"name": o.name, "exit_code": o.exit_code, "index_line": o.index_line} for o in outcomes]
         write_atomic(report_dir / "index.md", markdown.render_index(rows, skipped, report_dir))
@@ -286,9 +291,9 @@ def _print_outcome(outcome: CaseOutcome) -> None:
 
 def final_line(outcomes, skipped, worst: int, seconds: float) -> str:
     """One line that ends a folder run: how many cases, how they ended, what was skipped."""
-    counts = {code: sum(1 for o in outcomes if o.exit_code == code) for code in (0, 1, 2)}
-    words = {0: "as expected", 1: "contradicting expectations", 2: "not analysed"}
-    parts = [f"{counts[c]} {words[c]}" for c in (0, 1, 2) if counts[c]]
+    counts = {code: sum(1 for o in outcomes if o.exit_code == code) for code in (0, 1, 2, 3)}
+    words = {0: "as expected", 1: "contradicting expectations", 2: "not analysed", 3: "inconclusive"}
+    parts = [f"{counts[c]} {words[c]}" for c in (0, 1, 3, 2) if counts[c]]
     skip = f"; {len(skipped)} file{'s' if len(skipped) != 1 else ''} skipped (no `system`)" if skipped else ""
     return (f"phverify: {len(outcomes)} case{'s' if len(outcomes) != 1 else ''}: {', '.join(parts) or 'none'}{skip}; "
             f"exit {worst} ({seconds:.1f} s)")
@@ -319,8 +324,11 @@ def summary_line(result, seconds: float) -> str:
 
 
 def _status_word(result, scheme, finding) -> str:
+    """The status with why it is not counted against the case: ``(expected: <result>)`` from the
+    theory, ``(expected: case)`` from the case's ``expect``, ``(observation)``."""
     e = result.expectation(scheme, finding)
-    return finding.status.value + (f" (expected: {e.by})" if e.source == "theory" else "")
+    tag = {"theory": f" (expected: {e.by})", "case": " (expected: case)", "observation": " (observation)"}
+    return finding.status.value + (tag.get(e.source, "") if not finding.status.holds else "")
 
 
 if __name__ == "__main__":

@@ -78,6 +78,12 @@ def verdict(result, scheme: str, prop: str) -> tuple[str, str]:
         return "fail", text
     if finding.status.value == "skipped":
         return "skip", " ".join(finding.evidence.split())
+    if finding.status.value in ("not-applicable", "vacuous"):
+        return "skip", f"{finding.status.value}: {' '.join(finding.evidence.split())[:300]}"
+    if e.source == "observation":
+        if finding.status.holds:
+            return "pass", text
+        return "xfail", f"observation ({e.by}): {' '.join(finding.evidence.split())[:300]}"
     if not finding.status.holds:
         why = f"expected: {e.by}" if e.by else f"expected {e.expected} (case)" + (
             f", predicted by {finding.expected_by}" if finding.expected_by else "")

@@ -1,8 +1,11 @@
 """Findings: the typed result of every check, with how it was established.
 
-Status vocabulary (docs/design.md): ``proved`` (symbolic identity or exact rational
-arithmetic), ``passed`` (numerical evidence, stated), ``failed`` (a reproducible
-counterexample), ``inconclusive`` (with the reason), ``skipped``, ``error``.
+Status vocabulary (docs/design.md, "Statuses"): ``proved`` (symbolic identity or exact
+rational arithmetic), ``passed`` (numerical evidence, stated), ``failed`` (a reproducible
+counterexample), ``inconclusive`` (with the reason), ``not-applicable`` (a hypothesis of the
+result fails, named in the evidence: the case is outside the theory, not a counterexample to
+it), ``vacuous`` (true for a trivial reason, e.g. M = R^n so dist = 0, said as such and never
+counted as proved or passed), ``skipped``, ``error``.
 """
 from __future__ import annotations
 
@@ -18,6 +21,8 @@ class Status(str, Enum):
     INCONCLUSIVE = "inconclusive"
     SKIPPED = "skipped"
     ERROR = "error"
+    NOT_APPLICABLE = "not-applicable"
+    VACUOUS = "vacuous"
 
     @property
     def holds(self) -> bool:
@@ -39,12 +44,16 @@ class Finding:
     figures: list[tuple[str, str]] = field(default_factory=list)  # (caption, path relative to report)
     payload: Any = field(default=None, repr=False)  # the property's typed result (e.g. a TurnpikeSweep), not JSON
     expected_by: str | None = None   # the paper's result that predicts this outcome, e.g. "Proposition 4"
+    observation: str | None = None   # why no result predicts this property here: reported, not counted
+    result: str | None = None        # the paper's result actually applied, when not the property's usual one
 
     def to_json(self) -> dict[str, Any]:
         """The finding as JSON: status, evidence, the details and the predicting result."""
         out = {"status": self.status.value, "evidence": self.evidence, **self.details}
         if self.expected_by:
             out["expected_by"] = self.expected_by
+        if self.observation:
+            out["observation"] = self.observation
         return out
 
 

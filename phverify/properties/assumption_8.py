@@ -219,9 +219,10 @@ def check(ctx: SchemeContext) -> Finding:
         witnesses.append(smooth.witness)
     elif not c2:
         undecided.append(c2_reason)
+    outside = None
     if s is not None and not 0 < s < n:
-        problems.append(f"s = dim ker DF = {s} violates 0 < s < n = {n}"
-                        + (" (R > 0 on the image: M = {0})" if s == 0 else " (F = 0: M = R^n)"))
+        outside = (f"s = dim ker DF = {s} violates 0 < s < n = {n}"
+                   + (" (R > 0 on the image: M = {0})" if s == 0 else " (F = 0: M = R^n)"))
     if not constant_s:
         assert rank is not None and rank.rank_range is not None   # what `not rank.constant` means
         undecided.append(f"dim ker DF is not constant near M (numerical ranks {list(rank.rank_range)})")
@@ -231,6 +232,13 @@ def check(ctx: SchemeContext) -> Finding:
             "no c > 0 found for the estimate c dist(x, M) <= ||F(x)||")
     notes = _paper_comparison(ctx, s)
     details["witnesses"] = witnesses
+    if outside and not problems:
+        return Finding(NAME, Status.NOT_APPLICABLE,
+                       f"{outside}: the case is outside the setting of Assumption 8 (which asks for 0 < s < n), "
+                       "so Theorems 9 and 15 do not apply to it; this is not a counterexample to them",
+                       details, notes=notes, expected_by="Assumption 8 (0 < s < n)")
+    if outside:
+        problems.append(outside)
     if problems:
         return Finding(NAME, Status.FAILED, "; ".join(problems), details, notes=notes)
     if undecided:

@@ -91,6 +91,7 @@ class SchemeContext:
     facts: SchemeFacts = field(default_factory=SchemeFacts)
     findings: dict[str, Finding] = field(default_factory=dict)   # the verdicts so far (the runner writes them)
     current: PropertySpec | None = None                          # the property being checked
+    extend_horizons: bool = True     # the turnpike may add doublings when its rule needs more span
 
     @cached_property
     def compiled(self) -> NumericModel:
@@ -105,6 +106,13 @@ class SchemeContext:
             raise UnsupportedError(reason, "supply R_sqrt=G with G^T G = R")
         from phverify.numeric.geometry import derive_manifold
         return derive_manifold(self.model)
+
+    def manifold_is_everything(self) -> bool:
+        """M = R^n: F vanishes identically (no normal rows for a subspace M, or F = 0 symbolically)."""
+        normal = getattr(self.manifold, "normal", None)
+        if self.model.linear is not None and normal is not None:
+            return normal.shape[0] == 0
+        return self.model.manifold_map is not None and all(e == 0 for e in self.model.manifold_map)
 
     def prior(self, name: str) -> Finding | None:
         """The finding of property ``name``, declared in ``requires`` or ``after`` (None when it was

@@ -162,20 +162,30 @@ def _ddr(ctx: SchemeContext) -> Finding:
     energy = ctx.prior("energy_balance")
     exact = estimate.rigorous and energy is not None and energy.status is Status.PROVED
     notes = _assumption_notes(ctx, estimate)
+    a8 = ctx.prior("assumption_8")
+    direct = not ctx.model.theorems_apply or (a8 is not None and not a8.status.holds)
     where = f"{search['samples']} fresh samples (independent of those that estimated c) of V x " \
             f"{_input_box(search['input_bound'])} and {search['hypothesis_examples']} " \
             f"Hypothesis examples of {search['hypothesis_batch']} points ({search['hypothesis_points']} distinct; " \
             f"worst relative slack {search['worst_slack']:.3g})"
     formulas = [("\\alpha(s)", f"h c^2 s^2,\\ c = {estimate.c:.6g}")]
+    if estimate.c == 0 and ctx.manifold_is_everything():
+        return Finding(NAME, Status.VACUOUS, "M = R^n (F = 0), so dist(x, M) = 0 for every x and the inequality "
+                       "holds with alpha = 0: true and empty (no strict dissipativity w.r.t. a proper manifold)",
+                       _details(estimate, search), formulas, notes, expected_by="M = R^n (no dissipation)",
+                       result="Definition 2 (strict dissipativity), vacuous")
+    applied = ("Definition 2 (strict dissipativity), checked directly: Theorem 9 does not apply" if direct else None)
     if exact:
         region = f"the exact c = {estimate.c:.6g} of the linear F on R^n" if estimate.exact else \
             f"c = {estimate.c:.6g} certified on V = {ctx.region.describe()} (interval arithmetic), so on V x R^m"
+        how = ("Definition 2 directly (Theorem 9 does not apply here)" if direct else
+               "Theorem 9 (DDR strictly dissipative w.r.t. M)")
         return Finding(NAME, Status.PROVED,
-                       "Theorem 9 (DDR strictly dissipative w.r.t. M): the proved energy balance gives slack "
+                       f"{how}: the proved energy balance gives slack "
                        f"h(||F(x)||^2 - c^2 dist^2) >= 0 with {region}; confirmed on {where}",
-                       _details(estimate, search), formulas, notes)
+                       _details(estimate, search), formulas, notes, result=applied)
     return Finding(NAME, Status.PASSED, f"inequality holds with c = {estimate.c:.6g} on {where}",
-                   _details(estimate, search), formulas, notes)
+                   _details(estimate, search), formulas, notes, result=applied)
 
 
 def _input_box(bounds) -> str:
@@ -188,11 +198,13 @@ def _assumption_notes(ctx: SchemeContext, estimate) -> list[str]:
     """Say when the inequality holds although Theorem 9's hypotheses do not."""
     notes = []
     a1 = ctx.prior("assumption_8")
-    if a1 is not None and a1.status is Status.FAILED:
-        notes.append("Assumption 8 fails here (" + a1.evidence + "), so Theorem 9 does not apply; the inequality "
-                     "was checked directly.")
-    if estimate.c == 0:
-        notes.append("M = R^n: dist(x, M) = 0 for every x, so the inequality holds for any alpha; it says nothing.")
+    if a1 is not None and a1.status in (Status.FAILED, Status.NOT_APPLICABLE):
+        notes.append("Assumption 8 " + ("fails" if a1.status is Status.FAILED else "does not apply") + " here ("
+                     + a1.evidence.split(": the case is outside")[0] + "), so Theorem 9 does not apply; the "
+                     "inequality was checked directly.")
+    if estimate.c == 0 and not ctx.manifold_is_everything():
+        notes.append("c = 0: alpha = h c^2 s^2 vanishes, so the inequality holds without saying anything about "
+                     "strictness.")
     if not ctx.model.theorems_apply:
         notes.append("Theorem 9 is proved for quadratic H (Proposition 7's DDR); for this Hamiltonian the "
                      "inequality is numerical evidence on samples.")

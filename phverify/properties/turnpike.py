@@ -25,6 +25,7 @@ bound and its gap. The rule that decides (written into the finding as ``rule``):
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -36,7 +37,15 @@ from phverify.numeric.compile import batch
 from phverify.numeric.geometry import Manifold
 from phverify.ocp import starts
 from phverify.ocp.solution import solver_advice
-from phverify.ocp.transcription import MultiStart, TransitionOCP, advice, best_of, check_reachable, energy_lower_bound
+from phverify.ocp.transcription import (
+    MultiStart,
+    TransitionOCP,
+    UnreachableError,
+    advice,
+    best_of,
+    check_reachable,
+    energy_lower_bound,
+)
 from phverify.properties.assumption_8 import ManifoldConstant, manifold_constant
 from phverify.properties.spec import PropertySpec, SchemeContext, manifold_of
 
@@ -45,6 +54,7 @@ GROUP = "turnpike"
 BALANCE_TOLERANCE = 1e-6      # relative, for the energy-balance sum along solutions
 COST_TOLERANCE = 1e-7         # relative cost accuracy of IPOPT's optima (tol 1e-10), for the sum tolerance
 MIN_SPAN = 16                 # N_max / N_min needed for a verdict from the growth fit
+EXTEND_UP_TO = 1280           # the largest horizon the growth fit may add by doubling
 FIT_WINDOW = 8                # the fit uses the horizons N >= N_max / FIT_WINDOW
 GROWING_SHARE, BOUNDED_SHARE = 0.3, 0.1   # of S(N_max), added by the last step of the sweep
 RATE_HOLD = 0.75              # r_last >= RATE_HOLD r_prev > 0: the per-step rate holds steady (linear growth)
@@ -228,6 +238,35 @@ def theorem_15_bound(ctx: SchemeContext) -> TurnpikeBound | None:
     return None
 
 
+def unpredicted(ctx: SchemeContext) -> str | None:
+    """Why no result of the paper predicts a turnpike here (the finding is then an observation),
+    or None: the dissipation depends on u (the midpoint rule: Proposition 4's footnote says strict
+    dissipativity would imply one, but it is not given), H is not quadratic, or Assumption 8's
+    hypotheses fail."""
+    if ctx.model.dissipation_depends_on_input or not ctx.model.theorems_apply:
+        return theorem_applies(ctx)
+    a8 = ctx.prior("assumption_8")
+    if a8 is not None and a8.status in (Status.FAILED, Status.NOT_APPLICABLE):
+        return theorem_applies(ctx)
+    return None
+
+
+def planned_horizons(ctx: SchemeContext, needs_fit: bool) -> tuple[tuple[int, ...], list[int]]:
+    """The horizons to solve and the ones added: when the growth fit decides (no bound applies)
+    and the given horizons are fewer than three or span less than MIN_SPAN, doublings of the
+    largest are added up to EXTEND_UP_TO (not with ``--exact-horizons``)."""
+    assert ctx.problem is not None
+    given = tuple(ctx.problem.horizons)
+    if not needs_fit or not ctx.extend_horizons:
+        return given, []
+    horizons = sorted(given)
+    added: list[int] = []
+    while (len(horizons) < 3 or horizons[-1] / horizons[0] < MIN_SPAN) and 2 * horizons[-1] <= EXTEND_UP_TO:
+        horizons.append(2 * horizons[-1])
+        added.append(horizons[-1])
+    return tuple(horizons), added
+
+
 def theorem_applies(ctx: SchemeContext) -> str | None:
     """None when Theorem 15's hypotheses hold as far as checked, else the reason they do not."""
     if ctx.model.dissipation_depends_on_input:
@@ -280,19 +319,56 @@ def check(ctx: SchemeContext) -> Finding:
         return Finding(NAME, Status.SKIPPED, "the case declares no TransitionProblem")
     why_not = theorem_applies(ctx)
     bound = theorem_15_bound(ctx) if why_not is None else None
+    horizons, added = planned_horizons(ctx, needs_fit=why_not is not None or bound is None)
+    if added:
+        extended = dataclasses.replace(ctx, problem=dataclasses.replace(ctx.problem, horizons=horizons))
+        extended.__dict__.update({k: v for k, v in vars(ctx).items() if k in ("compiled", "manifold")})  # cached
+        ctx = extended
     results = sweep(ctx, bound, ctx.progress)
-    for r in results:           # a solved horizon is reachable; an LP decides only where no start succeeded
-        if not r.best.success:
-            check_reachable(ctx.model, ctx.problem, r.N)
+    unreachable = _unreachable(ctx, results)     # dropped from the verdict, each with its reason
+    results = [r for r in results if r.N not in unreachable]
+    observation = unpredicted(ctx)
+    if not results:
+        return Finding(NAME, Status.INCONCLUSIVE, "no horizon can reach x_N: " + "; ".join(unreachable.values()),
+                       {"unreachable": {str(N): why for N, why in unreachable.items()}}, observation=observation)
     estimate, notes = _constant_on_visited_region(ctx, results)
+    if added:
+        notes.insert(0, f"The horizons were extended by doubling to N = {', '.join(map(str, added))}: the growth "
+                        f"fit needs at least three horizons spanning >= {MIN_SPAN}x (--exact-horizons keeps the "
+                        "given ones).")
+    notes += [f"N = {N} was left out of the verdict: {why}." for N, why in unreachable.items()]
     for r in results:
         along_solution(ctx, r, estimate.c)
         second_stage(ctx, r)
     verdict = decide(ctx, results, bound, estimate, why_not)
     found = TurnpikeSweep(results, bound, estimate, verdict, manifold_of(ctx))
-    return Finding(NAME, verdict.status, verdict.evidence, found.to_json(),
+    details = found.to_json()
+    if unreachable:
+        details["unreachable"] = {str(N): why for N, why in unreachable.items()}
+    status, evidence = verdict.status, verdict.evidence
+    if ctx.manifold_is_everything() and status.holds:
+        status, evidence = Status.VACUOUS, f"M = R^n, so every dist(x_k, M) = 0 and the sums vanish: {evidence}"
+    if added:
+        evidence = f"horizons extended to N = {', '.join(map(str, added))}; {evidence}"
+    return Finding(NAME, status, evidence, details,
                    notes=[_table(results), f"Rule: {verdict.rule_text}"] + notes + _warnings(ctx, results),
-                   payload=found)
+                   payload=found, observation=observation,
+                   result="Definition 12 (sum turnpike), observed: Theorem 15 does not apply" if observation else None,
+                   expected_by="M = R^n (no dissipation)" if status is Status.VACUOUS else None)
+
+
+def _unreachable(ctx: SchemeContext, results: list[HorizonResult]) -> dict[int, str]:
+    """{N: why} for the horizons whose target an LP on the linear dynamics shows unreachable (a
+    solved horizon is reachable; the LP decides only where no start succeeded)."""
+    out = {}
+    assert ctx.problem is not None
+    for r in results:
+        if not r.best.success:
+            try:
+                check_reachable(ctx.model, ctx.problem, r.N)
+            except UnreachableError as err:
+                out[r.N] = str(err)
+    return out
 
 
 @dataclass

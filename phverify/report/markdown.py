@@ -26,7 +26,8 @@ from phverify.properties.turnpike import advice_for, sweep_of
 from phverify.run.pipeline import CaseResult
 
 STATUS_MARK = {"proved": "proved", "passed": "passed", "failed": "**failed**", "inconclusive": "*inconclusive*",
-               "skipped": "skipped", "error": "**error**"}
+               "skipped": "skipped", "error": "**error**", "not-applicable": "*not applicable*",
+               "vacuous": "*vacuous*"}
 
 RUN_HEADING = "## Run (the only section that varies between identical runs)"
 TURNPIKE_HEADING = "## Turnpike across schemes and horizons"
@@ -186,7 +187,8 @@ def _model(result: CaseResult) -> list[str]:
 
 
 def _finding(result: CaseResult, scheme: str, f: Finding, figures) -> list[str]:
-    lines = [f"### {f.name} — {result_name(f.name, scheme)}: {_cell(result, scheme, f)}", "", _prose(f.evidence), ""]
+    lines = [f"### {f.name} — {f.result or result_name(f.name, scheme)}: {_cell(result, scheme, f)}", "",
+             _prose(f.evidence), ""]
     if f.expected_by and f.status.value == "failed":
         e = result.expectation(scheme, f)
         lines += [f"This failure is predicted by {f.expected_by}" + (
@@ -250,7 +252,8 @@ def render_index(rows, skipped, report_dir) -> str:
     status of every finding per scheme and a link to its report."""
     from phverify.core.version import __version__
     lines = ["# phverify reports", "", f"phverify {__version__}; one row per case of the run "
-             f"(exit 0: as expected, 1: contradicts the expectations, 2: not analysed).", "",
+             "(exit 0: as expected, 1: contradicts the expectations, 2: not analysed, 3: analysed, "
+             "no verdict).", "",
              "| " + " | ".join(INDEX_COLUMNS) + " |", "|" + "---|" * len(INDEX_COLUMNS)]
     for row in rows:
         lines.append(row["index_line"])

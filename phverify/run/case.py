@@ -16,7 +16,7 @@ from phverify.core.qq import to_exact
 from phverify.run.validation import check_free_symbols
 from phverify.schemes import SCHEMES, exact_step
 
-OUTCOMES = ("holds", "failed", "inconclusive", "skipped")
+OUTCOMES = ("holds", "failed", "inconclusive", "skipped", "not-applicable", "vacuous")
 
 
 def sha256_hex(data: bytes) -> str:

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
+from fractions import Fraction
 
 import sympy as sp
 
@@ -48,6 +49,17 @@ def positive_integers(text, flag: str = "--horizons") -> tuple[int, ...]:
     return tuple(out)
 
 
+def _number(value):
+    """A step given as text (``--step 1/2``) read exactly: ``"1/2"`` -> Fraction(1, 2), ``"0.1"`` ->
+    Fraction(1, 10); anything else unchanged (refused later with its own message)."""
+    if not isinstance(value, str):
+        return value
+    try:
+        return Fraction(value.strip())
+    except (ValueError, ZeroDivisionError):
+        raise DeclarationError(f"--step {value!r} is not a number", "write e.g. --step 1/2 or --step 0.1") from None
+
+
 @dataclass(frozen=True)
 class Options:
     """What to run and how. ``step``, ``horizons`` and ``gradient`` override the case's when
@@ -65,14 +77,17 @@ class Options:
     horizons: tuple[int, ...] | None = None
     gradient: str | None = None
     requested: str | None = None
+    exact_horizons: bool = False                    # never add horizons (the turnpike may otherwise extend them)
 
     @classmethod
     def build(cls, *, schemes=None, checks=None, step=None, seed: int = 0, figure_dir=None,
               timeout: float | None = None, progress=None, horizons=None, gradient: str | None = None,
-              requested: str | None = None, flags: dict[str, str] | None = None) -> Options:
+              requested: str | None = None, exact_horizons: bool = False,
+              flags: dict[str, str] | None = None) -> Options:
         """Check and normalise every option once. ``schemes``/``checks``: names (None: all);
         ``horizons``: positive integers or their comma-separated text; ``step``: any exact or
-        float number > 0. ``flags`` names the options as the caller's user wrote them (e.g.
+        float number > 0, or its text (``"1/2"``, ``"0.1"``). ``flags`` names the options as the
+        caller's user wrote them (e.g.
         ``{"checks": "--checks"}``) so that a refusal points at the right flag."""
         from phverify.properties import GROUPS
         from phverify.schemes import SCHEMES
@@ -85,6 +100,6 @@ class Options:
             horizons = (positive_integers(horizons, flags.get("horizons", "horizons="))
                         if isinstance(horizons, str) else tuple(horizons))
         return cls(schemes=chosen or tuple(SCHEMES), checks=groups or GROUPS,
-                   step=exact_step(step) if step is not None else None, seed=seed,
+                   step=exact_step(_number(step)) if step is not None else None, seed=seed,
                    figure_dir=str(figure_dir) if figure_dir else None, timeout=timeout, progress=progress,
-                   horizons=horizons, gradient=gradient, requested=requested)
+                   horizons=horizons, gradient=gradient, requested=requested, exact_horizons=exact_horizons)

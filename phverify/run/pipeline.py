@@ -45,15 +45,21 @@ class Contradiction:
 class Expectation:
     """What a finding was measured against and why: the case's ``expect`` entry
     (``source="case"``), the paper's result that predicts it (``source="theory"``, e.g.
-    Proposition 4 for the midpoint rule), or the default ``holds``."""
+    Proposition 4 for the midpoint rule, or the hypothesis whose failure makes a result not
+    applicable), no prediction at all (``source="observation"``: reported, not counted), or the
+    default ``holds``."""
 
     expected: str
-    source: str            # "case" | "theory" | "default"
-    by: str | None = None  # the predicting result when source == "theory"
+    source: str            # "case" | "theory" | "observation" | "default"
+    by: str | None = None  # the predicting result (theory) or why nothing predicts it (observation)
 
     def describe(self) -> str:
         if self.source == "theory":
             return f"expected: {self.by}"
+        if self.source == "observation":
+            return "observation"
+        if self.source == "case":
+            return f"expected: {self.expected} (case)"
         return f"expected: {self.expected}" if self.expected != "holds" else ""
 
 
@@ -97,11 +103,15 @@ class CaseResult:
 
     @property
     def exit_code(self) -> int:
-        """2 when something could not be analysed (an error, or an unexpected inconclusive
-        finding such as a solver breakdown), 1 when a finding contradicts the expectations."""
-        if any(f.status is Status.ERROR for s in self.schemes.values() for f in s.findings) or self.unanalysed:
+        """2 when a check broke down (an ``error`` finding), 1 when a finding contradicts its
+        expectation, 3 when the case was analysed but a verdict could not be reached (an
+        unexpected ``inconclusive``), 0 when every finding is as expected (docs/design.md,
+        "Expectations and exit codes"). A case refused before analysis exits 2 as well."""
+        if any(f.status is Status.ERROR for s in self.schemes.values() for f in s.findings):
             return 2
-        return 1 if self.contradictions else 0
+        if len(self.unanalysed) < len(self.contradictions):
+            return 1
+        return 3 if self.unanalysed else 0
 
     @property
     def unanalysed(self) -> list[Contradiction]:
@@ -163,7 +173,7 @@ def analyse_scheme(case: Case, scheme: str, step, region: Box, options: Options)
         return SchemeResult(scheme, None, unsupported=str(err), unsupported_error=err)
     ctx = SchemeContext(model, case.problem, region, options.seed,
                         options.figure_dir and f"{options.figure_dir}/{scheme}", case.claims.get(scheme, {}),
-                        options.timeout, options.progress)
+                        options.timeout, options.progress, extend_horizons=not options.exact_horizons)
     result = SchemeResult(scheme, model)
     for prop in props.REGISTRY:
         if prop.group not in options.checks:
@@ -189,11 +199,22 @@ def _run(prop: PropertySpec, ctx: SchemeContext) -> Finding:
         return Finding(prop.name, Status.ERROR, str(err))
 
 
+EXIT_SEVERITY = (2, 1, 3, 0)   # the exit code of several cases: the most severe one present
+
+
+def worst_exit(codes) -> int:
+    """The exit code of a run of several cases: 2 (something could not be analysed) before 1
+    (a contradiction) before 3 (no verdict) before 0."""
+    present = set(codes)
+    return next((c for c in EXIT_SEVERITY if c in present), 0)
+
+
 def matches(expected: str, status: Status) -> bool:
-    if status is Status.SKIPPED:
-        return True   # not checked: neither confirms nor contradicts
+    """Whether a finding of ``status`` meets the expectation ``expected``."""
+    if status is Status.SKIPPED or expected == "observed":
+        return True   # not checked, or predicted by nothing: neither confirms nor contradicts
     if expected == "holds":
-        return status.holds
+        return status.holds or status is Status.VACUOUS
     return status.value == expected
 
 
@@ -204,7 +225,12 @@ def expectation(case: Case, scheme: str, finding: Finding) -> Expectation:
     2. otherwise a ``failed`` finding that carries ``expected_by`` (the paper's result that
        predicts exactly this failure, e.g. Proposition 4 for the midpoint rule when
        ran B is not inside ker R^{1/2} Q J_-^{-1}) is expected to fail;
-    3. otherwise the finding is expected to hold (``proved`` or ``passed``).
+    3. a ``not-applicable`` finding (a hypothesis of the result fails, e.g. Assumption 8's
+       0 < s < n) is what the theory expects of a case outside its setting, and a
+       ``vacuous`` one holds trivially: neither is a contradiction;
+    4. a finding that carries ``observation`` (no result of the paper predicts the property
+       here, e.g. the midpoint turnpike) is reported and not counted;
+    5. otherwise the finding is expected to hold (``proved`` or ``passed``).
 
     A failure without ``expected_by`` (e.g. DDR failing Theorem 9 or Theorem 15 whose
     hypotheses were verified) therefore always contradicts the default."""
@@ -213,6 +239,10 @@ def expectation(case: Case, scheme: str, finding: Finding) -> Expectation:
         return Expectation(explicit, "case")
     if finding.expected_by and finding.status is Status.FAILED:
         return Expectation("failed", "theory", finding.expected_by)
+    if finding.status in (Status.NOT_APPLICABLE, Status.VACUOUS):
+        return Expectation(finding.status.value, "theory", finding.expected_by or "the theory (see the evidence)")
+    if finding.observation:
+        return Expectation("observed", "observation", finding.observation)
     return Expectation("holds", "default")
 
 

@@ -145,7 +145,8 @@ def test_timeout_advice_on_the_command_line(tmp_path, capsys):
     code = main(["check", str(CASES / "paper_example_1.py"), "--scheme", "ddr", "--checks", "turnpike",
                  "--horizons", "5,10,20,40,80", "--timeout", "1e-9", "--quiet", "--report-dir", str(tmp_path)])
     err = capsys.readouterr().err.strip().splitlines()
-    assert code == 2 and len(err) == 1
+    assert code == 3 and len(err) == 1          # analysed, no verdict: inconclusive, not bad input
+    assert err[0].startswith("phverify: inconclusive:")
     assert "raise --timeout" in err[0] and "Maximum_WallTime_Exceeded" in err[0]
     assert "Solver advice: the solves hit the --timeout" in (tmp_path / "paper_example_1.md").read_text()
 

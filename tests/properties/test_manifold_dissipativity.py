@@ -87,7 +87,7 @@ def test_positive_definite_damping_gives_trivial_manifold(scheme):
     assert normal.rank() == 2                                   # M = {0}
     assert phverify.numeric.geometry.derive_manifold(model).distance(np.array([[3.0, 4.0]]))[0] == pytest.approx(5.0)
     a1 = found["assumption_8"]
-    assert a1.status is Status.FAILED
+    assert a1.status is Status.NOT_APPLICABLE       # outside the paper's setting, not a counterexample
     assert a1.details["s"] == 0
     assert "s = dim ker DF = 0" in a1.evidence
 
@@ -102,7 +102,7 @@ def test_zero_damping_gives_whole_space(scheme):
     M = phverify.numeric.geometry.derive_manifold(model)
     assert M.equations == () and M.distance(np.array([[3.0, -7.0]]))[0] == 0.0
     a1 = found["assumption_8"]
-    assert a1.status is Status.FAILED
+    assert a1.status is Status.NOT_APPLICABLE
     assert a1.details["s"] == 2 == model.n
 
 

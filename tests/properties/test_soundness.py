@@ -83,13 +83,13 @@ def test_manifold_fails_when_rotated(example_1):
     assert finding.status is Status.FAILED and "dissipation factor" in finding.evidence
 
 
-def test_assumption_1_fails_for_full_rank_damping():
+def test_assumption_8_does_not_apply_to_full_rank_damping():
     x1, x2 = sp.symbols("x1 x2")
     system = phverify.PHSystem(states=(x1, x2), J=[[0, 1], [-1, 0]], R=sp.eye(2), Q=sp.eye(2), B=[[1], [0]])
     ctx = context(phverify.discretize(system, "ddr", 1), n=2)
     findings = run(ctx, energy_balance, manifold, assumption_8)
     a8 = findings["assumption_8"]
-    assert a8.status is Status.FAILED and "s = dim ker DF = 0" in a8.evidence
+    assert a8.status is Status.NOT_APPLICABLE and "s = dim ker DF = 0" in a8.evidence   # outside, not refuted
 
 
 def test_strict_dissipativity_fails_with_a_counterexample_for_a_rotated_manifold(example_1):

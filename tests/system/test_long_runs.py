@@ -21,8 +21,8 @@ def test_timeout_makes_the_turnpike_inconclusive(tmp_path, capsys):
     assert tp["status"] == "inconclusive"
     assert "did not solve" in tp["evidence"] and "WallTime" in tp["evidence"]
     assert "raise --timeout" in tp["evidence"]       # the advice matches the failure
-    # a solver that gave up: the case could not be analysed (docs/design.md, "Expectations and exit codes")
-    assert code == 2
+    # a solver that gave up: analysed, but no verdict (docs/design.md, "Expectations and exit codes")
+    assert code == 3
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "turnpike is inconclusive" in err[0]
 

@@ -39,7 +39,7 @@ def test_two_runs_with_the_same_seed_agree(tmp_path):
     assert a[3] == b[3]
 
 
-def test_unreachable_target_is_refused(tmp_path, capsys):
+def test_unreachable_target_is_inconclusive_with_the_reason(tmp_path, capsys):
     case = tmp_path / "unreachable.py"
     case.write_text(
         "import sympy as sp, phverify\n"
@@ -49,9 +49,10 @@ def test_unreachable_target_is_refused(tmp_path, capsys):
         "problem = phverify.TransitionProblem(x0=(1, 1, 1), xN=(-100, -70, -100), u_max=0.5, horizons=(5, 10))\n")
     code = main(["check", str(case), "--report-dir", str(tmp_path / "rep"), "--quiet"])
     err = capsys.readouterr().err.strip().splitlines()
-    assert code == 2
+    assert code == 3                 # analysed (every other finding stands); the turnpike has no verdict
     assert len(err) == 1 and "cannot be reached" in err[0] and "raise u_max" in err[0]
-    assert not (tmp_path / "rep" / "unreachable.md").exists()
+    report = (tmp_path / "rep" / "unreachable.md").read_text()
+    assert "no horizon can reach x_N" in report and "strict_dissipativity" in report
 
 
 def test_small_step_trajectory_approaches_the_continuous_time_turnpike():

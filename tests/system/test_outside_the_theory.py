@@ -1,0 +1,134 @@
+"""Newcomer-style systems outside the paper's setting, or with horizons the tool must repair:
+each run exits 0 or 3 as the README's decision table says, with the statuses the theory gives
+(docs/design.md, "Expectations and exit codes")."""
+import json
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from phverify.cli import main
+
+CASES = Path(__file__).resolve().parents[2] / "cases"
+
+
+def _run(tmp_path, name, source, *extra):
+    case = tmp_path / f"{name}.py"
+    case.write_text(textwrap.dedent(source))
+    code = main(["check", str(case), "--report-dir", str(tmp_path / "rep"), "--json", str(tmp_path / "r.json"),
+                 "--quiet", *extra])
+    document = json.loads((tmp_path / "r.json").read_text())["cases"][0]
+    return code, document, (tmp_path / "rep" / f"{name}.md").read_text()
+
+
+def _status(document, scheme, prop):
+    return document["schemes"][scheme][prop]["status"]
+
+
+MOTOR = """
+    import sympy as sp, phverify
+    x1, x2 = sp.symbols("x1 x2")
+    system = phverify.PHSystem(states=(x1, x2), J=[[0, 1], [-1, 0]], R=[[1, 0], [0, 2]], Q=[[1, 0], [0, 1]],
+                               B=[[1, 0], [0, 1]])
+    problem = phverify.TransitionProblem(x0=(1, 1), xN=(0.5, -0.5), u_max=20, horizons=(5, 10, 20, 40, 80))
+"""
+
+LC_TANK = """
+    import sympy as sp, phverify
+    q, p = sp.symbols("q p")
+    system = phverify.PHSystem(states=(q, p), J=[[0, 1], [-1, 0]], R=[[0, 0], [0, 0]], Q=[[1, 0], [0, 1]],
+                               B=[[1], [0]])
+    problem = phverify.TransitionProblem(x0=(1, 0), xN=(0, 1), u_max=20, horizons=(5, 10, 20, 40, 80))
+"""
+
+
+@pytest.mark.slow
+def test_damping_on_every_state_is_outside_assumption_8_not_a_contradiction(tmp_path):
+    """R > 0: F(x) = 0 only at 0, so M = {0}, s = 0 (hand-derived: DF = R^(1/2) Q J_-^(-1) is invertible)."""
+    code, doc, report = _run(tmp_path, "motor", MOTOR)
+    assert code == 0
+    a8 = doc["schemes"]["ddr"]["assumption_8"]
+    assert a8["status"] == "not-applicable" and a8["s"] == 0 and "0 < s < n" in a8["evidence"]
+    assert doc["contradictions"] == []
+    sd = doc["schemes"]["ddr"]["strict_dissipativity"]
+    assert sd["status"] == "proved" and "Theorem 9 does not apply" in sd["evidence"]
+    assert "Theorem 9 (DDR strictly dissipative w.r.t. M): proved" not in report
+    assert "Definition 2 (strict dissipativity), checked directly" in report
+    assert doc["schemes"]["ddr"]["turnpike"]["observation"]        # Theorem 15 does not apply: not counted
+
+
+@pytest.mark.slow
+def test_a_lossless_system_is_vacuous_not_proved(tmp_path):
+    """R = 0: F = 0, M = R^n, c = 0 and dist = 0 everywhere, so strict dissipativity and the turnpike are empty."""
+    code, doc, _ = _run(tmp_path, "lc", LC_TANK)
+    assert code == 0
+    for scheme in ("ddr", "midpoint"):
+        assert _status(doc, scheme, "assumption_8") == "not-applicable"
+        assert _status(doc, scheme, "strict_dissipativity") == "vacuous"
+    assert _status(doc, "ddr", "turnpike") == "vacuous"
+    assert all(s == 0 for s in doc["schemes"]["ddr"]["turnpike"]["sum_dist2"])
+
+
+@pytest.mark.slow
+def test_a_linear_case_without_expect_reports_the_midpoint_turnpike_as_an_observation(tmp_path):
+    source = f"""
+        import phverify
+        from pathlib import Path
+        _case = phverify.load_case(Path({str(CASES / "paper_example_1.py")!r}))
+        system, problem = _case.system, _case.problem
+    """
+    code, doc, _ = _run(tmp_path, "no_expect", source)
+    assert code == 0
+    tp = doc["schemes"]["midpoint"]["turnpike"]
+    assert tp["status"] == "failed" and tp["expected_source"] == "observation" and "depends on u" in tp["observation"]
+    ddr = doc["schemes"]["ddr"]["turnpike"]
+    assert ddr["status"] == "passed" and "observation" not in ddr
+
+
+@pytest.mark.slow
+def test_a_horizon_too_short_to_reach_the_target_is_dropped_not_fatal(tmp_path):
+    """N = 1 with |u| <= 5 cannot reach x_N from x_0 (the LP decides); N = 20 ... 160 decide the verdict."""
+    source = f"""
+        import phverify
+        from pathlib import Path
+        system = phverify.load_case(Path({str(CASES / "paper_example_1.py")!r})).system
+        problem = phverify.TransitionProblem(x0=(1, 1, 1), xN=(-1.2, -0.7, -1), u_max=5, horizons=(1, 20, 40, 80, 160))
+    """
+    code, doc, report = _run(tmp_path, "short", source)
+    assert code == 0
+    tp = doc["schemes"]["ddr"]["turnpike"]
+    assert tp["status"] == "passed" and tp["horizons"] == [20, 40, 80, 160] and "1" in tp["unreachable"]
+    assert "N = 1 was left out of the verdict" in report
+
+
+@pytest.mark.slow
+def test_too_few_horizons_are_extended_or_left_inconclusive_with_exact_horizons(tmp_path):
+    """The midpoint's growth fit needs three horizons over 16x: 10, 20 get 40 ... 160 added; with
+    --exact-horizons they stay and the verdict is inconclusive (exit 0: an observation) with the advice."""
+    extended = _run(tmp_path, "ex1", (CASES / "paper_example_1.py").read_text(), "--horizons", "10,20")[1]
+    tp = extended["schemes"]["midpoint"]["turnpike"]
+    assert tp["horizons"] == [10, 20, 40, 80, 160] and tp["status"] == "failed"
+    assert tp["evidence"].startswith("horizons extended to N = 40, 80, 160")
+    exact = _run(tmp_path, "ex1", (CASES / "paper_example_1.py").read_text(), "--horizons", "10,20",
+                 "--exact-horizons")[1]
+    tp = exact["schemes"]["midpoint"]["turnpike"]
+    assert tp["horizons"] == [10, 20] and tp["status"] == "inconclusive" and "give e.g. horizons=" in tp["evidence"]
+
+
+def test_exit_codes_are_distinct_on_the_cli_the_json_and_the_api(tmp_path):
+    import phverify
+    inconclusive = ["--scheme", "ddr", "--checks", "turnpike", "--horizons", "5,10,20,40,80", "--timeout", "1e-9"]
+    code, doc, _ = _run(tmp_path, "timeout", (CASES / "paper_example_1.py").read_text(), *inconclusive)
+    assert code == doc["exit_code"] == 3
+    result = phverify.check(tmp_path / "timeout.py", schemes=["ddr"], checks=["turnpike"],
+                            horizons=(5, 10, 20, 40, 80), timeout=1e-9)
+    assert result.exit_code == 3 and not result.ok
+    bad = tmp_path / "bad.py"
+    bad.write_text("import phverify\nsystem = 3\n")
+    assert main(["check", str(bad), "--report-dir", str(tmp_path / "rep"), "--quiet"]) == 2
+
+
+def test_the_run_exit_code_is_the_most_severe_present():
+    from phverify.run.pipeline import worst_exit
+    assert worst_exit([0, 3, 1]) == 1 and worst_exit([3, 0]) == 3 and worst_exit([1, 2, 3]) == 2
+    assert worst_exit([]) == 0
