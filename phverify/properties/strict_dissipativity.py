@@ -16,6 +16,8 @@ kernel, the dissipation is h||F(x)||^2 for every u and the DDR argument applies.
 """
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import sympy as sp
 from hypothesis import HealthCheck, Phase, given, seed, settings
@@ -23,7 +25,7 @@ from hypothesis import strategies as st
 
 from phverify.core.findings import Finding, Status
 from phverify.numeric.compile import batch
-from phverify.properties.assumption_8 import manifold_constant
+from phverify.properties.assumption_8 import ManifoldConstant, manifold_constant
 from phverify.properties.spec import PropertySpec, SchemeContext, manifold_of
 
 NAME = "strict_dissipativity"
@@ -35,6 +37,8 @@ HYPOTHESIS_FLOATS = 400          # and an example holds at most about this many 
 CURVED_SAMPLES = 500              # on a curved M every distance is a nearest-point solve
 CURVED_HYPOTHESIS_POINTS = 30
 TOLERANCE = 1e-9          # relative to the size of the terms
+REFINE_ROUNDS = 5         # times a refuted sampled c is lowered and the search repeated
+REFINE_MARGIN = 0.9       # the lowered c: this share of the largest c the violating point allows
 DEFAULT_INPUT_BOUND = 10.0
 
 
@@ -133,9 +137,66 @@ def check(ctx: SchemeContext) -> Finding:
     return _sampled_only(ctx)
 
 
-def _sampled_only(ctx: SchemeContext) -> Finding:
+def supplied_minus_stored(ctx: SchemeContext, X: np.ndarray, U: np.ndarray) -> np.ndarray:
+    """l(x, u) - (H(x+) - H(x)) at each point: the dissipated energy d(x, u) by the energy balance."""
+    f = ctx.compiled
+    Xn = batch(f.step, X, U)
+    return batch(f.stage_cost, X, U).ravel() - (batch(f.H, Xn) - batch(f.H, X)).ravel()
+
+
+def searched(ctx: SchemeContext) -> tuple[ManifoldConstant, dict, list[str]]:
+    """The constant c, the search for a violation of the inequality with alpha = h c^2 s^2, and
+    notes on how c was lowered.
+
+    A violation at (x, u) says d(x, u) < h c^2 dist^2(x, M). When c is a sampled estimate (not
+    exact, not certified), that refutes the estimate, not strict dissipativity: c is lowered to
+    REFINE_MARGIN sqrt(d / (h dist^2)) at the violating point and the search runs again (at most
+    REFINE_ROUNDS times); the lowered c replaces the shared estimate, so the turnpike's bound C
+    uses it too. A violation with d = 0 at dist > 0 (no c > 0 can hold there), or one against a
+    rigorous c, stays a counterexample."""
     estimate = manifold_constant(ctx)
     search = sampled_search(ctx, estimate.c)
+    first = estimate.c
+    for _ in range(REFINE_ROUNDS):
+        ce = search["counterexample"]
+        if not ce or estimate.rigorous:
+            break
+        x, u = np.array([ce["x0"]], dtype=float), np.array([ce["u"]], dtype=float)
+        d = float(supplied_minus_stored(ctx, x, u)[0])
+        dist = float(manifold_of(ctx).distance(x)[0])
+        if d <= TOLERANCE * (1 + abs(d)) or dist == 0:
+            break
+        c = REFINE_MARGIN * float(np.sqrt(d / (float(ctx.model.step) * dist**2)))
+        estimate = dataclasses.replace(
+            estimate, c=c, sampled=c,
+            method=f"{estimate.method}; lowered from the sampled {first:.6g} to {c:.6g}: the strict-dissipativity "
+                   f"search found ||F(x)|| < c dist(x, M) at x = {list(ce['x0'])}")
+        search = sampled_search(ctx, c)
+    notes = []
+    if estimate.c != first:
+        ctx.facts.constants[None if ctx.model.linear is not None else ctx.region] = estimate
+        notes.append(f"The sampled estimate c = {first:.6g} of Assumption 8 was refuted by the search (a point with "
+                     f"||F(x)|| < c dist(x, M)), so c was lowered to {estimate.c:.6g} and the search repeated; a "
+                     "sampled c is an upper estimate of the true constant.")
+    return estimate, search, notes
+
+
+def _refuted_estimate(estimate: ManifoldConstant, search: dict) -> Finding | None:
+    """INCONCLUSIVE when the search still refutes a sampled c after REFINE_ROUNDS lowerings: a
+    violation of an estimate is no counterexample to strict dissipativity."""
+    ce = search["counterexample"]
+    if not ce or estimate.rigorous:
+        return None
+    return Finding(NAME, Status.INCONCLUSIVE, f"the search keeps refuting the sampled c (lowered to {estimate.c:.6g}; "
+                   f"last violation at x = {ce['x0']}): without a certified c the inequality is undecided; certify "
+                   "c on a smaller box (bound the states) or give more samples", _details(estimate, search, ce))
+
+
+def _sampled_only(ctx: SchemeContext) -> Finding:
+    estimate, search, _ = searched(ctx)
+    undecided = _refuted_estimate(estimate, search)
+    if undecided:
+        return undecided
     if search["counterexample"]:
         ce = search["counterexample"]
         return Finding(NAME, Status.FAILED, f"the dissipation inequality fails at x = {ce['x0']}, u = {ce['u']}",
@@ -153,15 +214,17 @@ def _details(estimate, search, counterexample=None) -> dict:
 
 
 def _ddr(ctx: SchemeContext) -> Finding:
-    estimate = manifold_constant(ctx)
-    search = sampled_search(ctx, estimate.c)
+    estimate, search, lowered = searched(ctx)
+    undecided = _refuted_estimate(estimate, search)
+    if undecided:
+        return undecided
     if search["counterexample"]:
         ce = dict(search["counterexample"])
         return Finding(NAME, Status.FAILED, f"the dissipation inequality fails at x = {ce['x0']}, u = {ce['u']}",
                        _details(estimate, search, ce))
     energy = ctx.prior("energy_balance")
     exact = estimate.rigorous and energy is not None and energy.status is Status.PROVED
-    notes = _assumption_notes(ctx, estimate)
+    notes = lowered + _assumption_notes(ctx, estimate)
     a8 = ctx.prior("assumption_8")
     direct = not ctx.model.theorems_apply or (a8 is not None and not a8.status.holds)
     where = f"{search['samples']} fresh samples (independent of those that estimated c) of V x " \
