@@ -122,7 +122,7 @@ def _interval_positive(e: sp.Expr, states, region: Box, nonzero_only: bool) -> s
 
 def _witness(e: sp.Expr, states, region: Box, seed: int, nonzero_only: bool) -> dict | None:
     numeric = sp.lambdify([states], e, "numpy")
-    X = region.sample(SAMPLES, np.random.default_rng(seed + 7))
+    X = region.sample(SAMPLES, np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(1,))))
     values = np.array([float(numeric(x)) for x in X])
     finite = np.isfinite(values)
     if not nonzero_only and np.any(finite & (values < 0)):

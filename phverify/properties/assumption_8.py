@@ -68,7 +68,7 @@ def _manifold_constant(ctx: SchemeContext, region: Box | None) -> ManifoldConsta
     if model.linear is not None:
         return _linear_constant(model, M)
     region = region or ctx.region
-    rng = np.random.default_rng(ctx.seed + 1)
+    rng = ctx.rng(NAME, "constant")
     count = C_SAMPLES if M.is_subspace else C_SAMPLES_NONLINEAR
     X = region.sample(count, rng)
     ratio = _ratio_function(ctx)
@@ -201,7 +201,7 @@ def _implicit_smoothness(model, region: Box, seed: int) -> Smoothness:
 def check(ctx: SchemeContext) -> Finding:
     model = ctx.model
     manifold_of(ctx)   # raises UnsupportedError when F is not available
-    smooth = is_c2(model, ctx.region, ctx.seed)
+    smooth = is_c2(model, ctx.region, ctx.int_seed(NAME, "smoothness"))
     c2, c2_reason = smooth.verdict in ("everywhere", "on V"), smooth.reason
     nonempty = True   # F(0) = R(0)^{1/2} Q J_-(0)^{-1} 0 = 0, so 0 is in M
     rank = ctx.facts.rank

@@ -38,7 +38,7 @@ def check(ctx: SchemeContext) -> Finding:
         return _linear(model, formula)
     if model.implicit:
         return _implicit(ctx, formula)
-    return _nonlinear(model, formula, ctx.seed)
+    return _nonlinear(model, formula, ctx.int_seed(NAME, "exact points"))
 
 
 def quadratic_residual_matrix(model) -> sp.Matrix:
@@ -249,7 +249,7 @@ def _implicit_sampled(ctx, formulas) -> Finding:
 
     from phverify.numeric.compile import batch
     f = ctx.compiled
-    rng = np.random.default_rng(ctx.seed + 5)
+    rng = ctx.rng(NAME, "samples")
     X = ctx.region.sample(IMPLICIT_SAMPLES, rng)
     U = np.vstack([rng.uniform(-1, 1, (len(X) // 2, ctx.model.m)),
                    rng.uniform(-1e-9, 1e-9, (len(X) - len(X) // 2, ctx.model.m))])   # near the diagonal too

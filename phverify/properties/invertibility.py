@@ -33,7 +33,7 @@ def check(ctx: SchemeContext) -> Finding:
         return Finding(NAME, Status.PROVED, "det J_-(x) > 0 for all real x (sympy, closed form shown)",
                        {"det": str(det)}, formulas)
     f = sp.lambdify([model.states], det, "numpy")
-    points = ctx.region.sample(SAMPLES, np.random.default_rng(ctx.seed))
+    points = ctx.region.sample(SAMPLES, ctx.rng(NAME, "samples"))
     with np.errstate(all="ignore"):
         values = np.broadcast_to(np.asarray(f(points.T), dtype=float), len(points))   # vectorised
     undefined = ~np.isfinite(values)
@@ -61,7 +61,7 @@ def _implicit_step(ctx: SchemeContext) -> Finding:
     """Definition 5's implicit step r(x, a) = 0: Lemma 6 (J_-(x) invertible) covers quadratic H
     only; here Newton's method must solve it at every sample of V (numerical evidence)."""
     from phverify.numeric.implicit import ImplicitCompiledModel
-    points = ctx.region.sample(SAMPLES // 4, np.random.default_rng(ctx.seed))
+    points = ctx.region.sample(SAMPLES // 4, ctx.rng(NAME, "samples"))
     compiled = ctx.compiled
     assert isinstance(compiled, ImplicitCompiledModel), "compile_model gives an implicit model its implicit twin"
     residuals = compiled.aut_residual(points)

@@ -124,7 +124,7 @@ def points_on_and_near(ctx: SchemeContext, count: int) -> np.ndarray:
     """Points of M inside the region V (projections of samples), and points at small
     normal offsets from them (a tubular neighbourhood)."""
     M = manifold_of(ctx)
-    rng = np.random.default_rng(ctx.seed)
+    rng = ctx.rng(NAME, "rank samples")
     samples = ctx.region.sample(count, rng)
     on = M.project(samples)
     on = on[np.all(np.isfinite(on), axis=1)]

@@ -13,10 +13,13 @@ only through :meth:`SchemeContext.prior`, and only of a property it declared in
 """
 from __future__ import annotations
 
+import zlib
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import TYPE_CHECKING, Any
+
+import numpy as np
 
 from phverify.core.discrete import DiscreteModel
 from phverify.core.errors import UnsupportedError
@@ -113,6 +116,21 @@ class SchemeContext:
         if self.model.linear is not None and normal is not None:
             return normal.shape[0] == 0
         return self.model.manifold_map is not None and all(e == 0 for e in self.model.manifold_map)
+
+    def seeds(self, owner: str, stream: str) -> np.random.SeedSequence:
+        """The random stream ``stream`` of property ``owner``: ``SeedSequence(seed)`` spawned by the
+        two names (stable CRC-32 keys), so that streams are independent of one another and of the
+        order in which the properties run, and all of them are fixed by the one ``--seed``."""
+        key = (zlib.crc32(owner.encode()), zlib.crc32(stream.encode()))
+        return np.random.SeedSequence(self.seed, spawn_key=key)
+
+    def rng(self, owner: str, stream: str) -> np.random.Generator:
+        """A NumPy generator on the stream :meth:`seeds` names."""
+        return np.random.default_rng(self.seeds(owner, stream))
+
+    def int_seed(self, owner: str, stream: str) -> int:
+        """An integer seed from the stream :meth:`seeds` names (for Hypothesis and ``random``)."""
+        return int(self.seeds(owner, stream).generate_state(1)[0])
 
     def prior(self, name: str) -> Finding | None:
         """The finding of property ``name``, declared in ``requires`` or ``after`` (None when it was

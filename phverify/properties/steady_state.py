@@ -40,7 +40,7 @@ def _implicit(ctx: SchemeContext) -> Finding:
     from phverify.numeric.implicit import ImplicitCompiledModel
     model, M = ctx.model, manifold_of(ctx)
     B = float(model.step) * np.array(model.system.B, dtype=float)
-    rng = np.random.default_rng(ctx.seed + 3)
+    rng = ctx.rng(NAME, "samples")
     points = M.project(ctx.region.sample(SAMPLES // 4, rng))
     points = points[np.all(np.isfinite(points), axis=1)]
     if not len(points):
@@ -123,7 +123,7 @@ def _sampled_nonlinear(ctx, force, pinv) -> Finding:
     model, M = ctx.model, manifold_of(ctx)
     B = np.array(model.system.B, dtype=float)
     f = sp.lambdify([model.states], force, "numpy")
-    rng = np.random.default_rng(ctx.seed + 3)
+    rng = ctx.rng(NAME, "samples")
     points = M.project(ctx.region.sample(SAMPLES, rng))
     points = points[np.all(np.isfinite(points), axis=1)]
     ok = []

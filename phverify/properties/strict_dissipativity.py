@@ -62,7 +62,7 @@ def slack(ctx: SchemeContext, c: float, X: np.ndarray, U: np.ndarray) -> np.ndar
 
 def sampled_search(ctx: SchemeContext, c: float) -> dict:
     """Vectorised samples of V x U, then a Hypothesis search (shrinking) for a violation."""
-    rng = np.random.default_rng(ctx.seed + 2)
+    rng = ctx.rng(NAME, "samples")
     ub = input_bound(ctx)
     count = SAMPLES if manifold_of(ctx).is_subspace else CURVED_SAMPLES
     X = ctx.region.sample(count - 1, rng)
@@ -107,7 +107,7 @@ def hypothesis_search(ctx: SchemeContext, c: float, ub: np.ndarray, examples: in
     batches = st.lists(st.tuples(xs, us), min_size=batch, max_size=batch, unique=True)
     failures, seen = [], set()
 
-    @seed(ctx.seed)
+    @seed(ctx.int_seed(NAME, "hypothesis"))
     @settings(max_examples=examples, database=None, deadline=None, derandomize=False,
               phases=[Phase.generate, Phase.shrink], suppress_health_check=list(HealthCheck), print_blob=False)
     @given(batches)

@@ -181,7 +181,7 @@ def horizon_starts(ctx, ocp, previous, bound, rng, rest) -> list:
 def sweep(ctx: SchemeContext, bound: TurnpikeBound | None, progress=None) -> list[HorizonResult]:
     compiled, problem, M = ctx.compiled, ctx.problem, manifold_of(ctx)
     assert problem is not None, "check() returns early when the case declares no TransitionProblem"
-    rng = np.random.default_rng(ctx.seed + 11)
+    rng = ctx.rng(NAME, "random starts")
     lower = energy_lower_bound(compiled, problem.x0, problem.xN)
     rest = starts.rest_point(problem.x0, M.project) if ctx.model.linear is None else None
     results, previous = [], None
