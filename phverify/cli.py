@@ -3,7 +3,8 @@
 step) of a study) through :mod:`phverify.run.executor`: ``--jobs N`` or ``--dask ADDRESS``.
 
 Exit codes: 0 every finding matches the case's expectations, 1 some finding
-contradicts them, 2 a case could not be analysed (one-line message on stderr).
+contradicts them, 2 a case could not be analysed (one-line message on stderr), 3 a case was
+analysed but a verdict could not be reached (inconclusive, with the advice).
 """
 from __future__ import annotations
 
@@ -13,16 +14,24 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from phverify.core.errors import PHVerifyError
-from phverify.properties import GROUPS
-from phverify.run.options import Options
-from phverify.schemes import SCHEMES
+from phverify.core.version import __version__
+
+if TYPE_CHECKING:
+    from phverify.run.options import Options
+
+DESCRIPTION = ("Verify strict dissipativity and the turnpike property of energy-optimal control of "
+               "discrete-time port-Hamiltonian systems.")
+EPILOG = ("exit codes: 0 every finding as expected, 1 a finding contradicts its expectation, 2 a case could "
+          "not be analysed (bad input), 3 analysed but no verdict (inconclusive).")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from phverify.core.version import __version__
-    parser = argparse.ArgumentParser(prog="phverify", description=__doc__.splitlines()[0])
+    from phverify.properties import GROUPS
+    from phverify.schemes import SCHEMES
+    parser = argparse.ArgumentParser(prog="phverify", description=DESCRIPTION, epilog=EPILOG)
     parser.add_argument("--version", action="version", version=f"phverify {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     check = sub.add_parser("check", help="verify case files or folders of them")
@@ -129,6 +138,9 @@ def run_study_command(args) -> int:
 
 
 def main(argv=None) -> int:
+    if list(sys.argv[1:] if argv is None else argv) == ["--version"]:   # answered without loading sympy
+        print(f"phverify {__version__}")
+        raise SystemExit(0)                          # as argparse's --version does
     args = build_parser().parse_args(argv)
     try:
         if args.command == "bench":
@@ -249,6 +261,7 @@ def run_check(args) -> int:
     paths, skipped = discover(args.paths)
     folder_run = any(Path(p).is_dir() for p in args.paths)
     interactive = not args.quiet and sys.stderr.isatty()
+    from phverify.run.options import Options
     options = Options.build(
         schemes=args.scheme, checks=args.checks or None, step=args.step, seed=args.seed, timeout=args.timeout,
         horizons=args.horizons, gradient=args.gradient, requested="--scheme" if args.scheme else None,

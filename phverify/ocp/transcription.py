@@ -351,12 +351,13 @@ def energy_lower_bound(compiled: NumericModel, x0, xN) -> float:
 
 
 def solve_ocp(model, problem: TransitionProblem, horizon: int, guess=None, timeout: float | None = None,
-              check: bool = True) -> OCPSolution:
+              check: bool = False) -> OCPSolution:
     """Solve the DT-OCP of ``model`` (a DiscreteModel) for one horizon.
 
     Without ``guess``: the straight-line and zero starts (and, for a nonlinear model, the
     manifold starts), keeping the lowest cost; the returned solution's ``start`` names the
-    winner. Raises :class:`OCPFailure` when no start succeeded, unless ``check=False``.
+    winner. When no start succeeded the least infeasible attempt is returned with ``success=False``
+    and IPOPT's ``status``; with ``check=True`` that raises :class:`OCPFailure` instead.
     """
     from phverify.numeric.geometry import derive_manifold
     from phverify.numeric.implicit import ImplicitCompiledModel, compile_model

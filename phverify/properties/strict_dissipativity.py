@@ -17,6 +17,9 @@ kernel, the dissipation is h||F(x)||^2 for every u and the DDR argument applies.
 from __future__ import annotations
 
 import dataclasses
+import os
+from contextlib import contextmanager
+from pathlib import Path
 
 import numpy as np
 import sympy as sp
@@ -121,10 +124,26 @@ def hypothesis_search(ctx: SchemeContext, c: float, ub: np.ndarray, examples: in
             raise AssertionError("violation")
 
     try:
-        probe()
+        with _hypothesis_home_outside_the_working_directory():
+            probe()
     except AssertionError:
         return (failures[-1] if failures else None), len(seen)
     return None, len(seen)
+
+
+@contextmanager
+def _hypothesis_home_outside_the_working_directory():
+    """Hypothesis keeps a ``.hypothesis/`` folder in the working directory even without a database;
+    a check must leave the user's directory as it was, so the folder goes to the user's cache
+    (``$XDG_CACHE_HOME/phverify``, else ``~/.cache/phverify``) for the search and back after it."""
+    import hypothesis.configuration as configuration
+    previous = vars(configuration).get("__hypothesis_home_directory")
+    cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "phverify" / "hypothesis"
+    configuration.set_hypothesis_home_dir(cache)
+    try:
+        yield
+    finally:
+        configuration.set_hypothesis_home_dir(previous)
 
 
 def check(ctx: SchemeContext) -> Finding:

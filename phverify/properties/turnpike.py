@@ -55,6 +55,7 @@ BALANCE_TOLERANCE = 1e-6      # relative, for the energy-balance sum along solut
 COST_TOLERANCE = 1e-7         # relative cost accuracy of IPOPT's optima (tol 1e-10), for the sum tolerance
 MIN_SPAN = 16                 # N_max / N_min needed for a verdict from the growth fit
 EXTEND_UP_TO = 1280           # the largest horizon the growth fit may add by doubling
+ROUNDOFF = 1e-12              # residuals below this print as "< 1e-12" in the report
 FIT_WINDOW = 8                # the fit uses the horizons N >= N_max / FIT_WINDOW
 GROWING_SHARE, BOUNDED_SHARE = 0.3, 0.1   # of S(N_max), added by the last step of the sweep
 RATE_HOLD = 0.75              # r_last >= RATE_HOLD r_prev > 0: the per-step rate holds steady (linear growth)
@@ -331,7 +332,7 @@ def check(ctx: SchemeContext) -> Finding:
     if not results:
         return Finding(NAME, Status.INCONCLUSIVE, "no horizon can reach x_N: " + "; ".join(unreachable.values()),
                        {"unreachable": {str(N): why for N, why in unreachable.items()}}, observation=observation)
-    estimate, notes = _constant_on_visited_region(ctx, results)
+    estimate, notes = _constant_on_visited_region(ctx, results, bound)
     if added:
         notes.insert(0, f"The horizons were extended by doubling to N = {', '.join(map(str, added))}: the growth "
                         f"fit needs at least three horizons spanning >= {MIN_SPAN}x (--exact-horizons keeps the "
@@ -526,21 +527,27 @@ def _by_bound(ctx, results, bound, estimate, trend, tol, table) -> Verdict:
                    f"trend: {trend.describe()}; {table}", "theorem-15-bound", RULE_BOUND, trend, tol)
 
 
+def _roundoff(value: float, floor: float = ROUNDOFF) -> str:
+    """A residual as printed: below ``floor`` it is round-off, shown as the bound (so the report
+    reads the same on every machine; the JSON keeps the value)."""
+    return f"< {floor:g}" if abs(value) < floor else f"{value:.2g}"
+
+
 def _table(results) -> str:
     """Markdown table of the sweep: the best start, how the starts agreed, the gap, the sums."""
     rows = ["| N | best cost | lower bound | gap | sum dist^2 | starts (converged / reached best / tried) | "
             "winning start | solver status | energy-balance residual |", "|---|---|---|---|---|---|---|---|---|"]
     for r in results:
         b, s = r.best, r.solve
-        rng = f" [{r.sum_dist2_range[0]:.6g}, {r.sum_dist2_range[1]:.6g}]" if r.sum_dist2_range and \
-            r.sum_dist2_range[0] != r.sum_dist2_range[1] else ""
+        rng = (f" (optimal set: min {r.sum_dist2_range[0]:.6g}, largest found {r.sum_dist2_range[1]:.6g})"
+               if r.sum_dist2_range and r.sum_dist2_range[0] != r.sum_dist2_range[1] else "")
         rows.append(f"| {r.N} | {b.cost:.8g} | {s.lower_bound:.8g} | {s.gap:.3g} | {r.sum_dist2:.6g}{rng} | "
                     f"{len(s.converged)} / {s.reached_best} / {len(s.attempts)}{' (convex QP)' if s.convex else ''} | "
-                    f"{b.start} | {b.status} | {r.balance_residual:.2g} |")
+                    f"{b.start} | {b.status} | {_roundoff(r.balance_residual)} |")
     return "\n".join(rows)
 
 
-def _constant_on_visited_region(ctx: SchemeContext, results):
+def _constant_on_visited_region(ctx: SchemeContext, results, bound: TurnpikeBound | None = None):
     """c for the trajectories (Assumption 14: they stay in a compact K in V): on R^n for
     linear F, on V when the best optima stay in V, else on the box they visit."""
     visited = np.vstack([r.best.x for r in results if r.best.success] or [np.zeros((1, ctx.model.n))])
@@ -551,8 +558,8 @@ def _constant_on_visited_region(ctx: SchemeContext, results):
         return manifold_constant(ctx), note
     region = Box.around(list(visited) + [ctx.region.lower, ctx.region.upper], ctx.model.n, margin=0.1, scale=1.0)
     return manifold_constant(ctx, region), [
-        f"The best optima leave V = {ctx.region.describe()}; c and C were recomputed on the box they visit, "
-        f"{region.describe()}."]
+        f"The best optima leave V = {ctx.region.describe()}; c{' and C were' if bound else ' was'} recomputed on "
+        f"the box they visit, {region.describe()}."]
 
 
 def _warnings(ctx: SchemeContext, results) -> list[str]:

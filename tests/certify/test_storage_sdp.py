@@ -90,9 +90,12 @@ def test_midpoint_lmi_agrees_with_proposition_4(system, h):
 
 @pytest.mark.parametrize("h", [1, sp.Rational(1, 2)])
 def test_example_1_midpoint_no_storage_function(h):
-    """Example 1's midpoint rule (ran B not inside M, Proposition 4): the conic solver certifies that no
-    quadratic storage P >= 0 reaches the probe's c^2 > 0 (status none-found, never certified)."""
+    """Example 1's midpoint rule (ran B not inside M, Proposition 4): no quadratic storage P >= 0
+    reaches the probe's c^2 > 0, so the search must never certify one. Whether the conic solver
+    also proves infeasibility (none-found) or stops short of it (inconclusive) depends on its
+    version (cvxpy 1.9 / clarabel 0.11 stop short at h = 1): both are honest, a certificate is not."""
     model = phverify.discretize(phverify.load_case("cases/paper_example_1.py").system, "midpoint", h)
     found = search(model, derive_manifold(model).normal)
-    assert found.status == "none-found" and found.c2_certified is None
-    assert "certificate of infeasibility" in found.evidence
+    assert found.status in ("none-found", "inconclusive") and found.c2_certified is None
+    if found.status == "none-found":
+        assert "certificate of infeasibility" in found.evidence

@@ -164,3 +164,30 @@ def test_theory_expectation_keeps_exit_zero_and_case_expect_overrides(tmp_path, 
                                                 'expect = {"midpoint": {"strict_dissipativity": "holds"}}'))
     assert main(["check", str(strict), *checks]) == 1
     assert "contradiction: midpoint strict_dissipativity: expected holds, found failed" in capsys.readouterr().out
+
+
+def test_version_is_answered_without_loading_sympy_or_casadi():
+    """``--version`` needs no sympy or CasADi (what makes it take seconds); measured by what is
+    imported, not by a clock."""
+    import subprocess
+    import sys
+    code = ("import sys\nfrom phverify.cli import main\ntry:\n    main(['--version'])\nexcept SystemExit:\n    pass\n"
+            "print('sympy' in sys.modules, 'casadi' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip().splitlines()[-1] == "False False"
+
+
+def test_a_check_leaves_no_hypothesis_folder_in_the_working_directory(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    shutil.copy(CASES / "rlc_circuit.py", tmp_path)
+    assert main(["check", "rlc_circuit.py", "--checks", "structure,energy,manifold,dissipativity", "--quiet",
+                 "--scheme", "ddr"]) == 0
+    assert not (tmp_path / ".hypothesis").exists()     # (where Hypothesis writes depends on what ran before)
+
+
+def test_step_accepts_an_exact_rational(tmp_path):
+    out = tmp_path / "r.json"
+    assert main(["check", str(CASES / "rlc_circuit.py"), "--step", "1/2", "--json", str(out), "--report-dir",
+                 str(tmp_path), *FAST]) == 0
+    assert json.loads(out.read_text())["cases"][0]["step"] == "1/2"

@@ -276,11 +276,13 @@ def test_example_2_optimum_rests_on_M_near_the_energy_lower_bound():
     assert np.abs(finding.payload.results[-1].best.x).max() < 3     # no excursion to |x1| ~ 50
 
 
-def test_solve_ocp_raises_when_ipopt_fails():
+def test_solve_ocp_reports_or_raises_when_ipopt_fails():
     case, model = example_2()
     problem = phverify.TransitionProblem(x0=(2, 1), xN=(1, 1), u_max=50, horizons=(10,))
     sol = phverify.solve_ocp(model, problem, horizon=10)
     assert sol.status == "Solve_Succeeded" and sol.success
+    failed = phverify.solve_ocp(model, problem, horizon=10, timeout=1e-9)      # as the README says: check it
+    assert not failed.success and "WallTime" in failed.status
     with pytest.raises(phverify.ocp.solution.OCPFailure) as info:
-        phverify.solve_ocp(model, problem, horizon=10, timeout=1e-9)
+        phverify.solve_ocp(model, problem, horizon=10, timeout=1e-9, check=True)
     assert not info.value.solution.success and "timeout" in str(info.value)
