@@ -254,9 +254,39 @@ def check_reachable(model, problem: TransitionProblem, N: int) -> None:
     if L is None:
         return
     if reachable(np.array(L.A, dtype=float), np.array(L.Bd, dtype=float), problem, N) is False:
-        raise UnreachableError(f"x_N = {list(problem.xN)} cannot be reached from x_0 = {list(problem.x0)} in "
-                               f"{N} steps of the {model.scheme} model with {problem.describe_bounds()}",
+        where = f"from x_0 = {list(problem.x0)} in {N} steps of the {model.scheme} model"
+        structural = outside_reachable_subspace(L.A, L.Bd, problem, N)
+        if structural:
+            raise UnreachableError(f"x_N = {list(problem.xN)} cannot be reached {where} with any input: {structural}",
+                                   "choose x_N in A^N x_0 + the reachable subspace, add an input, or lengthen the "
+                                   "horizons (no input bound helps)")
+        raise UnreachableError(f"x_N = {list(problem.xN)} cannot be reached {where} with {problem.describe_bounds()}",
                                "raise u_max, lengthen the horizons or choose a reachable x_N")
+
+
+def outside_reachable_subspace(A, Bd, problem: TransitionProblem, N: int) -> str | None:
+    """Why x_N is unreachable in N steps whatever the input (exact rationals), or None: x_N - A^N x_0
+    outside span[Bd, A Bd, ..., A^{N-1} Bd], the subspace that unbounded inputs reach. The Krylov
+    columns stop growing after n steps, so at most n blocks are stacked."""
+    import sympy as sp
+
+    from phverify.core.qq import is_rational_matrix, rank_qq, to_exact
+    A, Bd = sp.Matrix(A), sp.Matrix(Bd)
+    if not (is_rational_matrix(A) and is_rational_matrix(Bd)):
+        return None
+    n = A.rows
+    blocks, block = [], Bd
+    for _ in range(min(N, n)):
+        blocks.append(block)
+        block = A * block
+    K = sp.Matrix.hstack(*blocks)
+    x0 = sp.Matrix([to_exact(v) for v in problem.x0])
+    target = sp.Matrix([to_exact(v) for v in problem.xN]) - A**N * x0
+    rank = rank_qq(K)
+    if rank_qq(K.row_join(target)) == rank:
+        return None
+    return (f"x_N - A^N x_0 lies outside the reachable subspace span[Bd, A Bd, ..., A^(N-1) Bd] of dimension "
+            f"{rank} < n = {n} (exact)" if rank < n else "x_N - A^N x_0 lies outside the reachable subspace (exact)")
 
 
 def reachable(A: np.ndarray, Bd: np.ndarray, problem: TransitionProblem, N: int) -> bool | None:

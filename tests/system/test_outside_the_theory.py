@@ -132,3 +132,24 @@ def test_the_run_exit_code_is_the_most_severe_present():
     from phverify.run.pipeline import worst_exit
     assert worst_exit([0, 3, 1]) == 1 and worst_exit([3, 0]) == 3 and worst_exit([1, 2, 3]) == 2
     assert worst_exit([]) == 0
+
+
+def test_a_target_outside_the_reachable_subspace_says_no_bound_helps(tmp_path, capsys):
+    """J = 0, R = diag(1, 1, 0), B = e1: the third state is conserved (x3+ = x3, hand-derived), so
+    x_N with x3 = 2 != x3(0) = 1 is out of reach whatever the input; Assumption 8 holds (s = 1), so
+    Theorem 15 would apply and the missing verdict counts (exit 3). The advice must not be
+    'raise u_max'."""
+    source = """
+        import sympy as sp, phverify
+        x1, x2, x3 = sp.symbols("x1 x2 x3")
+        system = phverify.PHSystem(states=(x1, x2, x3), J=sp.zeros(3, 3), R=sp.diag(1, 1, 0), Q=sp.eye(3),
+                                   B=[[1], [0], [0]])
+        problem = phverify.TransitionProblem(x0=(1, 1, 1), xN=(0, 0, 2), u_max=10, horizons=(5, 10, 20, 40, 80))
+    """
+    code, doc, _ = _run(tmp_path, "uncontrollable", source, "--scheme", "ddr")
+    assert doc["schemes"]["ddr"]["assumption_8"]["s"] == 1
+    assert code == 3
+    tp = doc["schemes"]["ddr"]["turnpike"]
+    assert tp["status"] == "inconclusive" and "outside the reachable subspace" in tp["evidence"]
+    assert "no input bound helps" in tp["evidence"] and "raise u_max" not in tp["evidence"]
+    assert "no input bound helps" in capsys.readouterr().err
