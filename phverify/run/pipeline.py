@@ -19,6 +19,7 @@ from phverify.core.region import Box
 from phverify.properties.spec import PropertySpec, SchemeContext
 from phverify.run.case import Case
 from phverify.run.options import Options
+from phverify.run.solver_messages import caught, summary
 from phverify.run.validation import validate
 from phverify.schemes import SCHEMES, discretize
 
@@ -189,6 +190,16 @@ def analyse_scheme(case: Case, scheme: str, step, region: Box, options: Options)
 
 
 def _run(prop: PropertySpec, ctx: SchemeContext) -> Finding:
+    """The property's finding, with CasADi's warnings during the check summarised in its notes."""
+    with caught() as warnings:
+        finding = _checked(prop, ctx)
+    said = summary(warnings)
+    if said:
+        finding.notes.append(said)
+    return finding
+
+
+def _checked(prop: PropertySpec, ctx: SchemeContext) -> Finding:
     try:
         return prop.check(ctx)
     except UnsupportedError as err:

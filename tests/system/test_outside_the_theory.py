@@ -86,7 +86,7 @@ def test_a_linear_case_without_expect_reports_the_midpoint_turnpike_as_an_observ
 
 
 @pytest.mark.slow
-def test_a_horizon_too_short_to_reach_the_target_is_dropped_not_fatal(tmp_path):
+def test_a_horizon_too_short_to_reach_the_target_is_dropped_not_fatal(tmp_path, capsys):
     """N = 1 with |u| <= 5 cannot reach x_N from x_0 (the LP decides); N = 20 ... 160 decide the verdict."""
     source = f"""
         import phverify
@@ -99,6 +99,9 @@ def test_a_horizon_too_short_to_reach_the_target_is_dropped_not_fatal(tmp_path):
     tp = doc["schemes"]["ddr"]["turnpike"]
     assert tp["status"] == "passed" and tp["horizons"] == [20, 40, 80, 160] and "1" in tp["unreachable"]
     assert "N = 1 was left out of the verdict" in report
+    # N = 1 makes CasADi warn "NLP is overconstrained" at every solve: summarised once, not raw on stderr
+    assert "CasADi - " not in capsys.readouterr().err
+    assert "CasADi warned during this check" in report and "overconstrained" in report
 
 
 @pytest.mark.slow
