@@ -69,14 +69,15 @@ def draw(result: CaseResult, figure_dir: Path, report_dir: Path) -> dict:
     names = [str(s) for s in result.case.system.states]
     for scheme, f in sorted(findings.items(), key=lambda kv: kv[0] != "midpoint"):
         items = placed.setdefault((scheme, "turnpike"), [])
-        items.append(_sweep_panels(scheme, f, names, figure_dir, report_dir))
+        bounds = result.case.problem.input_bounds(result.case.system.m) if result.case.problem else None
+        items.append(_sweep_panels(scheme, f, names, figure_dir, report_dir, bounds))
         if len(names) == 2:
             items.append(_phase_plane(scheme, f, names, figure_dir, report_dir))
     placed["comparison"] = [_sums(findings, figure_dir, report_dir)]
     return placed
 
 
-def _sweep_panels(scheme, f, names, figure_dir, report_dir):
+def _sweep_panels(scheme, f, names, figure_dir, report_dir, bounds=None):
     last = f.results[-1]
     k = np.arange(last.N + 1)
     fig, axes = plt.subplots(3, 1, figsize=(6, 7), sharex=True, gridspec_kw=_MARGINS["solution"])
@@ -90,6 +91,15 @@ def _sweep_panels(scheme, f, names, figure_dir, report_dir):
     axes[1].set_ylabel("dist(x_k, M)")
     for j in range(min(last.best.u.shape[1], 4)):
         axes[2].step(np.arange(last.N), last.best.u[:, j], where="post", label=f"u_{j + 1}")
+    if bounds is not None and np.all(np.isfinite(bounds)) and len(set(np.asarray(bounds).tolist())) == 1:
+        u_max = float(bounds[0])             # the admissible inputs |u_i| <= u_max: drawn when the input gets near
+        if np.abs(last.best.u).max(initial=0.0) >= 0.5 * u_max:
+            for side in (-1, 1):
+                axes[2].axhline(side * u_max, ls=":", color="gray", lw=0.8,
+                                label=rf"$|u| \leq {u_max:g}$" if side > 0 else None)
+        else:
+            axes[2].plot([], [], " ", label=rf"$|u| \leq {u_max:g}$ (beyond the axis)")
+        axes[2].legend(fontsize=7)
     axes[2].set_ylabel("input u_k")
     axes[2].set_xlabel("time step k")
     if last.best.u.shape[1] > 1:
@@ -201,6 +211,12 @@ def _manifold_curve(ax, M, lo, hi) -> None:
     g1 = np.linspace(lo[0], hi[0], 201)
     g2 = np.linspace(lo[1], hi[1], 201)
     G1, G2 = np.meshgrid(g1, g2)
+    if M.is_subspace and M.dimension == 0:             # M = {0}: a point, not the axes' zero levels
+        ax.plot([0], [0], "k*", ms=10, zorder=5, label=r"$M = \{0\}$")
+        return
+    if not M.equations:                                 # M = R^n: every state; nothing to draw
+        ax.plot([], [], " ", label=r"$M = \mathbb{R}^n$ (every state is on M)")
+        return
     for e in M.equations:
         try:
             with np.errstate(all="ignore"):
@@ -209,7 +225,7 @@ def _manifold_curve(ax, M, lo, hi) -> None:
             continue
         if np.nanmin(Z) < 0 < np.nanmax(Z):
             ax.contour(G1, G2, Z, levels=[0.0], colors="k", linewidths=0.9)
-    ax.plot([], [], "k-", label="M: " + ", ".join(e + " = 0" for e in M.equation_strings()))
+    ax.plot([], [], "k-", label="M: " + ", ".join(f"${sp.latex(sp.sympify(e))} = 0$" for e in M.equations))
 
 
 def _implicit_manifold_curve(ax, M, lo, hi) -> None:
@@ -222,7 +238,7 @@ def _implicit_manifold_curve(ax, M, lo, hi) -> None:
         Z = F[:, j].reshape(G1.shape)
         if np.nanmin(Z) < 0 < np.nanmax(Z):
             ax.contour(G1, G2, Z, levels=[0.0], colors="k", linewidths=0.9)
-    ax.plot([], [], "k-", label="M: R(x)^(1/2) grad_bar H|_x^(x_aut(x)) = 0")
+    ax.plot([], [], "k-", label=r"M: $R(x)^{1/2}\,\bar\nabla H|_x^{x^{\mathrm{aut}}(x)} = 0$")
 
 
 def _write(fig, path: Path, report_dir: Path) -> str:
