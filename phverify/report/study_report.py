@@ -16,8 +16,6 @@ from pathlib import Path
 
 from phverify.report.figures import _save, plain_log_axis, plt
 
-GROWTH = 1.5     # sums at the largest T more than GROWTH x those at the smallest: "grow with T"
-
 
 def _fmt(v, digits=4) -> str:
     if v is None:
@@ -39,23 +37,33 @@ def _groups(rows, grid: bool):
     return out
 
 
-def _sum_trend(rows, steps) -> tuple[list, list, list]:
-    """(growing, steady, zero): per step, the sums at the last solved T against the first solved T,
-    each as 'h (T = a to b)'; 'zero' lists the steps whose sums vanish (trajectories on M_h)."""
+def _sum_trend(rows, steps) -> tuple[list, list, list, list]:
+    """(growing, steady, zero, undecided) per step, each as 'h (T = a to b)', by the check pipeline's
+    rule (:func:`phverify.properties.turnpike.growth_trend`): a verdict needs at least three solved
+    times T spanning at least MIN_SPAN (16x), read over the largest ones; 'zero' lists the steps
+    whose sums vanish (trajectories on M_h)."""
+    from phverify.properties.turnpike import MIN_SPAN, growth_trend
     grows: list[str] = []
     steady: list[str] = []
     zero: list[str] = []
+    undecided: list[str] = []
     for s in steps:
         solved = [r for r in rows if r["step"] == s and r["weighted_sum"] is not None]
         if len(solved) < 2:
             continue
         first, last = solved[0], solved[-1]
         label = f"{s} (T = {first['T']} to {last['T']})"
-        if first["weighted_sum"] <= 0:
-            (zero if last["weighted_sum"] <= 0 else grows).append(label)
-        else:
-            (grows if last["weighted_sum"] / first["weighted_sum"] > GROWTH else steady).append(label)
-    return grows, steady, zero
+        Ts = [float(Fraction(r["T"])) for r in solved]
+        sums = [r["weighted_sum"] for r in solved]
+        if all(v <= 0 for v in sums):
+            zero.append(label)
+            continue
+        if len(solved) < 3 or Ts[-1] / Ts[0] < MIN_SPAN:
+            undecided.append(f"{label}: {len(solved)} times spanning {Ts[-1] / Ts[0]:g}x")
+            continue
+        kind = growth_trend(Ts, sums, 1e-12 * (1 + max(abs(v) for v in sums))).kind
+        {"growing": grows, "bounded": steady}.get(kind, undecided).append(label)
+    return grows, steady, zero, undecided
 
 
 def conclusion(scheme: str, rows: list) -> str:
@@ -66,14 +74,17 @@ def conclusion(scheme: str, rows: list) -> str:
     fails = [s for s in steps if decided[s] == "failed"]
     method = rows[0]["strict_dissipativity_detail"].get("method", "")
     exact = all(decided[s] == "proved" for s in holds)
-    grows, steady, zero = _sum_trend(rows, steps)
+    grows, steady, zero, undecided = _sum_trend(rows, steps)
     parts = []
     if grows:
-        parts.append(f"grow with T (by more than {GROWTH}x) at h = {', '.join(grows)}")
+        parts.append(f"grow with T (the check pipeline's growth rule) at h = {', '.join(grows)}")
     if steady:
         parts.append(f"stay bounded at h = {', '.join(steady)}")
     if zero:
         parts.append(f"are zero (the optimal states lie on M_h) at h = {', '.join(zero)}")
+    if undecided:
+        parts.append(f"have no verdict at h = {'; '.join(undecided)} (the rule needs three times T spanning "
+                     "at least 16x)")
     unsolved = [f"T = {r['T']}, h = {r['step']} ({r['solver_status']})" for r in rows if r["weighted_sum"] is None]
     if parts:
         sums_text = "the time-weighted sums h·Σdist²(x_k, M_h) " + " and ".join(parts)
@@ -164,7 +175,8 @@ def render_markdown(document: dict, figures: dict | None = None) -> str:
     lines = [f"# Step-size study: {study['case']}", "",
              "One row per " + ("(params, scheme, h, T)" if grid else "(scheme, h, T)") + ", N = round(T/h). "
              "`Σ_h` = h·Σ_{k<N} dist²(x_k, M_h), `Σ_0` = the same for M_0 = ker R^{1/2}Q (– where M_0 is not one "
-             "subspace). `c`: best constant with d(x, u) ≥ c²·dist(x, M_h)² (storage H); `c/√h` per unit time. "
+             "subspace). `c`: best constant with d(x, u) ≥ c²·dist(x, M_h)² per step (storage H); `c/√h` per unit "
+             "time, which is the `c` that `phverify check` reports (there d = h‖F‖² ≥ h c² dist²). "
              "`angle`: largest principal angle between M_h and M_0 (degrees). `optimum`: the convex QP's global "
              "optimum (linear), or the best of K starts of the portfolio (nonlinear) with `gap` = cost − the energy "
              "lower bound H(x_N) − H(x_0) + min_u d(x_0, u) (DDR: h‖F(x_0)‖²).", ""]
