@@ -147,6 +147,8 @@ class PHSystem:
     ``states`` are replaced internally by *real* symbols of the same names, so sympy
     may use real-variable facts (x1**2 >= 0). ``params`` are substituted exactly.
     ``R_sqrt`` (optional) is a factor G with G^T G = R used in F(x) = G Q J_-^{-1} x.
+    ``state_names`` / ``input_names`` (optional) name the states and inputs in figures and reports
+    (e.g. ``("q_C", "phi_L")``, ``("V", "tau_L")``; mathtext such as ``"$\\phi_L$"`` is allowed).
     """
 
     states: tuple
@@ -158,9 +160,13 @@ class PHSystem:
     R_sqrt: sp.Matrix | None = None
     params: Mapping = field(default_factory=dict)
     H: sp.Expr = None
+    state_names: tuple[str, ...] | None = None
+    input_names: tuple[str, ...] | None = None
 
-    def __init__(self, states, J, R, B, Q=None, H=None, params=None, R_sqrt=None, name=None) -> None:
-        declaration = dict(states=states, J=J, R=R, B=B, Q=Q, H=H, params=params, R_sqrt=R_sqrt, name=name)
+    def __init__(self, states, J, R, B, Q=None, H=None, params=None, R_sqrt=None, name=None,
+                 state_names=None, input_names=None) -> None:
+        declaration = dict(states=states, J=J, R=R, B=B, Q=Q, H=H, params=params, R_sqrt=R_sqrt, name=name,
+                           state_names=state_names, input_names=input_names)
         self._declaration: dict[str, Any]   # declared only (not a dataclass field); set below
         user_states = _states(states)
         real_states = tuple(sp.Symbol(s.name, real=True) for s in user_states)
@@ -190,7 +196,19 @@ class PHSystem:
         object.__setattr__(self, "R_sqrt", sqrt)
         object.__setattr__(self, "params", dict(values))
         object.__setattr__(self, "name", str(name) if name is not None else "system")
+        object.__setattr__(self, "state_names", _names("state_names", state_names, n, "states"))
+        object.__setattr__(self, "input_names", _names("input_names", input_names, self.B.cols, "inputs"))
         object.__setattr__(self, "_declaration", declaration)
+
+    @property
+    def state_labels(self) -> tuple[str, ...]:
+        """How figures and reports name the states: ``state_names``, else the symbols."""
+        return self.state_names or tuple(str(s) for s in self.states)
+
+    @property
+    def input_labels(self) -> tuple[str, ...]:
+        """How figures and reports name the inputs: ``input_names``, else u_1, ..., u_m."""
+        return self.input_names or tuple(f"u_{j + 1}" for j in range(self.m))
 
     def with_params(self, values: Mapping) -> PHSystem:
         """The same declaration with some parameter values replaced, ``values`` = {name: number}
@@ -418,6 +436,20 @@ def _vector(name, value) -> tuple:
             raise DeclarationError(f"{name}[{i}] = {v!r} is not a finite number",
                                    f"give {name} finite numbers, e.g. (1.0, 2.0)")
     return tuple(out)
+
+
+def _names(argument: str, names, count: int, what: str) -> tuple[str, ...] | None:
+    """Display names of the states or inputs: None, or exactly ``count`` strings."""
+    if names is None:
+        return None
+    if isinstance(names, str) or not all(isinstance(s, str) for s in names):
+        raise DeclarationError(f"{argument} must be a sequence of strings, one per {what[:-1]}",
+                               f'write e.g. {argument}=("q_C", "phi_L")')
+    names = tuple(names)
+    if len(names) != count:
+        raise DimensionError(f"{argument} names {len(names)} {what}, the system has {count}",
+                             f"give one name per {what[:-1]}")
+    return names
 
 
 def _horizons(value) -> tuple:

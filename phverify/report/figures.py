@@ -66,18 +66,19 @@ def draw(result: CaseResult, figure_dir: Path, report_dir: Path) -> dict:
     placed: dict = {}
     if not findings:
         return placed
-    names = [str(s) for s in result.case.system.states]
+    names = list(result.case.system.state_labels)
+    inputs = list(result.case.system.input_labels)
     for scheme, f in sorted(findings.items(), key=lambda kv: kv[0] != "midpoint"):
         items = placed.setdefault((scheme, "turnpike"), [])
         bounds = result.case.problem.input_bounds(result.case.system.m) if result.case.problem else None
-        items.append(_sweep_panels(scheme, f, names, figure_dir, report_dir, bounds))
+        items.append(_sweep_panels(scheme, f, names, figure_dir, report_dir, bounds, inputs))
         if len(names) == 2:
             items.append(_phase_plane(scheme, f, names, figure_dir, report_dir))
     placed["comparison"] = [_sums(findings, figure_dir, report_dir)]
     return placed
 
 
-def _sweep_panels(scheme, f, names, figure_dir, report_dir, bounds=None):
+def _sweep_panels(scheme, f, names, figure_dir, report_dir, bounds=None, inputs=None):
     last = f.results[-1]
     k = np.arange(last.N + 1)
     fig, axes = plt.subplots(3, 1, figsize=(6, 7), sharex=True, gridspec_kw=_MARGINS["solution"])
@@ -90,7 +91,8 @@ def _sweep_panels(scheme, f, names, figure_dir, report_dir, bounds=None):
     decades_axis(axes[1].yaxis)
     axes[1].set_ylabel("dist(x_k, M)")
     for j in range(min(last.best.u.shape[1], 4)):
-        axes[2].step(np.arange(last.N), last.best.u[:, j], where="post", label=f"u_{j + 1}")
+        axes[2].step(np.arange(last.N), last.best.u[:, j], where="post",
+                     label=inputs[j] if inputs else f"u_{j + 1}")
     if bounds is not None and np.all(np.isfinite(bounds)) and len(set(np.asarray(bounds).tolist())) == 1:
         u_max = float(bounds[0])             # the admissible inputs |u_i| <= u_max: drawn when the input gets near
         if np.abs(last.best.u).max(initial=0.0) >= 0.5 * u_max:
