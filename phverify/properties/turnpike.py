@@ -541,6 +541,10 @@ def _table(results) -> str:
         b, s = r.best, r.solve
         rng = (f" (optimal set: min {r.sum_dist2_range[0]:.6g}, largest found {r.sum_dist2_range[1]:.6g})"
                if r.sum_dist2_range and r.sum_dist2_range[0] != r.sum_dist2_range[1] else "")
+        if not b.success:      # an infeasible iterate has no cost, gap or sum worth printing
+            rows.append(f"| {r.N} | — (no start succeeded) | {s.lower_bound:.8g} | — | — | {len(s.converged)} / 0 / "
+                        f"{len(s.attempts)} | {b.start} | {b.status} | — |")
+            continue
         rows.append(f"| {r.N} | {b.cost:.8g} | {s.lower_bound:.8g} | {s.gap:.3g} | {r.sum_dist2:.6g}{rng} | "
                     f"{len(s.converged)} / {s.reached_best} / {len(s.attempts)}{' (convex QP)' if s.convex else ''} | "
                     f"{b.start} | {b.status} | {_roundoff(r.balance_residual)} |")
@@ -566,6 +570,8 @@ def _warnings(ctx: SchemeContext, results) -> list[str]:
     out = []
     for r in results:
         s = r.solve
+        if not r.best.success:     # an infeasible iterate's cost and balance say nothing
+            continue
         if r.best.cost < s.lower_bound - COST_TOLERANCE * (1 + abs(s.lower_bound)):
             out.append(f"Warning: at N = {r.N} the cost {r.best.cost:.8g} is below the energy lower bound "
                        f"{s.lower_bound:.8g}, which the energy balance forbids.")

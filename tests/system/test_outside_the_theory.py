@@ -121,8 +121,10 @@ def test_too_few_horizons_are_extended_or_left_inconclusive_with_exact_horizons(
 def test_exit_codes_are_distinct_on_the_cli_the_json_and_the_api(tmp_path):
     import phverify
     inconclusive = ["--scheme", "ddr", "--checks", "turnpike", "--horizons", "5,10,20,40,80", "--timeout", "1e-9"]
-    code, doc, _ = _run(tmp_path, "timeout", (CASES / "paper_example_1.py").read_text(), *inconclusive)
+    code, doc, report = _run(tmp_path, "timeout", (CASES / "paper_example_1.py").read_text(), *inconclusive)
     assert code == doc["exit_code"] == 3
+    # no solve succeeded: the table shows no cost of an infeasible iterate, and no warning about it
+    assert "— (no start succeeded)" in report and "which the energy balance forbids" not in report
     result = phverify.check(tmp_path / "timeout.py", schemes=["ddr"], checks=["turnpike"],
                             horizons=(5, 10, 20, 40, 80), timeout=1e-9)
     assert result.exit_code == 3 and not result.ok
