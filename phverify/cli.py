@@ -244,7 +244,8 @@ def _unanalysed_line(result, report_dir: Path) -> str:
     advice = advice_for(finding)
     evidence = " ".join(finding.evidence.split())
     if advice:   # replace the finding's generic hint by advice that matches the IPOPT status
-        evidence = evidence.split("; " + ADVICE["time"].short)[0]
+        for kind in ADVICE.values():     # the evidence's short advice, whichever kind: said once, in full
+            evidence = evidence.split("; " + kind.short)[0]
     return (f"phverify: inconclusive: {result.name}: {first.scheme} {first.prop} is inconclusive{others}: "
             f"{evidence}; {advice + '; ' if advice else ''}details in {report_dir / (result.name + '.md')}")
 
