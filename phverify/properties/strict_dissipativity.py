@@ -344,7 +344,8 @@ def _midpoint(ctx: SchemeContext) -> Finding:
     energy = ctx.prior("energy_balance")
     exact = energy is not None and energy.status is Status.PROVED
     return Finding(NAME, Status.PROVED if exact else Status.PASSED,
-                   "ran B lies in ker R^(1/2) Q J_-^(-1) (exact), so the midpoint dissipation equals h||F(x)||^2 for "
+                   "ran B lies in ker R^(1/2) Q J_-^(-1) (exact), so Proposition 4's counterexample (x0 in ran B off "
+                   "M) does not exist and the midpoint dissipation equals h||F(x)||^2 for "
                    f"every u and the inequality holds with c = {estimate.c:.6g} (Proposition 4, 'if' direction); "
                    f"confirmed on {search['samples']} samples", _details(estimate, search))
 
