@@ -110,8 +110,8 @@ class Trend:
     def describe(self) -> str:
         if self.kind == "too-few":
             return "fewer than three horizons to fit"
-        return (f"over N = {list(self.used)}: the last step adds {self.share:.3g} of S(N_max), fitted slope "
-                f"b = {self.slope:.3g} ({self.kind})")
+        return (f"over N = {list(self.used)}: the last step adds {self.share:.3g} of S(N_max) ({self.kind}; "
+                f"least-squares slope over these N: {self.slope:.3g})")
 
 
 def growth_trend(horizons, sums, tolerance: float) -> Trend:
@@ -489,7 +489,7 @@ def decide(ctx, results, bound, estimate: ManifoldConstant, why_not) -> Verdict:
     if trend.kind == "growing":
         ce = {"horizons": horizons, "sum_dist2": sums, "x0": list(ctx.problem.x0), "xN": list(ctx.problem.xN)}
         if linear:
-            return Verdict(Status.FAILED, f"{reason}; the sums grow linearly along the global optima of the QP: "
+            return Verdict(Status.FAILED, f"{reason}; the sums grow along the global optima of the QP: "
                            f"{trend.describe()}; {table}", "growth-fit", RULE_FIT, trend, tol, ce)
         return Verdict(Status.INCONCLUSIVE, f"{reason}; the sums grow along the best optima found (best of K starts, "
                        f"not proved global): {trend.describe()}; {table}", "growth-fit", RULE_FIT, trend, tol, ce)
