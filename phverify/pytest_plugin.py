@@ -177,7 +177,7 @@ class _CaseItem(pytest.Item):
         return node
 
     def reportinfo(self):
-        return self.case_file.path, None, f"{self.case_file.path.name}::{self.nodeid.split('::', 1)[1]}"
+        return self.case_file.path, 0, f"{self.case_file.path.name}::{self.nodeid.split('::', 1)[1]}"
 
     def repr_failure(self, excinfo, style=None):
         if isinstance(excinfo.value, PhverifyMismatch):
@@ -210,7 +210,8 @@ class PropertyItem(_CaseItem):
         result = self.case_file.result()
         outcome, message = verdict(result, self.scheme, self.prop)
         if outcome == "skip":
-            pytest.skip(message)
+            # reported at the case file (the item's location), not at this line of the plugin
+            raise pytest.skip.Exception(f"{self.case_file.path}: {message}", _use_item_location=True)
         if outcome == "xfail":
             pytest.xfail(message)
         if outcome == "fail":

@@ -126,3 +126,17 @@ def test_phverify_only_drops_other_tests(pytester, folder):
     ids = pytester.runpytest("--phverify", str(folder), "--phverify-only", "--collect-only", "-q").outlines
     assert not any("test_other" in line for line in ids)
     assert any("small_case.py::ddr::turnpike" in line for line in ids)
+
+
+def test_a_skipped_item_is_reported_at_its_case_file(pytester):
+    """A scheme that cannot analyse the case skips its items; the skip names the case file, not a
+    line inside the plugin."""
+    cases = pytester.mkdir("cases")
+    (cases / "nonlinear.py").write_text(
+        "import sympy as sp, phverify\n"
+        "x1, x2 = sp.symbols('x1 x2')\n"
+        "system = phverify.PHSystem(states=(x1, x2), J=[[0, 1], [-1, 0]], R=[[1 + x1**2, 0], [0, 0]],\n"
+        "                           Q=[[1, 0], [0, 1]], B=[[1], [0]])\n")
+    result = pytester.runpytest("--phverify", str(cases), "--phverify-checks", "structure,energy", "-rs")
+    skips = [line for line in result.outlines if line.startswith("SKIPPED")]
+    assert skips and all("nonlinear.py" in line and "phverify/" not in line.split(":")[0] for line in skips), skips
