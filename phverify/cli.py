@@ -251,18 +251,15 @@ def _unanalysed_line(result, report_dir: Path) -> str:
 
 
 def run_check(args) -> int:
-    from phverify.report import json_report, markdown
-    from phverify.report.io import write_atomic
     from phverify.run.case import discover
-    from phverify.run.executor import run_units
+    from phverify.run.options import Options
 
     began = time.perf_counter()
     check_output_paths(args)
     spec = executor_of(args)
-    paths, skipped = discover(args.paths)
+    paths, skipped = discover(args.paths)        # bad paths and options are refused before the heavy imports
     folder_run = any(Path(p).is_dir() for p in args.paths)
     interactive = not args.quiet and sys.stderr.isatty()
-    from phverify.run.options import Options
     options = Options.build(
         schemes=args.scheme, checks=args.checks or None, step=args.step, seed=args.seed, timeout=args.timeout,
         horizons=args.horizons, gradient=args.gradient, requested="--scheme" if args.scheme else None,
@@ -270,6 +267,9 @@ def run_check(args) -> int:
         flags={"schemes": "--scheme", "checks": "--checks", "horizons": "--horizons"})
     settings = CheckSettings(options, report_dir=args.report_dir, cwd=str(Path.cwd()),
                              progress_lines=interactive and spec.jobs == 1 and not spec.dask, debug=args.debug)
+    from phverify.report import json_report, markdown
+    from phverify.report.io import write_atomic
+    from phverify.run.executor import run_units
     report_dir = Path(args.report_dir)
     for path in skipped:
         print(f"{path.name}: skipped (defines no `system`, so it is not a case)")

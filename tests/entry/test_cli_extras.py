@@ -191,3 +191,14 @@ def test_step_accepts_an_exact_rational(tmp_path):
     assert main(["check", str(CASES / "rlc_circuit.py"), "--step", "1/2", "--json", str(out), "--report-dir",
                  str(tmp_path), *FAST]) == 0
     assert json.loads(out.read_text())["cases"][0]["step"] == "1/2"
+
+
+def test_a_bad_path_is_refused_before_casadi_is_loaded(tmp_path):
+    """Refusals answer fast because they come before the heavy imports (measured by what is
+    imported, not by a clock)."""
+    import subprocess
+    import sys
+    code = (f"import sys\nfrom phverify.cli import main\ncode = main(['check', {str(tmp_path / 'missing.py')!r}])\n"
+            "print(code, 'casadi' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip().splitlines()[-1] == "2 False" and "does not exist" in out.stderr
