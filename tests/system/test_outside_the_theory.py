@@ -158,3 +158,35 @@ def test_a_target_outside_the_reachable_subspace_says_no_bound_helps(tmp_path, c
     assert tp["status"] == "inconclusive" and "outside the reachable subspace" in tp["evidence"]
     assert "no input bound helps" in tp["evidence"] and "raise u_max" not in tp["evidence"]
     assert "no input bound helps" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_a_scheme_that_cannot_reach_the_target_leaves_the_other_schemes_findings(tmp_path):
+    """Example 1 with |u| <= 1.7: an LP shows x_N in reach of the DDR at every horizon and of the
+    midpoint rule at none (its input enters through J_-^(-1) B). The DDR still decides; the
+    midpoint's turnpike has no verdict, as an observation (Theorem 15 does not apply to it)."""
+    source = f"""
+        import phverify
+        from pathlib import Path
+        system = phverify.load_case(Path({str(CASES / "paper_example_1.py")!r})).system
+        problem = phverify.TransitionProblem(x0=(1, 1, 1), xN=(-1.2, -0.7, -1), u_max=1.7,
+                                             horizons=(10, 20, 40, 80, 160))
+    """
+    code, doc, _ = _run(tmp_path, "tight", source)
+    assert code == 0
+    assert doc["schemes"]["ddr"]["turnpike"]["status"] == "passed"
+    assert doc["schemes"]["ddr"]["strict_dissipativity"]["status"] == "proved"
+    mid = doc["schemes"]["midpoint"]["turnpike"]
+    assert mid["status"] == "inconclusive" and "no horizon can reach x_N" in mid["evidence"]
+    assert set(mid["unreachable"]) == {"10", "20", "40", "80", "160"} and mid["expected_source"] == "observation"
+
+
+@pytest.mark.slow
+def test_a_general_hamiltonian_with_three_short_horizons_gets_them_extended(tmp_path):
+    """The Duffing oscillator (non-quadratic H: Theorem 15 is not proved for it, so the growth fit
+    decides) with horizons 10, 20, 40: doublings 80, 160 are added and the finding decides."""
+    code, doc, _ = _run(tmp_path, "duffing", (CASES / "duffing_oscillator.py").read_text(), "--horizons", "10,20,40")
+    assert code == 0
+    tp = doc["schemes"]["ddr"]["turnpike"]
+    assert tp["horizons"] == [10, 20, 40, 80, 160] and tp["status"] in ("passed", "failed")
+    assert tp["evidence"].startswith("horizons extended to N = 80, 160")
