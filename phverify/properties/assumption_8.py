@@ -67,6 +67,8 @@ def _manifold_constant(ctx: SchemeContext, region: Box | None) -> ManifoldConsta
     model, M = ctx.model, manifold_of(ctx)
     if model.linear is not None:
         return _linear_constant(model, M)
+    if ctx.manifold_is_everything():       # F = 0: dist = 0 everywhere, c dist <= ||F|| for every c; 0 by convention
+        return ManifoldConstant(0.0, True, None, "F = 0, so M = R^n and dist(x, M) = 0: c = 0 (any c holds)")
     region = region or ctx.region
     rng = ctx.rng(NAME, "constant")
     count = C_SAMPLES if M.is_subspace else C_SAMPLES_NONLINEAR

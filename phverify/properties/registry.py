@@ -51,7 +51,7 @@ def groups_needed(names) -> set[str]:
     """The ``--checks`` groups that checking the properties ``names`` takes: their own groups
     and those of everything they require, transitively."""
     groups: set[str] = set()
-    todo = [spec(n) for n in names]
+    todo = [spec_of(n) for n in names]
     while todo:
         s = todo.pop()
         groups.add(s.group)
@@ -59,6 +59,6 @@ def groups_needed(names) -> set[str]:
     return groups
 
 
-def spec(name: str) -> PropertySpec:
+def spec_of(name: str) -> PropertySpec:
     """The spec of property ``name`` (a former name is accepted)."""
     return BY_NAME[ALIASES.get(name, name)]

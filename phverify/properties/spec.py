@@ -23,7 +23,7 @@ import numpy as np
 
 from phverify.core.discrete import DiscreteModel
 from phverify.core.errors import UnsupportedError
-from phverify.core.findings import Finding
+from phverify.core.findings import Finding, Status
 from phverify.core.model import TransitionProblem
 from phverify.core.region import Box
 
@@ -138,6 +138,25 @@ class SchemeContext:
         if self.current is not None and name not in self.current.requires + self.current.after:
             raise RuntimeError(f"property {self.current.name!r} reads {name!r} without requiring it")
         return self.findings.get(name)
+
+
+def theorem_9_hypotheses(ctx: SchemeContext) -> tuple[str, str | None]:
+    """Whether Theorem 9's (and so Theorem 15's) hypotheses hold for this scheme, as far as the
+    checks that ran establish: ("hold", None), ("fail", why) — the theory does not apply — or
+    ("undecided", why) — Assumption 8 was not checked or is inconclusive. Strict dissipativity and
+    the turnpike read the same answer (both run after Assumption 8)."""
+    if ctx.model.dissipation_depends_on_input:
+        return "fail", "the dissipation depends on u"
+    if not ctx.model.theorems_apply:
+        return "fail", "H is not quadratic (Theorems 9 and 15 are proved for Proposition 7's DDR)"
+    a8 = ctx.prior("assumption_8")
+    if a8 is None:
+        return "undecided", "Assumption 8 was not checked"
+    if a8.status in (Status.FAILED, Status.NOT_APPLICABLE):
+        return "fail", f"Assumption 8 is {a8.status.value}"
+    if not a8.status.holds:
+        return "undecided", f"Assumption 8 is {a8.status.value}"
+    return "hold", None
 
 
 def manifold_of(ctx: SchemeContext) -> Manifold:

@@ -29,7 +29,7 @@ from hypothesis import strategies as st
 from phverify.core.findings import Finding, Status
 from phverify.numeric.compile import batch
 from phverify.properties.assumption_8 import ManifoldConstant, manifold_constant
-from phverify.properties.spec import PropertySpec, SchemeContext, manifold_of
+from phverify.properties.spec import PropertySpec, SchemeContext, manifold_of, theorem_9_hypotheses
 
 NAME = "strict_dissipativity"
 GROUP = "dissipativity"
@@ -149,11 +149,24 @@ def _hypothesis_home_outside_the_working_directory():
 def check(ctx: SchemeContext) -> Finding:
     """Theorem 9 when the model's dissipation does not depend on u (DDR); Proposition 4's
     decision when it does and the model is linear (midpoint); else sampled evidence only."""
+    if ctx.manifold_is_everything():
+        return _vacuous(ctx)
     if not ctx.model.dissipation_depends_on_input:
         return _ddr(ctx)
     if ctx.model.linear is not None:
         return _midpoint(ctx)
     return _sampled_only(ctx)
+
+
+def _vacuous(ctx: SchemeContext) -> Finding:
+    """M = R^n (F = 0): dist(x, M) = 0 for every x, so the inequality holds with alpha = 0 and says
+    nothing; decided before any c is estimated (a sampled ||F|| / dist would be 0 / 0)."""
+    estimate = manifold_constant(ctx)
+    details = {"c": 0.0, "c_certified": None, "alpha": "h c^2 s^2", "storage": "H", "c_method": estimate.method,
+               "sampled": None, "counterexample": None}
+    return Finding(NAME, Status.VACUOUS, "M = R^n (F = 0), so dist(x, M) = 0 for every x and the inequality holds "
+                   "with alpha = 0: true and empty (no strict dissipativity w.r.t. a proper manifold)", details,
+                   expected_by="M = R^n (no dissipation)", result="Definition 2 (strict dissipativity), vacuous")
 
 
 def supplied_minus_stored(ctx: SchemeContext, X: np.ndarray, U: np.ndarray) -> np.ndarray:
@@ -163,9 +176,9 @@ def supplied_minus_stored(ctx: SchemeContext, X: np.ndarray, U: np.ndarray) -> n
     return batch(f.stage_cost, X, U).ravel() - (batch(f.H, Xn) - batch(f.H, X)).ravel()
 
 
-def searched(ctx: SchemeContext) -> tuple[ManifoldConstant, dict, list[str]]:
-    """The constant c, the search for a violation of the inequality with alpha = h c^2 s^2, and
-    notes on how c was lowered.
+def searched(ctx: SchemeContext) -> tuple[ManifoldConstant, dict, list[str], bool]:
+    """The constant c, the search for a violation of the inequality with alpha = h c^2 s^2, notes
+    on how c was lowered, and whether a remaining violation refutes only the estimate of c.
 
     A violation at (x, u) says d(x, u) < h c^2 dist^2(x, M). When c is a sampled estimate (not
     exact, not certified), that refutes the estimate, not strict dissipativity: c is lowered to
@@ -180,11 +193,9 @@ def searched(ctx: SchemeContext) -> tuple[ManifoldConstant, dict, list[str]]:
         ce = search["counterexample"]
         if not ce or estimate.rigorous:
             break
-        x, u = np.array([ce["x0"]], dtype=float), np.array([ce["u"]], dtype=float)
-        d = float(supplied_minus_stored(ctx, x, u)[0])
-        dist = float(manifold_of(ctx).distance(x)[0])
+        d, dist = _dissipation_and_distance(ctx, ce)
         if d <= TOLERANCE * (1 + abs(d)) or dist == 0:
-            break
+            break                          # nothing to lower c to: the violation is decided below
         c = REFINE_MARGIN * float(np.sqrt(d / (float(ctx.model.step) * dist**2)))
         estimate = dataclasses.replace(
             estimate, c=c, sampled=c,
@@ -197,23 +208,39 @@ def searched(ctx: SchemeContext) -> tuple[ManifoldConstant, dict, list[str]]:
         notes.append(f"The sampled estimate c = {first:.6g} of Assumption 8 was refuted by the search (a point with "
                      f"||F(x)|| < c dist(x, M)), so c was lowered to {estimate.c:.6g} and the search repeated; a "
                      "sampled c is an upper estimate of the true constant.")
-    return estimate, search, notes
-
-
-def _refuted_estimate(estimate: ManifoldConstant, search: dict) -> Finding | None:
-    """INCONCLUSIVE when the search still refutes a sampled c after REFINE_ROUNDS lowerings: a
-    violation of an estimate is no counterexample to strict dissipativity."""
     ce = search["counterexample"]
-    if not ce or estimate.rigorous:
+    only_the_estimate = False
+    if ce and not estimate.rigorous:
+        d, dist = _dissipation_and_distance(ctx, ce)
+        # nothing dissipated at a positive distance from M: no c > 0 holds there, a real counterexample
+        only_the_estimate = not (d <= TOLERANCE * (1 + abs(d)) and dist > 0)
+    return estimate, search, notes, only_the_estimate
+
+
+def _dissipation_and_distance(ctx: SchemeContext, ce: dict) -> tuple[float, float]:
+    """d(x, u) and dist(x, M) at a counterexample."""
+    x, u = np.array([ce["x0"]], dtype=float), np.array([ce["u"]], dtype=float)
+    return float(supplied_minus_stored(ctx, x, u)[0]), float(manifold_of(ctx).distance(x)[0])
+
+
+def _refuted_estimate(estimate: ManifoldConstant, search: dict, first: float, only_the_estimate: bool) \
+        -> Finding | None:
+    """INCONCLUSIVE when the search still refutes a sampled c after REFINE_ROUNDS lowerings: a
+    violation of an estimate is no counterexample to strict dissipativity (a violation with nothing
+    dissipated off M is, and stays a failure)."""
+    ce = search["counterexample"]
+    if not ce or not only_the_estimate:
         return None
-    return Finding(NAME, Status.INCONCLUSIVE, f"the search keeps refuting the sampled c (lowered to {estimate.c:.6g}; "
-                   f"last violation at x = {ce['x0']}): without a certified c the inequality is undecided; certify "
-                   "c on a smaller box (bound the states) or give more samples", _details(estimate, search, ce))
+    lowered = f"lowered from {first:.6g} to {estimate.c:.6g}" if estimate.c != first else f"c = {estimate.c:.6g}"
+    return Finding(NAME, Status.INCONCLUSIVE, f"the search keeps refuting the sampled c ({lowered}; last violation at "
+                   f"x = {ce['x0']}): without a certified c the inequality is undecided; certify c on a smaller box "
+                   "(bound the states) or give more samples", _details(estimate, search, ce))
 
 
 def _sampled_only(ctx: SchemeContext) -> Finding:
-    estimate, search, _ = searched(ctx)
-    undecided = _refuted_estimate(estimate, search)
+    first = manifold_constant(ctx).c
+    estimate, search, _, only_the_estimate = searched(ctx)
+    undecided = _refuted_estimate(estimate, search, first, only_the_estimate)
     if undecided:
         return undecided
     if search["counterexample"]:
@@ -233,8 +260,9 @@ def _details(estimate, search, counterexample=None) -> dict:
 
 
 def _ddr(ctx: SchemeContext) -> Finding:
-    estimate, search, lowered = searched(ctx)
-    undecided = _refuted_estimate(estimate, search)
+    first = manifold_constant(ctx).c
+    estimate, search, lowered, only_the_estimate = searched(ctx)
+    undecided = _refuted_estimate(estimate, search, first, only_the_estimate)
     if undecided:
         return undecided
     if search["counterexample"]:
@@ -244,23 +272,19 @@ def _ddr(ctx: SchemeContext) -> Finding:
     energy = ctx.prior("energy_balance")
     exact = estimate.rigorous and energy is not None and energy.status is Status.PROVED
     notes = lowered + _assumption_notes(ctx, estimate)
-    a8 = ctx.prior("assumption_8")
-    direct = not ctx.model.theorems_apply or (a8 is not None and not a8.status.holds)
+    hypotheses, _ = theorem_9_hypotheses(ctx)
+    direct = hypotheses != "hold"
+    why_direct = "Theorem 9 does not apply" if hypotheses == "fail" else "Theorem 9's hypotheses are not established"
     where = f"{search['samples']} fresh samples (independent of those that estimated c) of V x " \
             f"{_input_box(search['input_bound'])} and {search['hypothesis_examples']} " \
             f"Hypothesis examples of {search['hypothesis_batch']} points ({search['hypothesis_points']} distinct; " \
             f"worst relative slack {search['worst_slack']:.3g})"
     formulas = [("\\alpha(s)", f"h c^2 s^2,\\ c = {estimate.c:.6g}")]
-    if estimate.c == 0 and ctx.manifold_is_everything():
-        return Finding(NAME, Status.VACUOUS, "M = R^n (F = 0), so dist(x, M) = 0 for every x and the inequality "
-                       "holds with alpha = 0: true and empty (no strict dissipativity w.r.t. a proper manifold)",
-                       _details(estimate, search), formulas, notes, expected_by="M = R^n (no dissipation)",
-                       result="Definition 2 (strict dissipativity), vacuous")
-    applied = ("Definition 2 (strict dissipativity), checked directly: Theorem 9 does not apply" if direct else None)
+    applied = f"Definition 2 (strict dissipativity), checked directly: {why_direct}" if direct else None
     if exact:
         region = f"the exact c = {estimate.c:.6g} of the linear F on R^n" if estimate.exact else \
             f"c = {estimate.c:.6g} certified on V = {ctx.region.describe()} (interval arithmetic), so on V x R^m"
-        how = ("Definition 2 directly (Theorem 9 does not apply here)" if direct else
+        how = (f"Definition 2 directly ({why_direct} here)" if direct else
                "Theorem 9 (DDR strictly dissipative w.r.t. M)")
         return Finding(NAME, Status.PROVED,
                        f"{how}: the proved energy balance gives slack "

@@ -47,7 +47,7 @@ from phverify.ocp.transcription import (
     energy_lower_bound,
 )
 from phverify.properties.assumption_8 import ManifoldConstant, manifold_constant
-from phverify.properties.spec import PropertySpec, SchemeContext, manifold_of
+from phverify.properties.spec import PropertySpec, SchemeContext, manifold_of, theorem_9_hypotheses
 
 NAME = "turnpike"
 GROUP = "turnpike"
@@ -244,28 +244,31 @@ def unpredicted(ctx: SchemeContext) -> str | None:
     or None: the dissipation depends on u (the midpoint rule: Proposition 4's footnote says strict
     dissipativity would imply one, but it is not given), H is not quadratic, or Assumption 8's
     hypotheses fail."""
-    if ctx.model.dissipation_depends_on_input or not ctx.model.theorems_apply:
-        return theorem_applies(ctx)
-    a8 = ctx.prior("assumption_8")
-    if a8 is not None and a8.status in (Status.FAILED, Status.NOT_APPLICABLE):
-        return theorem_applies(ctx)
-    return None
+    hypotheses, _ = theorem_9_hypotheses(ctx)
+    return theorem_applies(ctx) if hypotheses == "fail" else None
 
 
 def planned_horizons(ctx: SchemeContext, needs_fit: bool) -> tuple[tuple[int, ...], list[int]]:
     """The horizons to solve and the ones added: when the growth fit decides (no bound applies)
-    and the given horizons are fewer than three or span less than MIN_SPAN, doublings of the
-    largest are added up to EXTEND_UP_TO (not with ``--exact-horizons``)."""
+    and the given horizons cannot decide it — fewer than three, a span under MIN_SPAN, or fewer
+    than three in the fit's window N >= N_max / FIT_WINDOW — doublings of the largest are added
+    up to EXTEND_UP_TO (not with ``--exact-horizons``)."""
     assert ctx.problem is not None
     given = tuple(ctx.problem.horizons)
     if not needs_fit or not ctx.extend_horizons:
         return given, []
     horizons = sorted(given)
     added: list[int] = []
-    while (len(horizons) < 3 or horizons[-1] / horizons[0] < MIN_SPAN) and 2 * horizons[-1] <= EXTEND_UP_TO:
+    while not _can_decide(horizons) and 2 * horizons[-1] <= EXTEND_UP_TO:
         horizons.append(2 * horizons[-1])
         added.append(horizons[-1])
     return tuple(horizons), added
+
+
+def _can_decide(horizons) -> bool:
+    """Whether the growth fit can reach a verdict from these horizons (ascending)."""
+    in_window = sum(1 for N in horizons if N >= horizons[-1] / FIT_WINDOW)
+    return len(horizons) >= 3 and horizons[-1] / horizons[0] >= MIN_SPAN and in_window >= 3
 
 
 def theorem_applies(ctx: SchemeContext) -> str | None:
@@ -484,7 +487,8 @@ def decide(ctx, results, bound, estimate: ManifoldConstant, why_not) -> Verdict:
     if trend.kind == "too-few" or span < MIN_SPAN or len(horizons) < 3:
         wanted = [min(horizons) * 2**i for i in range(5)]
         return Verdict(Status.INCONCLUSIVE, f"{reason}; the growth fit needs at least three horizons spanning "
-                       f">= {MIN_SPAN}x (these span {span:g}x): give e.g. horizons={tuple(wanted)}; sums {table}",
+                       f">= {MIN_SPAN}x, three of them in N >= N_max/{FIT_WINDOW} (these span {span:g}x): give e.g. "
+                       f"horizons={tuple(wanted)}; sums {table}",
                        "growth-fit", RULE_FIT, trend, tol)
     if trend.kind == "growing":
         ce = {"horizons": horizons, "sum_dist2": sums, "x0": list(ctx.problem.x0), "xN": list(ctx.problem.xN)}

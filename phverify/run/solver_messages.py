@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import re
 import sys
+import threading
 from collections import Counter
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -35,9 +36,12 @@ class _Filter:
         return len(text)
 
     def flush(self) -> None:
-        if self.pending and not self.pending.startswith("CasADi - "):
-            self.target.write(self.pending)
-            self.pending = ""
+        self.target.flush()
+
+    def finish(self) -> None:
+        """The text after the last newline: a warning is counted, anything else written out."""
+        if self.pending:
+            self.write("\n")
         self.target.flush()
 
     def __getattr__(self, name):      # isatty, fileno, encoding ... of the real stream
@@ -46,15 +50,22 @@ class _Filter:
 
 @contextmanager
 def caught() -> Iterator[Counter[str]]:
-    """Catch CasADi's warnings on sys.stderr for the duration of the block; yields their counts."""
+    """Catch CasADi's warnings on sys.stderr for the duration of the block; yields their counts.
+
+    Only in the main thread: sys.stderr is one object for the whole process, so in a worker thread
+    (a threaded Dask worker) the block runs with stderr untouched and an empty count."""
+    if threading.current_thread() is not threading.main_thread():
+        yield Counter()
+        return
     original = sys.stderr
     stream = _Filter(original)
     sys.stderr = stream
     try:
         yield stream.warnings
     finally:
-        stream.flush()
-        sys.stderr = original
+        stream.finish()
+        if sys.stderr is stream:
+            sys.stderr = original
 
 
 def summary(warnings: Counter[str]) -> str | None:
