@@ -17,7 +17,7 @@ import zlib
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
@@ -30,6 +30,9 @@ from phverify.core.region import Box
 if TYPE_CHECKING:
     from phverify.numeric.compile import NumericModel
     from phverify.numeric.geometry import Manifold
+
+
+Hypotheses = Literal["hold", "fail", "undecided"]   # what the checks establish about a theorem's hypotheses
 
 
 @dataclass(frozen=True)
@@ -140,7 +143,7 @@ class SchemeContext:
         return self.findings.get(name)
 
 
-def theorem_9_hypotheses(ctx: SchemeContext) -> tuple[str, str | None]:
+def theorem_9_hypotheses(ctx: SchemeContext) -> tuple[Hypotheses, str | None]:
     """Whether Theorem 9's (and so Theorem 15's) hypotheses hold for this scheme, as far as the
     checks that ran establish: ("hold", None), ("fail", why) — the theory does not apply — or
     ("undecided", why) — Assumption 8 was not checked or is inconclusive. Strict dissipativity and

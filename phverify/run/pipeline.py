@@ -8,6 +8,7 @@ from __future__ import annotations
 import dataclasses
 import time
 from dataclasses import dataclass, field
+from typing import Literal
 
 import sympy as sp
 
@@ -42,6 +43,9 @@ class Contradiction:
     found: str
 
 
+ExpectationSource = Literal["case", "theory", "observation", "default"]
+
+
 @dataclass
 class Expectation:
     """What a finding was measured against and why: the case's ``expect`` entry
@@ -51,7 +55,7 @@ class Expectation:
     default ``holds``."""
 
     expected: str
-    source: str            # "case" | "theory" | "observation" | "default"
+    source: ExpectationSource
     by: str | None = None  # the predicting result (theory) or why nothing predicts it (observation)
 
     def describe(self) -> str:
