@@ -86,3 +86,21 @@ def test_the_core_layer_does_not_load_casadi():
             "print('casadi' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+def test_the_property_registry_is_the_only_table_of_properties():
+    """No module outside phverify/properties/ spells out the properties in a table (a dict, list,
+    tuple or set literal naming three or more of them): the registry is the one source."""
+    from phverify.properties import REGISTRY
+    names = {spec.name for spec in REGISTRY} | {a for spec in REGISTRY for a in spec.aliases}
+    tables = []
+    for path in PACKAGE.rglob("*.py"):
+        if path.parent.name == "properties":
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            items = node.keys if isinstance(node, ast.Dict) else \
+                node.elts if isinstance(node, (ast.List, ast.Tuple, ast.Set)) else []
+            named = {i.value for i in items if isinstance(i, ast.Constant) and i.value in names}
+            if len(named) >= 3:
+                tables.append(f"{path.relative_to(PACKAGE)}:{node.lineno}")
+    assert tables == []
