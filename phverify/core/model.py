@@ -200,6 +200,22 @@ class PHSystem:
         object.__setattr__(self, "input_names", _names("input_names", input_names, self.B.cols, "inputs"))
         object.__setattr__(self, "_declaration", declaration)
 
+    @classmethod
+    def from_matrices(cls, J, R, Q, B, *, states=None, R_sqrt=None, name=None, state_names=None,
+                      input_names=None) -> PHSystem:
+        """A linear pH system x' = (J - R) Q x + B u from numeric matrices: numpy arrays,
+        scipy.sparse matrices, sympy matrices or nested lists. Integers, Fractions and sympy
+        rationals stay exact; floats become the rational they print as (0.1 -> 1/10), as in a case
+        file. ``states`` default to sympy symbols x1, ..., xn (n = the order of J). The structure
+        is validated as for any declaration (``phverify.run.validation``)."""
+        dense = [_dense(name_, value) for name_, value in (("J", J), ("R", R), ("Q", Q), ("B", B))]
+        if states is None:
+            n = len(dense[0]) if not isinstance(dense[0], sp.MatrixBase) else dense[0].rows
+            states = sp.symbols(f"x1:{n + 1}") if n > 1 else (sp.Symbol("x1"),)
+        return cls(states=tuple(states), J=dense[0], R=dense[1], Q=dense[2], B=dense[3],
+                   R_sqrt=None if R_sqrt is None else _dense("R_sqrt", R_sqrt), name=name,
+                   state_names=state_names, input_names=input_names)
+
     @property
     def state_labels(self) -> tuple[str, ...]:
         """How figures and reports name the states: ``state_names``, else the symbols."""
@@ -436,6 +452,21 @@ def _vector(name, value) -> tuple:
             raise DeclarationError(f"{name}[{i}] = {v!r} is not a finite number",
                                    f"give {name} finite numbers, e.g. (1.0, 2.0)")
     return tuple(out)
+
+
+def _dense(name: str, value):
+    """A matrix given as numbers, as nested lists or a sympy matrix (scipy.sparse and numpy arrays are
+    read entry by entry; their entries are then converted exactly like any declared number)."""
+    if isinstance(value, sp.MatrixBase):
+        return value
+    if hasattr(value, "toarray"):                   # scipy.sparse
+        value = value.toarray()
+    if hasattr(value, "tolist"):                    # numpy
+        value = value.tolist()
+    if not isinstance(value, (list, tuple)):
+        raise DimensionError(f"{name} = {value!r} is not a matrix", f"give {name} as an array, a sparse matrix or "
+                             "nested lists")
+    return [list(row) if isinstance(row, (list, tuple)) else row for row in value]
 
 
 def _names(argument: str, names, count: int, what: str) -> tuple[str, ...] | None:

@@ -1,0 +1,49 @@
+"""PHSystem.from_matrices: numeric matrices in (numpy, scipy.sparse, nested lists), exact inside."""
+from fractions import Fraction
+
+import numpy as np
+import pytest
+import scipy.sparse
+import sympy as sp
+
+import phverify
+
+CASE = phverify.load_case("cases/paper_example_1.py")
+J = [[0, 0, 1], [0, 0, -1], [-1, 1, 0]]          # Example 1, as written in the case file
+R = [[1, -1, 0], [-1, 1, 0], [0, 0, 0]]
+B = [[1], [0], [0]]
+
+
+@pytest.mark.parametrize("convert", [
+    lambda M: M,                                             # nested lists
+    np.array,                                                # numpy integers
+    lambda M: scipy.sparse.csr_matrix(np.array(M)),          # scipy.sparse
+    lambda M: np.array(M, dtype=float),                      # floats that are integers
+], ids=["lists", "numpy", "sparse", "floats"])
+def test_the_same_system_as_the_case_file_whatever_the_container(convert):
+    system = phverify.PHSystem.from_matrices(convert(J), convert(R), convert(np.eye(3).tolist()), convert(B))
+    assert system.states == sp.symbols("x1:4", real=True)
+    for key in ("J", "R", "Q", "B"):
+        assert getattr(system, key) == getattr(CASE.system, key)
+    ours = phverify.discretize(system, "ddr", 1).linear
+    theirs = phverify.discretize(CASE.system, "ddr", 1).linear
+    assert (ours.A, ours.Bd, ours.W) == (theirs.A, theirs.Bd, theirs.W)     # exact rational maps
+
+
+def test_floats_and_fractions_stay_exact():
+    system = phverify.PHSystem.from_matrices(np.array([[0, 0.5], [-0.5, 0]]), [[Fraction(1, 10), 0], [0, 0]],
+                                             [[1, 0], [0, 2]], [1, 0], state_names=("q", "p"))
+    assert system.J[0, 1] == sp.Rational(1, 2) and system.R[0, 0] == sp.Rational(1, 10)
+    assert system.state_labels == ("q", "p") and system.B.shape == (2, 1)
+
+
+def test_a_wrong_shape_is_refused_in_one_line():
+    with pytest.raises(phverify.DimensionError) as info:
+        phverify.PHSystem.from_matrices(np.zeros((3, 3)), np.zeros((2, 2)), np.eye(3), np.ones((3, 1)))
+    assert "\n" not in str(info.value) and "R" in str(info.value)
+
+
+def test_an_indefinite_q_from_matrices_is_refused_by_validation():
+    system = phverify.PHSystem.from_matrices([[0, 1], [-1, 0]], [[0, 0], [0, 1]], [[1, 0], [0, -1]], [[1], [0]])
+    with pytest.raises(phverify.StructureError):
+        phverify.run.validation.validate(system, phverify.core.region.Box.around([], 2), 0)
