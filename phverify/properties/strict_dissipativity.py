@@ -19,6 +19,7 @@ from __future__ import annotations
 import dataclasses
 import os
 from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -176,9 +177,21 @@ def supplied_minus_stored(ctx: SchemeContext, X: np.ndarray, U: np.ndarray) -> n
     return batch(f.stage_cost, X, U).ravel() - (batch(f.H, Xn) - batch(f.H, X)).ravel()
 
 
-def searched(ctx: SchemeContext) -> tuple[ManifoldConstant, dict, list[str], bool]:
-    """The constant c, the search for a violation of the inequality with alpha = h c^2 s^2, notes
-    on how c was lowered, and whether a remaining violation refutes only the estimate of c.
+@dataclass(frozen=True)
+class Searched:
+    """The outcome of :func:`searched`: the constant used, the search's result, the sampled c it
+    started from, notes on how c was lowered, and whether a remaining violation refutes only the
+    estimate of c (not strict dissipativity)."""
+
+    estimate: ManifoldConstant
+    search: dict
+    first_c: float
+    notes: list[str]
+    only_the_estimate: bool
+
+
+def searched(ctx: SchemeContext) -> Searched:
+    """The constant c and the search for a violation of the inequality with alpha = h c^2 s^2.
 
     A violation at (x, u) says d(x, u) < h c^2 dist^2(x, M). When c is a sampled estimate (not
     exact, not certified), that refutes the estimate, not strict dissipativity: c is lowered to
@@ -188,7 +201,7 @@ def searched(ctx: SchemeContext) -> tuple[ManifoldConstant, dict, list[str], boo
     rigorous c, stays a counterexample."""
     estimate = manifold_constant(ctx)
     search = sampled_search(ctx, estimate.c)
-    first = estimate.c
+    first, method = estimate.c, estimate.method
     for _ in range(REFINE_ROUNDS):
         ce = search["counterexample"]
         if not ce or estimate.rigorous:
@@ -199,7 +212,7 @@ def searched(ctx: SchemeContext) -> tuple[ManifoldConstant, dict, list[str], boo
         c = REFINE_MARGIN * float(np.sqrt(d / (float(ctx.model.step) * dist**2)))
         estimate = dataclasses.replace(
             estimate, c=c, sampled=c,
-            method=f"{estimate.method}; lowered from the sampled {first:.6g} to {c:.6g}: the strict-dissipativity "
+            method=f"{method}; lowered from the sampled {first:.6g} to {c:.6g}: the strict-dissipativity "
                    f"search found ||F(x)|| < c dist(x, M) at x = {list(ce['x0'])}")
         search = sampled_search(ctx, c)
     notes = []
@@ -214,7 +227,7 @@ def searched(ctx: SchemeContext) -> tuple[ManifoldConstant, dict, list[str], boo
         d, dist = _dissipation_and_distance(ctx, ce)
         # nothing dissipated at a positive distance from M: no c > 0 holds there, a real counterexample
         only_the_estimate = not (d <= TOLERANCE * (1 + abs(d)) and dist > 0)
-    return estimate, search, notes, only_the_estimate
+    return Searched(estimate, search, first, notes, only_the_estimate)
 
 
 def _dissipation_and_distance(ctx: SchemeContext, ce: dict) -> tuple[float, float]:
@@ -223,13 +236,13 @@ def _dissipation_and_distance(ctx: SchemeContext, ce: dict) -> tuple[float, floa
     return float(supplied_minus_stored(ctx, x, u)[0]), float(manifold_of(ctx).distance(x)[0])
 
 
-def _refuted_estimate(estimate: ManifoldConstant, search: dict, first: float, only_the_estimate: bool) \
-        -> Finding | None:
+def _refuted_estimate(outcome: Searched) -> Finding | None:
     """INCONCLUSIVE when the search still refutes a sampled c after REFINE_ROUNDS lowerings: a
     violation of an estimate is no counterexample to strict dissipativity (a violation with nothing
     dissipated off M is, and stays a failure)."""
+    estimate, search, first = outcome.estimate, outcome.search, outcome.first_c
     ce = search["counterexample"]
-    if not ce or not only_the_estimate:
+    if not ce or not outcome.only_the_estimate:
         return None
     lowered = f"lowered from {first:.6g} to {estimate.c:.6g}" if estimate.c != first else f"c = {estimate.c:.6g}"
     return Finding(NAME, Status.INCONCLUSIVE, f"the search keeps refuting the sampled c ({lowered}; last violation at "
@@ -238,9 +251,9 @@ def _refuted_estimate(estimate: ManifoldConstant, search: dict, first: float, on
 
 
 def _sampled_only(ctx: SchemeContext) -> Finding:
-    first = manifold_constant(ctx).c
-    estimate, search, _, only_the_estimate = searched(ctx)
-    undecided = _refuted_estimate(estimate, search, first, only_the_estimate)
+    outcome = searched(ctx)
+    estimate, search = outcome.estimate, outcome.search
+    undecided = _refuted_estimate(outcome)
     if undecided:
         return undecided
     if search["counterexample"]:
@@ -260,9 +273,9 @@ def _details(estimate, search, counterexample=None) -> dict:
 
 
 def _ddr(ctx: SchemeContext) -> Finding:
-    first = manifold_constant(ctx).c
-    estimate, search, lowered, only_the_estimate = searched(ctx)
-    undecided = _refuted_estimate(estimate, search, first, only_the_estimate)
+    outcome = searched(ctx)
+    estimate, search, lowered = outcome.estimate, outcome.search, outcome.notes
+    undecided = _refuted_estimate(outcome)
     if undecided:
         return undecided
     if search["counterexample"]:
