@@ -149,12 +149,13 @@ def theorem_9_hypotheses(ctx: SchemeContext) -> tuple[Hypotheses, str | None]:
     ("undecided", why) — Assumption 8 was not checked or is inconclusive. Strict dissipativity and
     the turnpike read the same answer (both run after Assumption 8)."""
     if ctx.model.dissipation_depends_on_input:
-        return "fail", "the dissipation depends on u"
+        return "fail", "the dissipation depends on u, so Theorem 9 (and with it Theorem 15) does not apply"
     if not ctx.model.theorems_apply:
-        return "fail", "H is not quadratic (Theorems 9 and 15 are proved for Proposition 7's DDR)"
+        return "fail", ("Theorem 15 (sum turnpike) is proved for quadratic H (Proposition 7's DDR), not for this "
+                        "Hamiltonian")
     a8 = ctx.prior("assumption_8")
     if a8 is None:
-        return "undecided", "Assumption 8 was not checked"
+        return "undecided", "Assumption 8 was not checked (run --checks manifold too)"
     if a8.status in (Status.FAILED, Status.NOT_APPLICABLE):
         return "fail", f"Assumption 8 is {a8.status.value}"
     if not a8.status.holds:

@@ -244,8 +244,8 @@ def unpredicted(ctx: SchemeContext) -> str | None:
     or None: the dissipation depends on u (the midpoint rule: Proposition 4's footnote says strict
     dissipativity would imply one, but it is not given), H is not quadratic, or Assumption 8's
     hypotheses fail."""
-    hypotheses, _ = theorem_9_hypotheses(ctx)
-    return theorem_applies(ctx) if hypotheses == "fail" else None
+    hypotheses, why = theorem_9_hypotheses(ctx)
+    return why if hypotheses == "fail" else None
 
 
 def planned_horizons(ctx: SchemeContext, needs_fit: bool) -> tuple[tuple[int, ...], list[int]]:
@@ -272,17 +272,9 @@ def _can_decide(horizons) -> bool:
 
 
 def theorem_applies(ctx: SchemeContext) -> str | None:
-    """None when Theorem 15's hypotheses hold as far as checked, else the reason they do not."""
-    if ctx.model.dissipation_depends_on_input:
-        return "the dissipation depends on u, so Theorem 9 (and with it Theorem 15) does not apply"
-    if not ctx.model.theorems_apply:
-        return "Theorem 15 (sum turnpike) is proved for quadratic H (Proposition 7's DDR), not for this Hamiltonian"
-    a8 = ctx.prior("assumption_8")
-    if a8 is None:
-        return "Assumption 8 was not checked (run --checks manifold too)"
-    if not a8.status.holds:
-        return f"Assumption 8 is {a8.status.value}"
-    return None
+    """None when Theorem 15's hypotheses hold as far as checked, else the reason they do not
+    (:func:`phverify.properties.spec.theorem_9_hypotheses`, which strict dissipativity reads too)."""
+    return theorem_9_hypotheses(ctx)[1]
 
 
 def optimum_is_unique(model) -> str | None:
