@@ -8,7 +8,8 @@ from phverify.core.errors import DeclarationError
 
 
 def check(path_or_case, *, schemes=None, checks=None, step=None, seed: int = 0, horizons=None,
-          timeout: float | None = None, figure_dir=None, gradient: str | None = None, exact_horizons: bool = False):
+          timeout: float | None = None, figure_dir=None, gradient: str | None = None, exact_horizons: bool = False,
+          engine: str | None = None, cross_check: bool = False):
     """Verify one case and return its :class:`~phverify.run.pipeline.CaseResult`.
 
     ``path_or_case``: a case file path (str or Path) or a :class:`~phverify.Case` from
@@ -19,8 +20,9 @@ def check(path_or_case, *, schemes=None, checks=None, step=None, seed: int = 0, 
     all). ``step`` overrides the case's step h, ``horizons`` its horizons, ``timeout``
     limits each OCP solve (seconds), ``gradient`` (mean or coordinate) the DDR's discrete
     gradient for a general H, ``exact_horizons=True`` forbids the turnpike to add horizons when
-    its growth fit needs more span. ``seed`` fixes all randomness. ``figure_dir``, when
-    given, is where the turnpike sweep may write its files (default: none).
+    its growth fit needs more span. ``engine`` ("ipopt" or "fatrop") chooses the DT-OCPs' NLP
+    solver and ``cross_check=True`` re-solves each best start with the other one. ``seed``
+    fixes all randomness. ``figure_dir``, when given, is where the turnpike sweep may write its files (default: none).
 
     The result has ``.exit_code`` (0/1/2/3 as on the command line), ``.ok``,
     ``.finding(scheme, property)`` -> :class:`~phverify.Finding` (``.status``,
@@ -41,5 +43,6 @@ def check(path_or_case, *, schemes=None, checks=None, step=None, seed: int = 0, 
                                "pass a path to a case file or phverify.load_case(path)")
     options = Options.build(schemes=schemes, checks=checks, step=step, seed=seed, figure_dir=figure_dir,
                             timeout=timeout, horizons=horizons, gradient=gradient, exact_horizons=exact_horizons,
+                            engine=engine, cross_check=cross_check,
                             requested="schemes=" if schemes is not None else None)
     return analyse_case(case, options)

@@ -207,8 +207,8 @@ def bench_cases() -> None:
     import subprocess
     import sys
     import tempfile
-    print("== phverify check cases/ vs the calibration loop (sequential, and --jobs 2)")
-    for flags in ([], ["--jobs", "2"]):
+    print("== phverify check cases/ vs the calibration loop (sequential per engine, and --jobs 2)")
+    for flags in ([], ["--engine", "fatrop"], ["--jobs", "2"]):
         with tempfile.TemporaryDirectory() as tmp:
             _, t, ratio = against_calibration(lambda: subprocess.run(
                 [sys.executable, "-m", "phverify", "check", str(CASES), "--quiet", "--report-dir", tmp, *flags],
@@ -244,31 +244,46 @@ def independent_sweep(model, problem) -> tuple[list, float]:
     return costs, time.perf_counter() - t0
 
 
-def bench_example_2_sweep() -> None:
-    print("== Example 2 (DDR) turnpike sweep: phverify check --checks turnpike vs an independent sweep")
+def bench_example_2_sweep(engines=("ipopt", "fatrop")) -> None:
+    print("== Example 2 (DDR) turnpike sweep: phverify check --checks turnpike per engine vs an independent sweep")
     from phverify.run.options import Options
     from phverify.run.pipeline import analyse_case
     case = load_case(CASES / "paper_example_2.py")
     assert case.problem is not None, "Example 2 declares its transition problem"
     model = discretize(case.system, "ddr", 1)
     costs, t_ind = independent_sweep(model, case.problem)
-    result, t = _timed(lambda: analyse_case(case, Options.build(schemes=("ddr",), checks=("turnpike",))))
-    finding = result.finding("ddr", turnpike.NAME)
-    sweep = turnpike.sweep_of(finding)
-    ours = sweep.costs if sweep else []
-    better = sum(1 for a, b in zip(ours, costs) if np.isfinite(b) and a <= b + 1e-9 * (1 + abs(b)))
-    print(f"horizons {list(case.problem.horizons)}: phverify {t:.2f} s ({finding.status.value}; "
-          f"{len(sweep.results[0].solve.attempts) if sweep and sweep.results else '?'} "
-          f"starts at N = {case.problem.horizons[0]}); independent sweep {t_ind:.2f} s; ratio {t / t_ind:.1f}x; "
-          f"phverify's cost <= the independent one at {better} of the {sum(np.isfinite(costs))} horizons where "
-          f"the independent solve converged (of {len(costs)})")
+    print(f"independent single-start sweep of N = {list(case.problem.horizons)}: {t_ind:.2f} s")
+    for engine in engines:
+        options = Options.build(schemes=("ddr",), checks=("turnpike",), engine=engine)
+        result, t = _timed(lambda: analyse_case(case, options))
+        finding = result.finding("ddr", turnpike.NAME)
+        sweep = turnpike.sweep_of(finding)
+        ours = sweep.costs if sweep else []
+        better = sum(1 for a, b in zip(ours, costs) if np.isfinite(b) and a <= b + 1e-9 * (1 + abs(b)))
+        per_start = [s for row in sweep.solve_seconds for s in row] if sweep else []
+        print(f"{engine:>6}: {t:.2f} s ({finding.status.value}; {len(per_start)} starts, solving "
+              f"{sum(per_start):.2f} s, {1e3 * sum(per_start) / max(1, len(per_start)):.1f} ms per start); ratio "
+              f"{t / t_ind:.1f}x the independent sweep; cost <= the independent one at {better} of the "
+              f"{sum(np.isfinite(costs))} horizons where it converged (of {len(costs)})")
 
 
 def run_benchmarks(args) -> int:
     """Full suite, or ``--quick`` (or ``--sizes quick``): the issue-12 rows in under a minute."""
+    only = getattr(args, "only", None)
+    if only:
+        names = only.split(",")
+        unknown = [name for name in names if name not in ROWS]
+        if unknown:
+            from phverify.core.errors import DeclarationError
+            raise DeclarationError(f"--only {','.join(unknown)}: no such benchmark row",
+                                   f"choose from {', '.join(ROWS)}")
     quick = bool(getattr(args, "quick", False)) or getattr(args, "sizes", "") == "quick"
     calib = calibration()
     print(f"calibration loop sum(i*i for i in range(10**7)): {calib:.3f} s")
+    if only:
+        for name in names:
+            ROWS[name]()
+        return 0
     if quick:
         bench_linear_qp((10_000,))
         bench_chain(40)
@@ -285,6 +300,11 @@ def run_benchmarks(args) -> int:
     bench_foundation(sizes)
     bench_ocp()
     return 0
+
+
+ROWS: dict[str, Callable[[], None]] = {
+    "linear_qp": lambda: bench_linear_qp((10_000, 100_000)), "chain": lambda: bench_chain(160),
+    "sampling": bench_sampling, "example_2": bench_example_2_sweep, "cases": bench_cases, "ocp": bench_ocp}
 
 
 if __name__ == "__main__":   # python -m phverify.bench [--quick]

@@ -47,6 +47,12 @@ def build_parser() -> argparse.ArgumentParser:
                        help="solve exactly the given horizons (by default the turnpike's growth fit adds doublings "
                             "up to N = 1280 when the horizons are too few or span less than 16x)")
     check.add_argument("--timeout", type=float, help="seconds per OCP solve (a solve that hits it is inconclusive)")
+    check.add_argument("--engine", choices=("ipopt", "fatrop"),
+                       help="the NLP engine of the DT-OCPs: ipopt (default, the reference) or fatrop (structure-"
+                            "exploiting; no --timeout); linear models use the structured QP either way")
+    check.add_argument("--cross-check", action="store_true",
+                       help="re-solve each horizon's best start with the other engine; a lower cost it finds is "
+                            "kept and recorded as a disagreement (JSON: starts[].cross_check)")
     check.add_argument("--gradient", choices=("mean", "coordinate"),
                        help="the DDR's discrete gradient for a general H (default: the case's, else mean)")
     _executor_flags(check, "the cases")
@@ -57,6 +63,8 @@ def build_parser() -> argparse.ArgumentParser:
     new.add_argument("--force", action="store_true", help="overwrite an existing file")
     bench = sub.add_parser("bench", help="run the benchmarks and print their timings")
     bench.add_argument("--sizes", default="10,20,40", help="state dimensions of the chain benchmark")
+    bench.add_argument("--only", metavar="ROW1,ROW2",
+                       help="only these rows: linear_qp, chain, sampling, example_2, cases, ocp")
     bench.add_argument("--quick", action="store_true",
                        help="only the issue-12 rows at their smaller sizes (under a minute)")
     study = sub.add_parser("study", help="a step-size study of one case (schemes ddr, midpoint, exact)")
@@ -263,8 +271,8 @@ def run_check(args) -> int:
     options = Options.build(
         schemes=args.scheme, checks=args.checks or None, step=args.step, seed=args.seed, timeout=args.timeout,
         horizons=args.horizons, gradient=args.gradient, requested="--scheme" if args.scheme else None,
-        exact_horizons=args.exact_horizons,
-        flags={"schemes": "--scheme", "checks": "--checks", "horizons": "--horizons"})
+        exact_horizons=args.exact_horizons, engine=args.engine, cross_check=args.cross_check,
+        flags={"schemes": "--scheme", "checks": "--checks", "horizons": "--horizons", "engine": "--engine"})
     settings = CheckSettings(options, report_dir=args.report_dir, cwd=str(Path.cwd()),
                              progress_lines=interactive and spec.jobs == 1 and not spec.dask, debug=args.debug)
     from phverify.report import json_report, markdown

@@ -20,6 +20,7 @@ class OCPSolution:
     constraint_violation: float
     seconds: float
     start: str = "cold"
+    engine: str = "ipopt"  # which solver produced it: "ipopt", "fatrop" or "linear_qp"
 
     @property
     def horizon(self) -> int:
@@ -30,7 +31,7 @@ class OCPSolution:
         """The solve as JSON (no wall time: that goes to the run section)."""
         return {"N": self.horizon, "cost": self.cost, "status": self.status, "success": self.success,
                 "iterations": self.iterations, "constraint_violation": self.constraint_violation,
-                "start": self.start}   # wall time is reported in the run section, not here (reproducibility)
+                "start": self.start, "engine": self.engine}   # wall time goes to the run section (reproducibility)
 
 
 class OCPFailure(SolverError):

@@ -52,62 +52,86 @@ def interruptible():
         raise KeyboardInterrupt
 
 
+ENGINES = ("ipopt", "fatrop")
+ENGINE = "ipopt"   # the default engine of a nonlinear DT-OCP (or a linear one the structured QP cannot take)
+FATROP_OPTIONS: dict[str, str | int | float] = {
+    "fatrop.print_level": 0, "print_time": 0, "fatrop.tol": 1e-10, "fatrop.max_iter": 3000}
+
+
 class TransitionOCP:
-    """DT-OCP for one compiled model, one problem and one horizon N."""
+    """DT-OCP for one compiled model, one problem and one horizon N.
+
+    ``engine`` names the NLP solver: "ipopt" (the reference: states, then inputs, as decision
+    variables) or "fatrop" (a structure-exploiting interior-point method: a Riccati recursion over
+    the stages, with the variables declared stage by stage, x_0, u_0, x_1, u_1, ..., x_N, and each
+    stage's dynamics constraint before its path constraints). The solver is built once and every
+    start of the portfolio reuses it; ``x0``/``xN`` of a solve may differ from the construction's
+    (they enter as bounds), which is what a receding-horizon loop needs."""
 
     def __init__(self, compiled: NumericModel, problem: TransitionProblem, N: int, timeout: float | None = None,
-                 x0=None, xN=None, solver: str = "auto"):
+                 x0=None, xN=None, solver: str = "auto", engine: str | None = None):
         """``solver``: "auto" solves a linear model's QP by its structure (phverify.ocp.linear_qp), falling
-        back to IPOPT when that does not report success; "ipopt" always uses IPOPT."""
+        back to the engine when that does not report success; "ipopt" always uses the engine."""
         if solver not in ("auto", "ipopt"):
             raise ValueError(f"solver must be 'auto' or 'ipopt', not {solver!r}")
-        self.compiled, self.N = compiled, N
+        engine = engine or ENGINE
+        if engine not in ENGINES:
+            raise ValueError(f"engine must be one of {ENGINES}, not {engine!r}")
+        if engine == "fatrop" and timeout:
+            raise DeclarationError("the fatrop engine has no wall-clock limit, so --timeout cannot be honoured",
+                                   "drop --timeout or use --engine ipopt")
+        self.compiled, self.N, self.engine = compiled, N, engine
         self.problem, self.timeout = problem, timeout
         n, m = compiled.model.n, compiled.model.m
         self.n, self.m = n, m
-        X = ca.MX.sym("X", n, N + 1)
-        U = ca.MX.sym("U", m, N)
-        w, cost, defects = self._transcribe(compiled, X, U, N)
-        self.symbols = (X, U, w, cost, defects)   # kept for second-stage problems on the same data
-        options = dict(IPOPT_OPTIONS, expand=compiled.model.linear is None)
-        if compiled.model.linear is not None:   # a QP: constant Hessian and Jacobians
-            options.update(LINEAR_QP_OPTIONS)
-        if timeout:
-            options["ipopt.max_wall_time"] = float(timeout)
-        self.options = options
-        self._nlp = {"x": w, "f": cost, "g": ca.vec(defects)}
-        self._ipopt = None                         # built on first use (a linear model may never need it)
-        start = np.asarray(problem.x0 if x0 is None else x0, dtype=float)
-        end = np.asarray(problem.xN if xN is None else xN, dtype=float)
-        self.x0, self.xN = start, end
-        state_bound = problem.state_bounds(n)[:, None]
-        lbx = np.repeat(-state_bound, N + 1, axis=1)
-        ubx = np.repeat(state_bound, N + 1, axis=1)
-        lbx[:, 0] = ubx[:, 0] = start
-        lbx[:, N] = ubx[:, N] = end
-        bound = np.tile(problem.input_bounds(m), N)
-        aut = n * N if self.implicit else 0          # x^aut_k variables of an implicit scheme, unbounded
-        self.lbw = np.concatenate([lbx.ravel(order="F"), -bound, np.full(aut, -np.inf)])
-        self.ubw = np.concatenate([ubx.ravel(order="F"), bound, np.full(aut, np.inf)])
-        self.ng = int(defects.numel())
+        self.implicit = bool(getattr(compiled.model, "implicit", False))
+        self.by_stage = engine == "fatrop"
+        if self.by_stage:
+            w, cost, g, X, U = self._transcribe_by_stage(compiled, N)
+            self.symbols: tuple | None = None
+        else:
+            X = ca.MX.sym("X", n, N + 1)
+            U = ca.MX.sym("U", m, N)
+            w, cost, g = self._transcribe(compiled, X, U, N)
+            self.symbols = (X, U, w, cost, g)   # kept for second-stage problems on the same data
+        self.options = self._engine_options(compiled, timeout)
+        self._nlp = {"x": w, "f": cost, "g": g}
+        self._solver = None                        # built on first use (a linear model may never need it)
+        self.x0 = np.asarray(problem.x0 if x0 is None else x0, dtype=float)
+        self.xN = np.asarray(problem.xN if xN is None else xN, dtype=float)
+        self.lbw, self.ubw = self.bounds(self.x0, self.xN)
+        self.ng = int(g.numel())
         # linear_qp takes one bound for all inputs and one for all states
         uniform = not isinstance(problem.u_max, tuple) and not isinstance(problem.x_max, tuple)
         self.structured = solver == "auto" and compiled.model.linear is not None and not self.implicit and uniform
         self._structured_solution: OCPSolution | None = None
 
+    def _engine_options(self, compiled, timeout) -> dict:
+        N, n, m = self.N, self.n, self.m
+        if self.engine == "fatrop":
+            controls = m + (n if self.implicit else 0)      # an implicit scheme's x^aut_{k+1} is a stage control
+            return dict(FATROP_OPTIONS, expand=True, structure_detection="manual", N=N, nx=[n] * (N + 1),
+                        nu=[controls] * N + [0], ng=[n if self.implicit else 0] * N + [0],
+                        equality=[True] * ((2 if self.implicit else 1) * n * N))
+        options = dict(IPOPT_OPTIONS, expand=compiled.model.linear is None)
+        if compiled.model.linear is not None:   # a QP: constant Hessian and Jacobians
+            options.update(LINEAR_QP_OPTIONS)
+        if timeout:
+            options["ipopt.max_wall_time"] = float(timeout)
+        return options
+
     @property
     def solver(self):
-        """The IPOPT nlpsol of this DT-OCP (built on first access)."""
-        if self._ipopt is None:
-            self._ipopt = ca.nlpsol("dtocp", "ipopt", self._nlp, self.options)
-        return self._ipopt
+        """The engine's nlpsol of this DT-OCP (built on first access)."""
+        if self._solver is None:
+            self._solver = ca.nlpsol("dtocp", self.engine, self._nlp, self.options)
+        return self._solver
 
     def _transcribe(self, compiled, X, U, N: int):
         """(w, cost, defects): multiple shooting x_{k+1} = f(x_k, u_k) for an explicit scheme;
         for an implicit one (Definition 5's DDR) the autonomous states A_k = x^aut_{k+1} are
         decision variables too, with r(x_k, A_k) = 0 and x_{k+1} = A_k + h B u_k as equality
         constraints (no Newton solve nested in the NLP)."""
-        self.implicit = bool(getattr(compiled.model, "implicit", False))
         if not self.implicit:
             defects = X[:, 1:] - compiled.step.map(N, "serial")(X[:, :-1], U)
             cost = ca.sum2(compiled.stage_cost.map(N, "serial")(X[:, :-1], U))
@@ -118,6 +142,57 @@ class TransitionOCP:
         cost = ca.sum2(compiled.stage_from_aut.map(N, "serial")(A, U))
         return ca.vertcat(ca.vec(X), ca.vec(U), ca.vec(A)), cost, ca.vertcat(ca.vec(residual), ca.vec(defects))
 
+    def _transcribe_by_stage(self, compiled, N: int):
+        """The same DT-OCP with the stage layout fatrop needs: stage k holds [x_k; u_k] (and A_k for
+        an implicit scheme) as one column of W, x_N comes last, and stage k's constraints are its
+        dynamics x_{k+1} - f(x_k, u_k) followed by its path constraint r(x_k, A_k) = 0."""
+        n, m = self.n, self.m
+        W = ca.MX.sym("W", n + m + (n if self.implicit else 0), N)
+        last = ca.MX.sym("xN", n)
+        X, U = ca.horzcat(W[:n, :], last), W[n:n + m, :]
+        if not self.implicit:
+            defects = X[:, 1:] - compiled.step.map(N, "serial")(X[:, :-1], U)
+            cost = ca.sum2(compiled.stage_cost.map(N, "serial")(X[:, :-1], U))
+            g = ca.vec(defects)
+        else:
+            A = W[n + m:, :]
+            defects = X[:, 1:] - compiled.next_from_aut.map(N, "serial")(A, U)
+            residual = compiled.residual.map(N, "serial")(X[:, :-1], A)
+            cost = ca.sum2(compiled.stage_from_aut.map(N, "serial")(A, U))
+            g = ca.vec(ca.vertcat(defects, residual))
+        return ca.vertcat(ca.vec(W), last), cost, g, X, U
+
+    def pack(self, X: np.ndarray, U: np.ndarray, A: np.ndarray | None = None) -> np.ndarray:
+        """The decision vector of states X (N+1, n), inputs U (N, m) and, for an implicit
+        scheme, autonomous states A (N, n), in the engine's layout."""
+        aut = [A] if self.implicit and A is not None else []
+        if self.by_stage:
+            return np.concatenate([np.hstack([X[:-1], U, *aut]).ravel(), X[-1]])
+        return np.concatenate([X.ravel(), U.ravel(), *(a.ravel() for a in aut)])
+
+    def unpack(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(X, U) of a decision vector in the engine's layout."""
+        N, n, m = self.N, self.n, self.m
+        if self.by_stage:
+            W = w[:-n].reshape(N, -1)
+            return np.vstack([W[:, :n], w[-n:]]), W[:, n:n + m]
+        nx = n * (N + 1)
+        return w[:nx].reshape(N + 1, n), w[nx:nx + m * N].reshape(N, m)
+
+    def bounds(self, x0, xN) -> tuple[np.ndarray, np.ndarray]:
+        """(lbw, ubw): the problem's state and input bounds, x_0 = x0 and x_N = xN fixed (no
+        terminal condition when xN is None), autonomous states unbounded."""
+        N, n, m = self.N, self.n, self.m
+        state_bound = self.problem.state_bounds(n)
+        upper_x = np.tile(state_bound, (N + 1, 1))
+        lower_x = -upper_x
+        lower_x[0] = upper_x[0] = x0
+        if xN is not None:
+            lower_x[N] = upper_x[N] = xN
+        upper_u = np.tile(self.problem.input_bounds(m), (N, 1))
+        aut = np.full((N, n), np.inf) if self.implicit else None
+        return (self.pack(lower_x, -upper_u, None if aut is None else -aut), self.pack(upper_x, upper_u, aut))
+
     def cold_start(self) -> tuple[np.ndarray, np.ndarray]:
         """States on the straight line from x0 to xN, zero input."""
         from phverify.ocp.starts import straight_line
@@ -126,43 +201,49 @@ class TransitionOCP:
     def solve(self, guess: tuple[np.ndarray, np.ndarray] | None = None, start: str = "straight-line") -> OCPSolution:
         """Solve from ``guess``. A linear model's QP (convex: the optimum does not depend on the start) is
         solved once by phverify.ocp.linear_qp, status "linear_qp: optimal"; when that solve does not report
-        success, IPOPT decides and the status is IPOPT's own return status."""
+        success, the engine decides and the status is its own return status."""
         if self.structured:
-            if self._structured_solution is None:
-                from phverify.core.errors import UnsupportedError
-                from phverify.ocp.linear_qp import solve_linear_ocp
-                try:
-                    sol = solve_linear_ocp(self.compiled.model, self.problem, self.N, self.x0, self.xN,
-                                           timeout=self.timeout)
-                except (np.linalg.LinAlgError, FloatingPointError, ValueError, UnsupportedError):
-                    sol = None
-                if sol is not None and sol.success:
-                    self._structured_solution = replace(sol, status="linear_qp: optimal")
-                else:
-                    self.structured = False            # IPOPT decides, for this and later starts
-            if self._structured_solution is not None:
-                best = self._structured_solution
-                return replace(best, x=best.x.copy(), u=best.u.copy(), start=start)
+            structured = self._solve_structured(start)
+            if structured is not None:
+                return structured
         X0, U0 = guess if guess is not None else self.cold_start()
         X0 = X0.copy()
         X0[0], X0[-1] = self.x0, self.xN
-        nx, nu = self.n * (self.N + 1), self.m * self.N
-        U0 = np.clip(U0, self.lbw[nx:nx + nu].reshape(self.N, self.m), self.ubw[nx:nx + nu].reshape(self.N, self.m))
-        w0 = np.concatenate([X0.ravel(), U0.ravel()])
+        lower_u, upper_u = self.unpack(self.lbw)[1], self.unpack(self.ubw)[1]
+        U0 = np.clip(U0, lower_u, upper_u)
+        A0 = None
         if self.implicit:     # x^aut_{k+1} = x_{k+1} - h B u_k is consistent with the second constraint
             B = np.array(self.compiled.model.system.B, dtype=float)
-            w0 = np.concatenate([w0, (X0[1:] - float(self.compiled.model.step) * U0 @ B.T).ravel()])
+            A0 = X0[1:] - float(self.compiled.model.step) * U0 @ B.T
         t = time.perf_counter()
         with interruptible():
-            sol = self.solver(x0=w0, lbx=self.lbw, ubx=self.ubw, lbg=np.zeros(self.ng), ubg=np.zeros(self.ng))
+            sol = self.solver(x0=self.pack(X0, U0, A0), lbx=self.lbw, ubx=self.ubw, lbg=np.zeros(self.ng),
+                              ubg=np.zeros(self.ng))
         seconds = time.perf_counter() - t
         stats = self.solver.stats()
-        w = np.array(sol["x"]).ravel()
-        x = w[:nx].reshape(self.N + 1, self.n)
-        u = w[nx:nx + nu].reshape(self.N, self.m)
+        x, u = self.unpack(np.array(sol["x"]).ravel())
         violation = float(np.max(np.abs(np.array(sol["g"])))) if self.ng else 0.0
-        return OCPSolution(x, u, float(sol["f"]), stats["return_status"], bool(stats["success"]),
-                           int(stats.get("iter_count", -1)), violation, seconds, start)
+        status = stats["return_status"] if self.engine == "ipopt" else f"fatrop: {stats['unified_return_status']}"
+        return OCPSolution(x, u, float(sol["f"]), status, bool(stats["success"]), int(stats.get("iter_count", -1)),
+                           violation, seconds, start, self.engine)
+
+    def _solve_structured(self, start: str) -> OCPSolution | None:
+        """The structured QP's optimum (solved once), or None when it did not report success (the
+        engine decides from then on)."""
+        if self._structured_solution is None:
+            from phverify.core.errors import UnsupportedError
+            from phverify.ocp.linear_qp import solve_linear_ocp
+            try:
+                sol = solve_linear_ocp(self.compiled.model, self.problem, self.N, self.x0, self.xN,
+                                       timeout=self.timeout)
+            except (np.linalg.LinAlgError, FloatingPointError, ValueError, UnsupportedError):
+                sol = None
+            if sol is None or not sol.success:
+                self.structured = False
+                return None
+            self._structured_solution = replace(sol, status="linear_qp: optimal", engine="linear_qp")
+        best = self._structured_solution
+        return replace(best, x=best.x.copy(), u=best.u.copy(), start=start)
 
 
 def ipopt_linear_qp(A: np.ndarray, Bd: np.ndarray, S: np.ndarray, problem: TransitionProblem, N: int,
@@ -215,7 +296,8 @@ def sum_dist2_extremes(compiled: NumericModel, problem: TransitionProblem, best:
     bound of the true max, which the caller states. The optimum's own sum belongs to the
     set, so it bounds both ends when a solve does not finish."""
     N = best.horizon
-    ocp = TransitionOCP(compiled, problem, N, timeout)
+    ocp = TransitionOCP(compiled, problem, N, timeout, engine="ipopt")   # its symbols are the IPOPT layout
+    assert ocp.symbols is not None, "the IPOPT layout keeps its symbols"
     X, U, w, cost, defects = ocp.symbols
     P = ca.DM(manifold._normal_orthonormal)
     s = ca.sumsqr(ca.mtimes(P.T, X[:, :-1]))
@@ -316,6 +398,23 @@ def reachable(A: np.ndarray, Bd: np.ndarray, problem: TransitionProblem, N: int)
     return None
 
 
+@dataclass(frozen=True)
+class CrossCheck:
+    """The best start re-solved by the other engine from the best solution: ``cost`` and ``status``
+    are that engine's; ``improved`` says it found a lower cost (beyond MultiStart.COST_AGREEMENT),
+    so the engines disagreed and the lower one was kept."""
+
+    engine: str
+    cost: float
+    status: str
+    success: bool
+    improved: bool
+
+    def to_json(self) -> dict:
+        return {"engine": self.engine, "cost": self.cost, "status": self.status, "success": self.success,
+                "improved": self.improved}
+
+
 @dataclass
 class MultiStart:
     """The best of K starts of one DT-OCP, with how the starts agreed and how far the best
@@ -325,6 +424,7 @@ class MultiStart:
     attempts: list
     lower_bound: float
     convex: bool                 # a linear model's QP: the optimum is global
+    cross_check: CrossCheck | None = None
 
     COST_AGREEMENT = 1e-7        # relative: starts within this of the best 'reached the best'
 
@@ -347,17 +447,41 @@ class MultiStart:
         return max(costs) - min(costs) if costs else float("nan")
 
     def starts_summary(self) -> dict:
-        return {"tried": len(self.attempts), "converged": len(self.converged), "reached_best": self.reached_best,
-                "spread": self.spread, "best_start": self.best.start, "global": self.convex}
+        summary = {"tried": len(self.attempts), "converged": len(self.converged), "reached_best": self.reached_best,
+                   "spread": self.spread, "best_start": self.best.start, "global": self.convex,
+                   "engine": self.best.engine}
+        if self.cross_check is not None:
+            summary["cross_check"] = self.cross_check.to_json()
+        return summary
 
 
-def best_of(ocp: TransitionOCP, guesses: list, lower_bound: float) -> MultiStart:
-    """Solve from every (name, guess) and keep the lowest cost among IPOPT successes (the
-    least infeasible attempt when none succeeded)."""
+def best_of(ocp: TransitionOCP, guesses: list, lower_bound: float, cross_check: bool = False) -> MultiStart:
+    """Solve from every (name, guess) and keep the lowest cost among the successes (the least
+    infeasible attempt when none succeeded). ``cross_check``: re-solve the best with the other
+    engine (see :func:`cross_checked`)."""
     attempts = [ocp.solve(g, name) for name, g in guesses]
     good = [s for s in attempts if s.success]
     best = min(good, key=lambda s: s.cost) if good else min(attempts, key=lambda s: s.constraint_violation)
-    return MultiStart(best, attempts, lower_bound, ocp.compiled.model.linear is not None)
+    result = MultiStart(best, attempts, lower_bound, ocp.compiled.model.linear is not None)
+    return cross_checked(ocp, result) if cross_check and best.success else result
+
+
+def cross_checked(ocp: TransitionOCP, result: MultiStart) -> MultiStart:
+    """The cross-check mode: the other engine (fatrop for IPOPT and the structured QP, IPOPT for
+    fatrop) solves the same DT-OCP from the best solution. A lower cost it finds replaces the best
+    (its attempt is appended) and is recorded as a disagreement; the cross-check runs without a
+    wall-clock limit when the other engine is fatrop."""
+    best = result.best
+    other = "ipopt" if best.engine == "fatrop" else "fatrop"
+    twin = TransitionOCP(ocp.compiled, ocp.problem, ocp.N, ocp.timeout if other == "ipopt" else None,
+                         ocp.x0, ocp.xN, solver="ipopt", engine=other)
+    again = twin.solve((best.x, best.u), f"cross-check of {best.start}")
+    tol = MultiStart.COST_AGREEMENT * (1 + abs(best.cost))
+    improved = again.success and again.cost < best.cost - tol
+    check = CrossCheck(other, again.cost, str(again.status), again.success, improved)
+    if not improved:
+        return replace(result, cross_check=check)
+    return replace(result, best=again, attempts=[*result.attempts, again], cross_check=check)
 
 
 def energy_lower_bound(compiled: NumericModel, x0, xN) -> float:
@@ -381,7 +505,7 @@ def energy_lower_bound(compiled: NumericModel, x0, xN) -> float:
 
 
 def solve_ocp(model, problem: TransitionProblem, horizon: int, guess=None, timeout: float | None = None,
-              check: bool = False) -> OCPSolution:
+              check: bool = False, engine: str | None = None) -> OCPSolution:
     """Solve the DT-OCP of ``model`` (a DiscreteModel) for one horizon.
 
     Without ``guess``: the straight-line and zero starts (and, for a nonlinear model, the
@@ -393,7 +517,7 @@ def solve_ocp(model, problem: TransitionProblem, horizon: int, guess=None, timeo
     from phverify.numeric.implicit import ImplicitCompiledModel, compile_model
     from phverify.ocp import starts
     compiled = model if isinstance(model, (CompiledModel, ImplicitCompiledModel)) else compile_model(model)
-    ocp = TransitionOCP(compiled, problem, horizon, timeout)
+    ocp = TransitionOCP(compiled, problem, horizon, timeout, engine=engine)
     m = compiled.model.m
     if guess is not None:
         guesses = [("given", guess)]
@@ -406,7 +530,7 @@ def solve_ocp(model, problem: TransitionProblem, horizon: int, guess=None, timeo
                         ("manifold-bridge", starts.manifold_bridge(horizon, ocp.x0, ocp.xN, m, rest))]
     result = best_of(ocp, guesses, energy_lower_bound(compiled, ocp.x0, ocp.xN))
     if check and not result.best.success:
-        raise OCPFailure(f"IPOPT did not solve the DT-OCP with N = {horizon} ({result.best.status})",
+        raise OCPFailure(f"{ocp.engine} did not solve the DT-OCP with N = {horizon} ({result.best.status})",
                          advice(result.best.status), result.best)
     return result.best
 

@@ -98,6 +98,8 @@ class SchemeContext:
     findings: dict[str, Finding] = field(default_factory=dict)   # the verdicts so far (the runner writes them)
     current: PropertySpec | None = None                          # the property being checked
     extend_horizons: bool = True     # the turnpike may add doublings when its rule needs more span
+    engine: str | None = None        # the DT-OCP's NLP engine (None: the default, ocp.transcription.ENGINE)
+    cross_check: bool = False        # re-solve each best start with the other engine
 
     @cached_property
     def compiled(self) -> NumericModel:

@@ -189,8 +189,8 @@ def sweep(ctx: SchemeContext, bound: TurnpikeBound | None, progress=None) -> lis
     for N in problem.horizons:
         if progress:
             progress(f"{ctx.model.scheme}: turnpike N = {N}")
-        ocp = TransitionOCP(compiled, problem, N, ctx.timeout)
-        solve = best_of(ocp, horizon_starts(ctx, ocp, previous, bound, rng, rest), lower)
+        ocp = TransitionOCP(compiled, problem, N, ctx.timeout, engine=ctx.engine)
+        solve = best_of(ocp, horizon_starts(ctx, ocp, previous, bound, rng, rest), lower, ctx.cross_check)
         result = HorizonResult(N, solve, dist=M.distance(solve.best.x))   # once: continuation and sums share it
         results.append(result)
         previous = result
@@ -229,7 +229,7 @@ def theorem_15_bound(ctx: SchemeContext) -> TurnpikeBound | None:
     for k in sorted({shortest, n, 2 * n, 4 * n, 8 * n, 16 * n}):
         legs = []
         for start, end in ((problem.x0, x_bar), (x_bar, problem.xN)):
-            ocp = TransitionOCP(compiled, problem, k, ctx.timeout, x0=start, xN=end)
+            ocp = TransitionOCP(compiled, problem, k, ctx.timeout, x0=start, xN=end, engine=ctx.engine)
             guesses = [("straight-line", ocp.cold_start()),
                        ("manifold-bridge", starts.manifold_bridge(k, ocp.x0, ocp.xN, m,
                                                                   starts.rest_point(start, M.project)))]
@@ -464,7 +464,8 @@ def decide(ctx, results, bound, estimate: ManifoldConstant, why_not) -> Verdict:
     failed = [r for r in results if not r.best.success]
     if failed:
         status = failed[0].best.status
-        return Verdict(Status.INCONCLUSIVE, f"IPOPT did not solve N = {[r.N for r in failed]} from any start "
+        solver = _solver_name(failed[0].best.engine)
+        return Verdict(Status.INCONCLUSIVE, f"{solver} did not solve N = {[r.N for r in failed]} from any start "
                        f"({status}); {advice(status)}", "solver", "no verdict without converged solves")
     dH = float(ctx.compiled.H(ctx.problem.xN)) - float(ctx.compiled.H(ctx.problem.x0))
     c = estimate.c
@@ -584,3 +585,7 @@ def _warnings(ctx: SchemeContext, results) -> list[str]:
 
 SPEC = PropertySpec(NAME, GROUP, {None: "Definition 12, Theorem 15 (sum turnpike)"},
                     check, after=("assumption_8",))
+
+
+def _solver_name(engine: str) -> str:
+    return {"ipopt": "IPOPT", "linear_qp": "the structured QP"}.get(engine, engine)

@@ -60,6 +60,20 @@ def _number(value):
         raise DeclarationError(f"--step {value!r} is not a number", "write e.g. --step 1/2 or --step 0.1") from None
 
 
+def _engine(engine: str | None, timeout: float | None, flags: dict[str, str]) -> str | None:
+    """The engine name, checked: one of ocp.transcription.ENGINES; fatrop has no wall-clock limit."""
+    from phverify.ocp.transcription import ENGINES
+    if engine is None:
+        return None
+    flag = flags.get("engine", "engine=")
+    if engine not in ENGINES:
+        raise DeclarationError(f"{flag} {engine!r} is not an engine", f"use one of {', '.join(ENGINES)}")
+    if engine == "fatrop" and timeout:
+        raise DeclarationError("the fatrop engine has no wall-clock limit, so a timeout cannot be honoured",
+                               f"drop the timeout or use {flag} ipopt")
+    return engine
+
+
 @dataclass(frozen=True)
 class Options:
     """What to run and how. ``step``, ``horizons`` and ``gradient`` override the case's when
@@ -78,12 +92,14 @@ class Options:
     gradient: str | None = None
     requested: str | None = None
     exact_horizons: bool = False                    # never add horizons (the turnpike may otherwise extend them)
+    engine: str | None = None                       # the DT-OCP's NLP engine (None: ocp.transcription.ENGINE)
+    cross_check: bool = False                       # re-solve each best start with the other engine
 
     @classmethod
     def build(cls, *, schemes=None, checks=None, step=None, seed: int = 0, figure_dir=None,
               timeout: float | None = None, progress=None, horizons=None, gradient: str | None = None,
-              requested: str | None = None, exact_horizons: bool = False,
-              flags: dict[str, str] | None = None) -> Options:
+              requested: str | None = None, exact_horizons: bool = False, engine: str | None = None,
+              cross_check: bool = False, flags: dict[str, str] | None = None) -> Options:
         """Check and normalise every option once. ``schemes``/``checks``: names (None: all);
         ``horizons``: positive integers or their comma-separated text; ``step``: any exact or
         float number > 0, or its text (``"1/2"``, ``"0.1"``). ``flags`` names the options as the
@@ -102,4 +118,5 @@ class Options:
         return cls(schemes=chosen or tuple(SCHEMES), checks=groups or GROUPS,
                    step=exact_step(_number(step)) if step is not None else None, seed=seed,
                    figure_dir=str(figure_dir) if figure_dir else None, timeout=timeout, progress=progress,
-                   horizons=horizons, gradient=gradient, requested=requested, exact_horizons=exact_horizons)
+                   horizons=horizons, gradient=gradient, requested=requested, exact_horizons=exact_horizons,
+                   engine=_engine(engine, timeout, flags), cross_check=bool(cross_check))

@@ -77,6 +77,8 @@ class CaseResult:
     schemes: dict[str, SchemeResult] = field(default_factory=dict)
     contradictions: list[Contradiction] = field(default_factory=list)
     checks: tuple = props.GROUPS
+    engine: str = "ipopt"          # the DT-OCPs' NLP engine
+    cross_check: bool = False
 
     @property
     def name(self) -> str:
@@ -150,7 +152,9 @@ def analyse_case(case: Case, options: Options) -> CaseResult:
     case = with_horizons(case, options.horizons)
     step = options.step if options.step is not None else case.step
     region = default_region(case)
-    result = CaseResult(case, step, region, checks=options.checks)
+    from phverify.ocp.transcription import ENGINE
+    result = CaseResult(case, step, region, checks=options.checks, engine=options.engine or ENGINE,
+                        cross_check=options.cross_check)
     result.structure = validate(case.system, region, options.seed)
     for scheme in options.schemes:
         result.schemes[scheme] = analyse_scheme(case, scheme, step, region, options)
@@ -178,7 +182,8 @@ def analyse_scheme(case: Case, scheme: str, step, region: Box, options: Options)
         return SchemeResult(scheme, None, unsupported=str(err), unsupported_error=err)
     ctx = SchemeContext(model, case.problem, region, options.seed,
                         options.figure_dir and f"{options.figure_dir}/{scheme}", case.claims.get(scheme, {}),
-                        options.timeout, options.progress, extend_horizons=not options.exact_horizons)
+                        options.timeout, options.progress, extend_horizons=not options.exact_horizons,
+                        engine=options.engine, cross_check=options.cross_check)
     result = SchemeResult(scheme, model)
     for prop in props.REGISTRY:
         if prop.group not in options.checks:
