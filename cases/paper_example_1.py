@@ -30,3 +30,7 @@ expect = {"midpoint": {"strict_dissipativity": "failed", "turnpike": "failed"}}
 
 # What the paper states, shown beside phverify's own values in the report.
 claims = {"ddr": {"kernel_dim": 1}}
+
+# Closed-loop energy-optimal MPC (`phverify mpc`): economic MPC without terminal conditions
+# (Grüne 2013) from x0, K = 60 steps, for each horizon N.
+mpc = phverify.MPCProblem(x0=(1, 1, 1), terminal="none", horizons=(5, 10, 20, 40), steps=60)

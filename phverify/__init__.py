@@ -11,7 +11,7 @@ import importlib
 from phverify.core.version import __version__
 
 _EXPORTS = {
-    "PHSystem": "core.model", "TransitionProblem": "core.model",
+    "PHSystem": "core.model", "TransitionProblem": "core.model", "MPCProblem": "core.model",
     "Case": "run.case", "load_case": "run.case",
     "discretize": "schemes",
     "solve_ocp": "ocp.transcription", "OCPSolution": "ocp.solution",

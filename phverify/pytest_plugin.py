@@ -142,10 +142,10 @@ class CaseFile(pytest.File):
 
 def _groups(text):
     from phverify.core.errors import DeclarationError
-    from phverify.properties import GROUPS
+    from phverify.properties import DEFAULT_GROUPS, GROUPS
     from phverify.run.options import choose
     if not text:
-        return GROUPS
+        return DEFAULT_GROUPS
     try:
         return choose(text, GROUPS, "group", "--phverify-checks", f"use a subset of {','.join(GROUPS)}")
     except DeclarationError as err:

@@ -8,6 +8,7 @@ checked without algebra (types, shapes, parameter values). The pH *structure*
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -394,6 +395,99 @@ class TransitionProblem:
             else:
                 parts.append(f"|{symbol}_i| <= {bound:g}")
         return "; ".join(parts) or "no bounds"
+
+
+TERMINALS = ("equality", "none")
+
+
+@dataclass(frozen=True)
+class MPCProblem:
+    """Closed-loop energy-optimal MPC (the paper's stated future work): at closed-loop time k,
+    from the state x_k, minimise sum_{j<N} l(z_j, v_j) (the scheme's supply) over the scheme's
+    dynamics with z_0 = x_k, the input and state bounds, and the terminal condition; apply
+    u_k = v_0 and step the same model; ``steps`` = K closed-loop steps for each horizon N.
+
+    ``terminal``: "equality" (z_N = x_s, a steady state of the scheme) or "none" (no terminal
+    condition). ``target``: x_s as one point, or a mapping scheme -> point (a zero-cost steady
+    state of one scheme is in general not one of another); None means the origin. ``u_max`` and
+    ``x_max`` as in :class:`TransitionProblem`; None takes the case's TransitionProblem's bounds.
+    """
+
+    x0: tuple
+    target: tuple | dict | None = None
+    terminal: str = "equality"
+    horizons: tuple = (5, 10, 20, 40)
+    steps: int = 60
+    u_max: float | tuple | None = None
+    x_max: float | tuple | None = None
+
+    def __init__(self, x0, target=None, terminal="equality", horizons=(5, 10, 20, 40), steps=60, u_max=None,
+                 x_max=None):
+        object.__setattr__(self, "x0", _vector("x0", x0))
+        if isinstance(target, dict):
+            target = {str(k): _vector(f"target[{k!r}]", v) for k, v in target.items()}
+        elif target is not None:
+            target = _vector("target", target)
+        object.__setattr__(self, "target", target)
+        object.__setattr__(self, "terminal", _terminal(terminal))
+        object.__setattr__(self, "horizons", _horizons(horizons))
+        if isinstance(steps, bool) or not isinstance(steps, int) or steps < 1:
+            raise DeclarationError(f"steps = {steps!r} is not a positive integer (the closed-loop steps K)",
+                                   "write steps=60")
+        object.__setattr__(self, "steps", steps)
+        object.__setattr__(self, "u_max", _bounds("u_max", u_max, "u_i", "input"))
+        object.__setattr__(self, "x_max", _bounds("x_max", x_max, "x_i", "state"))
+
+    def target_of(self, scheme: str, n: int) -> tuple:
+        """x_s for ``scheme`` (the origin when none is given)."""
+        if isinstance(self.target, dict):
+            if scheme not in self.target:
+                raise DeclarationError(f"MPCProblem.target names no point for the scheme {scheme!r}",
+                                       f"add {scheme!r}: (...) to target, or give one point for every scheme")
+            return self.target[scheme]
+        return self.target if self.target is not None else (0.0,) * n
+
+    def with_bounds_of(self, problem: TransitionProblem | None) -> MPCProblem:
+        """This problem with the TransitionProblem's bounds wherever its own are None; refused when
+        no input bound results (the loop's OCPs are posed on a bounded input set)."""
+        u_max = self.u_max if self.u_max is not None else (problem.u_max if problem else None)
+        x_max = self.x_max if self.x_max is not None else (problem.x_max if problem else None)
+        if u_max is None:
+            raise DeclarationError("the MPC loop has no input bound: neither MPCProblem nor the case's "
+                                   "TransitionProblem declares u_max", "give MPCProblem(..., u_max=...)")
+        bounded = dataclasses.replace(self, u_max=u_max, x_max=x_max)
+        limit = _per_entry(x_max, len(self.x0))
+        if np.any(np.abs(np.array(self.x0)) > limit):
+            raise DeclarationError(f"MPCProblem.x0 {list(self.x0)} lies outside the state bound |x_i| <= {x_max}",
+                                   "move x0 inside x_max or raise x_max")
+        return bounded
+
+    def check_dimension(self, n: int, m: int) -> None:
+        """Refuse (DimensionError) a point or bound whose length does not fit n states and m inputs."""
+        if isinstance(self.target, dict):
+            targets = [(f"target[{k!r}]", v) for k, v in self.target.items()]
+        else:
+            targets = [("target", self.target)] if self.target is not None else []
+        points = [("x0", self.x0), *targets]
+        for label, vec in points:
+            if len(vec) != n:
+                raise DimensionError(f"MPCProblem.{label} has {len(vec)} entries, the system has {_count(n, 'state')}",
+                                     f"give {label} exactly {n} entries")
+        for label, bound, size, what in (("x_max", self.x_max, n, "state"), ("u_max", self.u_max, m, "input")):
+            if isinstance(bound, tuple) and len(bound) != size:
+                raise DimensionError(f"MPCProblem.{label} has {len(bound)} entries, the system has "
+                                     f"{_count(size, what)}", f"give {label} one number, or exactly {size}")
+
+    def as_transition(self, x0, xN) -> TransitionProblem:
+        """The bounds of this loop as a TransitionProblem from x0 to xN (what the OCP layer takes)."""
+        return TransitionProblem(x0=x0, xN=xN, u_max=self.u_max, horizons=self.horizons, x_max=self.x_max)
+
+
+def _terminal(value) -> str:
+    if value not in TERMINALS:
+        raise DeclarationError(f"terminal = {value!r} is not a terminal condition",
+                               f"write terminal={TERMINALS[0]!r} (z_N = target) or {TERMINALS[1]!r}")
+    return value
 
 
 def _per_entry(bound, size: int) -> np.ndarray:

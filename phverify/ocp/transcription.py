@@ -69,9 +69,10 @@ class TransitionOCP:
     (they enter as bounds), which is what a receding-horizon loop needs."""
 
     def __init__(self, compiled: NumericModel, problem: TransitionProblem, N: int, timeout: float | None = None,
-                 x0=None, xN=None, solver: str = "auto", engine: str | None = None):
+                 x0=None, xN=None, solver: str = "auto", engine: str | None = None, free_end: bool = False):
         """``solver``: "auto" solves a linear model's QP by its structure (phverify.ocp.linear_qp), falling
-        back to the engine when that does not report success; "ipopt" always uses the engine."""
+        back to the engine when that does not report success; "ipopt" always uses the engine.
+        ``free_end``: no terminal condition (x_N free; ``xN`` then only shapes the cold start)."""
         if solver not in ("auto", "ipopt"):
             raise ValueError(f"solver must be 'auto' or 'ipopt', not {solver!r}")
         engine = engine or ENGINE
@@ -99,12 +100,21 @@ class TransitionOCP:
         self._solver = None                        # built on first use (a linear model may never need it)
         self.x0 = np.asarray(problem.x0 if x0 is None else x0, dtype=float)
         self.xN = np.asarray(problem.xN if xN is None else xN, dtype=float)
-        self.lbw, self.ubw = self.bounds(self.x0, self.xN)
+        self.free_end = free_end
+        self.lbw, self.ubw = self.bounds(self.x0, None if free_end else self.xN)
         self.ng = int(g.numel())
         # linear_qp takes one bound for all inputs and one for all states
         uniform = not isinstance(problem.u_max, tuple) and not isinstance(problem.x_max, tuple)
-        self.structured = solver == "auto" and compiled.model.linear is not None and not self.implicit and uniform
+        self.structured = (solver == "auto" and compiled.model.linear is not None and not self.implicit and uniform
+                           and not free_end)
         self._structured_solution: OCPSolution | None = None
+
+    def restart_from(self, x0) -> None:
+        """Pose the same DT-OCP from another initial state (the receding-horizon loop's next x_k):
+        only the bounds change, the built solver is reused."""
+        self.x0 = np.asarray(x0, dtype=float)
+        self.lbw, self.ubw = self.bounds(self.x0, None if self.free_end else self.xN)
+        self._structured_solution = None
 
     def _engine_options(self, compiled, timeout) -> dict:
         N, n, m = self.N, self.n, self.m
@@ -208,7 +218,9 @@ class TransitionOCP:
                 return structured
         X0, U0 = guess if guess is not None else self.cold_start()
         X0 = X0.copy()
-        X0[0], X0[-1] = self.x0, self.xN
+        X0[0] = self.x0
+        if not self.free_end:
+            X0[-1] = self.xN
         lower_u, upper_u = self.unpack(self.lbw)[1], self.unpack(self.ubw)[1]
         U0 = np.clip(U0, lower_u, upper_u)
         A0 = None

@@ -8,9 +8,9 @@ from __future__ import annotations
 
 from typing import Any
 
-from phverify.properties.groups import GROUPS
+from phverify.properties.groups import DEFAULT_GROUPS, GROUPS
 
-__all__ = ["GROUPS"]
+__all__ = ["DEFAULT_GROUPS", "GROUPS"]
 
 _FROM_REGISTRY = ("REGISTRY", "BY_NAME", "ALIASES", "GROUP_OF", "spec_of", "groups_needed")
 

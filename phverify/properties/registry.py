@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from phverify.properties import (
     assumption_8,
+    closed_loop,
     energy_balance,
     invertibility,
     manifold,
@@ -40,7 +41,7 @@ def _ordered(specs: list[PropertySpec]) -> tuple[PropertySpec, ...]:
 
 REGISTRY: tuple[PropertySpec, ...] = _ordered([
     invertibility.SPEC, energy_balance.SPEC, manifold.SPEC, assumption_8.SPEC, strict_dissipativity.SPEC,
-    steady_state.SPEC, turnpike.SPEC])
+    steady_state.SPEC, turnpike.SPEC, closed_loop.SPEC])
 BY_NAME = {spec.name: spec for spec in REGISTRY}
 ALIASES = {alias: spec.name for spec in REGISTRY for alias in spec.aliases}   # former name -> name
 GROUP_OF = {spec.name: spec.group for spec in REGISTRY}

@@ -24,7 +24,7 @@ import numpy as np
 from phverify.core.discrete import DiscreteModel
 from phverify.core.errors import UnsupportedError
 from phverify.core.findings import Finding, Status
-from phverify.core.model import TransitionProblem
+from phverify.core.model import MPCProblem, TransitionProblem
 from phverify.core.region import Box
 
 if TYPE_CHECKING:
@@ -100,6 +100,7 @@ class SchemeContext:
     extend_horizons: bool = True     # the turnpike may add doublings when its rule needs more span
     engine: str | None = None        # the DT-OCP's NLP engine (None: the default, ocp.transcription.ENGINE)
     cross_check: bool = False        # re-solve each best start with the other engine
+    mpc: MPCProblem | None = None    # the closed-loop MPC problem (with its bounds), or None
 
     @cached_property
     def compiled(self) -> NumericModel:

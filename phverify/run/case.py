@@ -11,7 +11,7 @@ from pathlib import Path
 import sympy as sp
 
 from phverify.core.errors import CaseError, DeclarationError, PHVerifyError
-from phverify.core.model import PHSystem, TransitionProblem
+from phverify.core.model import MPCProblem, PHSystem, TransitionProblem
 from phverify.core.qq import to_exact
 from phverify.run.validation import check_free_symbols
 from phverify.schemes import SCHEMES, exact_step
@@ -34,6 +34,7 @@ class Case:
     claims: dict = field(default_factory=dict)   # the paper's stated values per scheme, shown beside ours
     gradient: str = "mean"                        # the DDR's discrete gradient (Definition 5): mean or coordinate
     source: bytes | None = None                   # the file as loaded (a Dask worker may not see `path`)
+    mpc: MPCProblem | None = None                 # the closed-loop MPC problem, bounds filled in from `problem`
 
     @property
     def name(self) -> str:
@@ -110,7 +111,23 @@ def load_case(path) -> Case:
     if gradient not in GRADIENTS:
         raise CaseError(f"{path.name}: gradient = {gradient!r} is not a discrete gradient",
                         f"write gradient = {GRADIENTS[0]!r} (or {GRADIENTS[1]!r})")
-    return Case(path, system, problem, step, expect, claims, gradient, path.read_bytes())
+    return Case(path, system, problem, step, expect, claims, gradient, path.read_bytes(),
+                _mpc_of(path, namespace.get("mpc"), system, problem))
+
+
+def _mpc_of(path: Path, mpc, system: PHSystem, problem: TransitionProblem | None) -> MPCProblem | None:
+    """The case's ``mpc`` (an MPCProblem), checked against the system's dimensions, with the
+    TransitionProblem's bounds wherever its own are None."""
+    if mpc is None:
+        return None
+    if not isinstance(mpc, MPCProblem):
+        raise CaseError(f"{path.name}: `mpc` is a {type(mpc).__name__}, not a phverify.MPCProblem",
+                        "define mpc = phverify.MPCProblem(x0=..., target=..., terminal='equality')")
+    try:
+        mpc.check_dimension(system.n, system.m)
+        return mpc.with_bounds_of(problem)
+    except PHVerifyError as err:
+        raise type(err)(f"{path.name}: {err.problem}", err.fix) from None
 
 
 def _expectations(path: Path, expect) -> dict:

@@ -94,18 +94,19 @@ class Options:
     exact_horizons: bool = False                    # never add horizons (the turnpike may otherwise extend them)
     engine: str | None = None                       # the DT-OCP's NLP engine (None: ocp.transcription.ENGINE)
     cross_check: bool = False                       # re-solve each best start with the other engine
+    mpc: dict | None = None                         # overrides of the case's MPCProblem: horizons, steps, terminal
 
     @classmethod
     def build(cls, *, schemes=None, checks=None, step=None, seed: int = 0, figure_dir=None,
               timeout: float | None = None, progress=None, horizons=None, gradient: str | None = None,
               requested: str | None = None, exact_horizons: bool = False, engine: str | None = None,
-              cross_check: bool = False, flags: dict[str, str] | None = None) -> Options:
+              cross_check: bool = False, mpc: dict | None = None, flags: dict[str, str] | None = None) -> Options:
         """Check and normalise every option once. ``schemes``/``checks``: names (None: all);
         ``horizons``: positive integers or their comma-separated text; ``step``: any exact or
         float number > 0, or its text (``"1/2"``, ``"0.1"``). ``flags`` names the options as the
         caller's user wrote them (e.g.
         ``{"checks": "--checks"}``) so that a refusal points at the right flag."""
-        from phverify.properties import GROUPS
+        from phverify.properties import DEFAULT_GROUPS, GROUPS
         from phverify.schemes import SCHEMES
         flags = flags or {}
         chosen = choose(schemes, SCHEMES, "scheme", flags.get("schemes", "schemes"))
@@ -115,8 +116,9 @@ class Options:
         if horizons is not None:
             horizons = (positive_integers(horizons, flags.get("horizons", "horizons="))
                         if isinstance(horizons, str) else tuple(horizons))
-        return cls(schemes=chosen or tuple(SCHEMES), checks=groups or GROUPS,
+        return cls(schemes=chosen or tuple(SCHEMES), checks=groups or DEFAULT_GROUPS,
                    step=exact_step(_number(step)) if step is not None else None, seed=seed,
                    figure_dir=str(figure_dir) if figure_dir else None, timeout=timeout, progress=progress,
                    horizons=horizons, gradient=gradient, requested=requested, exact_horizons=exact_horizons,
-                   engine=_engine(engine, timeout, flags), cross_check=bool(cross_check))
+                   engine=_engine(engine, timeout, flags), cross_check=bool(cross_check),
+                   mpc={k: v for k, v in (mpc or {}).items() if v is not None} or None)

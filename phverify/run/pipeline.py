@@ -76,7 +76,7 @@ class CaseResult:
     structure: list[Finding] = field(default_factory=list)
     schemes: dict[str, SchemeResult] = field(default_factory=dict)
     contradictions: list[Contradiction] = field(default_factory=list)
-    checks: tuple = props.GROUPS
+    checks: tuple = props.DEFAULT_GROUPS
     engine: str = "ipopt"          # the DT-OCPs' NLP engine
     cross_check: bool = False
 
@@ -148,8 +148,23 @@ def with_horizons(case: Case, horizons) -> Case:
     return dataclasses.replace(case, problem=problem)
 
 
+def with_mpc(case: Case, overrides: dict | None) -> Case:
+    """The case with its MPCProblem's horizons, steps or terminal replaced (``phverify mpc --horizons``
+    ...); refused when the case declares no MPCProblem."""
+    if not overrides:
+        return case
+    if case.mpc is None:
+        raise DeclarationError(f"{case.path.name} declares no `mpc`", "add mpc = phverify.MPCProblem(x0=..., "
+                               "target=..., terminal='equality') to the case")
+    try:
+        mpc = dataclasses.replace(case.mpc, **overrides)
+    except PHVerifyError as err:
+        raise type(err)(f"{case.path.name}: {err.problem}", err.fix) from None
+    return dataclasses.replace(case, mpc=mpc)
+
+
 def analyse_case(case: Case, options: Options) -> CaseResult:
-    case = with_horizons(case, options.horizons)
+    case = with_mpc(with_horizons(case, options.horizons), options.mpc)
     step = options.step if options.step is not None else case.step
     region = default_region(case)
     from phverify.ocp.transcription import ENGINE
@@ -183,7 +198,7 @@ def analyse_scheme(case: Case, scheme: str, step, region: Box, options: Options)
     ctx = SchemeContext(model, case.problem, region, options.seed,
                         options.figure_dir and f"{options.figure_dir}/{scheme}", case.claims.get(scheme, {}),
                         options.timeout, options.progress, extend_horizons=not options.exact_horizons,
-                        engine=options.engine, cross_check=options.cross_check)
+                        engine=options.engine, cross_check=options.cross_check, mpc=case.mpc)
     result = SchemeResult(scheme, model)
     for prop in props.REGISTRY:
         if prop.group not in options.checks:
