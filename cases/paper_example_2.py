@@ -35,3 +35,6 @@ system = phverify.PHSystem(
 problem = phverify.TransitionProblem(x0=(2, 1), xN=(1, 1), u_max=50, horizons=(10, 20, 40, 80, 160, 320, 640))
 
 step = 1
+
+# Closed-loop energy-optimal MPC (`phverify mpc`): no terminal condition, K = 40 steps.
+mpc = phverify.MPCProblem(x0=(2, 1), terminal="none", horizons=(5, 10, 20, 40), steps=40)

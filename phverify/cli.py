@@ -67,6 +67,18 @@ def build_parser() -> argparse.ArgumentParser:
                        help="only these rows: linear_qp, chain, sampling, example_2, cases, ocp")
     bench.add_argument("--quick", action="store_true",
                        help="only the issue-12 rows at their smaller sizes (under a minute)")
+    mpc = sub.add_parser("mpc", help="closed-loop energy-optimal MPC of one case (its `mpc = MPCProblem(...)`)")
+    mpc.add_argument("case", metavar="CASE")
+    mpc.add_argument("--scheme", action="append", choices=sorted(SCHEMES), help="restrict schemes (repeatable)")
+    mpc.add_argument("--horizons", metavar="N1,N2,...", help="the MPC horizons N (default: the case's)")
+    mpc.add_argument("--steps", type=int, metavar="K", help="closed-loop steps K (default: the case's)")
+    mpc.add_argument("--terminal", choices=("equality", "none"), help="terminal condition (default: the case's)")
+    mpc.add_argument("--report-dir", default="reports", help="where CASE_mpc.md goes (default: reports)")
+    mpc.add_argument("--json", metavar="FILE", help="write the machine-readable result to FILE")
+    mpc.add_argument("--seed", type=int, default=0, help="fixes all randomness (default 0)")
+    mpc.add_argument("--engine", choices=("ipopt", "fatrop"), help="the NLP engine of a nonlinear model's OCPs")
+    mpc.add_argument("--quiet", action="store_true", help="no progress lines")
+    mpc.add_argument("--debug", action="store_true", help="show tracebacks")
     study = sub.add_parser("study", help="a step-size study of one case (schemes ddr, midpoint, exact)")
     study.add_argument("case", metavar="CASE")
     study.add_argument("--steps", required=True, metavar="H1,H2,...",
@@ -161,6 +173,8 @@ def main(argv=None) -> int:
             return 0
         if args.command == "study":
             return run_study_command(args)
+        if args.command == "mpc":
+            return run_mpc(args)
         return run_check(args)
     except PHVerifyError as err:
         if getattr(args, "debug", False):
@@ -187,6 +201,7 @@ class CheckSettings:
     cwd: str                      # the client's working directory: relative paths are read and written there
     progress_lines: bool
     debug: bool
+    report_suffix: str = ""       # appended to the case's name in the report's file name (``_mpc``)
 
 
 @dataclass
@@ -204,7 +219,7 @@ class CaseOutcome:
 
 def check_case_file(path: Path, settings: CheckSettings) -> CaseOutcome:
     """Check one case file and write its report: the unit of ``phverify check`` (``--jobs``, ``--dask``)."""
-    from phverify.report import figures, json_report, markdown
+    from phverify.report import figures, json_report, markdown, mpc_figures
     from phverify.report.io import write_atomic
     from phverify.run.case import load_case
     from phverify.run.executor import warm_imports
@@ -219,10 +234,12 @@ def check_case_file(path: Path, settings: CheckSettings) -> CaseOutcome:
         case = dataclasses.replace(load_case(source), path=Path(path))   # reported as the user wrote it
         options = dataclasses.replace(settings.options, figure_dir=str(report_dir / path.stem), progress=progress)
         result = analyse_case(case, options)
-        drawn = figures.draw(result, report_dir / result.name, report_dir)
+        name = result.name + settings.report_suffix
+        drawn = figures.draw(result, report_dir / name, report_dir)
+        drawn["mpc"] = mpc_figures.draw(result, report_dir / name, report_dir)
         text = markdown.render(result, options.seed, figures=drawn)
         document = json_report.case_json(result)
-        write_atomic(report_dir / f"{result.name}.md", text)   # last: a failure above writes nothing
+        write_atomic(report_dir / f"{name}.md", text)   # last: a failure above writes nothing
     except Exception as err:   # refusals (PHVerifyError) and phverify bugs alike: one line, exit 2
         if settings.debug:
             raise
@@ -302,6 +319,35 @@ def run_check(args) -> int:
     if folder_run or len(paths) > 1:
         print(final_line(outcomes, skipped, worst, time.perf_counter() - began))
     return worst
+
+
+MPC_CHECKS = ("structure", "energy", "manifold", "dissipativity", "mpc")   # M, Assumption 8, Theorem 9: what predicts
+
+
+def run_mpc(args) -> int:
+    """``phverify mpc CASE``: the closed-loop MPC check of one case (with the checks that decide which
+    result predicts it, no turnpike sweep), written to CASE_mpc.md beside the check's report."""
+    from phverify.report import json_report
+    from phverify.report.io import write_atomic
+    from phverify.run.case import discover
+    from phverify.run.options import Options, positive_integers
+    check_output_paths(args)
+    paths, _ = discover([args.case])
+    if len(paths) != 1 or Path(args.case).is_dir():
+        raise PHVerifyError(f"phverify mpc takes one case file, not {args.case}", "name one .py case file")
+    overrides = {"horizons": positive_integers(args.horizons, "--horizons") if args.horizons else None,
+                 "steps": args.steps, "terminal": args.terminal}
+    options = Options.build(schemes=args.scheme, checks=MPC_CHECKS, seed=args.seed, engine=args.engine,
+                            requested="--scheme" if args.scheme else None, mpc=overrides,
+                            flags={"schemes": "--scheme", "engine": "--engine"})
+    interactive = not args.quiet and sys.stderr.isatty()
+    settings = CheckSettings(options, report_dir=args.report_dir, cwd=str(Path.cwd()), progress_lines=interactive,
+                             debug=args.debug, report_suffix="_mpc")
+    outcome = check_case_file(paths[0], settings)
+    _print_outcome(outcome)
+    if args.json:
+        write_atomic(args.json, json_report.dumps(json_report.run_json([outcome.document], outcome.exit_code, [])))
+    return outcome.exit_code
 
 
 def _print_outcome(outcome: CaseOutcome) -> None:

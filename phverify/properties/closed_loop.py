@@ -19,6 +19,7 @@ u) no result predicts anything, and the finding is an observation.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import sympy as sp
@@ -29,15 +30,18 @@ from phverify.core.model import MPCProblem
 from phverify.ocp.receding import ClosedLoopRun, energy_identity_residual, open_loop_reference, receding_horizon
 from phverify.properties.spec import PropertySpec, SchemeContext, theorem_9_hypotheses
 
+if TYPE_CHECKING:
+    from phverify.numeric.geometry import Manifold
+
 NAME = "mpc"
 GROUP = "mpc"
 COST_TOLERANCE = 1e-6       # relative: excess, growth of e(N) and of the settled neighbourhood
 STEADY_TOLERANCE = 1e-9     # a nonlinear target: |f(x_s, u_s) - x_s| <= this (least squares in u)
 RULE = ("near-optimal-and-feasible: every horizon whose first OCP is feasible stays feasible to the end of the run; "
         "the excess e(N) = J_cl - V_K is >= -tol (the closed loop is an admissible open-loop transition); and e(N) "
-        "at the largest such N is below e(N) at the smallest by more than tol (near-optimality as N grows, Grüne "
-        "2013). Failed only when a run with the terminal equality loses feasibility on a linear model (the shifted "
-        "solution closed with u_s is admissible, so exact optima cannot lose it); the settled neighbourhood "
+        "at the largest such N is <= tol or below e(N) at the smallest by more than tol (near-optimality as N "
+        "grows, Grüne 2013). Failed only when a run with the terminal equality loses feasibility on a linear model "
+        "(the shifted solution closed with u_s is admissible, so exact optima cannot lose it); the settled neighbourhood "
         "(max dist(x_k, M) over k >= K/2) is measured and fitted but not ruled on: at a fixed K a longer horizon "
         "lengthens the loop's transient, so it mixes transient and settled behaviour")
 
@@ -65,6 +69,8 @@ class HorizonRun:
     open_loop_cost: float | None
     dist: np.ndarray
     energy_residual: float
+    open_loop_x: np.ndarray | None = None     # the states of V_K's optimum
+    energy_change: float = 0.0                # H(x_K) - H(x_0)
 
     @property
     def excess(self) -> float | None:
@@ -83,6 +89,7 @@ class ClosedLoopStudy:
     target: Target
     runs: list[HorizonRun]
     against: str                 # what target_error measures against: "target" or "origin"
+    manifold: Manifold | None = None
 
     def target_errors(self) -> list[float]:
         ref = self.target.x if self.against == "target" else np.zeros_like(self.target.x)
@@ -98,6 +105,7 @@ class ClosedLoopStudy:
             "excess": [r.excess for r in runs], "final_dist": [float(r.dist[-1]) for r in runs],
             "settled_dist": [r.settled for r in runs], "target_error": self.target_errors(),
             "energy_identity_residuals": [r.energy_residual for r in runs],
+            "stored_energy_change": [r.energy_change for r in runs],
             "trajectories": {str(r.N): {"x": r.run.x.tolist(), "u": r.run.u.tolist()} for r in runs},
         }
 
@@ -169,9 +177,11 @@ def check(ctx: SchemeContext) -> Finding:
     for N in mpc.horizons:
         run = receding_horizon(compiled, mpc, N, target.x, target.u, ctx.engine, ctx.progress)
         reference = open_loop_reference(compiled, mpc, run, ctx.engine) if run.steps else None
-        V = reference.best.cost if reference is not None and reference.best.success else None
-        runs.append(HorizonRun(N, run, V, M.distance(run.x), energy_identity_residual(compiled, run)))
-    study = ClosedLoopStudy(mpc, target, runs, "target" if mpc.terminal == "equality" else "origin")
+        best = reference.best if reference is not None and reference.best.success else None
+        dH = float(compiled.H(run.x[-1])) - float(compiled.H(run.x[0]))
+        runs.append(HorizonRun(N, run, best.cost if best else None, M.distance(run.x),
+                               energy_identity_residual(compiled, run), best.x if best else None, dH))
+    study = ClosedLoopStudy(mpc, target, runs, "target" if mpc.terminal == "equality" else "origin", M)
     hypotheses, why = theorem_9_hypotheses(ctx)
     status, evidence, counterexample = decide(ctx, study)
     notes = _notes(study)
@@ -212,12 +222,15 @@ def decide(ctx: SchemeContext, study: ClosedLoopStudy) -> tuple[Status, str, dic
     skipped = [r.N for r in runs if r not in started]
     left_out = (f"; N = {skipped} left out (the first OCP is infeasible: too short a horizon under the bounds)"
                 if skipped else "")
+    feasible = f"recursively feasible over N = {[r.N for r in started]}"
+    if last.excess <= tol:
+        return Status.PASSED, (f"{feasible} and optimal to tol {tol:.2g} at N = {last.N} (e(N) = {last.excess:.3g})"
+                               f"{left_out}; {table}"), None
     if len(started) < 2 or not last.excess < first.excess - tol:
         return Status.INCONCLUSIVE, (f"e(N) does not decrease from N = {first.N} ({first.excess:.4g}) to N = "
                                      f"{last.N} ({last.excess:.4g}) beyond tol {tol:.2g}{left_out}; {table}"), None
-    return Status.PASSED, (f"recursively feasible over N = {[r.N for r in started]} and near-optimal as N grows: "
-                           f"e(N) falls from {first.excess:.4g} (N = {first.N}) to {last.excess:.4g} (N = {last.N})"
-                           f"{left_out}; {table}"), None
+    return Status.PASSED, (f"{feasible} and near-optimal as N grows: e(N) falls from {first.excess:.4g} (N = "
+                           f"{first.N}) to {last.excess:.4g} (N = {last.N}){left_out}; {table}"), None
 
 
 def _row(r: HorizonRun) -> str:
@@ -234,6 +247,10 @@ def _notes(study: ClosedLoopStudy) -> list[str]:
     if study.against == "origin":
         notes.append("Without a terminal condition the loop drains the stored energy towards the origin (the cost "
                      "is bounded below by -H(x_k)), so target_error is measured against the origin.")
+    gained = [(r.N, r.energy_change) for r in study.runs if r.energy_change > 0]
+    if gained:
+        notes.append("The loop ends with more stored energy than it started with (H(x_K) - H(x_0) > 0) at " +
+                     ", ".join(f"N = {N} (+{dH:.4g})" for N, dH in gained) + ".")
     worst = max(r.energy_residual for r in study.runs)
     notes.append(f"Energy identity J_cl = H(x_K) - H(x_0) + sum_k d(x_k, u_k) along every run: largest relative "
                  f"residual {worst:.2e}.")
@@ -252,6 +269,6 @@ def predicting_result(mpc: MPCProblem) -> str:
             mpc.terminal == "equality" else "Grüne 2013 (no terminal condition; Theorems 9 and 15)")
 
 
-SPEC = PropertySpec(NAME, GROUP, {None: "closed-loop MPC (Theorems 9 and 15; Grüne 2013)"}, check,
+SPEC = PropertySpec(NAME, GROUP, {None: "closed-loop MPC"}, check,
                     after=("assumption_8", "strict_dissipativity", "turnpike"))
 

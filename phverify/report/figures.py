@@ -108,7 +108,7 @@ def _sweep_panels(scheme, f, names, figure_dir, report_dir, bounds=None, inputs=
         axes[2].legend(fontsize=7)
     caption = (f"{scheme}: optimal states, distance to M and input at the largest horizon N = {last.N} "
                "(one column of the paper's Fig. 1)")
-    return caption, _write(fig, figure_dir / f"{scheme}_solution.png", report_dir)
+    return caption, write_figure(fig, figure_dir / f"{scheme}_solution.png", report_dir)
 
 
 def _sums(findings, figure_dir, report_dir):
@@ -126,7 +126,7 @@ def _sums(findings, figure_dir, report_dir):
     ax.set_ylabel("sum_k dist^2(x*_k, M)")
     ax.legend(fontsize=7)
     return ("Sum turnpike: sum of squared distances to M against the horizon N, every scheme",
-            _write(fig, figure_dir / "sum_dist2.png", report_dir))
+            write_figure(fig, figure_dir / "sum_dist2.png", report_dir))
 
 
 def plain_log_axis(ax, values) -> None:
@@ -182,7 +182,7 @@ def _phase_plane(scheme, f, names, figure_dir, report_dir):
               (_window(X[rest], 0.3, equal=True), f"close-up of the segment near M (k = {k0}..{k1})")]
     fig, axes = plt.subplots(1, 3, figsize=(13, 4.4), gridspec_kw=_MARGINS["phase_plane"])
     for ax, ((lo, hi), title) in zip(axes, panels):
-        _manifold_curve(ax, M, lo, hi)
+        manifold_curve(ax, M, lo, hi)
         segments = np.stack([X[:-1], X[1:]], axis=1)
         lines = LineCollection(segments, cmap="viridis", norm=plt.Normalize(0, N), linewidths=1.2)
         lines.set_array(np.arange(N, dtype=float))
@@ -201,10 +201,10 @@ def _phase_plane(scheme, f, names, figure_dir, report_dir):
                f"and end marked; the middle panel shows x_0, x_N and M, the right one the {len(rest)} steps "
                f"(k = {k0}..{k1}) closer to M than {REST_FRACTION:g} times the ends' distance to it: where the "
                "trajectory reaches M, rests and leaves it for x_N")
-    return caption, _write(fig, figure_dir / f"{scheme}_phase_plane.png", report_dir)
+    return caption, write_figure(fig, figure_dir / f"{scheme}_phase_plane.png", report_dir)
 
 
-def _manifold_curve(ax, M, lo, hi) -> None:
+def manifold_curve(ax, M, lo, hi) -> None:
     """M within the window: the zero level of each of its equations e(x) = 0."""
     import sympy as sp
     if getattr(M, "aux", 0):     # an implicit M (Definition 5, general H): zero levels of F(x) on a coarser grid
@@ -243,6 +243,6 @@ def _implicit_manifold_curve(ax, M, lo, hi) -> None:
     ax.plot([], [], "k-", label=r"M: $R(x)^{1/2}\,\bar\nabla H|_x^{x^{\mathrm{aut}}(x)} = 0$")
 
 
-def _write(fig, path: Path, report_dir: Path) -> str:
+def write_figure(fig, path: Path, report_dir: Path) -> str:
     _save(fig, path)
     return str(path.relative_to(report_dir)) if path.is_relative_to(report_dir) else str(path)

@@ -78,6 +78,7 @@ def render(result: CaseResult, seed: int, timings: bool = True, figures=()) -> s
         lines += [f"> {line}" if line else ">" for line in doc.splitlines()] + [""]
     lines += _summary(result)
     lines += _turnpike_comparison(result, placed.get("comparison", []))
+    lines += _mpc_comparison(result, placed.get("mpc", []), timings)
     lines += _model(result)
     lines += ["## Structure validation", ""]
     lines += [f"- **{f.name}**: {STATUS_MARK[f.status.value]} — {_prose(f.evidence)}" for f in result.structure] + [""]
@@ -156,6 +157,50 @@ def _turnpike_comparison(result: CaseResult, figures) -> list[str]:
                          f"{_fmt(sweep.C, '.6g')} | {r.best.status} |")
     lines.append("")
     lines += [f"- {scheme}: turnpike {_cell(result, scheme, f)}" for scheme, (f, _) in found.items()] + [""]
+    for caption, path in figures:
+        lines += [f"![{caption}]({path})", "", f"*{caption}*", ""]
+    return lines
+
+
+MPC_HEADING = "## Closed-loop MPC across schemes and horizons"
+MPC_LOOP = ("At closed-loop time k, from the state x_k, minimise $\\sum_{j<N} l(z_j, v_j)$ (the scheme's supply) "
+            "subject to $z_{j+1} = f(z_j, v_j)$, $z_0 = x_k$, the input and state bounds and the terminal condition "
+            "($z_N = x_s$ for `equality`, nothing for `none`); apply $u_k = v_0$ and step the same model, "
+            "$x_{k+1} = f(x_k, u_k)$, for $k = 0, \\dots, K-1$. $J_{cl} = \\sum_k l(x_k, u_k)$; $V_K$ is the "
+            "optimal open-loop transition $x_0 \\to x_K$ in the same $K$ steps; $e(N) = J_{cl} - V_K$.")
+
+
+def _mpc_comparison(result: CaseResult, figures, timings: bool) -> list[str]:
+    """One row per horizon and scheme, from each scheme's mpc finding (the closed-loop study)."""
+    from phverify.properties.closed_loop import ClosedLoopStudy
+    found = {s: f for s, f in result.findings() if isinstance(f.payload, ClosedLoopStudy) and f.payload.runs}
+    if not found:
+        return []
+    columns = ["N", "scheme", "feasible", "J_cl", "V_K", "e(N)", "settled dist", "final dist", "error at x_K",
+               "OCP solves"] + (["seconds"] if timings else [])
+    first = next(iter(found.values())).payload
+    lines = [MPC_HEADING, "", MPC_LOOP, "",
+             f"K = {first.mpc.steps} steps from x_0 = {list(first.mpc.x0)}, terminal `{first.mpc.terminal}`; "
+             "settled dist = max dist(x_k, M) over k >= K/2; the error at x_K is measured against "
+             f"{'x_s' if first.against == 'target' else 'the origin'}.", "",
+             "| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
+    horizons = sorted({r.N for f in found.values() for r in f.payload.runs})
+    for N in horizons:
+        for scheme, f in found.items():
+            study = f.payload
+            for r, error in zip(study.runs, study.target_errors()):
+                if r.N != N:
+                    continue
+                cells = [str(N), scheme, "yes" if r.run.feasible else f"no (after {r.run.steps} steps)",
+                         _fmt(r.run.cost), _fmt(r.open_loop_cost), _fmt(r.excess, ".4g"), _fmt(r.settled, ".3g"),
+                         _fmt(float(r.dist[-1]), ".3g"), _fmt(error, ".3g"), str(r.run.solves)]
+                if timings:
+                    cells.append(f"{r.run.solve_seconds:.2f}")
+                lines.append("| " + " | ".join(cells) + " |")
+    lines.append("")
+    lines += [f"- {scheme}: mpc {_cell(result, scheme, f)}" + (f" — an observation: {f.observation}"
+                                                                if f.observation else "")
+              for scheme, f in found.items()] + [""]
     for caption, path in figures:
         lines += [f"![{caption}]({path})", "", f"*{caption}*", ""]
     return lines

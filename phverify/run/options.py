@@ -121,4 +121,4 @@ class Options:
                    figure_dir=str(figure_dir) if figure_dir else None, timeout=timeout, progress=progress,
                    horizons=horizons, gradient=gradient, requested=requested, exact_horizons=exact_horizons,
                    engine=_engine(engine, timeout, flags), cross_check=bool(cross_check),
-                   mpc={k: v for k, v in (mpc or {}).items() if v is not None} or None)
+                   mpc=None if mpc is None else {k: v for k, v in mpc.items() if v is not None})

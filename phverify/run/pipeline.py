@@ -151,11 +151,13 @@ def with_horizons(case: Case, horizons) -> Case:
 def with_mpc(case: Case, overrides: dict | None) -> Case:
     """The case with its MPCProblem's horizons, steps or terminal replaced (``phverify mpc --horizons``
     ...); refused when the case declares no MPCProblem."""
-    if not overrides:
+    if overrides is None:
         return case
     if case.mpc is None:
         raise DeclarationError(f"{case.path.name} declares no `mpc`", "add mpc = phverify.MPCProblem(x0=..., "
                                "target=..., terminal='equality') to the case")
+    if not overrides:
+        return case
     try:
         mpc = dataclasses.replace(case.mpc, **overrides)
     except PHVerifyError as err:
