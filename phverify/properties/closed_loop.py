@@ -41,9 +41,9 @@ RULE = ("near-optimal-and-feasible: every horizon whose first OCP is feasible st
         "the excess e(N) = J_cl - V_K is >= -tol (the closed loop is an admissible open-loop transition); and e(N) "
         "at the largest such N is <= tol or below e(N) at the smallest by more than tol (near-optimality as N "
         "grows, Grüne 2013). Failed only when a run with the terminal equality loses feasibility on a linear model "
-        "(the shifted solution closed with u_s is admissible, so exact optima cannot lose it); the settled neighbourhood "
-        "(max dist(x_k, M) over k >= K/2) is measured and fitted but not ruled on: at a fixed K a longer horizon "
-        "lengthens the loop's transient, so it mixes transient and settled behaviour")
+        "(the shifted solution closed with u_s is admissible, so exact optima cannot lose it); the settled "
+        "neighbourhood (max dist(x_k, M) over k >= K/2) is measured and fitted but not ruled on: at a fixed K a "
+        "longer horizon lengthens the loop's transient, so it mixes transient and settled behaviour")
 
 
 @dataclass(frozen=True)
