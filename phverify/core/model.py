@@ -409,12 +409,14 @@ class MPCProblem:
 
     ``terminal``: "equality" (z_N = x_s, a steady state of the scheme) or "none" (no terminal
     condition). ``target``: x_s as one point, or a mapping scheme -> point (a zero-cost steady
-    state of one scheme is in general not one of another); None means the origin. ``u_max`` and
+    state of one scheme is in general not one of another); None means the origin. Entries are
+    kept exact (a float is the rational it prints as), and a linear scheme's steady state is
+    decided exactly, so write a computed target as fractions, not as rounded floats. ``u_max`` and
     ``x_max`` as in :class:`TransitionProblem`; None takes the case's TransitionProblem's bounds.
     """
 
     x0: tuple
-    target: tuple | dict | None = None
+    target: tuple | dict | None = None       # exact entries (floats as the rational they print as)
     terminal: str = "equality"
     horizons: tuple = (5, 10, 20, 40)
     steps: int = 60
@@ -425,9 +427,9 @@ class MPCProblem:
                  x_max=None):
         object.__setattr__(self, "x0", _vector("x0", x0))
         if isinstance(target, dict):
-            target = {str(k): _vector(f"target[{k!r}]", v) for k, v in target.items()}
+            target = {str(k): _exact_vector(f"target[{k!r}]", v) for k, v in target.items()}
         elif target is not None:
-            target = _vector("target", target)
+            target = _exact_vector("target", target)
         object.__setattr__(self, "target", target)
         object.__setattr__(self, "terminal", _terminal(terminal))
         object.__setattr__(self, "horizons", _horizons(horizons))
@@ -439,13 +441,13 @@ class MPCProblem:
         object.__setattr__(self, "x_max", _bounds("x_max", x_max, "x_i", "state"))
 
     def target_of(self, scheme: str, n: int) -> tuple:
-        """x_s for ``scheme`` (the origin when none is given)."""
+        """x_s for ``scheme``, exact (the origin when none is given)."""
         if isinstance(self.target, dict):
             if scheme not in self.target:
                 raise DeclarationError(f"MPCProblem.target names no point for the scheme {scheme!r}",
                                        f"add {scheme!r}: (...) to target, or give one point for every scheme")
             return self.target[scheme]
-        return self.target if self.target is not None else (0.0,) * n
+        return self.target if self.target is not None else (sp.Integer(0),) * n
 
     def with_bounds_of(self, problem: TransitionProblem | None) -> MPCProblem:
         """This problem with the TransitionProblem's bounds wherever its own are None; refused when
@@ -481,6 +483,13 @@ class MPCProblem:
     def as_transition(self, x0, xN) -> TransitionProblem:
         """The bounds of this loop as a TransitionProblem from x0 to xN (what the OCP layer takes)."""
         return TransitionProblem(x0=x0, xN=xN, u_max=self.u_max, horizons=self.horizons, x_max=self.x_max)
+
+
+def _exact_vector(name, value) -> tuple:
+    """A point checked as :func:`_vector` checks it, kept exact: integers, fractions and sympy
+    rationals as they are, floats as the rational they print as (core.qq.to_exact)."""
+    _vector(name, value)
+    return tuple(to_exact(v) for v in value)
 
 
 def _terminal(value) -> str:

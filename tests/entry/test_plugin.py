@@ -3,10 +3,11 @@ small cases in temporary folders."""
 import pytest
 
 import phverify.api  # noqa: F401
-import phverify.pytest_plugin  # noqa: F401
 
 # imported before pytester's inline runs: they restore sys.modules afterwards, and numpy
 # cannot be imported twice in one process
+import phverify.properties.registry  # noqa: F401  (every property module, with what they import)
+import phverify.pytest_plugin  # noqa: F401
 import phverify.run.pipeline  # noqa: F401
 import phverify.testing  # noqa: F401
 from phverify.templates import template_text
@@ -44,8 +45,9 @@ def test_items_are_case_scheme_property(pytester, folder):
     assert "cases/small_case.py::midpoint::strict_dissipativity" in ids
     assert "cases/small_case.py::structure" in ids
     assert not any("helper" in i for i in ids)
-    from phverify.properties import REGISTRY
-    assert len(ids) == 1 + 2 * len(REGISTRY)
+    from phverify.properties import DEFAULT_GROUPS, REGISTRY
+    assert len(ids) == 1 + 2 * sum(1 for p in REGISTRY if p.group in DEFAULT_GROUPS)   # mpc only when asked for
+    assert not any(i.endswith("::mpc") for i in ids)
 
 
 def test_k_selects_by_property_and_scheme(pytester, folder):
@@ -59,7 +61,7 @@ def test_k_selects_by_property_and_scheme(pytester, folder):
 def test_theory_expected_failure_is_xfail_and_exit_zero(pytester, folder):
     from phverify.properties import REGISTRY
     result = pytester.runpytest("--phverify", str(folder), *CHEAP, "-rx")
-    cheap = [p for p in REGISTRY if p.group != "turnpike"]
+    cheap = [p for p in REGISTRY if p.group not in ("turnpike", "mpc")]
     result.assert_outcomes(passed=1 + 2 * len(cheap) - 1, xfailed=1)
     assert result.ret == 0
     result.stdout.fnmatch_lines(["*XFAIL*midpoint::strict_dissipativity*Proposition 4*"])
