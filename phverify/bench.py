@@ -299,10 +299,62 @@ def run_benchmarks(args) -> int:
     sizes = [int(s) for s in args.sizes.split(",")]
     bench_foundation(sizes)
     bench_ocp()
+    bench_mpc()
     return 0
 
 
+def naive_mpc_loop(model, mpc, N: int) -> float:
+    """Baseline: the same receding-horizon loop with a fresh CasADi Opti problem built and solved by
+    IPOPT at every closed-loop step (no reuse, no warm start); returns J_cl."""
+    L = model.linear
+    A, Bd = np.array(L.A, dtype=float), np.array(L.Bd, dtype=float)
+    S = np.array(model.stage_cost_matrix(), dtype=float)
+    x, total = np.asarray(mpc.x0, dtype=float), 0.0
+    u_max = mpc.as_transition(mpc.x0, mpc.x0).input_bounds(model.m)
+    for _ in range(mpc.steps):
+        opti = ca.Opti()
+        X, U = opti.variable(model.n, N + 1), opti.variable(model.m, N)
+        cost: ca.MX | int = 0
+        for k in range(N):
+            z = ca.vertcat(X[:, k], U[:, k])
+            cost += ca.mtimes([z.T, S, z])
+            opti.subject_to(X[:, k + 1] == ca.mtimes(A, X[:, k]) + ca.mtimes(Bd, U[:, k]))
+            opti.subject_to(opti.bounded(-u_max, U[:, k], u_max))
+        opti.subject_to(X[:, 0] == x)
+        if mpc.terminal == "equality":
+            opti.subject_to(X[:, N] == 0)
+        opti.minimize(cost)
+        opti.solver("ipopt", {"print_time": 0, "ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-10})
+        u = np.atleast_1d(opti.solve().value(U[:, 0]))
+        z = np.concatenate([x, u])
+        total += float(z @ S @ z)
+        x = A @ x + Bd @ u
+    return total
+
+
+def bench_mpc() -> None:
+    print("== closed-loop MPC (phverify.ocp.receding): one OCP per N, re-posed from each x_k, vs a fresh Opti per step")
+    from phverify.numeric.implicit import compile_model
+    from phverify.ocp.receding import receding_horizon
+    for name, baseline in (("paper_example_1", True), ("two_inputs_two_masses", True), ("paper_example_2", False)):
+        case = load_case(CASES / f"{name}.py")
+        assert case.mpc is not None, f"{name} declares an MPC problem"
+        model = discretize(case.system, "ddr", case.step)
+        compiled = compile_model(model)
+        n, m = model.n, model.m
+        for N in case.mpc.horizons:
+            run, t = _timed(lambda: receding_horizon(compiled, case.mpc, N, np.zeros(n), np.zeros(m)))
+            line = (f"{name} (ddr, {case.mpc.terminal}) N = {N:3d}, K = {case.mpc.steps}: {t:6.2f} s, {run.solves} "
+                    f"OCP solves, {1e3 * t / max(1, run.solves):6.2f} ms per solve")
+            if baseline:
+                cost, t_naive = _timed(lambda: naive_mpc_loop(model, case.mpc, N))
+                line += (f"; fresh Opti per step {t_naive:6.2f} s (ratio {t_naive / t:5.1f}x), J_cl {run.cost:.9f} vs "
+                         f"{cost:.9f}")
+            print(line)
+
+
 ROWS: dict[str, Callable[[], None]] = {
+    "mpc": bench_mpc,
     "linear_qp": lambda: bench_linear_qp((10_000, 100_000)), "chain": lambda: bench_chain(160),
     "sampling": bench_sampling, "example_2": bench_example_2_sweep, "cases": bench_cases, "ocp": bench_ocp}
 

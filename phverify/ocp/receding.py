@@ -133,3 +133,39 @@ def energy_identity_residual(compiled: NumericModel, run: ClosedLoopRun) -> floa
     H = batch(compiled.H, run.x[[0, -1]]).ravel()
     rhs = float(H[1] - H[0]) + math.fsum(run.dissipation)
     return abs(run.cost - rhs) / (1 + abs(run.cost) + abs(rhs))
+
+
+UNIQUENESS_TOLERANCE = 1e-9   # relative: eigenvalues of the reduced Hessian below this times the largest are zero
+
+
+def first_input_unique(model, N: int, terminal: str) -> bool | None:
+    """Whether a linear model's OCP of horizon N has a unique optimal first input v_0, ignoring the
+    input bounds: the cost is a quadratic form in the inputs V = (v_0, ..., v_{N-1}) (states
+    z_k = A^k x_k + sum_{j<k} A^(k-1-j) Bd v_j); on the inputs that keep z_N fixed ("equality") or on
+    all of them ("none") its Hessian is PSD, and v_0 is unique unless a direction of its kernel moves
+    v_0. None for a nonlinear model (no such test here)."""
+    L = model.linear
+    if L is None:
+        return None
+    A, Bd = np.array(L.A, dtype=float), np.array(L.Bd, dtype=float)
+    S = np.array(model.stage_cost_matrix(), dtype=float)
+    n, m = Bd.shape
+    reach = np.zeros((n, m * N))          # z_k as a map of V (x_k = 0: only the quadratic part matters)
+    hessian = np.zeros((m * N, m * N))
+    for k in range(N):
+        T = np.vstack([reach, np.eye(m * N)[k * m:(k + 1) * m]])      # V -> (z_k, v_k)
+        hessian += 2 * T.T @ S @ T
+        reach = A @ reach
+        reach[:, k * m:(k + 1) * m] += Bd
+    basis = np.eye(m * N)
+    if terminal == "equality":            # the inputs that leave z_N where it is
+        _, sv, vt = np.linalg.svd(reach)
+        rank = int(np.sum(sv > 1e-12 * max(1.0, sv.max(initial=0.0))))
+        basis = vt[rank:].T
+        if basis.shape[1] == 0:
+            return True
+    reduced = basis.T @ hessian @ basis
+    values, vectors = np.linalg.eigh((reduced + reduced.T) / 2)
+    flat = values <= UNIQUENESS_TOLERANCE * max(1.0, float(np.abs(values).max(initial=0.0)))
+    moves = basis[:m] @ vectors[:, flat]
+    return not bool(flat.any()) or float(np.abs(moves).max(initial=0.0)) <= 1e-9

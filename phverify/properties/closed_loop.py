@@ -27,7 +27,13 @@ import sympy as sp
 from phverify.core.errors import DeclarationError
 from phverify.core.findings import Finding, Status
 from phverify.core.model import MPCProblem
-from phverify.ocp.receding import ClosedLoopRun, energy_identity_residual, open_loop_reference, receding_horizon
+from phverify.ocp.receding import (
+    ClosedLoopRun,
+    energy_identity_residual,
+    first_input_unique,
+    open_loop_reference,
+    receding_horizon,
+)
 from phverify.properties.spec import PropertySpec, SchemeContext, theorem_9_hypotheses
 
 if TYPE_CHECKING:
@@ -188,6 +194,12 @@ def check(ctx: SchemeContext) -> Finding:
     details = dict(study.to_json(), rule=RULE, counterexample=counterexample)
     if hypotheses == "undecided":
         notes.insert(0, f"Whether the theory applies is undecided: {why}.")
+    loose = [N for N in mpc.horizons if first_input_unique(ctx.model, N, mpc.terminal) is False]
+    if loose:
+        notes.append(f"The optimal first input is not unique at N = {loose} (the reduced Hessian of the OCP in the "
+                     "inputs is singular along directions that move v_0; input bounds ignored): the closed loop there "
+                     "depends on which optimum the solver returns, so another solver may give another closed-loop "
+                     "cost.")
     return Finding(NAME, status, evidence, details, notes=notes, payload=study,
                    observation=why if hypotheses == "fail" else None,
                    result=predicting_result(mpc) if hypotheses == "hold" else None)

@@ -110,3 +110,20 @@ def test_recursive_feasibility_under_the_terminal_equality(system, u_max, N):
     if run.steps:
         assert np.abs(run.u).max() <= u_max * (1 + 1e-7)
         assert energy_identity_residual(compiled, run) < 1e-9
+
+
+def test_first_input_uniqueness_on_hand_derived_cases():
+    """Lossless (R = 0) with the terminal equality: the cost H(z_N) - H(z_0) is the same for every
+    admissible input, so with N m > n inputs the first one is free; a lossless system without
+    terminal condition only pays H(z_N), which N m > n inputs can reach in many ways; Example 1
+    (m = 1, the dissipation sees every input through the states) has a unique one."""
+    from pathlib import Path
+
+    from phverify import PHSystem, load_case
+    from phverify.ocp.receding import first_input_unique
+    lossless = discretize(PHSystem.from_matrices([[0, 1], [-1, 0]], [[0, 0], [0, 0]], [[1, 0], [0, 1]], [[0], [1]]),
+                          "ddr", 1)
+    assert first_input_unique(lossless, 5, "equality") is False
+    assert first_input_unique(lossless, 5, "none") is False
+    example_1 = load_case(Path(__file__).resolve().parents[2] / "cases" / "paper_example_1.py")
+    assert first_input_unique(discretize(example_1.system, "ddr", 1), 5, "equality") is True
