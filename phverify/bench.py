@@ -316,8 +316,8 @@ def naive_mpc_loop(model, mpc, N: int) -> float:
         X, U = opti.variable(model.n, N + 1), opti.variable(model.m, N)
         cost: ca.MX | int = 0
         for k in range(N):
-            z = ca.vertcat(X[:, k], U[:, k])
-            cost += ca.mtimes([z.T, S, z])
+            stage = ca.vertcat(X[:, k], U[:, k])
+            cost += ca.mtimes([stage.T, S, stage])
             opti.subject_to(X[:, k + 1] == ca.mtimes(A, X[:, k]) + ca.mtimes(Bd, U[:, k]))
             opti.subject_to(opti.bounded(-u_max, U[:, k], u_max))
         opti.subject_to(X[:, 0] == x)

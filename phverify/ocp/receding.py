@@ -10,7 +10,7 @@ change); each step starts from the previous solution shifted by one step and clo
 steady input u_s (admissible for "equality": the shifted solution stays feasible, which is
 why recursive feasibility holds), plus, for a nonlinear model, the straight-line and zero
 starts. A linear model's OCP with "equality" is the structured QP (a global optimum); with
-"none" it is solved by the engine on the same convex QP.
+"none" it is qrqp on the convex form H(z_N) + sum d (TransitionOCP._convex_qp), IPOPT as fallback.
 
 Numbers only: the verdicts are :mod:`phverify.properties.closed_loop`'s.
 """

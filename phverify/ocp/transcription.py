@@ -9,6 +9,7 @@ several initial guesses; every :class:`OCPSolution` carries the solver's verdict
 """
 from __future__ import annotations
 
+import math
 import signal
 import threading
 import time
@@ -20,7 +21,7 @@ import numpy as np
 
 from phverify.core.errors import DeclarationError
 from phverify.core.model import TransitionProblem
-from phverify.numeric.compile import CompiledModel, NumericModel
+from phverify.numeric.compile import CompiledModel, NumericModel, batch
 from phverify.ocp.solution import OCPFailure, OCPSolution, advice
 
 IPOPT_OPTIONS: dict[str, str | int | float] = {
@@ -108,6 +109,9 @@ class TransitionOCP:
         self.structured = (solver == "auto" and compiled.model.linear is not None and not self.implicit and uniform
                            and not free_end)
         self._structured_solution: OCPSolution | None = None
+        # a linear model without terminal condition: the convex form of the same QP for qrqp (see _convex_qp)
+        self.convex = solver == "auto" and compiled.model.linear is not None and not self.implicit and free_end
+        self._qp = None
 
     def restart_from(self, x0) -> None:
         """Pose the same DT-OCP from another initial state (the receding-horizon loop's next x_k):
@@ -172,24 +176,25 @@ class TransitionOCP:
             g = ca.vec(ca.vertcat(defects, residual))
         return ca.vertcat(ca.vec(W), last), cost, g, X, U
 
-    def pack(self, X: np.ndarray, U: np.ndarray, A: np.ndarray | None = None) -> np.ndarray:
+    def pack(self, X: np.ndarray, U: np.ndarray, A: np.ndarray | None = None, by_stage: bool | None = None
+             ) -> np.ndarray:
         """The decision vector of states X (N+1, n), inputs U (N, m) and, for an implicit
-        scheme, autonomous states A (N, n), in the engine's layout."""
+        scheme, autonomous states A (N, n), in the engine's layout (``by_stage`` overrides it)."""
         aut = [A] if self.implicit and A is not None else []
-        if self.by_stage:
+        if self.by_stage if by_stage is None else by_stage:
             return np.concatenate([np.hstack([X[:-1], U, *aut]).ravel(), X[-1]])
         return np.concatenate([X.ravel(), U.ravel(), *(a.ravel() for a in aut)])
 
-    def unpack(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(X, U) of a decision vector in the engine's layout."""
+    def unpack(self, w: np.ndarray, by_stage: bool | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(X, U) of a decision vector in the engine's layout (``by_stage`` overrides it)."""
         N, n, m = self.N, self.n, self.m
-        if self.by_stage:
+        if self.by_stage if by_stage is None else by_stage:
             W = w[:-n].reshape(N, -1)
             return np.vstack([W[:, :n], w[-n:]]), W[:, n:n + m]
         nx = n * (N + 1)
         return w[:nx].reshape(N + 1, n), w[nx:nx + m * N].reshape(N, m)
 
-    def bounds(self, x0, xN) -> tuple[np.ndarray, np.ndarray]:
+    def bounds(self, x0, xN, by_stage: bool | None = None) -> tuple[np.ndarray, np.ndarray]:
         """(lbw, ubw): the problem's state and input bounds, x_0 = x0 and x_N = xN fixed (no
         terminal condition when xN is None), autonomous states unbounded."""
         N, n, m = self.N, self.n, self.m
@@ -201,7 +206,8 @@ class TransitionOCP:
             lower_x[N] = upper_x[N] = xN
         upper_u = np.tile(self.problem.input_bounds(m), (N, 1))
         aut = np.full((N, n), np.inf) if self.implicit else None
-        return (self.pack(lower_x, -upper_u, None if aut is None else -aut), self.pack(upper_x, upper_u, aut))
+        return (self.pack(lower_x, -upper_u, None if aut is None else -aut, by_stage),
+                self.pack(upper_x, upper_u, aut, by_stage))
 
     def cold_start(self) -> tuple[np.ndarray, np.ndarray]:
         """States on the straight line from x0 to xN, zero input."""
@@ -216,6 +222,10 @@ class TransitionOCP:
             structured = self._solve_structured(start)
             if structured is not None:
                 return structured
+        if self.convex:
+            convex = self._solve_convex(start)
+            if convex is not None:
+                return convex
         X0, U0 = guess if guess is not None else self.cold_start()
         X0 = X0.copy()
         X0[0] = self.x0
@@ -238,6 +248,43 @@ class TransitionOCP:
         status = stats["return_status"] if self.engine == "ipopt" else f"fatrop: {stats['unified_return_status']}"
         return OCPSolution(x, u, float(sol["f"]), status, bool(stats["success"]), int(stats.get("iter_count", -1)),
                            violation, seconds, start, self.engine)
+
+    def _convex_qp(self):
+        """The free-end DT-OCP of a linear model in convex form, built once: by the energy balance
+        sum_k l(z_k, v_k) = H(z_N) - H(z_0) + sum_k d(z_k, v_k), and with z_0 fixed the minimisers of
+        H(z_N) + sum_k [z_k; v_k]^T W [z_k; v_k] (W the PSD dissipation form) are those of the supply,
+        which as written is an indefinite form that a convex QP solver refuses. Solved by CasADi's
+        active-set QP solver qrqp; states then inputs, as IPOPT's layout."""
+        if self._qp is None:
+            L, n, m, N = self.compiled.model.linear, self.n, self.m, self.N
+            A, Bd = ca.DM(np.array(L.A, dtype=float)), ca.DM(np.array(L.Bd, dtype=float))
+            W, Q = ca.DM(np.array(L.W, dtype=float)), ca.DM(np.array(self.compiled.model.system.Q, dtype=float))
+            X, U = ca.SX.sym("X", n, N + 1), ca.SX.sym("U", m, N)
+            Z = ca.vertcat(X[:, :-1], U)
+            f = ca.mtimes([X[:, N].T, Q, X[:, N]]) / 2 + ca.sum2(ca.sum1(Z * ca.mtimes(W, Z)))
+            g = ca.vec(X[:, 1:] - ca.mtimes(A, X[:, :-1]) - ca.mtimes(Bd, U))
+            self._qp = ca.qpsol("dtocp_qp", "qrqp", {"x": ca.vertcat(ca.vec(X), ca.vec(U)), "f": f, "g": g},
+                                {"print_iter": False, "print_header": False, "print_info": False, "print_time": 0,
+                                 "error_on_fail": False})
+        return self._qp
+
+    def _solve_convex(self, start: str) -> OCPSolution | None:
+        """The convex form's optimum with its supply cost recomputed from the stage costs, or None
+        when qrqp does not report success (the engine decides that start)."""
+        lower, upper = self.bounds(self.x0, None, by_stage=False)
+        ng = self.n * self.N
+        t = time.perf_counter()
+        with interruptible():
+            sol = self._convex_qp()(lbx=lower, ubx=upper, lbg=np.zeros(ng), ubg=np.zeros(ng))
+        seconds = time.perf_counter() - t
+        stats = self._convex_qp().stats()
+        if not stats.get("success", False):
+            return None
+        x, u = self.unpack(np.array(sol["x"]).ravel(), by_stage=False)
+        violation = float(np.max(np.abs(np.array(sol["g"])))) if ng else 0.0
+        cost = math.fsum(batch(self.compiled.stage_cost, x[:-1], u).ravel())
+        return OCPSolution(x, u, cost, "qrqp: optimal", True, int(stats.get("iter_count", -1)), violation, seconds,
+                           start, "qrqp")
 
     def _solve_structured(self, start: str) -> OCPSolution | None:
         """The structured QP's optimum (solved once), or None when it did not report success (the
