@@ -96,7 +96,7 @@ class CaseFile(pytest.File):
         from phverify.run.case import load_case
         from phverify.run.pipeline import default_region
         from phverify.run.validation import validate
-        from phverify.schemes import SCHEMES
+        from phverify.schemes import AVAILABLE, SCHEMES
         try:
             self.case = load_case(self.path)
             validate(self.case.system, default_region(self.case), self.config.getoption("phverify_seed"))
@@ -105,9 +105,9 @@ class CaseFile(pytest.File):
             raise self.CollectError(error_line(err, self.path).replace("phverify: error: ", "phverify: ", 1)) from None
         options = self.config.getoption
         schemes = options("phverify_scheme") or list(SCHEMES)
-        unknown = [s for s in schemes if s not in SCHEMES]
+        unknown = [s for s in schemes if s not in AVAILABLE]
         if unknown:
-            raise self.CollectError(f"--phverify-scheme {unknown[0]!r} is unknown; use one of {', '.join(SCHEMES)}")
+            raise self.CollectError(f"--phverify-scheme {unknown[0]!r} is unknown; use one of {', '.join(AVAILABLE)}")
         groups = _groups(options("phverify_checks"))
         self.analysis = None
         yield StructureItem.from_parent(self, name="structure")

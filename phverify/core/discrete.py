@@ -30,6 +30,7 @@ class LinearMaps:
     Fx: sp.Matrix
     normal: sp.Matrix | None
     det_J_minus: sp.Rational
+    gram: sp.Matrix | None = None       # F^T F exactly, when F is not the factor G of R times a rational matrix
 
 
 @dataclass(frozen=True)
@@ -52,6 +53,8 @@ class DiscreteModel:
     aut: tuple = ()                                # implicit schemes: the symbols a of x^aut
     residual: sp.Matrix | None = None              # implicit schemes: r(x, a) = 0 defines a = x^aut(x)
     gradient: object = None                        # the discrete gradient (phverify.schemes.gradients), if any
+    proposition_4: bool = False                    # the midpoint rule's dissipation (Proposition 4 decides)
+    F_text: str = "R^(1/2) Q J_-^(-1)"             # F's matrix as the evidence names it (linear models)
 
     @property
     def implicit(self) -> bool:

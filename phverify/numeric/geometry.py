@@ -231,6 +231,8 @@ def exact_gram(model: DiscreteModel) -> sp.Matrix:
     (rational even when the factor has square roots)."""
     L = model.linear
     assert L is not None and model.factor is not None, "exact_gram needs a linear model (it has a factor)"
+    if L.gram is not None:
+        return L.gram
     scales = model.factor.row_scales
     if L.normal is not None and scales is not None and len(scales) == L.normal.rows:
         return mul_qq(L.normal.T, sp.diag(*[s**2 for s in scales]), L.normal) if L.normal.rows \

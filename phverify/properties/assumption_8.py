@@ -121,7 +121,7 @@ def _linear_constant(model, M) -> ManifoldConstant:
         c = sp.Rational(int(estimate * (1 - shrink) * 10**12), 10**12)
         if c > 0 and ldl_psd(G - c**2 * K).psd:
             return ManifoldConstant(float(c), True, None,
-                                    f"c = {c} <= smallest non-zero singular value of R^(1/2) Q J_-^(-1); "
+                                    f"c = {c} <= smallest non-zero singular value of {model.F_text}; "
                                     "N F^T F N^T - c^2 N N^T >= 0 (N the exact normal basis of M = ker F, so "
                                     "F^T F - c^2 P_normal >= 0) verified by an exact LDL^T (holds on R^n)")
     return ManifoldConstant(0.0, True, None, "no rational c > 0 could be certified")

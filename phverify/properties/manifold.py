@@ -72,9 +72,9 @@ def _explicit(ctx: SchemeContext) -> Finding:
         details.update(jacobian_rank=rank, kernel_dim=model.n - rank, dimension=model.n - rank,
                        tangent_basis=[[str(c) for c in v] for v in M.tangent_basis], rank_method="exact")
         return Finding(NAME, Status.PROVED,
-                       f"M = ker(R^(1/2) Q J_-^(-1)) is a subspace of dimension {model.n - rank}; exact rational "
-                       f"basis of its normal space: {M.equation_strings() or 'none (M = R^n)'}; DF = R^(1/2) Q "
-                       f"J_-^(-1) has rank {rank}", details, formulas)
+                       f"M = ker({model.F_text}) is a subspace of dimension {model.n - rank}; exact rational "
+                       f"basis of its normal space: {M.equation_strings() or 'none (M = R^n)'}; DF = "
+                       f"{model.F_text} has rank {rank}", details, formulas)
     ranks, points = jacobian_ranks(ctx)
     symbolic_rank = full_row_rank_on_subspace(model, M)
     rank_text = (f"DF has full row rank {symbolic_rank} at every point of M (a {symbolic_rank}-minor shown "

@@ -155,8 +155,34 @@ def check(ctx: SchemeContext) -> Finding:
     if not ctx.model.dissipation_depends_on_input:
         return _ddr(ctx)
     if ctx.model.linear is not None:
-        return _midpoint(ctx)
+        return _midpoint(ctx) if ctx.model.proposition_4 else _linear_decision(ctx)
     return _sampled_only(ctx)
+
+
+def _linear_decision(ctx: SchemeContext) -> Finding:
+    """A linear scheme whose dissipation depends on u, other than the midpoint rule: the exact
+    decision of d(x, u) >= c^2 dist(x, M)^2 from the Schur complement of its dissipation form
+    (phverify.certify.linear_decision), with the sampled search beside it. No result of the paper
+    covers such a scheme, so a failure is an outcome (no ``expected_by``)."""
+    from phverify.certify.linear_decision import decide_model
+    decision = decide_model(ctx.model, manifold_of(ctx).normal)
+    estimate = manifold_constant(ctx)
+    search = sampled_search(ctx, estimate.c)
+    details = {**_details(estimate, search), "decision": decision.to_json()}
+    energy = ctx.prior("energy_balance")
+    unpredicted = (f"no result of the paper covers the {ctx.model.scheme} scheme's strict dissipativity (its "
+                   "dissipation depends on u and it is not the midpoint rule of Proposition 4): an outcome")
+    if decision.status == "failed":
+        x, u = decision.counterexample if decision.counterexample else (None, None)
+        counterexample = {"x0": [str(v) for v in x], "u": [str(v) for v in u], "N": 1} if x is not None else None
+        details["counterexample"] = counterexample
+        return Finding(NAME, Status.FAILED if counterexample else Status.INCONCLUSIVE,
+                       decision.evidence + " (storage H)", details, observation=unpredicted)
+    if decision.status == "proved" and energy is not None and energy.status is Status.PROVED:
+        return Finding(NAME, Status.PROVED, decision.evidence + " (storage H: the energy balance is proved)", details,
+                       observation=unpredicted)
+    return Finding(NAME, Status.PASSED if decision.status in ("proved", "passed") else Status.INCONCLUSIVE,
+                   decision.evidence, details, observation=unpredicted)
 
 
 def _vacuous(ctx: SchemeContext) -> Finding:

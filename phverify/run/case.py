@@ -14,7 +14,7 @@ from phverify.core.errors import CaseError, DeclarationError, PHVerifyError
 from phverify.core.model import MPCProblem, PHSystem, TransitionProblem
 from phverify.core.qq import to_exact
 from phverify.run.validation import check_free_symbols
-from phverify.schemes import SCHEMES, exact_step
+from phverify.schemes import AVAILABLE, exact_step
 
 OUTCOMES = ("holds", "failed", "inconclusive", "skipped", "not-applicable", "vacuous")
 
@@ -136,8 +136,8 @@ def _expectations(path: Path, expect) -> dict:
     if not isinstance(expect, dict):
         raise CaseError(f"{path.name}: `expect` is not a dict", 'write expect = {"midpoint": {"turnpike": "failed"}}')
     for scheme, props in expect.items():
-        if scheme not in SCHEMES:
-            raise CaseError(f"{path.name}: expect names the unknown scheme {scheme!r}", f"use {', '.join(SCHEMES)}")
+        if scheme not in AVAILABLE:
+            raise CaseError(f"{path.name}: expect names the unknown scheme {scheme!r}", f"use {', '.join(AVAILABLE)}")
         if not isinstance(props, dict):
             raise CaseError(f"{path.name}: expect[{scheme!r}] is not a dict", 'write {"turnpike": "failed"}')
         for prop, outcome in props.items():

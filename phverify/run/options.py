@@ -107,9 +107,9 @@ class Options:
         caller's user wrote them (e.g.
         ``{"checks": "--checks"}``) so that a refusal points at the right flag."""
         from phverify.properties import DEFAULT_GROUPS, GROUPS
-        from phverify.schemes import SCHEMES
+        from phverify.schemes import AVAILABLE, SCHEMES
         flags = flags or {}
-        chosen = choose(schemes, SCHEMES, "scheme", flags.get("schemes", "schemes"))
+        chosen = choose(schemes, AVAILABLE, "scheme", flags.get("schemes", "schemes"))
         groups = choose(checks, GROUPS, "check", flags.get("checks", "checks"))
         if isinstance(seed, bool) or not isinstance(seed, int):
             raise DeclarationError(f"seed={seed!r} is not an integer", "pass seed=0 (or any int)")

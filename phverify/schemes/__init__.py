@@ -8,20 +8,22 @@ from __future__ import annotations
 
 from phverify.core.discrete import DiscreteModel, LinearMaps, exact_step
 from phverify.core.errors import DeclarationError
-from phverify.schemes import ddr, midpoint
+from phverify.schemes import ddr, gauss, midpoint
 
-SCHEMES = {ddr.NAME: ddr, midpoint.NAME: midpoint}
+SCHEMES = {ddr.NAME: ddr, midpoint.NAME: midpoint}     # the paper's two: what a run analyses by default
+EXTRA_SCHEMES = {gauss.NAME: gauss}                     # analysed when named (--scheme, schemes=, compare)
+AVAILABLE = {**SCHEMES, **EXTRA_SCHEMES}
 
 
 def discretize(system, scheme: str = "ddr", step=1, gradient: str = "mean") -> DiscreteModel:
     """The discrete-time model of ``system`` under ``scheme`` with step size ``step``;
     ``gradient`` (mean or coordinate) chooses the DDR's discrete gradient."""
-    if scheme not in SCHEMES:
-        raise DeclarationError(f"unknown scheme {scheme!r}", f"use one of {', '.join(SCHEMES)}")
+    if scheme not in AVAILABLE:
+        raise DeclarationError(f"unknown scheme {scheme!r}", f"use one of {', '.join(AVAILABLE)}")
     from phverify.schemes.gradients import GRADIENTS
     if gradient not in GRADIENTS:
         raise DeclarationError(f"unknown discrete gradient {gradient!r}", f"use one of {', '.join(GRADIENTS)}")
-    return SCHEMES[scheme].discretize(system, exact_step(step), gradient)
+    return AVAILABLE[scheme].discretize(system, exact_step(step), gradient)
 
 
-__all__ = ["SCHEMES", "DiscreteModel", "LinearMaps", "discretize", "exact_step"]
+__all__ = ["AVAILABLE", "EXTRA_SCHEMES", "SCHEMES", "DiscreteModel", "LinearMaps", "discretize", "exact_step"]
