@@ -54,6 +54,8 @@ class DiscreteModel:
     residual: sp.Matrix | None = None              # implicit schemes: r(x, a) = 0 defines a = x^aut(x)
     gradient: object = None                        # the discrete gradient (phverify.schemes.gradients), if any
     proposition_4: bool = False                    # the midpoint rule's dissipation (Proposition 4 decides)
+    covered_by_theorem_9: bool = True              # False for schemes the paper's Theorems 9 and 15 do not treat
+    known_failures: dict = field(default_factory=dict)   # property -> why the scheme's own construction fails it
     F_text: str = "R^(1/2) Q J_-^(-1)"             # F's matrix as the evidence names it (linear models)
 
     @property
@@ -65,8 +67,9 @@ class DiscreteModel:
 
     @property
     def theorems_apply(self) -> bool:
-        """The paper's Theorems 9 and 15 are proved for quadratic H (Proposition 7's DDR)."""
-        return self.system.is_quadratic and not self.implicit
+        """The paper's Theorems 9 and 15 are proved for quadratic H (Proposition 7's DDR), and for
+        the schemes the paper treats (not e.g. Gauss collocation or explicit Euler)."""
+        return self.covered_by_theorem_9 and self.system.is_quadratic and not self.implicit
 
     @property
     def factor_description(self) -> str:

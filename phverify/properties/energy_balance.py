@@ -148,12 +148,13 @@ def _linear(model, formula) -> Finding:
     Wr = quadratic_residual_matrix(model)
     nonzero = [(i, j) for i in range(Wr.rows) for j in range(Wr.cols) if Wr[i, j] != 0]
     if nonzero:
-        i, j = nonzero[0]
+        z, value = _nonzero_point(Wr)
+        where = {"x": [str(v) for v in z[:model.n]], "u": [str(v) for v in z[model.n:]], "residual": str(value)}
         return Finding(NAME, Status.FAILED,
-                       f"the residual is the quadratic form z^T W z with W[{i},{j}] = {Wr[i, j]} != 0 "
-                       f"(exact arithmetic); e.g. z = e_{i} + e_{j}",
-                       {"method": "exact quadratic form", "counterexample": _unit_counterexample(model, i, j)},
-                       formula)
+                       f"the residual is the quadratic form z^T W z with W != 0 (exact arithmetic): at x = "
+                       f"{where['x']}, u = {where['u']} it is {value}",
+                       {"method": "exact quadratic form", "counterexample": where}, formula,
+                       expected_by=model.known_failures.get(NAME))
     size = Wr.rows
     return Finding(NAME, Status.PROVED,
                    f"residual = z^T W z with W the {size}x{size} zero matrix (exact rational arithmetic on the "
@@ -161,11 +162,17 @@ def _linear(model, formula) -> Finding:
                    {"method": "exact quadratic form"}, formula)
 
 
-def _unit_counterexample(model, i, j) -> dict:
-    z = [0] * (model.n + model.m)
-    z[i] += 1
-    z[j] += 1
-    return {"x": z[:model.n], "u": z[model.n:]}
+def _nonzero_point(Wr: sp.Matrix) -> tuple[list, sp.Rational]:
+    """A point z with z^T Wr z != 0 and that value, for a non-zero symmetric Wr: a unit vector where
+    the diagonal is non-zero, else e_i + e_j for a non-zero entry (then z^T Wr z = 2 Wr[i, j])."""
+    size = Wr.rows
+    for i in range(size):
+        if Wr[i, i] != 0:
+            z = [sp.Integer(int(k == i)) for k in range(size)]
+            return z, Wr[i, i]
+    i, j = next((i, j) for i in range(size) for j in range(size) if Wr[i, j] != 0)
+    z = [sp.Integer(int(k in (i, j))) for k in range(size)]
+    return z, 2 * Wr[i, j]
 
 
 def residual(model) -> sp.Expr:

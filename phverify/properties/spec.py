@@ -153,6 +153,8 @@ def theorem_9_hypotheses(ctx: SchemeContext) -> tuple[Hypotheses, str | None]:
     the turnpike read the same answer (both run after Assumption 8)."""
     if ctx.model.dissipation_depends_on_input:
         return "fail", "the dissipation depends on u, so Theorem 9 (and with it Theorem 15) does not apply"
+    if not ctx.model.covered_by_theorem_9:
+        return "fail", (f"Theorems 9 and 15 are proved for the paper's DDR, not for the {ctx.model.scheme} scheme")
     if not ctx.model.theorems_apply:
         return "fail", ("Theorem 15 (sum turnpike) is proved for quadratic H (Proposition 7's DDR), not for this "
                         "Hamiltonian")

@@ -152,20 +152,29 @@ def check(ctx: SchemeContext) -> Finding:
     decision when it does and the model is linear (midpoint); else sampled evidence only."""
     if ctx.manifold_is_everything():
         return _vacuous(ctx)
+    linear, energy = ctx.model.linear is not None, ctx.prior("energy_balance")
+    if linear and energy is not None and energy.status is Status.FAILED:
+        return _linear_decision(ctx)          # no energy balance: decide on the supply minus the stored energy
     if not ctx.model.dissipation_depends_on_input:
         return _ddr(ctx)
-    if ctx.model.linear is not None:
+    if linear:
         return _midpoint(ctx) if ctx.model.proposition_4 else _linear_decision(ctx)
     return _sampled_only(ctx)
 
 
 def _linear_decision(ctx: SchemeContext) -> Finding:
-    """A linear scheme whose dissipation depends on u, other than the midpoint rule: the exact
-    decision of d(x, u) >= c^2 dist(x, M)^2 from the Schur complement of its dissipation form
-    (phverify.certify.linear_decision), with the sampled search beside it. No result of the paper
-    covers such a scheme, so a failure is an outcome (no ``expected_by``)."""
-    from phverify.certify.linear_decision import decide_model
-    decision = decide_model(ctx.model, manifold_of(ctx).normal)
+    """A linear scheme whose dissipation depends on u, other than the midpoint rule, or one whose
+    energy balance fails: the exact decision of l(x, u) - (H(x+) - H(x)) >= c^2 dist(x, M)^2 (the
+    dissipation inequality with storage H) from the Schur complement of that quadratic form
+    (phverify.certify.linear_decision; it is the dissipation form d when the energy balance holds),
+    with the sampled search beside it. No result of the paper covers such a scheme, so a failure
+    is an outcome (no ``expected_by``)."""
+    from phverify.certify.linear_decision import decide
+    from phverify.properties.energy_balance import quadratic_residual_matrix
+    L = ctx.model.linear
+    assert L is not None, "check() routes only linear models here"
+    W = L.W - quadratic_residual_matrix(ctx.model)      # l - (H(x+) - H(x)) = d - r
+    decision = decide(W, manifold_of(ctx).normal, ctx.model.n)
     estimate = manifold_constant(ctx)
     search = sampled_search(ctx, estimate.c)
     details = {**_details(estimate, search), "decision": decision.to_json()}

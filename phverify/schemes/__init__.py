@@ -8,10 +8,10 @@ from __future__ import annotations
 
 from phverify.core.discrete import DiscreteModel, LinearMaps, exact_step
 from phverify.core.errors import DeclarationError
-from phverify.schemes import ddr, gauss, midpoint
+from phverify.schemes import ddr, euler, gauss, midpoint
 
 SCHEMES = {ddr.NAME: ddr, midpoint.NAME: midpoint}     # the paper's two: what a run analyses by default
-EXTRA_SCHEMES = {gauss.NAME: gauss}                     # analysed when named (--scheme, schemes=, compare)
+EXTRA_SCHEMES = {gauss.NAME: gauss, euler.NAME: euler}   # analysed when named (--scheme, schemes=, compare)
 AVAILABLE = {**SCHEMES, **EXTRA_SCHEMES}
 
 

@@ -15,4 +15,4 @@ system = phverify.PHSystem(
 
 problem = phverify.TransitionProblem(x0=(1, 0), xN=(0, 1), u_max=10, horizons=(5, 10))
 
-expect = {"euler": {"turnpike": "failed"}}
+expect = {"leapfrog": {"turnpike": "failed"}}

@@ -59,7 +59,11 @@ def test_energy_balance_fails_for_a_wrong_sign_in_the_output(example_1):
     from phverify.core.qq import linear_forms
     bad = dataclasses.replace(model, linear=L, output=linear_forms(sp.Matrix.hstack(L.Cy, L.Dy), z))
     finding = energy_balance.check(context(bad))
-    assert finding.status is Status.FAILED and "W[" in finding.evidence
+    assert finding.status is Status.FAILED and "W != 0" in finding.evidence
+    ce = finding.details["counterexample"]
+    point = {s: sp.Rational(v) for s, v in zip(z, ce["x"] + ce["u"])}
+    value = energy_balance.residual(bad).xreplace(point)     # the residual of the maps shown, at that point
+    assert value == sp.Rational(ce["residual"]) != 0
 
 
 def test_energy_balance_fails_for_a_wrong_factor_in_J_minus(example_1):

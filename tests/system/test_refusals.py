@@ -45,7 +45,7 @@ EXPECTED = {
     "raises_multiline.py": "the case file raised ValueError: first line second line",
     "calls_exit.py": "the case file called sys.exit(3)",
     "step_zero.py": "step h = 0 must be a positive number",
-    "expect_unknown_scheme.py": "expect names the unknown scheme 'euler'",
+    "expect_unknown_scheme.py": "expect names the unknown scheme 'leapfrog'",
     # the transition problem
     "x0_wrong_length.py": "problem.x0 has 3 entries, the system has 2 states",
     "xN_wrong_length.py": "problem.xN has 1 entry, the system has 2 states",
