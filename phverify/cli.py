@@ -81,6 +81,14 @@ def build_parser() -> argparse.ArgumentParser:
     mpc.add_argument("--engine", choices=("ipopt", "fatrop"), help="the NLP engine of a nonlinear model's OCPs")
     mpc.add_argument("--quiet", action="store_true", help="no progress lines")
     mpc.add_argument("--debug", action="store_true", help="show tracebacks")
+    compare = sub.add_parser("compare", help="one case under every available scheme, side by side")
+    compare.add_argument("case", metavar="CASE")
+    compare.add_argument("--mpc", action="store_true", help="run the closed-loop MPC check too (the case's mpc)")
+    compare.add_argument("--report-dir", default="reports", help="where CASE_compare.md goes (default: reports)")
+    compare.add_argument("--json", metavar="FILE", help="write the machine-readable result to FILE")
+    compare.add_argument("--seed", type=int, default=0, help="fixes all randomness (default 0)")
+    compare.add_argument("--quiet", action="store_true", help="no progress lines")
+    compare.add_argument("--debug", action="store_true", help="show tracebacks")
     study = sub.add_parser("study", help="a step-size study of one case (schemes ddr, midpoint, exact)")
     study.add_argument("case", metavar="CASE")
     study.add_argument("--steps", required=True, metavar="H1,H2,...",
@@ -177,6 +185,8 @@ def main(argv=None) -> int:
             return run_study_command(args)
         if args.command == "mpc":
             return run_mpc(args)
+        if args.command == "compare":
+            return run_compare(args)
         return run_check(args)
     except PHVerifyError as err:
         if getattr(args, "debug", False):
@@ -345,6 +355,32 @@ def run_mpc(args) -> int:
     interactive = not args.quiet and sys.stderr.isatty()
     settings = CheckSettings(options, report_dir=args.report_dir, cwd=str(Path.cwd()), progress_lines=interactive,
                              debug=args.debug, report_suffix="_mpc")
+    outcome = check_case_file(paths[0], settings)
+    _print_outcome(outcome)
+    if args.json:
+        write_atomic(args.json, json_report.dumps(json_report.run_json([outcome.document], outcome.exit_code, [])))
+    return outcome.exit_code
+
+
+def run_compare(args) -> int:
+    """``phverify compare CASE``: the case under every available scheme (those that cannot analyse it
+    are listed with the reason), with the comparison table, written to CASE_compare.md."""
+    from phverify.properties import DEFAULT_GROUPS
+    from phverify.report import json_report
+    from phverify.report.io import write_atomic
+    from phverify.run.case import discover
+    from phverify.run.options import Options
+    from phverify.schemes import AVAILABLE
+    check_output_paths(args)
+    paths, _ = discover([args.case])
+    if len(paths) != 1 or Path(args.case).is_dir():
+        raise PHVerifyError(f"phverify compare takes one case file, not {args.case}", "name one .py case file")
+    checks = DEFAULT_GROUPS + (("mpc",) if args.mpc else ())
+    options = Options.build(schemes=tuple(AVAILABLE), checks=checks, seed=args.seed, compare=True,
+                            mpc={} if args.mpc else None)
+    interactive = not args.quiet and sys.stderr.isatty()
+    settings = CheckSettings(options, report_dir=args.report_dir, cwd=str(Path.cwd()), progress_lines=interactive,
+                             debug=args.debug, report_suffix="_compare")
     outcome = check_case_file(paths[0], settings)
     _print_outcome(outcome)
     if args.json:

@@ -36,6 +36,7 @@ def case_json(result: CaseResult) -> dict:
         "models": models,
         "contradictions": [vars(c) for c in result.contradictions],
         "ocp_engine": {"engine": result.engine, "cross_check": result.cross_check},
+        **({"comparison": [row.to_json() for row in result.comparison]} if result.comparison is not None else {}),
         # the only part that varies between identical runs: wall-clock times
         "run": {"tunables": _tunables(),
                 "scheme_seconds": {s: round(sr.seconds, 3) for s, sr in result.schemes.items()},

@@ -77,6 +77,7 @@ def render(result: CaseResult, seed: int, timings: bool = True, figures=()) -> s
     if doc:
         lines += [f"> {line}" if line else ">" for line in doc.splitlines()] + [""]
     lines += _summary(result)
+    lines += _scheme_comparison(result)
     lines += _turnpike_comparison(result, placed.get("comparison", []))
     lines += _mpc_comparison(result, placed.get("mpc", []), timings)
     lines += _model(result)
@@ -160,6 +161,32 @@ def _turnpike_comparison(result: CaseResult, figures) -> list[str]:
     for caption, path in figures:
         lines += [f"![{caption}]({path})", "", f"*{caption}*", ""]
     return lines
+
+
+COMPARE_HEADING = "## Schemes compared"
+COMPARE_COLUMNS = ("scheme", "energy balance", "dim M", "angle(M, M_0)", "strict dissipativity", "alpha(s) / s^2",
+                   "turnpike", "cost at N", "exact (ZOH) cost", "mpc")
+
+
+def _scheme_comparison(result: CaseResult) -> list[str]:
+    """One row per scheme (phverify compare): each cell a finding's status or a computed number."""
+    if result.comparison is None:
+        return []
+    lines = [COMPARE_HEADING, "", "Which discretisations keep the energy balance, a conservative manifold, strict "
+             "dissipativity and the turnpike. M_0 = ker R^(1/2) Q (where the continuous-time system dissipates "
+             "nothing); the angle is the largest principal angle in radians; the exact cost is the zero-order-hold "
+             "scheme's optimum of the same transition at the same N (the sampled-data truth).", "",
+             "| " + " | ".join(COMPARE_COLUMNS) + " |", "|" + "---|" * len(COMPARE_COLUMNS)]
+    for row in result.comparison:
+        if not row.analysed:
+            lines.append(f"| {row.scheme} | not analysed: {row.reason} |" + " |" * (len(COMPARE_COLUMNS) - 2))
+            continue
+        cost = f"{_fmt(row.cost)} (N = {row.horizon})" if row.cost is not None else "—"
+        cells = [row.scheme, row.energy_balance, row.manifold_dimension, _fmt(row.angle_to_M0, ".4g"),
+                 row.strict_dissipativity, row.dissipation_constant, row.turnpike, cost, _fmt(row.exact_cost),
+                 row.mpc]
+        lines.append("| " + " | ".join("—" if c is None else str(c) for c in cells) + " |")
+    return lines + [""]
 
 
 MPC_HEADING = "## Closed-loop MPC across schemes and horizons"

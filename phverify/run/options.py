@@ -95,12 +95,14 @@ class Options:
     engine: str | None = None                       # the DT-OCP's NLP engine (None: ocp.transcription.ENGINE)
     cross_check: bool = False                       # re-solve each best start with the other engine
     mpc: dict | None = None                         # overrides of the case's MPCProblem: horizons, steps, terminal
+    compare: bool = False                           # add the scheme comparison (phverify compare)
 
     @classmethod
     def build(cls, *, schemes=None, checks=None, step=None, seed: int = 0, figure_dir=None,
               timeout: float | None = None, progress=None, horizons=None, gradient: str | None = None,
               requested: str | None = None, exact_horizons: bool = False, engine: str | None = None,
-              cross_check: bool = False, mpc: dict | None = None, flags: dict[str, str] | None = None) -> Options:
+              cross_check: bool = False, mpc: dict | None = None, compare: bool = False,
+              flags: dict[str, str] | None = None) -> Options:
         """Check and normalise every option once. ``schemes``/``checks``: names (None: all);
         ``horizons``: positive integers or their comma-separated text; ``step``: any exact or
         float number > 0, or its text (``"1/2"``, ``"0.1"``). ``flags`` names the options as the
@@ -121,4 +123,4 @@ class Options:
                    figure_dir=str(figure_dir) if figure_dir else None, timeout=timeout, progress=progress,
                    horizons=horizons, gradient=gradient, requested=requested, exact_horizons=exact_horizons,
                    engine=_engine(engine, timeout, flags), cross_check=bool(cross_check),
-                   mpc=None if mpc is None else {k: v for k, v in mpc.items() if v is not None})
+                   mpc=None if mpc is None else {k: v for k, v in mpc.items() if v is not None}, compare=compare)

@@ -79,6 +79,7 @@ class CaseResult:
     checks: tuple = props.DEFAULT_GROUPS
     engine: str = "ipopt"          # the DT-OCPs' NLP engine
     cross_check: bool = False
+    comparison: list | None = None   # phverify compare: one SchemeRow per scheme (run.compare)
 
     @property
     def name(self) -> str:
@@ -180,6 +181,9 @@ def analyse_case(case: Case, options: Options) -> CaseResult:
             assert err is not None, "analyse_scheme records the error beside its message"
             _refuse_unsupported(case, scheme, err, options.requested)
     result.contradictions = contradictions(case, result.schemes)
+    if options.compare:
+        from phverify.run.compare import comparison, zoh_cost
+        result.comparison = comparison(result, zoh_cost(case, step))
     return result
 
 

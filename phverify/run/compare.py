@@ -1,0 +1,120 @@
+"""The scheme comparison (``phverify compare``): one row per discretisation of one case, from the
+findings of a check run with every available scheme, plus two quantities no single finding holds:
+
+- the largest principal angle between the scheme's manifold M and M_0 = ker R^{1/2} Q, the set
+  where the continuous-time system dissipates nothing (both subspaces for linear systems);
+- the energy cost at the longest horizon against the exact zero-order-hold scheme's optimum of
+  the same transition (phverify.schemes.zoh, the sampled-data truth for a piecewise-constant
+  input; linear systems only).
+
+What the comparison finds is the result: no row is assumed, each cell is a finding's status.
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from phverify.core.findings import Finding
+
+
+@dataclass(frozen=True)
+class SchemeRow:
+    scheme: str
+    analysed: bool
+    reason: str | None = None                      # why the scheme could not analyse the case
+    energy_balance: str | None = None
+    manifold_dimension: int | None = None
+    angle_to_M0: float | None = None               # radians, largest principal angle
+    strict_dissipativity: str | None = None
+    dissipation_constant: str | None = None       # alpha(s) = k s^2: k as computed (exact when it is)
+    turnpike: str | None = None
+    horizon: int | None = None
+    cost: float | None = None
+    exact_cost: float | None = None                # the ZOH scheme's optimum at the same horizon
+    mpc: str | None = None
+
+    def to_json(self) -> dict:
+        return asdict(self)
+
+
+def _status(finding: Finding | None) -> str | None:
+    if finding is None:
+        return None
+    return finding.status.value + (" (observation)" if finding.observation else "") + \
+        (" (expected)" if finding.expected_by and finding.status.value == "failed" else "")
+
+
+def principal_angle(N1, N2, n: int) -> float | None:
+    """The largest principal angle between ker N1 and ker N2 (rows; None when either is missing)."""
+    if N1 is None or N2 is None:
+        return None
+    bases = []
+    for N in (N1, N2):
+        A = np.array(N, dtype=float).reshape(-1, n)
+        _, sv, vt = np.linalg.svd(A) if A.size else (None, np.zeros(0), np.eye(n))
+        rank = int(np.sum(sv > 1e-12 * max(1.0, sv.max(initial=0.0))))
+        bases.append(vt[rank:].T)
+    U, V = bases
+    if U.shape[1] == 0 or V.shape[1] == 0:
+        return 0.0 if U.shape[1] == V.shape[1] else float(np.pi / 2)
+    small, large = (U, V) if U.shape[1] <= V.shape[1] else (V, U)
+    residual = small - large @ (large.T @ small)        # sines of the principal angles: accurate near 0
+    sines = np.linalg.svd(residual, compute_uv=False)
+    return float(np.arcsin(np.clip(sines.max(initial=0.0), 0.0, 1.0)))
+
+
+def _dissipation_constant(model, finding: Finding | None) -> str | None:
+    """k of alpha(s) = k s^2 when strict dissipativity holds (None otherwise)."""
+    if finding is None or not finding.status.holds:
+        return None
+    decision = finding.details.get("decision")
+    if decision and decision.get("c2"):
+        return f"c^2 = {decision['c2']}"
+    c = finding.details.get("c")
+    return f"h c^2 = {float(model.step) * c**2:.6g}" if isinstance(c, float) and c > 0 else None
+
+
+def comparison(result, exact_cost) -> list[SchemeRow]:
+    """The rows of a CaseResult checked with several schemes; ``exact_cost(N)`` gives the ZOH
+    scheme's optimum (or None)."""
+    from phverify.numeric.geometry import derive_manifold
+    from phverify.properties.turnpike import sweep_of
+    system = result.case.system
+    M0 = (system.R * system.Q) if system.is_linear and system.is_quadratic else None
+    rows = []
+    for scheme, sr in result.schemes.items():
+        if sr.unsupported or sr.model is None:
+            rows.append(SchemeRow(scheme, False, reason=sr.unsupported))
+            continue
+        found = {f.name: f for f in sr.findings}
+        manifold = found.get("manifold")
+        normal = derive_manifold(sr.model).normal if sr.model.linear is not None and manifold else None
+        sweep = sweep_of(found.get("turnpike"))
+        N = sweep.horizons[-1] if sweep and sweep.horizons else None
+        rows.append(SchemeRow(
+            scheme, True, energy_balance=_status(found.get("energy_balance")),
+            manifold_dimension=manifold.details.get("dimension", manifold.details.get("kernel_dim"))
+            if manifold else None,
+            angle_to_M0=principal_angle(normal, M0, system.n) if normal is not None else None,
+            strict_dissipativity=_status(found.get("strict_dissipativity")),
+            dissipation_constant=_dissipation_constant(sr.model, found.get("strict_dissipativity")),
+            turnpike=_status(found.get("turnpike")), horizon=N,
+            cost=sweep.costs[-1] if sweep and sweep.costs else None,
+            exact_cost=exact_cost(N) if N is not None else None, mpc=_status(found.get("mpc"))))
+    return rows
+
+
+def zoh_cost(case, step):
+    """N -> the exact ZOH scheme's optimal cost of the case's transition in N steps (None when the
+    scheme does not apply or the solve fails)."""
+    from phverify.schemes import zoh
+    if case.problem is None or zoh.supports(case.system):
+        return lambda N: None
+    from phverify.ocp.zoh import solve
+    model = zoh.discretize(case.system, step)
+
+    def cost(N: int) -> float | None:
+        sol = solve(model, case.problem, N)
+        return sol.cost if sol.success else None
+    return cost
