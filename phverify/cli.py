@@ -39,8 +39,9 @@ def build_parser() -> argparse.ArgumentParser:
     check.add_argument("--report-dir", default="reports", help="where reports go (default: reports)")
     check.add_argument("--json", metavar="FILE", help="write the machine-readable result to FILE")
     check.add_argument("--step", help="override the case's step size h, exact as written (e.g. 1/2 or 0.1)")
-    check.add_argument("--scheme", action="append", choices=sorted(AVAILABLE),
-                       help="restrict schemes (repeatable; default: ddr and midpoint)")
+    check.add_argument("--scheme", action="append", metavar="SCHEME",
+                       help=f"a scheme ({', '.join(AVAILABLE)}), a path/to/scheme.py or module:object "
+                            "(repeatable; default: ddr and midpoint)")
     check.add_argument("--seed", type=int, default=0, help="fixes all randomness (default 0)")
     check.add_argument("--checks", help=f"comma-separated subset of {','.join(GROUPS)}")
     check.add_argument("--horizons", metavar="N1,N2,...", help="override the case's horizons, e.g. 10,20,40,80")
@@ -70,8 +71,8 @@ def build_parser() -> argparse.ArgumentParser:
                        help="only the issue-12 rows at their smaller sizes (under a minute)")
     mpc = sub.add_parser("mpc", help="closed-loop energy-optimal MPC of one case (its `mpc = MPCProblem(...)`)")
     mpc.add_argument("case", metavar="CASE")
-    mpc.add_argument("--scheme", action="append", choices=sorted(AVAILABLE),
-                     help="restrict schemes (repeatable; default: ddr and midpoint)")
+    mpc.add_argument("--scheme", action="append", metavar="SCHEME",
+                     help=f"a scheme ({', '.join(AVAILABLE)}) or a scheme of one's own (repeatable)")
     mpc.add_argument("--horizons", metavar="N1,N2,...", help="the MPC horizons N (default: the case's)")
     mpc.add_argument("--steps", type=int, metavar="K", help="closed-loop steps K (default: the case's)")
     mpc.add_argument("--terminal", choices=("equality", "none"), help="terminal condition (default: the case's)")

@@ -96,6 +96,7 @@ class Options:
     cross_check: bool = False                       # re-solve each best start with the other engine
     mpc: dict | None = None                         # overrides of the case's MPCProblem: horizons, steps, terminal
     compare: bool = False                           # add the scheme comparison (phverify compare)
+    plugins: tuple[str, ...] = ()                   # schemes of one's own as given (loaded again in a worker)
 
     @classmethod
     def build(cls, *, schemes=None, checks=None, step=None, seed: int = 0, figure_dir=None,
@@ -110,7 +111,12 @@ class Options:
         ``{"checks": "--checks"}``) so that a refusal points at the right flag."""
         from phverify.properties import DEFAULT_GROUPS, GROUPS
         from phverify.schemes import AVAILABLE, SCHEMES
+        from phverify.schemes.plugins import is_plugin, load_scheme
         flags = flags or {}
+        if isinstance(schemes, str):
+            schemes = [s.strip() for s in schemes.split(",") if s.strip()]
+        plugins = tuple(s for s in schemes or () if s not in AVAILABLE and is_plugin(s))
+        schemes = [load_scheme(s) if s in plugins else s for s in schemes] if schemes is not None else None
         chosen = choose(schemes, AVAILABLE, "scheme", flags.get("schemes", "schemes"))
         groups = choose(checks, GROUPS, "check", flags.get("checks", "checks"))
         if isinstance(seed, bool) or not isinstance(seed, int):
@@ -123,4 +129,5 @@ class Options:
                    figure_dir=str(figure_dir) if figure_dir else None, timeout=timeout, progress=progress,
                    horizons=horizons, gradient=gradient, requested=requested, exact_horizons=exact_horizons,
                    engine=_engine(engine, timeout, flags), cross_check=bool(cross_check),
-                   mpc=None if mpc is None else {k: v for k, v in mpc.items() if v is not None}, compare=compare)
+                   mpc=None if mpc is None else {k: v for k, v in mpc.items() if v is not None}, compare=compare,
+                   plugins=plugins)

@@ -167,6 +167,9 @@ def with_mpc(case: Case, overrides: dict | None) -> Case:
 
 
 def analyse_case(case: Case, options: Options) -> CaseResult:
+    from phverify.schemes.plugins import load_scheme
+    for spec in options.plugins:     # a worker process registers the user's schemes again
+        load_scheme(spec)
     case = with_mpc(with_horizons(case, options.horizons), options.mpc)
     step = options.step if options.step is not None else case.step
     region = default_region(case)

@@ -23,7 +23,17 @@ def discretize(system, scheme: str = "ddr", step=1, gradient: str = "mean") -> D
     from phverify.schemes.gradients import GRADIENTS
     if gradient not in GRADIENTS:
         raise DeclarationError(f"unknown discrete gradient {gradient!r}", f"use one of {', '.join(GRADIENTS)}")
-    return AVAILABLE[scheme].discretize(system, exact_step(step), gradient)
+    scheme_object = AVAILABLE[scheme]
+    reason = scheme_object.supports(system)
+    if reason:
+        from phverify.core.errors import UnsupportedError
+        raise UnsupportedError(str(reason), "analyse this system with another scheme")
+    model = scheme_object.discretize(system, exact_step(step), gradient)
+    if not isinstance(model, DiscreteModel) or model.scheme != scheme:
+        got = type(model).__name__ if not isinstance(model, DiscreteModel) else f"a model of scheme {model.scheme!r}"
+        raise DeclarationError(f"scheme {scheme!r}'s discretize returned {got}, not a DiscreteModel of {scheme!r}",
+                               "return phverify.schemes.linear.linear_model(system, h, NAME, ...)")
+    return model
 
 
 __all__ = ["AVAILABLE", "EXTRA_SCHEMES", "SCHEMES", "DiscreteModel", "LinearMaps", "discretize", "exact_step"]
