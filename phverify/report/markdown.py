@@ -182,9 +182,9 @@ def _scheme_comparison(result: CaseResult) -> list[str]:
             lines.append(f"| {row.scheme} | not analysed: {row.reason} |" + " |" * (len(COMPARE_COLUMNS) - 2))
             continue
         cost = f"{_fmt(row.cost)} (N = {row.horizon})" if row.cost is not None else "—"
+        exact = _fmt(row.exact_cost) if row.exact_cost is not None else (row.exact_note or "—")
         cells = [row.scheme, row.energy_balance, row.manifold_dimension, _fmt(row.angle_to_M0, ".4g"),
-                 row.strict_dissipativity, row.dissipation_constant, row.turnpike, cost, _fmt(row.exact_cost),
-                 row.mpc]
+                 row.strict_dissipativity, row.dissipation_constant, row.turnpike, cost, exact, row.mpc]
         lines.append("| " + " | ".join("—" if c is None else str(c) for c in cells) + " |")
     return lines + [""]
 

@@ -11,6 +11,7 @@ What the comparison finds is the result: no row is assumed, each cell is a findi
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -32,6 +33,7 @@ class SchemeRow:
     horizon: int | None = None
     cost: float | None = None
     exact_cost: float | None = None                # the ZOH scheme's optimum at the same horizon
+    exact_note: str | None = None                  # why there is none (e.g. x_N unreachable under the bounds)
     mpc: str | None = None
 
     def to_json(self) -> dict:
@@ -92,6 +94,9 @@ def comparison(result, exact_cost) -> list[SchemeRow]:
         normal = derive_manifold(sr.model).normal if sr.model.linear is not None and manifold else None
         sweep = sweep_of(found.get("turnpike"))
         N = sweep.horizons[-1] if sweep and sweep.horizons else None
+        if N is None and result.case.problem is not None:
+            N = max(result.case.problem.horizons)       # no sweep result: compare the exact scheme there
+        exact, exact_note = exact_cost(N) if N is not None else (None, None)
         rows.append(SchemeRow(
             scheme, True, energy_balance=_status(found.get("energy_balance")),
             manifold_dimension=manifold.details.get("dimension", manifold.details.get("kernel_dim"))
@@ -101,20 +106,25 @@ def comparison(result, exact_cost) -> list[SchemeRow]:
             dissipation_constant=_dissipation_constant(sr.model, found.get("strict_dissipativity")),
             turnpike=_status(found.get("turnpike")), horizon=N,
             cost=sweep.costs[-1] if sweep and sweep.costs else None,
-            exact_cost=exact_cost(N) if N is not None else None, mpc=_status(found.get("mpc"))))
+            exact_cost=exact, exact_note=exact_note, mpc=_status(found.get("mpc"))))
     return rows
 
 
 def zoh_cost(case, step):
-    """N -> the exact ZOH scheme's optimal cost of the case's transition in N steps (None when the
-    scheme does not apply or the solve fails)."""
+    """N -> (the exact ZOH scheme's optimal cost of the case's transition in N steps, None) or
+    (None, why not): the scheme does not apply, x_N is unreachable under the bounds (the feasibility
+    LP), or the solve failed."""
     from phverify.schemes import zoh
     if case.problem is None or zoh.supports(case.system):
-        return lambda N: None
+        return lambda N: (None, "the exact (ZOH) scheme needs a linear system and a transition problem")
+    from phverify.ocp.transcription import reachable
     from phverify.ocp.zoh import solve
     model = zoh.discretize(case.system, step)
 
-    def cost(N: int) -> float | None:
+    @functools.cache            # one solve per horizon, shared by the rows
+    def cost(N: int) -> tuple[float | None, str | None]:
+        if reachable(model.Ad, model.Bd, case.problem, N) is False:
+            return None, f"x_N is unreachable in N = {N} steps of the exact scheme under the bounds (LP)"
         sol = solve(model, case.problem, N)
-        return sol.cost if sol.success else None
+        return (sol.cost, None) if sol.success else (None, f"the exact scheme's solve failed ({sol.status})")
     return cost
