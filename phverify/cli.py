@@ -55,7 +55,7 @@ def build_parser() -> argparse.ArgumentParser:
     check.add_argument("--cross-check", action="store_true",
                        help="re-solve each horizon's best start with the other engine; a lower cost it finds is "
                             "kept and recorded as a disagreement (JSON: starts[].cross_check)")
-    check.add_argument("--gradient", choices=("mean", "coordinate"),
+    check.add_argument("--gradient", choices=("mean", "coordinate", "gonzalez"),
                        help="the DDR's discrete gradient for a general H (default: the case's, else mean)")
     _executor_flags(check, "the cases")
     check.add_argument("--quiet", action="store_true", help="no progress lines")

@@ -22,7 +22,29 @@ def casadi_gradient(grad: DiscreteGradient) -> ca.Function:
     return RUN_CACHE.gradients.get(grad, _build)
 
 
+GONZALEZ_NEAR_DIAGONAL = 5e-6   # ||w - v|| below this: the Gonzalez bracket (O(||w - v||^3)) is dropped
+
+
+def _gonzalez(grad: DiscreteGradient) -> ca.Function:
+    """grad H(m) + [H(w) - H(v) - grad H(m)^T d] / ||d||^2 d, d = w - v, m = (v + w)/2. Near the
+    diagonal the bracket is O(||d||^3), so the correction is O(||d||^2) and is dropped below
+    GONZALEZ_NEAR_DIAGONAL, where it is smaller than the round-off of the bracket itself."""
+    n = len(grad.states)
+    v, w, x = ca.SX.sym("v", n), ca.SX.sym("w", n), ca.SX.sym("x", n)
+    H = to_casadi([grad.H], list(grad.states), [x[i] for i in range(n)])[0]
+    Hf = ca.Function("H", [x], [H])
+    gradient = ca.Function("dH", [x], [ca.gradient(H, x)])
+    d, m = w - v, (v + w) / 2
+    squared = ca.dot(d, d)
+    near = squared < GONZALEZ_NEAR_DIAGONAL**2
+    bracket = Hf(w) - Hf(v) - ca.dot(gradient(m), d)
+    correction = ca.if_else(near, 0, bracket / ca.if_else(near, 1, squared))
+    return ca.Function("grad_bar", [v, w], [gradient(m) + correction * d])
+
+
 def _build(grad: DiscreteGradient) -> ca.Function:
+    if grad.kind == "gonzalez":
+        return _gonzalez(grad)
     n = len(grad.states)
     v, w = ca.SX.sym("v", n), ca.SX.sym("w", n)
     V, W = sp.symbols(f"v1:{n + 1}", real=True), sp.symbols(f"w1:{n + 1}", real=True)

@@ -33,7 +33,7 @@ def supports(system: PHSystem) -> str | None:
 def discretize(system: PHSystem, h: sp.Rational, gradient: str = "mean") -> DiscreteModel:
     """Proposition 7's explicit DDR for quadratic H with the mean-value gradient 1/2 Q (v + w);
     otherwise the implicit DDR of Definition 5 (:mod:`phverify.schemes.ddr_general`)."""
-    if not system.is_quadratic or gradient != "mean":
+    if not system.is_quadratic or gradient not in ("mean", "gonzalez"):   # both are 1/2 Q (v + w) here
         from phverify.schemes.ddr_general import discretize as general
         return general(system, h, gradient, NAME)
     Jm, Jp = j_minus_plus(system, h)

@@ -5,6 +5,9 @@ grad_bar H|_v^v = grad H(v).
 * ``mean`` — the mean-value (AVF) gradient int_0^1 grad H(v + s(w - v)) ds (the paper's
   constructive form); for H = 1/2 x^T Q x it is 1/2 Q (v + w), the gradient of
   Proposition 7.
+* ``gonzalez`` — the midpoint discrete gradient of Gonzalez (1996):
+  grad H((v + w)/2) + [H(w) - H(v) - grad H((v + w)/2)^T (w - v)] / ||w - v||^2 (w - v); for a
+  quadratic H the bracket vanishes identically, so it is 1/2 Q (v + w) as well.
 * ``coordinate`` — the paper's displayed definition: the i-th entry is the difference
   quotient in x_i with the earlier coordinates at v and the later ones at w,
   [H(v_<i, w_i, w_>i) - H(v_<i, v_i, w_>i)] / (w_i - v_i). For a non-diagonal quadratic H it
@@ -26,7 +29,7 @@ import sympy as sp
 from phverify.core.errors import UnsupportedError
 from phverify.core.hamiltonian import T, split_hamiltonian
 
-GRADIENTS = ("mean", "coordinate")
+GRADIENTS = ("mean", "coordinate", "gonzalez")
 
 
 def _linear(coeffs, x) -> sp.Expr:
@@ -64,6 +67,8 @@ class DiscreteGradient:
         """The gradient as sympy expressions in the symbols v, w (divided differences unevaluated)."""
         v, w = list(v), list(w)
         n = len(self.states)
+        if self.kind == "gonzalez":
+            return self._gonzalez(v, w)
         out = []
         for i in range(n):
             if self.kind == "mean":
@@ -88,6 +93,22 @@ class DiscreteGradient:
                 entry += term.coeff * c_i * divided_difference(term.g, s, t)
             out.append(entry)
         return sp.Matrix(out)
+
+    def _gonzalez(self, v, w) -> sp.Matrix:
+        """grad H(m) + [H(w) - H(v) - grad H(m)^T (w - v)] / ||w - v||^2 (w - v), m = (v + w)/2; the
+        bracket is expanded and dropped when it vanishes identically (quadratic H), and the gradient
+        at m is used alone when w = v symbolically."""
+        x = list(self.states)
+        v, w = [sp.sympify(e) for e in v], [sp.sympify(e) for e in w]     # exact: no float from int / 2
+        mid = {xi: (vi + wi) / 2 for xi, vi, wi in zip(x, v, w)}
+        at_mid = [sp.diff(self.H, xi).xreplace(mid) for xi in x]
+        delta = [wi - vi for vi, wi in zip(v, w)]
+        squared = sp.expand(sum(d**2 for d in delta))
+        bracket = (self.H.xreplace(dict(zip(x, w))) - self.H.xreplace(dict(zip(x, v)))
+                   - sum(g * d for g, d in zip(at_mid, delta)))
+        if squared == 0 or sp.expand(bracket) == 0:
+            return sp.Matrix(at_mid)
+        return sp.Matrix([g + bracket / squared * d for g, d in zip(at_mid, delta)])
 
     def _mean_polynomial(self, i: int, v, w) -> sp.Expr:
         s = sp.Dummy("s")
