@@ -18,7 +18,7 @@ def check(path_or_case, *, schemes=None, checks=None, step=None, seed: int = 0, 
     :class:`~phverify.UnsupportedError`, while by default it is reported as not analysed).
     ``checks``: groups ``structure, energy, manifold, dissipativity, turnpike`` (default:
     all). ``step`` overrides the case's step h, ``horizons`` its horizons, ``timeout``
-    limits each OCP solve (seconds), ``gradient`` (mean or coordinate) the DDR's discrete
+    limits each OCP solve (seconds), ``gradient`` (mean, coordinate or gonzalez) the DDR's discrete
     gradient for a general H, ``exact_horizons=True`` forbids the turnpike to add horizons when
     its growth fit needs more span. ``engine`` ("ipopt" or "fatrop") chooses the DT-OCPs' NLP
     solver and ``cross_check=True`` re-solves each best start with the other one. ``seed``

@@ -300,6 +300,7 @@ def run_benchmarks(args) -> int:
     bench_foundation(sizes)
     bench_ocp()
     bench_mpc()
+    bench_trust()
     return 0
 
 
@@ -353,7 +354,85 @@ def bench_mpc() -> None:
             print(line)
 
 
+def trust_systems():
+    """Two nonlinear pH systems written for this benchmark (not tuned on): n = 3 with a rank-1
+    damping R(x) = r(x) b b^T, r = (1 + x1^2)^(3/2), and n = 4 with a non-polynomial damping
+    R(x) = diag(1/(1 + x1^2), exp(-x2^2)/2, 0, 0)."""
+    from phverify.core.model import PHSystem, TransitionProblem
+    a, b, c = sp.symbols("a b c")
+    r = (1 + a**2) ** sp.Rational(3, 2)
+    three = PHSystem(states=(a, b, c), J=[[0, 1, 0], [-1, 0, 1], [0, -1, 0]],
+                     R=[[r, r, 0], [r, r, 0], [0, 0, 0]], Q=sp.diag(1, 2, 1), B=[[1], [0], [0]],
+                     R_sqrt=[[(1 + a**2) ** sp.Rational(3, 4), (1 + a**2) ** sp.Rational(3, 4), 0]],
+                     name="trust: n = 3, rank-1 damping")
+    p1, p2, q1, q2 = sp.symbols("p1 p2 q1 q2")
+    four = PHSystem(states=(p1, p2, q1, q2), J=[[0, 0, 1, 0], [0, 0, -1, 1], [-1, 1, 0, 0], [0, -1, 0, 0]],
+                    R=sp.diag(1 / (1 + p1**2), sp.exp(-p2**2) / 2, 0, 0), Q=sp.diag(1, 1, 2, 1),
+                    B=[[1], [0], [0], [0]], name="trust: n = 4, non-polynomial damping")
+    return [(three, TransitionProblem(x0=(1, 0, 1), xN=(0, 1, -1), u_max=5, horizons=(10, 20, 40, 80))),
+            (four, TransitionProblem(x0=(1, 0, 1, 0), xN=(0, 0.5, 0, 1), u_max=5, horizons=(10, 20, 40, 80)))]
+
+
+def independent_multistart(model, problem, N: int, starts: int = 24, seed: int = 1) -> float:
+    """Baseline: the best of ``starts`` plain IPOPT solves of the DT-OCP (its own transcription:
+    expanded SX step, straight line plus seeded random states in the box spanned by x0 and xN
+    (margin 1) and random inputs in the bound)."""
+    from phverify.numeric.compile import CompiledModel
+    compiled = CompiledModel(model)
+    n, m = model.n, model.m
+    X, U = ca.SX.sym("X", n, N + 1), ca.SX.sym("U", m, N)
+    step, stage = compiled.step.expand().map(N), compiled.stage_cost.expand().map(N)
+    nlp = {"x": ca.vertcat(ca.vec(X), ca.vec(U)), "f": ca.sum2(stage(X[:, :-1], U)),
+           "g": ca.vec(X[:, 1:] - step(X[:, :-1], U))}
+    solver = ca.nlpsol("multistart", "ipopt", nlp, {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes",
+                                                    "ipopt.tol": 1e-10, "ipopt.max_iter": 3000})
+    x0, xN = np.asarray(problem.x0, float), np.asarray(problem.xN, float)
+    lbx, ubx = np.full((n, N + 1), -np.inf), np.full((n, N + 1), np.inf)
+    lbx[:, 0] = ubx[:, 0] = x0
+    lbx[:, N] = ubx[:, N] = xN
+    u_max = float(problem.u_max)
+    lower = np.concatenate([lbx.ravel(order="F"), np.full(m * N, -u_max)])
+    upper = np.concatenate([ubx.ravel(order="F"), np.full(m * N, u_max)])
+    rng = np.random.default_rng(seed)
+    lo, hi = np.minimum(x0, xN) - 1, np.maximum(x0, xN) + 1
+    best = np.inf
+    for k in range(starts):
+        if k == 0:
+            s = np.linspace(0, 1, N + 1)[:, None]
+            Xs, Us = (1 - s) * x0 + s * xN, np.zeros((N, m))
+        else:
+            Xs, Us = rng.uniform(lo, hi, (N + 1, n)), rng.uniform(-u_max, u_max, (N, m))
+        sol = solver(x0=np.concatenate([Xs.ravel(), Us.ravel()]), lbx=lower, ubx=upper, lbg=0, ubg=0)
+        if solver.stats()["success"]:
+            best = min(best, float(sol["f"]))
+    return best
+
+
+def bench_trust() -> None:
+    print("== nonlinear optima on systems not tuned on: phverify's best of K starts vs an independent 24-start IPOPT")
+    from phverify.run.case import Case
+    from phverify.run.options import Options
+    from phverify.run.pipeline import analyse_case
+    for system, problem in trust_systems():
+        case = Case(Path(f"{system.name}.py"), system, problem)
+        model = discretize(system, "ddr", 1)
+        (result, t) = _timed(lambda: analyse_case(case, Options.build(schemes=("ddr",), checks=("turnpike",),
+                                                                       exact_horizons=True)))
+        sweep = turnpike.sweep_of(result.finding("ddr", turnpike.NAME))
+        if sweep is None:
+            print(f"{system.name}: no sweep ({result.finding('ddr', turnpike.NAME).evidence[:120]})")
+            continue
+        for r in sweep.results:
+            theirs, t_ind = _timed(lambda: independent_multistart(model, problem, r.N))
+            ours = r.best.cost
+            verdict = "matches" if ours <= theirs + 1e-6 * (1 + abs(theirs)) else f"WORSE by {ours - theirs:.3g}"
+            print(f"{system.name} N = {r.N:3d}: phverify {ours:.8f} ({len(r.solve.attempts)} starts, best "
+                  f"'{r.best.start}'), independent best of 24 {theirs:.8f} ({t_ind:.1f} s): {verdict}")
+        print(f"{system.name}: phverify sweep {t:.1f} s")
+
+
 ROWS: dict[str, Callable[[], None]] = {
+    "trust": bench_trust,
     "mpc": bench_mpc,
     "linear_qp": lambda: bench_linear_qp((10_000, 100_000)), "chain": lambda: bench_chain(160),
     "sampling": bench_sampling, "example_2": bench_example_2_sweep, "cases": bench_cases, "ocp": bench_ocp}
