@@ -24,7 +24,8 @@ def discretize(system, scheme: str = "ddr", step=1, gradient: str = "mean") -> D
     if gradient not in GRADIENTS:
         raise DeclarationError(f"unknown discrete gradient {gradient!r}", f"use one of {', '.join(GRADIENTS)}")
     scheme_object = AVAILABLE[scheme]
-    reason = scheme_object.supports(system)
+    built_in = scheme in SCHEMES or scheme in EXTRA_SCHEMES      # these refuse with their own advice
+    reason = None if built_in else scheme_object.supports(system)
     if reason:
         from phverify.core.errors import UnsupportedError
         raise UnsupportedError(str(reason), "analyse this system with another scheme")
