@@ -36,7 +36,7 @@ from phverify.core.region import Box
 from phverify.numeric.compile import batch
 from phverify.numeric.geometry import Manifold
 from phverify.ocp import starts
-from phverify.ocp.solution import solver_advice
+from phverify.ocp.solution import OCPSolution, solver_advice
 from phverify.ocp.transcription import (
     MultiStart,
     TransitionOCP,
@@ -45,6 +45,7 @@ from phverify.ocp.transcription import (
     best_of,
     check_reachable,
     energy_lower_bound,
+    reachable,
 )
 from phverify.properties.assumption_8 import ManifoldConstant, manifold_constant
 from phverify.properties.spec import PropertySpec, SchemeContext, manifold_of, theorem_9_hypotheses
@@ -189,12 +190,40 @@ def sweep(ctx: SchemeContext, bound: TurnpikeBound | None, progress=None) -> lis
     for N in problem.horizons:
         if progress:
             progress(f"{ctx.model.scheme}: turnpike N = {N}")
+        if _lp_unreachable(ctx, N):         # no solve: _unreachable gives the reason and drops the horizon
+            results.append(HorizonResult(N, _not_solved(ctx, N)))
+            continue
         ocp = TransitionOCP(compiled, problem, N, ctx.timeout, engine=ctx.engine)
         solve = best_of(ocp, horizon_starts(ctx, ocp, previous, bound, rng, rest), lower, ctx.cross_check)
         result = HorizonResult(N, solve, dist=M.distance(solve.best.x))   # once: continuation and sums share it
         results.append(result)
         previous = result
     return results
+
+
+LP_FIRST_FROM = 20    # states: from this size the feasibility LP decides before any solve
+
+
+def _lp_unreachable(ctx: SchemeContext, N: int) -> bool:
+    """A linear model with at least LP_FIRST_FROM states whose x_N the feasibility LP shows
+    unreachable in N steps: no solver is built (on such a model an infeasible QP costs IPOPT
+    minutes before it says so). Smaller models solve first and ask the LP only when no start
+    succeeded (_unreachable), so the LP never overrides a solve there."""
+    L = ctx.model.linear
+    if L is None or ctx.model.n < LP_FIRST_FROM:
+        return False
+    assert ctx.problem is not None
+    return reachable(np.array(L.A, dtype=float), np.array(L.Bd, dtype=float), ctx.problem, N) is False
+
+
+def _not_solved(ctx: SchemeContext, N: int) -> MultiStart:
+    """The placeholder of a horizon the LP showed unreachable (never reported as a solve)."""
+    assert ctx.problem is not None
+    n, m = ctx.model.n, ctx.model.m
+    x = np.vstack([np.linspace(ctx.problem.x0, ctx.problem.xN, N + 1)]).reshape(N + 1, n)
+    sol = OCPSolution(x, np.zeros((N, m)), float("nan"), "unreachable (feasibility LP)", False, 0, float("inf"),
+                      0.0, "none")
+    return MultiStart(sol, [sol], float("nan"), True)
 
 
 def along_solution(ctx: SchemeContext, result: HorizonResult, c: float) -> None:

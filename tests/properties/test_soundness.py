@@ -134,3 +134,22 @@ def test_turnpike_fails_for_a_rotated_manifold(example_1):
     assert "exceeds C" in finding.evidence
     ce = finding.details["counterexample"]
     assert ce["sum_dist2"] > ce["C"] and ce["N"] in problem.horizons
+
+
+def test_a_large_linear_model_asks_the_lp_before_any_solve(tmp_path):
+    """From turnpike.LP_FIRST_FROM states on, a horizon whose x_N the feasibility LP shows unreachable is
+    never handed to a solver: a 20-state chain with one input cannot reach a generic x_N in N < 20 steps
+    (the reachable subspace has dimension N), so both horizons are dropped with the reason and no solve ran."""
+    from phverify.properties import turnpike
+    system = phverify.mass_spring_damper_chain(10, wall=True)
+    assert system.n >= turnpike.LP_FIRST_FROM
+    n = system.n
+    problem = phverify.TransitionProblem(x0=(1,) + (0,) * (n - 1), xN=(0,) * (n - 1) + (1,), u_max=50,
+                                         horizons=(4, 8))
+    model = phverify.discretize(system, "ddr", 1)
+    ctx = context(model, problem, n)
+    ctx.extend_horizons = False
+    finding = turnpike.check(ctx)
+    assert finding.status is Status.INCONCLUSIVE and "no horizon can reach x_N" in finding.evidence
+    assert set(finding.details["unreachable"]) == {"4", "8"}
+    assert "reachable subspace" in finding.details["unreachable"]["4"]
