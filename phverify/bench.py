@@ -301,6 +301,7 @@ def run_benchmarks(args) -> int:
     bench_ocp()
     bench_mpc()
     bench_trust()
+    bench_interrupt()
     return 0
 
 
@@ -431,7 +432,33 @@ def bench_trust() -> None:
         print(f"{system.name}: phverify sweep {t:.1f} s")
 
 
+def bench_interrupt(delays=(2.0, 4.0, 8.0, 16.0)) -> None:
+    """Ctrl-C latency: SIGINT to ``phverify check`` of Example 2 with long horizons after each delay;
+    the time from the signal to the process's exit (exit code 130 expected)."""
+    import signal
+    import subprocess
+    import sys
+    import tempfile
+    print("== Ctrl-C latency: SIGINT during a long Example 2 sweep (N = 4000, 8000, 16000)")
+    for delay in delays:
+        with tempfile.TemporaryDirectory() as tmp:
+            process = subprocess.Popen([sys.executable, "-m", "phverify", "check", str(CASES / "paper_example_2.py"),
+                                        "--checks", "turnpike", "--horizons", "4000,8000,16000", "--exact-horizons",
+                                        "--quiet", "--report-dir", tmp], stdout=subprocess.DEVNULL,
+                                       stderr=subprocess.DEVNULL)
+            time.sleep(delay)
+            sent = time.perf_counter()
+            process.send_signal(signal.SIGINT)
+            try:
+                code = process.wait(timeout=120)
+            except subprocess.TimeoutExpired:
+                process.kill()
+                code = process.wait()
+            print(f"SIGINT after {delay:4.1f} s: exit {code} after {time.perf_counter() - sent:5.2f} s")
+
+
 ROWS: dict[str, Callable[[], None]] = {
+    "interrupt": bench_interrupt,
     "trust": bench_trust,
     "mpc": bench_mpc,
     "linear_qp": lambda: bench_linear_qp((10_000, 100_000)), "chain": lambda: bench_chain(160),

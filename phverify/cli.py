@@ -66,7 +66,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench = sub.add_parser("bench", help="run the benchmarks and print their timings")
     bench.add_argument("--sizes", default="10,20,40", help="state dimensions of the chain benchmark")
     bench.add_argument("--only", metavar="ROW1,ROW2",
-                       help="only these rows: linear_qp, chain, sampling, example_2, cases, ocp, mpc, trust")
+                       help="only these rows: linear_qp, chain, sampling, example_2, cases, ocp, mpc, trust, interrupt")
     bench.add_argument("--quick", action="store_true",
                        help="only the issue-12 rows at their smaller sizes (under a minute)")
     mpc = sub.add_parser("mpc", help="closed-loop energy-optimal MPC of one case (its `mpc = MPCProblem(...)`)")
@@ -173,6 +173,8 @@ def main(argv=None) -> int:
         print(f"phverify {__version__}")
         raise SystemExit(0)                          # as argparse's --version does
     args = build_parser().parse_args(argv)
+    from phverify.core import interrupts
+    interrupts.EXIT_ON_INTERRUPT = True          # Ctrl-C during a solver build: exit 130 at once
     try:
         if args.command == "bench":
             from phverify.bench import run_benchmarks
@@ -200,7 +202,7 @@ def main(argv=None) -> int:
         print(error_line(internal_error(err)), file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("phverify: interrupted; reports written so far are complete, none is half-written", file=sys.stderr)
+        print(interrupts.MESSAGE, file=sys.stderr)
         return 130
 
 

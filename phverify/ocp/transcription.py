@@ -59,6 +59,39 @@ FATROP_OPTIONS: dict[str, str | int | float] = {
     "fatrop.print_level": 0, "print_time": 0, "fatrop.tol": 1e-10, "fatrop.max_iter": 3000}
 
 
+def interruptible_build(build):
+    """``build()`` (CasADi constructing a solver: expanding the graph, generating derivatives in
+    C++) in a helper thread while the main thread waits in short joins: Python's SIGINT handler
+    runs only in the main thread between bytecodes, so a build in the main thread ignored Ctrl-C for
+    up to 10 s on long horizons. CasADi releases the GIL while it builds, so the wait is answered at
+    once; the process then exits with 130 at once (phverify.core.interrupts). Only when the command
+    line asked for it; otherwise the build runs in the calling thread."""
+    from phverify.core import interrupts
+    if not interrupts.EXIT_ON_INTERRUPT or threading.current_thread() is not threading.main_thread():
+        return build()
+    outcome: dict = {}
+
+    def run():
+        try:
+            outcome["value"] = build()
+        except BaseException as err:   # handed to the main thread as it is
+            outcome["error"] = err
+    helper = threading.Thread(target=run, name="casadi-build", daemon=True)
+    helper.start()
+    try:
+        while helper.is_alive():
+            helper.join(0.05)
+    except KeyboardInterrupt:             # the helper is still inside CasADi: exit before anything unwinds
+        import os
+        import sys
+        print(interrupts.MESSAGE, file=sys.stderr, flush=True)
+        sys.stdout.flush()
+        os._exit(130)
+    if "error" in outcome:
+        raise outcome["error"]
+    return outcome["value"]
+
+
 class TransitionOCP:
     """DT-OCP for one compiled model, one problem and one horizon N.
 
@@ -138,7 +171,7 @@ class TransitionOCP:
     def solver(self):
         """The engine's nlpsol of this DT-OCP (built on first access)."""
         if self._solver is None:
-            self._solver = ca.nlpsol("dtocp", self.engine, self._nlp, self.options)
+            self._solver = interruptible_build(lambda: ca.nlpsol("dtocp", self.engine, self._nlp, self.options))
         return self._solver
 
     def _transcribe(self, compiled, X, U, N: int):
@@ -263,9 +296,10 @@ class TransitionOCP:
             Z = ca.vertcat(X[:, :-1], U)
             f = ca.mtimes([X[:, N].T, Q, X[:, N]]) / 2 + ca.sum2(ca.sum1(Z * ca.mtimes(W, Z)))
             g = ca.vec(X[:, 1:] - ca.mtimes(A, X[:, :-1]) - ca.mtimes(Bd, U))
-            self._qp = ca.qpsol("dtocp_qp", "qrqp", {"x": ca.vertcat(ca.vec(X), ca.vec(U)), "f": f, "g": g},
-                                {"print_iter": False, "print_header": False, "print_info": False, "print_time": 0,
-                                 "error_on_fail": False})
+            problem = {"x": ca.vertcat(ca.vec(X), ca.vec(U)), "f": f, "g": g}
+            self._qp = interruptible_build(lambda: ca.qpsol(
+                "dtocp_qp", "qrqp", problem, {"print_iter": False, "print_header": False, "print_info": False,
+                                              "print_time": 0, "error_on_fail": False}))
         return self._qp
 
     def _solve_convex(self, start: str) -> OCPSolution | None:
