@@ -17,7 +17,7 @@ from fractions import Fraction
 
 import sympy as sp
 
-from phverify.schemes.linear import linear_model
+from phverify.schemes.linear import linear_model, linear_only
 
 
 class ThetaMethod:
@@ -30,9 +30,7 @@ class ThetaMethod:
         self.NAME = f"theta_{self.theta.p}_{self.theta.q}"
 
     def supports(self, system):
-        if not (system.is_linear and system.is_quadratic):
-            return "the theta-method example is written for linear pH systems"
-        return None
+        return linear_only(system, "the theta-method example")
 
     def discretize(self, system, h, gradient="mean"):
         n, m, theta = system.n, system.m, self.theta

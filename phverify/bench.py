@@ -216,30 +216,41 @@ def bench_cases() -> None:
         print(f"check cases/ {' '.join(flags) or '(sequential)'}: {t:.1f} s {ratio}")
 
 
+def plain_ipopt(compiled, problem, N: int):
+    """The baselines' own DT-OCP (not phverify's transcription): states then inputs, the expanded SX
+    step and stage cost mapped over N, IPOPT with default options but a tight tolerance; returns
+    (solver, lbx, ubx) with x_0, x_N fixed and |u| <= u_max."""
+    n, m = compiled.model.n, compiled.model.m
+    X, U = ca.SX.sym("X", n, N + 1), ca.SX.sym("U", m, N)
+    step, stage = compiled.step.expand().map(N), compiled.stage_cost.expand().map(N)
+    nlp = {"x": ca.vertcat(ca.vec(X), ca.vec(U)), "f": ca.sum2(stage(X[:, :-1], U)),
+           "g": ca.vec(X[:, 1:] - step(X[:, :-1], U))}
+    solver = ca.nlpsol("baseline", "ipopt", nlp, {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes",
+                                                  "ipopt.tol": 1e-10})
+    lbx, ubx = np.full((n, N + 1), -np.inf), np.full((n, N + 1), np.inf)
+    lbx[:, 0] = ubx[:, 0] = problem.x0
+    lbx[:, N] = ubx[:, N] = problem.xN
+    u_max = float(problem.u_max)
+    return (solver, np.concatenate([lbx.ravel(order="F"), np.full(m * N, -u_max)]),
+            np.concatenate([ubx.ravel(order="F"), np.full(m * N, u_max)]))
+
+
+def _straight_line(problem, N: int, m: int) -> np.ndarray:
+    s = np.linspace(0, 1, N + 1)[:, None]
+    X = (1 - s) * np.asarray(problem.x0, float) + s * np.asarray(problem.xN, float)
+    return np.concatenate([X.ravel(), np.zeros(m * N)])
+
+
 def independent_sweep(model, problem) -> tuple[list, float]:
-    """Baseline: one plain IPOPT solve per horizon (expanded SX step function, straight-line start,
-    no start portfolio, no Theorem 15 legs)."""
+    """Baseline: one plain IPOPT solve per horizon (:func:`plain_ipopt`, straight-line start, no
+    start portfolio, no Theorem 15 legs)."""
     from phverify.numeric.compile import CompiledModel
     compiled = CompiledModel(model)
-    n, m = model.n, model.m
     costs = []
     t0 = time.perf_counter()
     for N in problem.horizons:
-        X, U = ca.SX.sym("X", n, N + 1), ca.SX.sym("U", m, N)
-        step, stage = compiled.step.expand().map(N), compiled.stage_cost.expand().map(N)
-        nlp = {"x": ca.vertcat(ca.vec(X), ca.vec(U)), "f": ca.sum2(stage(X[:, :-1], U)),
-               "g": ca.vec(X[:, 1:] - step(X[:, :-1], U))}
-        solver = ca.nlpsol("sweep", "ipopt", nlp, {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes",
-                                                    "ipopt.tol": 1e-10})
-        s = np.linspace(0, 1, N + 1)[:, None]
-        X0 = (1 - s) * np.asarray(problem.x0, float) + s * np.asarray(problem.xN, float)
-        lbx = np.full((n, N + 1), -np.inf)
-        ubx = np.full((n, N + 1), np.inf)
-        lbx[:, 0] = ubx[:, 0] = problem.x0
-        lbx[:, N] = ubx[:, N] = problem.xN
-        sol = solver(x0=np.concatenate([X0.T.ravel(order="F"), np.zeros(m * N)]),
-                     lbx=np.concatenate([lbx.ravel(order="F"), np.full(m * N, -problem.u_max)]),
-                     ubx=np.concatenate([ubx.ravel(order="F"), np.full(m * N, problem.u_max)]), lbg=0, ubg=0)
+        solver, lower, upper = plain_ipopt(compiled, problem, N)
+        sol = solver(x0=_straight_line(problem, N, model.m), lbx=lower, ubx=upper, lbg=0, ubg=0)
         costs.append(float(sol["f"]) if solver.stats()["success"] else float("nan"))
     return costs, time.perf_counter() - t0
 
@@ -312,7 +323,7 @@ def naive_mpc_loop(model, mpc, N: int) -> float:
     A, Bd = np.array(L.A, dtype=float), np.array(L.Bd, dtype=float)
     S = np.array(model.stage_cost_matrix(), dtype=float)
     x, total = np.asarray(mpc.x0, dtype=float), 0.0
-    u_max = mpc.as_transition(mpc.x0, mpc.x0).input_bounds(model.m)
+    u_max = mpc.input_bounds(model.m)
     for _ in range(mpc.steps):
         opti = ca.Opti()
         X, U = opti.variable(model.n, N + 1), opti.variable(model.m, N)
@@ -375,35 +386,20 @@ def trust_systems():
 
 
 def independent_multistart(model, problem, N: int, starts: int = 24, seed: int = 1) -> float:
-    """Baseline: the best of ``starts`` plain IPOPT solves of the DT-OCP (its own transcription:
-    expanded SX step, straight line plus seeded random states in the box spanned by x0 and xN
-    (margin 1) and random inputs in the bound)."""
+    """Baseline: the best of ``starts`` plain IPOPT solves (:func:`plain_ipopt`) from the straight
+    line and seeded random states in the box spanned by x0 and xN (margin 1) with random inputs in
+    the bound."""
     from phverify.numeric.compile import CompiledModel
-    compiled = CompiledModel(model)
+    solver, lower, upper = plain_ipopt(CompiledModel(model), problem, N)
     n, m = model.n, model.m
-    X, U = ca.SX.sym("X", n, N + 1), ca.SX.sym("U", m, N)
-    step, stage = compiled.step.expand().map(N), compiled.stage_cost.expand().map(N)
-    nlp = {"x": ca.vertcat(ca.vec(X), ca.vec(U)), "f": ca.sum2(stage(X[:, :-1], U)),
-           "g": ca.vec(X[:, 1:] - step(X[:, :-1], U))}
-    solver = ca.nlpsol("multistart", "ipopt", nlp, {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes",
-                                                    "ipopt.tol": 1e-10, "ipopt.max_iter": 3000})
-    x0, xN = np.asarray(problem.x0, float), np.asarray(problem.xN, float)
-    lbx, ubx = np.full((n, N + 1), -np.inf), np.full((n, N + 1), np.inf)
-    lbx[:, 0] = ubx[:, 0] = x0
-    lbx[:, N] = ubx[:, N] = xN
-    u_max = float(problem.u_max)
-    lower = np.concatenate([lbx.ravel(order="F"), np.full(m * N, -u_max)])
-    upper = np.concatenate([ubx.ravel(order="F"), np.full(m * N, u_max)])
+    x0, xN, u_max = np.asarray(problem.x0, float), np.asarray(problem.xN, float), float(problem.u_max)
     rng = np.random.default_rng(seed)
     lo, hi = np.minimum(x0, xN) - 1, np.maximum(x0, xN) + 1
     best = np.inf
     for k in range(starts):
-        if k == 0:
-            s = np.linspace(0, 1, N + 1)[:, None]
-            Xs, Us = (1 - s) * x0 + s * xN, np.zeros((N, m))
-        else:
-            Xs, Us = rng.uniform(lo, hi, (N + 1, n)), rng.uniform(-u_max, u_max, (N, m))
-        sol = solver(x0=np.concatenate([Xs.ravel(), Us.ravel()]), lbx=lower, ubx=upper, lbg=0, ubg=0)
+        guess = _straight_line(problem, N, m) if k == 0 else np.concatenate(
+            [rng.uniform(lo, hi, (N + 1, n)).ravel(), rng.uniform(-u_max, u_max, (N, m)).ravel()])
+        sol = solver(x0=guess, lbx=lower, ubx=upper, lbg=0, ubg=0)
         if solver.stats()["success"]:
             best = min(best, float(sol["f"]))
     return best

@@ -342,48 +342,41 @@ MPC_CHECKS = ("structure", "energy", "manifold", "dissipativity", "mpc")   # M, 
 def run_mpc(args) -> int:
     """``phverify mpc CASE``: the closed-loop MPC check of one case (with the checks that decide which
     result predicts it, no turnpike sweep), written to CASE_mpc.md beside the check's report."""
-    from phverify.report import json_report
-    from phverify.report.io import write_atomic
-    from phverify.run.case import discover
     from phverify.run.options import Options, positive_integers
-    check_output_paths(args)
-    paths, _ = discover([args.case])
-    if len(paths) != 1 or Path(args.case).is_dir():
-        raise PHVerifyError(f"phverify mpc takes one case file, not {args.case}", "name one .py case file")
-    overrides = {"horizons": positive_integers(args.horizons, "--horizons") if args.horizons else None,
-                 "steps": args.steps, "terminal": args.terminal}
-    options = Options.build(schemes=args.scheme, checks=MPC_CHECKS, seed=args.seed, engine=args.engine,
-                            requested="--scheme" if args.scheme else None, mpc=overrides,
-                            flags={"schemes": "--scheme", "engine": "--engine"})
-    interactive = not args.quiet and sys.stderr.isatty()
-    settings = CheckSettings(options, report_dir=args.report_dir, cwd=str(Path.cwd()), progress_lines=interactive,
-                             debug=args.debug, report_suffix="_mpc")
-    outcome = check_case_file(paths[0], settings)
-    _print_outcome(outcome)
-    if args.json:
-        write_atomic(args.json, json_report.dumps(json_report.run_json([outcome.document], outcome.exit_code, [])))
-    return outcome.exit_code
+
+    def options():
+        overrides = {"horizons": positive_integers(args.horizons, "--horizons") if args.horizons else None,
+                     "steps": args.steps, "terminal": args.terminal}
+        return Options.build(schemes=args.scheme, checks=MPC_CHECKS, seed=args.seed, engine=args.engine,
+                             requested="--scheme" if args.scheme else None, mpc=overrides,
+                             flags={"schemes": "--scheme", "engine": "--engine"})
+    return run_one_case(args, "mpc", options)
 
 
 def run_compare(args) -> int:
     """``phverify compare CASE``: the case under every available scheme (those that cannot analyse it
     are listed with the reason), with the comparison table, written to CASE_compare.md."""
     from phverify.properties import DEFAULT_GROUPS
+    from phverify.run.options import Options
+    from phverify.schemes import AVAILABLE
+    checks = DEFAULT_GROUPS + (("mpc",) if args.mpc else ())
+    return run_one_case(args, "compare", lambda: Options.build(
+        schemes=tuple(AVAILABLE), checks=checks, seed=args.seed, compare=True, mpc={} if args.mpc else None))
+
+
+def run_one_case(args, command: str, options_of) -> int:
+    """A command on exactly one case file (``mpc``, ``compare``): refuse bad paths first, build the
+    options (``options_of()``), check the case, write CASE_<command>.md and, with --json, the JSON."""
     from phverify.report import json_report
     from phverify.report.io import write_atomic
     from phverify.run.case import discover
-    from phverify.run.options import Options
-    from phverify.schemes import AVAILABLE
     check_output_paths(args)
     paths, _ = discover([args.case])
     if len(paths) != 1 or Path(args.case).is_dir():
-        raise PHVerifyError(f"phverify compare takes one case file, not {args.case}", "name one .py case file")
-    checks = DEFAULT_GROUPS + (("mpc",) if args.mpc else ())
-    options = Options.build(schemes=tuple(AVAILABLE), checks=checks, seed=args.seed, compare=True,
-                            mpc={} if args.mpc else None)
+        raise PHVerifyError(f"phverify {command} takes one case file, not {args.case}", "name one .py case file")
     interactive = not args.quiet and sys.stderr.isatty()
-    settings = CheckSettings(options, report_dir=args.report_dir, cwd=str(Path.cwd()), progress_lines=interactive,
-                             debug=args.debug, report_suffix="_compare")
+    settings = CheckSettings(options_of(), report_dir=args.report_dir, cwd=str(Path.cwd()),
+                             progress_lines=interactive, debug=args.debug, report_suffix=f"_{command}")
     outcome = check_case_file(paths[0], settings)
     _print_outcome(outcome)
     if args.json:

@@ -371,10 +371,7 @@ class TransitionProblem:
                 entries = "1 entry" if len(vec) == 1 else f"{len(vec)} entries"
                 raise DimensionError(f"problem.{label} has {entries}, the system has {_count(n, 'state')}",
                                      f"give {label} exactly {n} entries")
-        for label, bound, size, what in (("x_max", self.x_max, n, "state"), ("u_max", self.u_max, m, "input")):
-            if isinstance(bound, tuple) and size is not None and len(bound) != size:
-                raise DimensionError(f"problem.{label} has {len(bound)} entries, the system has {_count(size, what)}",
-                                     f"give {label} one number, or exactly {size} (one per {what})")
+        _check_bound_lengths("problem", self.x_max, self.u_max, n, m)
 
     def input_bounds(self, m: int) -> np.ndarray:
         """The bound of each input (inf where unbounded)."""
@@ -458,8 +455,7 @@ class MPCProblem:
             raise DeclarationError("the MPC loop has no input bound: neither MPCProblem nor the case's "
                                    "TransitionProblem declares u_max", "give MPCProblem(..., u_max=...)")
         bounded = dataclasses.replace(self, u_max=u_max, x_max=x_max)
-        limit = _per_entry(x_max, len(self.x0))
-        if np.any(np.abs(np.array(self.x0)) > limit):
+        if np.any(np.abs(np.array(self.x0)) > bounded.state_bounds(len(self.x0))):
             raise DeclarationError(f"MPCProblem.x0 {list(self.x0)} lies outside the state bound |x_i| <= {x_max}",
                                    "move x0 inside x_max or raise x_max")
         return bounded
@@ -475,10 +471,15 @@ class MPCProblem:
             if len(vec) != n:
                 raise DimensionError(f"MPCProblem.{label} has {len(vec)} entries, the system has {_count(n, 'state')}",
                                      f"give {label} exactly {n} entries")
-        for label, bound, size, what in (("x_max", self.x_max, n, "state"), ("u_max", self.u_max, m, "input")):
-            if isinstance(bound, tuple) and len(bound) != size:
-                raise DimensionError(f"MPCProblem.{label} has {len(bound)} entries, the system has "
-                                     f"{_count(size, what)}", f"give {label} one number, or exactly {size}")
+        _check_bound_lengths("MPCProblem", self.x_max, self.u_max, n, m)
+
+    def input_bounds(self, m: int) -> np.ndarray:
+        """The bound of each input (inf where unbounded)."""
+        return _per_entry(self.u_max, m)
+
+    def state_bounds(self, n: int) -> np.ndarray:
+        """The bound of each state (inf where unbounded)."""
+        return _per_entry(self.x_max, n)
 
     def as_transition(self, x0, xN) -> TransitionProblem:
         """The bounds of this loop as a TransitionProblem from x0 to xN (what the OCP layer takes)."""
@@ -497,6 +498,14 @@ def _terminal(value) -> str:
         raise DeclarationError(f"terminal = {value!r} is not a terminal condition",
                                f"write terminal={TERMINALS[0]!r} (z_N = target) or {TERMINALS[1]!r}")
     return value
+
+
+def _check_bound_lengths(owner: str, x_max, u_max, n: int, m: int | None) -> None:
+    """Refuse (DimensionError) a per-entry bound whose length does not fit n states or m inputs."""
+    for label, bound, size, what in (("x_max", x_max, n, "state"), ("u_max", u_max, m, "input")):
+        if isinstance(bound, tuple) and size is not None and len(bound) != size:
+            raise DimensionError(f"{owner}.{label} has {len(bound)} entries, the system has {_count(size, what)}",
+                                 f"give {label} one number, or exactly {size} (one per {what})")
 
 
 def _per_entry(bound, size: int) -> np.ndarray:

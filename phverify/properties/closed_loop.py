@@ -125,7 +125,7 @@ def steady_target(ctx: SchemeContext, mpc: MPCProblem) -> Target:
     point = mpc.target_of(model.scheme, model.n)
     x_s = np.array(point, dtype=float)
     where = f"MPCProblem.target {list(point)}"
-    if mpc.x_max is not None and np.any(np.abs(x_s) > ctx_state_bounds(mpc, model.n)):
+    if np.any(np.abs(x_s) > mpc.state_bounds(model.n)):
         raise DeclarationError(f"{where} lies outside the state bound {mpc.x_max}", "move the target inside x_max")
     if model.linear is not None:
         u_s, zero = _linear_steady_input(model, point, where)
@@ -134,15 +134,11 @@ def steady_target(ctx: SchemeContext, mpc: MPCProblem) -> Target:
         u_s = _nonlinear_steady_input(compiled, x_s, model.m, where)
         zero = abs(float(compiled.stage_cost(x_s, u_s))) <= STEADY_TOLERANCE
         how = f"numerically (|f(x_s, u_s) - x_s| <= {STEADY_TOLERANCE:g})"
-    bound = mpc.as_transition(mpc.x0, point).input_bounds(model.m)
+    bound = mpc.input_bounds(model.m)
     if np.any(np.abs(u_s) > bound * (1 + 1e-12)):
         raise DeclarationError(f"{where} needs the steady input u_s = {np.round(u_s, 6).tolist()}, outside the "
                                f"input bound", "raise u_max or choose a target whose steady input is admissible")
     return Target(x_s, u_s, zero, how)
-
-
-def ctx_state_bounds(mpc: MPCProblem, n: int) -> np.ndarray:
-    return mpc.as_transition(mpc.x0, mpc.x0).state_bounds(n)
 
 
 def _linear_steady_input(model, point, where) -> tuple[np.ndarray, bool]:

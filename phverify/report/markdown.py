@@ -158,8 +158,7 @@ def _turnpike_comparison(result: CaseResult, figures) -> list[str]:
                          f"{_fmt(sweep.C, '.6g')} | {r.best.status} |")
     lines.append("")
     lines += [f"- {scheme}: turnpike {_cell(result, scheme, f)}" for scheme, (f, _) in found.items()] + [""]
-    for caption, path in figures:
-        lines += [f"![{caption}]({path})", "", f"*{caption}*", ""]
+    lines += _figure_lines(figures)
     return lines
 
 
@@ -228,9 +227,13 @@ def _mpc_comparison(result: CaseResult, figures, timings: bool) -> list[str]:
     lines += [f"- {scheme}: mpc {_cell(result, scheme, f)}" + (f" — an observation: {f.observation}"
                                                                 if f.observation else "")
               for scheme, f in found.items()] + [""]
-    for caption, path in figures:
-        lines += [f"![{caption}]({path})", "", f"*{caption}*", ""]
+    lines += _figure_lines(figures)
     return lines
+
+
+def _figure_lines(figures) -> list[str]:
+    """Each (caption, path) as the image with its caption beneath."""
+    return [line for caption, path in figures for line in (f"![{caption}]({path})", "", f"*{caption}*", "")]
 
 
 def _model(result: CaseResult) -> list[str]:
@@ -272,8 +275,7 @@ def _finding(result: CaseResult, scheme: str, f: Finding, figures) -> list[str]:
     for label, latex in f.formulas:
         lines += ["$$", f"{label} = {latex}", "$$", ""]
     lines += [item for note in f.notes for item in (_prose(note), "")]
-    for caption, path in list(f.figures) + list(figures):
-        lines += [f"![{caption}]({path})", "", f"*{caption}*", ""]
+    lines += _figure_lines(list(f.figures) + list(figures))
     return lines
 
 

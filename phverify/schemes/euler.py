@@ -17,14 +17,13 @@ from phverify.core.errors import UnsupportedError
 from phverify.core.factor import dissipation_factor, factor_times
 from phverify.core.model import PHSystem
 from phverify.core.qq import linear_forms, mul_qq, quadratic_form
+from phverify.schemes.linear import linear_only
 
 NAME = "euler"
 
 
 def supports(system: PHSystem) -> str | None:
-    if not system.is_quadratic or not system.is_linear:
-        return "the explicit Euler control (euler) is implemented for linear pH systems (quadratic H, constant J, R)"
-    return None
+    return linear_only(system, "the explicit Euler control (euler)")
 
 
 def discretize(system: PHSystem, h: sp.Rational, gradient: str = "mean") -> DiscreteModel:

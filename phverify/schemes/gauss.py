@@ -32,15 +32,14 @@ from phverify.core.errors import UnsupportedError
 from phverify.core.factor import dissipation_factor, factor_times
 from phverify.core.model import PHSystem
 from phverify.core.qq import linear_forms, mul_qq, quadratic_form, row_basis_qq
+from phverify.schemes.linear import linear_only
 
 NAME = "gauss2"
 
 
 def supports(system: PHSystem) -> str | None:
     """None when the scheme applies (quadratic H, constant J and R), else the reason."""
-    if not system.is_quadratic or not system.is_linear:
-        return "Gauss–Legendre collocation (gauss2) is implemented for linear pH systems (quadratic H, constant J, R)"
-    return None
+    return linear_only(system, "Gauss–Legendre collocation (gauss2)")
 
 
 def discretize(system: PHSystem, h: sp.Rational, gradient: str = "mean") -> DiscreteModel:

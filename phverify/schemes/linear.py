@@ -18,6 +18,13 @@ from phverify.core.model import PHSystem
 from phverify.core.qq import det_qq, is_rational_matrix, linear_forms, quadratic_form, row_basis_qq, to_exact
 
 
+def linear_only(system: PHSystem, scheme: str) -> str | None:
+    """``supports`` of a scheme written for linear pH systems: None, or why not."""
+    if not system.is_quadratic or not system.is_linear:
+        return f"{scheme} is implemented for linear pH systems (quadratic H, constant J, R)"
+    return None
+
+
 def _exact(name: str, M, rows: int, cols: int) -> sp.Matrix:
     M = sp.Matrix(M).applyfunc(to_exact)
     if M.shape != (rows, cols):
