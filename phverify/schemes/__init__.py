@@ -11,7 +11,8 @@ from phverify.core.errors import DeclarationError
 from phverify.schemes import ddr, euler, gauss, midpoint
 
 SCHEMES = {ddr.NAME: ddr, midpoint.NAME: midpoint}     # the paper's two: what a run analyses by default
-EXTRA_SCHEMES = {gauss.NAME: gauss, euler.NAME: euler}   # analysed when named (--scheme, schemes=, compare)
+# analysed when named (--scheme, schemes=, compare)
+EXTRA_SCHEMES = {gauss.NAME: gauss, euler.NAME: euler, euler.SYMPLECTIC.NAME: euler.SYMPLECTIC}
 AVAILABLE = {**SCHEMES, **EXTRA_SCHEMES}
 
 

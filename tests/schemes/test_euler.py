@@ -46,3 +46,45 @@ def test_check_reports_the_missing_energy_balance_with_a_counterexample(tmp_path
     sd = result.finding("euler", "strict_dissipativity")
     assert sd.status is not Status.PROVED and sd.observation
     assert result.exit_code == 0          # the failures are the scheme's own, not contradictions
+
+
+@given(linear_ph_systems(n=st.integers(2, 4), m=st.integers(1, 2)), st.sampled_from([sp.Rational(1, 3), 1]),
+       st.integers(0, 10**6))
+@settings(deadline=None, max_examples=15)
+def test_symplectic_euler_solves_the_partitioned_equations_and_has_the_stated_residual(system, h, seed):
+    model = discretize(system, "symplectic_euler", h)
+    n, k, hf = system.n, system.n // 2, float(h)
+    J, R, Q, B = (np.array(M, dtype=float) for M in (system.J, system.R, system.Q, system.B))
+    A = (J - R) @ Q
+    rng = np.random.default_rng(seed)
+    x, u = rng.standard_normal(n), rng.standard_normal(system.m)
+    # the partitioned Euler equations solved directly: implicit in x_1, explicit in x_2
+    x1 = np.linalg.solve(np.eye(k) - hf * A[:k, :k], x[:k] + hf * A[:k, k:] @ x[k:] + hf * B[:k] @ u)
+    x2 = x[k:] + hf * (A[k:, :k] @ x1 + A[k:, k:] @ x[k:] + B[k:] @ u)
+    x_next = np.array(model.linear.A, dtype=float) @ x + np.array(model.linear.Bd, dtype=float) @ u
+    np.testing.assert_allclose(x_next, np.concatenate([x1, x2]), rtol=1e-9, atol=1e-11)
+    D = x_next - x
+    expected = 0.5 * D @ Q @ np.diag([-1.0] * k + [1.0] * (n - k)) @ D
+    Wr = np.array(quadratic_residual_matrix(model), dtype=float)
+    z = np.concatenate([x, u])
+    assert z @ Wr @ z == pytest.approx(expected, rel=1e-8, abs=1e-11)
+
+
+def test_symplectic_euler_refuses_one_state_and_reports_its_missing_balance():
+    from pathlib import Path
+
+    from phverify.core.errors import UnsupportedError
+    from phverify.core.model import PHSystem
+    x = sp.Symbol("x", real=True)
+    one = PHSystem(states=(x,), J=sp.Matrix([[0]]), R=sp.Matrix([[1]]), Q=sp.Matrix([[1]]), B=sp.Matrix([[1]]))
+    with pytest.raises(UnsupportedError, match="positions"):
+        discretize(one, "symplectic_euler", 1)
+    case = Path(__file__).resolve().parents[2] / "cases" / "paper_example_1.py"
+    result = check(case, schemes=["symplectic_euler"], checks=["structure", "energy", "manifold", "dissipativity"])
+    balance = result.finding("symplectic_euler", "energy_balance")
+    assert balance.status is Status.FAILED and "symplectic Euler" in balance.expected_by
+    model = discretize(result.case.system, "symplectic_euler", result.case.step)
+    ce = balance.details["counterexample"]
+    z = sp.Matrix([sp.Rational(v) for v in ce["x"] + ce["u"]])
+    assert (z.T * quadratic_residual_matrix(model) * z)[0, 0] == sp.Rational(ce["residual"]) != 0
+    assert result.exit_code == 0
