@@ -6,14 +6,16 @@ state), ``dissipation_depends_on_input`` (Proposition 4 instead of Theorem 9) an
 from a scheme's name."""
 from __future__ import annotations
 
+from typing import Any
+
 from phverify.core.discrete import DiscreteModel, LinearMaps, exact_step
 from phverify.core.errors import DeclarationError
 from phverify.schemes import ddr, euler, gauss, midpoint
 
-SCHEMES = {ddr.NAME: ddr, midpoint.NAME: midpoint}     # the paper's two: what a run analyses by default
+SCHEMES: dict[str, Any] = {ddr.NAME: ddr, midpoint.NAME: midpoint}     # the paper's two: what a run analyses by default
 # analysed when named (--scheme, schemes=, compare)
-EXTRA_SCHEMES = {gauss.NAME: gauss, euler.NAME: euler, euler.SYMPLECTIC.NAME: euler.SYMPLECTIC}
-AVAILABLE = {**SCHEMES, **EXTRA_SCHEMES}
+EXTRA_SCHEMES: dict[str, Any] = {gauss.NAME: gauss, euler.NAME: euler, euler.SYMPLECTIC.NAME: euler.SYMPLECTIC}
+AVAILABLE: dict[str, Any] = {**SCHEMES, **EXTRA_SCHEMES}
 
 
 def discretize(system, scheme: str = "ddr", step=1, gradient: str = "mean") -> DiscreteModel:
