@@ -57,6 +57,8 @@ class DiscreteModel:
     covered_by_theorem_9: bool = True              # False for schemes the paper's Theorems 9 and 15 do not treat
     known_failures: dict = field(default_factory=dict)   # property -> why the scheme's own construction fails it
     F_text: str = "R^(1/2) Q J_-^(-1)"             # F's matrix as the evidence names it (linear models)
+    rounded: str | None = None                     # why the exact matrices are float roundings (None: exact)
+    exact_under_rounding: tuple = ()               # properties whose verdict rests on exact structure only
 
     @property
     def implicit(self) -> bool:

@@ -146,6 +146,8 @@ def _linear(model, formula) -> Finding:
         return Finding(NAME, Status.FAILED, f"the model's symbolic {mismatch} differs from its exact matrices, so the "
                        "balance cannot be proved for the maps shown", {"method": "exact quadratic form"}, formula)
     Wr = quadratic_residual_matrix(model)
+    if model.rounded:
+        return _rounded(model, Wr, formula)
     nonzero = [(i, j) for i in range(Wr.rows) for j in range(Wr.cols) if Wr[i, j] != 0]
     if nonzero:
         z, value = _nonzero_point(Wr)
@@ -277,3 +279,35 @@ SPEC = PropertySpec(NAME, GROUP, {"midpoint": "energy balance of the implicit mi
              "ddr": "Definition 5 and Proposition 7 (DDR energy balance)",
              None: "discrete energy balance"},
                     check, requires=())
+
+
+ROUNDING_TOLERANCE = 1e-11    # rounded models: |W_r| relative to the largest term of the balance
+
+
+def _rounded(model, Wr: sp.Matrix, formula) -> Finding:
+    """A model of float roundings (model.rounded): the residual's coefficients are compared with the
+    size of the balance's terms. Within ROUNDING_TOLERANCE it is ``passed`` (the identity the scheme
+    states holds up to rounding, not proved from rounded values); far beyond it, ``failed`` at the
+    coefficient's basis point (reproducible: the same exact rationals give the same residual)."""
+    import numpy as np
+    L, n, m = model.linear, model.n, model.m
+    terms = [np.array(M, dtype=float) for M in (L.A, L.Bd, L.W, model.stage_cost_matrix(), model.system.Q)]
+    scale = max(1.0, *(float(np.abs(T).max(initial=0.0)) for T in terms)) ** 2
+    R = np.abs(np.array(Wr, dtype=float))
+    worst = float(R.max(initial=0.0))
+    details = {"method": "float64 coefficient residual (rounded model)", "max_residual": worst,
+               "relative_to": scale, "tolerance": ROUNDING_TOLERANCE}
+    if worst <= ROUNDING_TOLERANCE * scale:
+        return Finding(NAME, Status.PASSED,
+                       f"residual = z^T W_r z with max |W_r| = {worst:.2g} <= {ROUNDING_TOLERANCE:g} x {scale:.3g} "
+                       f"(float64 tolerance, rule: rounded-coefficients); the matrices are roundings "
+                       f"({model.rounded})", details, formula)
+    i, j = np.unravel_index(int(np.argmax(R)), R.shape)
+    z = sp.zeros(n + m, 1)
+    z[i] = 1
+    z[j] += 1
+    value = (z.T * Wr * z)[0, 0]
+    where = {"x": [str(v) for v in z[:n]], "u": [str(v) for v in z[n:]], "residual": str(value)}
+    return Finding(NAME, Status.FAILED, f"the residual's coefficient W_r[{i},{j}] = {float(Wr[i, j]):.3g} is far above "
+                   f"rounding; at x = {where['x']}, u = {where['u']} the residual is {float(value):.3g}",
+                   {**details, "counterexample": where}, formula, expected_by=model.known_failures.get(NAME))

@@ -27,7 +27,7 @@ SAMPLES = 200
 
 def check(ctx: SchemeContext) -> Finding:
     if ctx.model.linear is not None:
-        return _linear(ctx)
+        return _rounded(ctx) if ctx.model.rounded else _linear(ctx)
     if ctx.model.implicit:
         return _implicit(ctx)
     return _nonlinear(ctx)
@@ -87,6 +87,48 @@ def _linear(ctx: SchemeContext) -> Finding:
             + (f", basis (x; u) = {[b['x'] + b['u'] for b in basis]}" if basis else " (only the origin)")
             + "; M_opt contains 0, so it is non-empty")
     return Finding(NAME, Status.PROVED, text, details)
+
+
+ROUNDING_TOLERANCE = 1e-9      # rounded models: relative size below which a singular value counts as zero
+
+
+def _kernel(M: np.ndarray) -> np.ndarray:
+    """An orthonormal basis (columns) of the numerical kernel of M (ROUNDING_TOLERANCE, relative)."""
+    if M.shape[0] == 0:
+        return np.eye(M.shape[1])
+    _, sv, vt = np.linalg.svd(M)
+    rank = int(np.sum(sv > ROUNDING_TOLERANCE * max(1.0, sv.max(initial=0.0))))
+    return vt[rank:].T
+
+
+def _rounded(ctx: SchemeContext) -> Finding:
+    """Proposition 11 for a model of float roundings (model.rounded): the same three facts as the exact
+    path (steady pairs, l = d on them, the zero-cost steady states) in floating point with a stated
+    tolerance, so ``passed`` at best; a gap far above it is ``failed`` at a steady pair (reproducible)."""
+    model = ctx.model
+    L, n = model.linear, model.n
+    assert L is not None, "check() takes this path for a linear model"
+    A, Bd, W = (np.array(M, dtype=float) for M in (L.A, L.Bd, L.W))
+    S_cost = np.array(model.stage_cost_matrix(), dtype=float)
+    T = _kernel(np.hstack([A - np.eye(n), Bd]))
+    gap = T.T @ (S_cost - (W + W.T) / 2) @ T
+    scale = max(1.0, float(np.abs(S_cost).max(initial=0.0)), float(np.abs(W).max(initial=0.0)))
+    worst = float(np.abs(gap).max(initial=0.0))
+    zero_cost = T @ _kernel(W @ T) if T.shape[1] else T
+    details = {"steady_state_dim": T.shape[1], "zero_cost_dim": zero_cost.shape[1], "M_opt_nonempty": True,
+               "cost_equals_dissipation": worst <= ROUNDING_TOLERANCE * scale, "max_gap": worst,
+               "tolerance": ROUNDING_TOLERANCE, "method": "floating point (rounded model)"}
+    if worst > ROUNDING_TOLERANCE * scale:
+        i = int(np.argmax(np.abs(np.diag(gap)))) if T.shape[1] else 0
+        z = T[:, i]
+        details["counterexample"] = {"x": z[:n].tolist(), "u": z[n:].tolist(), "gap": float(z @ (S_cost - W) @ z)}
+        return Finding(NAME, Status.FAILED, f"l(x, u) - d(x, u) = {float(z @ (S_cost - W) @ z):.3g} at the steady "
+                       f"pair (x; u) = {np.round(z, 6).tolist()}, far above rounding", details)
+    return Finding(NAME, Status.PASSED,
+                   f"the steady pairs form a subspace of dimension {T.shape[1]} (float64 SVD, tolerance "
+                   f"{ROUNDING_TOLERANCE:g}); on it |l - d| <= {worst:.2g} (Proposition 11 up to rounding; the "
+                   f"matrices are roundings: {model.rounded}); zero-cost steady states: dimension "
+                   f"{zero_cost.shape[1]}; M_opt contains 0, so it is non-empty", details)
 
 
 def _nonlinear(ctx: SchemeContext) -> Finding:

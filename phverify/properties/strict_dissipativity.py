@@ -173,12 +173,15 @@ def _linear_decision(ctx: SchemeContext) -> Finding:
     from phverify.properties.energy_balance import quadratic_residual_matrix
     L = ctx.model.linear
     assert L is not None, "check() routes only linear models here"
-    W = L.W - quadratic_residual_matrix(ctx.model)      # l - (H(x+) - H(x)) = d - r
+    energy = ctx.prior("energy_balance")
+    if ctx.model.rounded and energy is not None and energy.status.holds:
+        W = L.W          # the balance holds up to rounding: decide on d, whose kernel the scheme made exact
+    else:
+        W = L.W - quadratic_residual_matrix(ctx.model)      # l - (H(x+) - H(x)) = d - r
     decision = decide(W, manifold_of(ctx).normal, ctx.model.n)
     estimate = manifold_constant(ctx)
     search = sampled_search(ctx, estimate.c)
     details = {**_details(estimate, search), "decision": decision.to_json()}
-    energy = ctx.prior("energy_balance")
     unpredicted = (f"no result of the paper covers the {ctx.model.scheme} scheme's strict dissipativity (its "
                    "dissipation depends on u and it is not the midpoint rule of Proposition 4): an outcome")
     if decision.status == "failed":
@@ -186,12 +189,27 @@ def _linear_decision(ctx: SchemeContext) -> Finding:
         counterexample = {"x0": [str(v) for v in x], "u": [str(v) for v in u], "N": 1} if x is not None else None
         details["counterexample"] = counterexample
         return Finding(NAME, Status.FAILED if counterexample else Status.INCONCLUSIVE,
-                       decision.evidence + " (storage H)", details, observation=unpredicted)
+                       decision.evidence + " (storage H)", details, observation=unpredicted,
+                       notes=_smallest_manifold(ctx, decision))
     if decision.status == "proved" and energy is not None and energy.status is Status.PROVED:
         return Finding(NAME, Status.PROVED, decision.evidence + " (storage H: the energy balance is proved)", details,
                        observation=unpredicted)
     return Finding(NAME, Status.PASSED if decision.status in ("proved", "passed") else Status.INCONCLUSIVE,
                    decision.evidence, details, observation=unpredicted)
+
+
+def _smallest_manifold(ctx: SchemeContext, decision) -> list[str]:
+    """Where (*) fails only because M is too small: it holds w.r.t. ker S (S the Schur complement of a
+    PSD dissipation form), the smallest subspace it can hold for; said with whether ker S lies in
+    M_0 = ker R^{1/2} Q, where the continuous-time system dissipates nothing."""
+    kernel = decision.kernel_schur
+    if not decision.exact or decision.schur is None or not ctx.model.system.is_linear:
+        return []
+    RQ = ctx.model.system.R * ctx.model.system.Q
+    inside = all((RQ * v).is_zero_matrix for v in kernel)
+    return [f"The inequality does hold w.r.t. ker S (dimension {len(kernel)}, S the Schur complement of the "
+            "dissipation form), the smallest subspace it can hold for; ker S "
+            + ("lies in" if inside else "is not contained in") + " M_0 = ker R^(1/2) Q."]
 
 
 def _vacuous(ctx: SchemeContext) -> Finding:

@@ -229,6 +229,16 @@ def _run(prop: PropertySpec, ctx: SchemeContext) -> Finding:
     said = summary(warnings)
     if said:
         finding.notes.append(said)
+    return _rounding_bound(finding, ctx.model)
+
+
+def _rounding_bound(finding: Finding, model) -> Finding:
+    """A model whose matrices are float roundings (``model.rounded``) proves nothing from their
+    values: a ``proved`` finding becomes ``passed``, the rounding named in its evidence, unless the
+    scheme declares the property exact under rounding (decided by exact structure only)."""
+    if model.rounded and finding.status is Status.PROVED and finding.name not in model.exact_under_rounding:
+        finding.status = Status.PASSED
+        finding.evidence += f" [exact on the model's matrices, which are roundings: {model.rounded}; so passed]"
     return finding
 
 

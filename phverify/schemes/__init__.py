@@ -10,11 +10,12 @@ from typing import Any
 
 from phverify.core.discrete import DiscreteModel, LinearMaps, exact_step
 from phverify.core.errors import DeclarationError
-from phverify.schemes import ddr, euler, gauss, midpoint
+from phverify.schemes import ddr, euler, gauss, midpoint, zoh
 
 SCHEMES: dict[str, Any] = {ddr.NAME: ddr, midpoint.NAME: midpoint}     # the paper's two: what a run analyses by default
 # analysed when named (--scheme, schemes=, compare)
-EXTRA_SCHEMES: dict[str, Any] = {gauss.NAME: gauss, euler.NAME: euler, euler.SYMPLECTIC.NAME: euler.SYMPLECTIC}
+EXTRA_SCHEMES: dict[str, Any] = {gauss.NAME: gauss, euler.NAME: euler, euler.SYMPLECTIC.NAME: euler.SYMPLECTIC,
+                                 zoh.NAME: zoh.SCHEME}
 AVAILABLE: dict[str, Any] = {**SCHEMES, **EXTRA_SCHEMES}
 
 

@@ -13,12 +13,13 @@ augmented generator Abar = [[A, B], [0, 0]] (z' = Abar z, since u is held), and 
 weight C, int_0^h e^{Abar^T t} C e^{Abar t} dt = F22^T F12 where
 expm([[-Abar^T, C], [0, Abar]] h) = [[F11, F12], [0, F22]].
 
-The matrices are floating point (scipy.linalg.expm), not exact rationals, so this scheme
-has its own model type :class:`ZOHModel`: it is not a :class:`DiscreteModel`, it is not
-registered in ``phverify.schemes.SCHEMES`` (``phverify check`` does not run it; :mod:`phverify.ocp.zoh`
-solves its OCPs), and no
-property can claim ``proved`` for it. ``phverify study`` uses it as the reference model
-(the continuous-time problem restricted to piecewise-constant inputs).
+The matrices are floating point (scipy.linalg.expm), not exact rationals. ``phverify study`` and
+``phverify compare`` use them as :class:`ZOHModel` (float, solved by :mod:`phverify.ocp.zoh`), the
+reference model (the continuous-time problem restricted to piecewise-constant inputs).
+``phverify check --scheme exact`` analyses :class:`ExactScheme`'s DiscreteModel: the same floats
+as exact binary rationals, with the dissipation form's kernel made exact (it is rational:
+:func:`dissipation_normal`), marked ``rounded`` so that no property claims ``proved`` from the
+rounded values.
 """
 from __future__ import annotations
 
@@ -31,6 +32,7 @@ import sympy as sp
 from phverify.core.discrete import exact_step
 from phverify.core.errors import UnsupportedError
 from phverify.core.model import PHSystem
+from phverify.core.qq import ldl_psd, mul_qq, row_basis_qq
 
 NAME = "exact"
 PROVABLE = False          # float matrices: never routed through the exact LinearMaps proofs
@@ -134,3 +136,87 @@ def discretize(system: PHSystem, h=1, gradient: str = "mean") -> ZOHModel:
     S = van_loan_gramian(Abar, Csup, hf)
     W = van_loan_gramian(Abar, (Cdis + Cdis.T) / 2, hf)
     return ZOHModel(system, h, Ad, Bd, S, W, Q)
+
+
+# ---------------------------------------------------------------------------------------------
+# The exact scheme in ``phverify check``: a DiscreteModel of float64 roundings with exact kernels
+# ---------------------------------------------------------------------------------------------
+
+ROUNDED = ("e^{Ah} and the Van Loan integrals are float64 (scipy.linalg.expm), stored as the exact "
+           "binary rationals of those floats; only the kernels of the dissipation form are exact")
+EXACT_UNDER_ROUNDING = ("invertibility", "manifold")     # decided by exact structure, not by rounded values
+
+
+def dissipation_normal(system: PHSystem) -> sp.Matrix:
+    """Rational rows N with ker N = ker W exactly, W the ZOH dissipation form in z = (x, u).
+
+    d(z) = int_0^h ||R^{1/2} Q x(t)||^2 dt with z' = Abar z, so d(z) = 0 iff R Q x(t) = 0 on [0, h]
+    (ker R^{1/2} = ker R), iff (x(t) is analytic) every derivative [R Q, 0] Abar^k z vanishes at
+    t = 0: ker W is the unobservable subspace of ([R Q, 0], Abar) for every h > 0, and N is an exact
+    row basis of its observability matrix (Cayley-Hamilton: k < n + m suffices). Rational, though
+    W itself is transcendental in h."""
+    n, m = system.n, system.m
+    Abar = sp.zeros(n + m, n + m)
+    Abar[:n, :n] = mul_qq(system.J - system.R, system.Q)
+    Abar[:n, n:] = system.B
+    row = sp.Matrix.hstack(mul_qq(system.R, system.Q), sp.zeros(n, m))
+    rows = [row]
+    for _ in range(n + m - 1):
+        row = mul_qq(row, Abar)
+        rows.append(row)
+    return row_basis_qq(sp.Matrix.vstack(*rows))
+
+
+def _rational(M: np.ndarray) -> sp.Matrix:
+    """The exact binary rationals of a float matrix (no further rounding)."""
+    return sp.Matrix(M.shape[0], M.shape[1], [sp.Rational(float(v)) for v in M.ravel()])
+
+
+def _with_exact_kernel(W: np.ndarray, N: sp.Matrix) -> sp.Matrix:
+    """A rational W' = N^T G N with G the (rounded, symmetrised) least-squares fit of the float W: its
+    kernel is ker N exactly (G is checked positive definite over QQ), so M = ker W'_xx and the Schur
+    complement's kernel come out exact while the entries stay within rounding of W."""
+    if N.rows == 0:
+        return sp.zeros(W.shape[0], W.shape[0])
+    Nf = np.array(N.tolist(), dtype=float)
+    pinv = np.linalg.pinv(Nf)                                   # N^T (N N^T)^{-1}
+    G = pinv.T @ W @ pinv
+    G = _rational((G + G.T) / 2)
+    G = (G + G.T) / 2
+    if ldl_psd(G).rank != G.rows:
+        raise UnsupportedError("the rounded ZOH dissipation form lost rank (its integral is below float64 "
+                               "resolution)", "use a larger step h")
+    return mul_qq(N.T, G, N)
+
+
+class ExactScheme:
+    """``--scheme exact`` in ``phverify check``: the zero-order-hold model as a DiscreteModel.
+
+    x+ = e^{Ah} x + (int e^{As} ds) B u, l = z^T S z = h u^T y with the mean output
+    y = (1/h) int_0^h B^T Q x(t) dt, and d = z^T W z (module docstring). The matrices are float64
+    roundings (``rounded`` on the model): a property decided from their values is at most ``passed``,
+    with the rounding named; the invertibility (an explicit step) and the manifold
+    M = {x : d(x, 0) = 0} = ker [R Q; R Q A; ...] (:func:`dissipation_normal`) are exact."""
+
+    NAME = NAME
+
+    def supports(self, system: PHSystem) -> str | None:
+        return supports(system)
+
+    def discretize(self, system: PHSystem, h: sp.Rational, gradient: str = "mean"):
+        from phverify.schemes.linear import linear_model
+        zoh = discretize(system, h)
+        n, hf = system.n, float(h)
+        Cy = _rational(2 * zoh.S[n:, :n] / hf)
+        Dy = _rational(zoh.S[n:, n:] / hf)
+        W = _with_exact_kernel(zoh.W, dissipation_normal(system))
+        return linear_model(
+            system, h, NAME, _rational(zoh.Ad), _rational(zoh.Bd), Cy, Dy, W,
+            equations=[("x_{k+1} = e^{Ah} x_k + \\textstyle\\int_0^h e^{As} ds\\, B u_k,\\ A = (J - R)Q", ""),
+                       ("y_k = \\tfrac{1}{h}\\textstyle\\int_0^h B^\\top Q x(t)\\, dt", ""),
+                       ("\\text{dissipated} = \\textstyle\\int_0^h \\|R^{1/2} Q x(t)\\|^2 dt", "z^\\top W z")],
+            covered_by_theorem_9=False, rounded=ROUNDED, exact_under_rounding=EXACT_UNDER_ROUNDING,
+            F_text="the factor F of W_xx / h (M = ker [R Q; R Q A; ...], exact)")
+
+
+SCHEME = ExactScheme()

@@ -1,5 +1,7 @@
 """The exact (zero-order-hold) scheme: energy balance to round-off, and its maps, supplied and
 dissipated energies against an independent fine-step integration of the continuous-time system."""
+from fractions import Fraction
+
 import numpy as np
 import pytest
 import sympy as sp
@@ -9,7 +11,7 @@ from scipy.integrate import solve_ivp
 
 from phverify.ocp.zoh import solve as solve_zoh
 from phverify.run.case import load_case
-from phverify.schemes import SCHEMES
+from phverify.schemes import SCHEMES, exact_step
 from phverify.schemes import zoh as exact
 from phverify.strategies import linear_ph_systems, steps
 
@@ -36,7 +38,7 @@ def integrate(system, h, x0, U):
 
 
 def test_not_a_default_scheme():
-    assert "exact" not in SCHEMES
+    assert "exact" not in SCHEMES      # analysed only when named (EXTRA_SCHEMES)
     model = exact.discretize(load_case("cases/paper_example_1.py").system, 1)
     assert model.linear is None and model.provable is False
 
@@ -181,3 +183,79 @@ def test_reachability_decided_where_the_simplex_fails(N):
     assert needed > 40
     assert reachable(model.Ad, model.Bd, problem, N) is False
     assert reachable(model.Ad, model.Bd, dataclasses.replace(problem, u_max=50), N) is True
+
+
+# --- the exact scheme in phverify check (ExactScheme: rounded matrices, exact kernels) ---------------
+
+def _unobservable(F: sp.Matrix, A: sp.Matrix) -> sp.Matrix:
+    """ker [F; F A; ...; F A^(k-1)] by sympy's own nullspace (independent of phverify.core.qq)."""
+    rows = sp.Matrix.vstack(*[F * A**i for i in range(A.rows)])
+    basis = rows.nullspace()
+    return sp.Matrix.hstack(*basis) if basis else sp.zeros(A.rows, 0)
+
+
+@settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(linear_ph_systems(n=st.integers(1, 3), m=st.integers(1, 2)), steps(min_value=Fraction(1, 2)))
+def test_the_exact_kernel_is_the_kernel_of_the_float_dissipation_form(system, h):
+    """ker W (W from the Van Loan integral, floats) equals ker dissipation_normal (rational) as subspaces,
+    and the check model's W' keeps that kernel exactly while staying within rounding of W."""
+    float_model = exact.discretize(system, h)
+    N = np.array(exact.dissipation_normal(system).tolist(), dtype=float).reshape(-1, system.n + system.m)
+    W = float_model.W
+    scale = max(1.0, float(np.abs(W).max()))
+    lam, V = np.linalg.eigh(W)
+    kernel = V[:, lam <= 1e-9 * scale]
+    assert kernel.shape[1] == system.n + system.m - N.shape[0]
+    if N.size:
+        assert np.abs(N @ kernel).max(initial=0.0) <= 1e-6 * np.abs(N).max()
+    model = exact.SCHEME.discretize(system, exact_step(h))
+    Wc = model.linear.W
+    basis = exact.dissipation_normal(system)
+    null = sp.Matrix.hstack(*basis.nullspace()) if basis.rows else sp.eye(system.n + system.m)
+    assert (Wc * null).is_zero_matrix if null.cols else True
+    assert np.abs(np.array(Wc, dtype=float) - W).max() <= 1e-10 * scale
+
+
+@settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(linear_ph_systems(n=st.integers(2, 3), m=st.integers(1, 2)), steps())
+def test_the_strict_dissipativity_decision_is_the_unobservable_subspace_criterion(system, h):
+    """(*) w.r.t. M = {d(x, 0) = 0} holds iff the x-part of ker W = unobs([RQ, 0], Abar) lies in
+    M = unobs(RQ, A): computed here with sympy from the definitions, against the check's decision."""
+    from phverify.certify.linear_decision import decide
+    n, m = system.n, system.m
+    A = (system.J - system.R) * system.Q
+    Abar = sp.diag(A, sp.zeros(m, m))
+    Abar[:n, n:] = system.B
+    K = _unobservable(sp.Matrix.hstack(system.R * system.Q, sp.zeros(n, m)), Abar)
+    M = _unobservable(system.R * system.Q, A)
+    projected = K[:n, :]
+    holds = sp.Matrix.hstack(M, projected).rank() == M.rank()
+    model = exact.SCHEME.discretize(system, exact_step(h))
+    normal = sp.Matrix.vstack(*[v.T for v in M.T.nullspace()]) if M.cols else sp.eye(n)
+    decision = decide(model.linear.W, normal if M.cols < n else sp.zeros(0, n), n)
+    assert decision.status == ("proved" if holds else "failed")
+    if decision.status == "failed":
+        x, u = (sp.Matrix(v) for v in decision.counterexample)
+        z = sp.Matrix.vstack(x, u)
+        obs = sp.Matrix.vstack(*[sp.Matrix.hstack(system.R * system.Q, sp.zeros(n, m)) * Abar**i
+                                 for i in range(n + m)])
+        assert (obs * z).is_zero_matrix            # d(x, u) = 0 exactly: R Q x(t) = 0 for all t
+        assert not (normal * x).is_zero_matrix     # and x is off M
+
+
+def test_check_with_the_exact_scheme_proves_only_what_rests_on_exact_structure():
+    from phverify import check
+    from phverify.core.findings import Status
+    result = check("cases/paper_example_1.py", schemes=["exact"])
+    findings = {f.name: f for f in result.schemes["exact"].findings}
+    proved = {name for name, f in findings.items() if f.status is Status.PROVED}
+    assert proved <= {"invertibility", "manifold"} and "manifold" in proved
+    assert findings["energy_balance"].status is Status.PASSED and "rounded" in findings["energy_balance"].evidence
+    sd = findings["strict_dissipativity"]
+    assert sd.status is Status.FAILED and sd.observation
+    x = np.array([float(sp.Rational(v)) for v in sd.details["counterexample"]["x0"]])
+    u = np.array([float(sp.Rational(v)) for v in sd.details["counterexample"]["u"]])
+    _, _, dissipated = integrate(result.case.system, float(result.case.step), x, [u])
+    assert abs(dissipated) <= 1e-12                       # an independent integration: nothing dissipated
+    assert findings["steady_state"].status is Status.PASSED
+    assert result.exit_code == 0
