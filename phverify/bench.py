@@ -159,11 +159,18 @@ def _dynamics_residual(model, X, U) -> float:
 
 
 def bench_chain(n: int) -> None:
+    print(f"== chain n = {n}: check --checks structure,energy,manifold,dissipativity vs the calibration loop")
+    t, ratio, proved = chain_seconds(n)
+    print(f"n = {n}: {t:.2f} s {ratio}; {proved} proved findings")
+
+
+def chain_seconds(n: int) -> tuple[float, str, int]:
+    """One chain check (structure, energy, manifold, dissipativity; both schemes) of exactly n states:
+    (seconds, the ratio to the calibration loop, proved findings)."""
     import tempfile
 
     from phverify.run.options import Options
     from phverify.run.pipeline import analyse_case
-    print(f"== chain n = {n}: check --checks structure,energy,manifold,dissipativity vs the calibration loop")
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / f"chain_{n}.py"
         path.write_text("import phverify\n"
@@ -173,8 +180,24 @@ def bench_chain(n: int) -> None:
         case = load_case(path)
         result, t, ratio = against_calibration(lambda: analyse_case(case, Options.build(checks=(
             "structure", "energy", "manifold", "dissipativity"))))
-    proved = sum(f.status.value == "proved" for r in result.schemes.values() for f in r.findings)
-    print(f"n = {n}: {t:.2f} s {ratio}; {proved} proved findings")
+    return t, ratio, sum(f.status.value == "proved" for r in result.schemes.values() for f in r.findings)
+
+
+def bench_scale(sizes=(25, 50, 100)) -> None:
+    """The growth of the exact linear pipeline with n (issue: linear models with a thousand states):
+    the chain check at each size against the calibration loop, the exponent k of t ~ n^k fitted by
+    least squares on log t against log n, and what it projects for n = 300 and 1000 (an extrapolation,
+    printed as such, not a measurement)."""
+    print(f"== scale: chain check (structure..dissipativity, ddr + midpoint) at n = {', '.join(map(str, sizes))}")
+    times = []
+    for n in sizes:
+        t, ratio, proved = chain_seconds(n)
+        times.append(t)
+        print(f"n = {n}: {t:.2f} s {ratio}; {proved} proved findings")
+    k, c = np.polyfit(np.log(sizes), np.log(times), 1)
+    projected = {n: float(np.exp(c) * n**k) for n in (300, 1000)}
+    print(f"fitted exponent k = {k:.2f} (t ~ n^k over n = {sizes[0]}..{sizes[-1]}); extrapolated, not measured: "
+          + ", ".join(f"n = {n}: {v:.0f} s" for n, v in projected.items()))
 
 
 def bench_sampling(points: int = 1_000_000) -> None:
@@ -457,6 +480,7 @@ ROWS: dict[str, Callable[[], None]] = {
     "interrupt": bench_interrupt,
     "trust": bench_trust,
     "mpc": bench_mpc,
+    "scale": bench_scale,
     "linear_qp": lambda: bench_linear_qp((10_000, 100_000)), "chain": lambda: bench_chain(160),
     "sampling": bench_sampling, "example_2": bench_example_2_sweep, "cases": bench_cases, "ocp": bench_ocp}
 

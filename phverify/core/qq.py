@@ -52,12 +52,23 @@ def to_exact(value) -> sp.Expr:
 
 
 def is_rational_matrix(M: sp.Matrix) -> bool:
-    """True when every entry is a rational number (no symbols, no radicals)."""
+    """True when every entry is a rational number (no symbols, no radicals); read off the domain of
+    the matrix's internal representation when it has one (QQ or ZZ), else entry by entry."""
+    rep = getattr(M, "_rep", None)
+    if isinstance(rep, DomainMatrix) and (rep.domain.is_QQ or rep.domain.is_ZZ):
+        return True
     return all(entry.is_Rational for entry in M)
 
 
 def qq(M: sp.Matrix) -> DomainMatrix:
-    """The rational matrix M as a DomainMatrix over QQ (M must be rational)."""
+    """The rational matrix M as a DomainMatrix over QQ (M must be rational).
+
+    A sympy Matrix made by DomainMatrix arithmetic keeps its entries over QQ or ZZ internally
+    (``_rep``); that representation is copied (milliseconds at n = 160) instead of converting every
+    entry back from a sympy Rational (half a second)."""
+    rep = getattr(M, "_rep", None)
+    if isinstance(rep, DomainMatrix) and (rep.domain.is_QQ or rep.domain.is_ZZ) and rep.shape == M.shape:
+        return rep.convert_to(QQ).copy()
     return DomainMatrix.from_Matrix(M).convert_to(QQ)
 
 
@@ -279,8 +290,32 @@ def nullspace_qq(M: sp.Matrix) -> list[sp.Matrix]:
         return []
     if M.rows == 0:
         return [primitive(sp.eye(M.cols).col(i)) for i in range(M.cols)]
-    rows = zz(M)[1].nullspace().to_Matrix()  # one basis vector per row
-    return [primitive(rows.row(i).T) for i in range(rows.rows)]
+    R, pivots = _rref(zz(M)[1])
+    free = [j for j in range(M.cols) if j not in set(pivots)]
+    basis = []
+    for f in free:                # the canonical kernel basis of the RREF: x_f = 1, x_p = -R[i, f]
+        v = sp.zeros(M.cols, 1)
+        v[f] = 1
+        for i, p in enumerate(pivots):
+            v[p] = -R[i, f]
+        basis.append(primitive(v))
+    return basis
+
+
+def _rref(Z: DomainMatrix) -> tuple[sp.Matrix, list[int]]:
+    """The reduced row echelon form of the integer matrix Z over QQ (its non-zero rows, pivots 1) and
+    the pivot columns; unique, so python-flint's elimination (fmpq_mat.rref, in C, 4x faster at
+    n = 120) and sympy's fraction-free rref_den give the same matrix."""
+    if FLINT_DENSE:
+        import flint
+        R, rank = flint.fmpq_mat(flint.fmpz_mat(Z.to_list())).rref()
+        rows = [[sp.Rational(int(R[i, j].p), int(R[i, j].q)) for j in range(R.ncols())] for i in range(rank)]
+        pivots = [next(j for j, v in enumerate(row) if v != 0) for row in rows]
+        return (sp.Matrix(rows) if rows else sp.zeros(0, Z.shape[1])), pivots
+    rref, den, pivots = Z.rref_den()
+    rank = len(pivots)
+    R = (rref.convert_to(QQ) * (QQ.one / QQ.convert(den))).to_Matrix()[:rank, :]
+    return R, list(pivots)
 
 
 def rowspace_qq(M: sp.Matrix) -> list[sp.Matrix]:
@@ -301,8 +336,7 @@ def row_basis_qq(M: sp.Matrix) -> sp.Matrix:
 def _rowspace(M: sp.Matrix) -> list[sp.Matrix]:
     if is_rational_matrix(M):
         M = sp.Matrix.vstack(*[primitive(M.row(i).T).T for i in range(M.rows)])
-    rref, den, pivots = zz(M)[1].rref_den()
-    R = rref.to_Matrix()
+    R, pivots = _rref(zz(M)[1])
     return [primitive(R.row(i).T) for i in range(len(pivots))]
 
 
@@ -322,9 +356,27 @@ def rank_qq(M: sp.Matrix) -> int:
     return zz(M)[1].rank() if M.rows and M.cols else 0
 
 
+def _flint_dense() -> bool:
+    """Whether sympy's dense matrices run on python-flint (DFM): then a dense product over QQ in C
+    is 3-4x faster than the fraction-free product over ZZ below (chain n = 80 and 160)."""
+    try:
+        return type(DomainMatrix([[QQ(1)]], (1, 1), QQ).to_dense().rep).__name__ == "DFM"
+    except Exception:          # no python-flint: pure-Python dense matrices
+        return False
+
+
+FLINT_DENSE = _flint_dense()
+
+
 def mul_qq(*matrices: sp.Matrix) -> sp.Matrix:
-    """Exact product of rational matrices: denominators cleared, the product taken over ZZ,
-    one exact division at the end (much faster than sympy's Matrix or QQ products)."""
+    """Exact product of rational matrices: with python-flint, dense over QQ in C (DFM); without it,
+    denominators cleared, the product taken over ZZ, one exact division at the end (much faster
+    than sympy's Matrix or QQ products)."""
+    if FLINT_DENSE:
+        product = qq(matrices[0]).to_dense()
+        for M in matrices[1:]:
+            product = product * qq(M).to_dense()
+        return product.to_sparse().to_Matrix()
     den, out = zz(matrices[0])
     for M in matrices[1:]:
         d, Z = zz(M)

@@ -143,7 +143,7 @@ def _numpy_twins(model: DiscreteModel) -> dict:
     Q = _np(model.system.Q)
 
     def H(X):
-        return 0.5 * np.einsum("ij,jk,ik->i", X, Q, X)[:, None]
+        return 0.5 * np.einsum("ij,ij->i", _mul(X, Q), X)[:, None]
 
     if model.linear is not None:
         L = model.linear
