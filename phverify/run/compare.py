@@ -30,7 +30,7 @@ class SchemeRow:
     strict_dissipativity: str | None = None
     dissipation_constant: str | None = None       # alpha(s) = k s^2: k as computed (exact when it is)
     turnpike: str | None = None
-    horizon: int | None = None
+    horizon: int | None = None                     # the longest horizon solved (cost: its best optimum)
     cost: float | None = None
     exact_cost: float | None = None                # the ZOH scheme's optimum at the same horizon
     exact_note: str | None = None                  # why there is none (e.g. x_N unreachable under the bounds)
@@ -93,7 +93,8 @@ def comparison(result, exact_cost) -> list[SchemeRow]:
         manifold = found.get("manifold")
         normal = derive_manifold(sr.model).normal if sr.model.linear is not None and manifold else None
         sweep = sweep_of(found.get("turnpike"))
-        N = sweep.horizons[-1] if sweep and sweep.horizons else None
+        solved = [r for r in sweep.results if r.best.success] if sweep else []   # a failed solve has no cost
+        N = solved[-1].N if solved else (sweep.horizons[-1] if sweep and sweep.horizons else None)
         if N is None and result.case.problem is not None:
             N = max(result.case.problem.horizons)       # no sweep result: compare the exact scheme there
         exact, exact_note = exact_cost(N) if N is not None else (None, None)
@@ -105,7 +106,7 @@ def comparison(result, exact_cost) -> list[SchemeRow]:
             strict_dissipativity=_status(found.get("strict_dissipativity")),
             dissipation_constant=_dissipation_constant(sr.model, found.get("strict_dissipativity")),
             turnpike=_status(found.get("turnpike")), horizon=N,
-            cost=sweep.costs[-1] if sweep and sweep.costs else None,
+            cost=solved[-1].best.cost if solved else None,
             exact_cost=exact, exact_note=exact_note, mpc=_status(found.get("mpc"))))
     return rows
 

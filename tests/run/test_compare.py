@@ -47,3 +47,30 @@ def test_compare_example_1_has_one_row_per_available_scheme(tmp_path):
     assert rows["euler"]["energy_balance"].startswith("failed")
     exact = rows["ddr"]["exact_cost"]
     assert exact is not None and all(row["exact_cost"] == exact for row in rows.values())
+
+
+def test_a_failed_longest_horizon_gives_no_cost_the_longest_solved_one_does():
+    """The cost column is the best optimum of the longest horizon that was solved: an unsuccessful
+    solve's objective (e.g. IPOPT's last iterate after Infeasible_Problem_Detected) is no cost."""
+    from types import SimpleNamespace
+
+    from phverify.core.findings import Finding, Status
+    from phverify.properties.turnpike import HorizonResult, TurnpikeSweep
+    from phverify.run.case import load_case
+    from phverify.run.compare import comparison
+
+    def horizon(N, success, cost):
+        return HorizonResult(N, SimpleNamespace(best=SimpleNamespace(success=success, cost=cost)))
+
+    case = load_case(CASES / "paper_example_1.py")
+    sweep = TurnpikeSweep([horizon(10, True, 1.5), horizon(20, True, 1.25), horizon(40, False, 9e4)],
+                          None, None, None, None)
+    finding = Finding("turnpike", Status.INCONCLUSIVE, "the last horizon failed", payload=sweep)
+    scheme = SimpleNamespace(unsupported=None, model=SimpleNamespace(linear=None, step=1), findings=[finding])
+    result = SimpleNamespace(case=case, schemes={"ddr": scheme})
+    asked = []
+    row, = comparison(result, lambda N: (asked.append(N), (None, None))[1])
+    assert (row.horizon, row.cost, asked) == (20, 1.25, [20])
+    sweep.results[:] = [horizon(40, False, 9e4)]
+    row, = comparison(result, lambda N: (None, None))
+    assert row.cost is None and row.horizon == 40
