@@ -23,7 +23,9 @@ def case_json(result: CaseResult) -> dict:
             continue
         schemes[scheme] = _with_aliases({f.name: _finding_json(result, scheme, f) for f in sr.findings})
         assert sr.model is not None, "analyse_scheme leaves the model None only when the scheme is unsupported"
-        models[scheme] = {"supported": True, "dissipation_factor": sr.model.factor_description}
+        models[scheme] = {"supported": True, "dissipation_factor": sr.model.factor_description,
+                          **({"rounded": sr.model.rounded,
+                              "exact_under_rounding": list(sr.model.exact_under_rounding)} if sr.model.rounded else {})}
     return {
         "name": result.name,
         "file": str(result.case.path),

@@ -259,3 +259,6 @@ def test_check_with_the_exact_scheme_proves_only_what_rests_on_exact_structure()
     assert abs(dissipated) <= 1e-12                       # an independent integration: nothing dissipated
     assert findings["steady_state"].status is Status.PASSED
     assert result.exit_code == 0
+    from phverify.report.json_report import case_json
+    models = case_json(result)["models"]["exact"]
+    assert "float64" in models["rounded"] and models["exact_under_rounding"] == ["invertibility", "manifold"]
