@@ -183,7 +183,7 @@ def chain_seconds(n: int) -> tuple[float, str, int]:
     return t, ratio, sum(f.status.value == "proved" for r in result.schemes.values() for f in r.findings)
 
 
-def bench_scale(sizes=(25, 50, 100)) -> None:
+def bench_scale(sizes=(25, 50, 100, 200)) -> None:
     """The growth of the exact linear pipeline with n (issue: linear models with a thousand states):
     the chain check at each size against the calibration loop, the exponent k of t ~ n^k fitted by
     least squares on log t against log n, and what it projects for n = 300 and 1000 (an extrapolation,
@@ -195,8 +195,11 @@ def bench_scale(sizes=(25, 50, 100)) -> None:
         times.append(t)
         print(f"n = {n}: {t:.2f} s {ratio}; {proved} proved findings")
     k, c = np.polyfit(np.log(sizes), np.log(times), 1)
-    projected = {n: float(np.exp(c) * n**k) for n in (300, 1000)}
-    print(f"fitted exponent k = {k:.2f} (t ~ n^k over n = {sizes[0]}..{sizes[-1]}); extrapolated, not measured: "
+    local = [np.log(times[i + 1] / times[i]) / np.log(sizes[i + 1] / sizes[i]) for i in range(len(sizes) - 1)]
+    last = local[-1]                       # the exponent still grows with n: extrapolate with the last one
+    projected = {n: times[-1] * (n / sizes[-1]) ** last for n in (300, 1000)}
+    print(f"fitted exponent k = {k:.2f} (t ~ n^k over n = {sizes[0]}..{sizes[-1]}); between consecutive sizes: "
+          + ", ".join(f"{e:.2f}" for e in local) + f"; extrapolated with {last:.2f}, not measured: "
           + ", ".join(f"n = {n}: {v:.0f} s" for n, v in projected.items()))
 
 
