@@ -47,3 +47,21 @@ def test_an_indefinite_q_from_matrices_is_refused_by_validation():
     system = phverify.PHSystem.from_matrices([[0, 1], [-1, 0]], [[0, 0], [0, 1]], [[1, 0], [0, -1]], [[1], [0]])
     with pytest.raises(phverify.StructureError):
         phverify.run.validation.validate(system, phverify.core.region.Box.around([], 2), 0)
+
+
+def test_the_100_state_two_input_example_is_declared_exactly_from_numpy_matrices():
+    """examples/msd_chain_100.py (issue scale: a case built from matrices at n = 100, m = 2): its
+    integer and Fraction entries arrive as exact rationals, and the structure is proved."""
+    from pathlib import Path
+
+    import sympy as sp
+
+    from phverify import check
+    from phverify.core.findings import Status
+    path = Path(__file__).resolve().parents[2] / "examples" / "msd_chain_100.py"
+    result = check(path, checks=["structure"], schemes=["ddr"])
+    system = result.case.system
+    assert (system.n, system.m) == (100, 2)
+    assert system.Q[0, 0] == 8 and system.Q[0, 1] == -4 and system.Q[60, 60] == sp.Rational(1, 4)
+    assert system.R[55, 55] == sp.Rational(1, 2) and system.B[50, 0] == 1 and system.B[51, 1] == 1
+    assert all(f.status is Status.PROVED for f in result.structure)
