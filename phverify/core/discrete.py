@@ -59,6 +59,7 @@ class DiscreteModel:
     F_text: str = "R^(1/2) Q J_-^(-1)"             # F's matrix as the evidence names it (linear models)
     rounded: str | None = None                     # why the exact matrices are float roundings (None: exact)
     exact_under_rounding: tuple = ()               # properties whose verdict rests on exact structure only
+    exact_dissipation_kernel: bool = False         # rounded W whose kernel the scheme made exact (ZOH)
 
     @property
     def implicit(self) -> bool:

@@ -284,8 +284,8 @@ def zz(M: sp.Matrix) -> tuple[int, DomainMatrix]:
 
 
 def nullspace_qq(M: sp.Matrix) -> list[sp.Matrix]:
-    """An exact rational basis of ker M, scaled to integer vectors with gcd 1
-    (fraction-free elimination over ZZ: ``rref_den``)."""
+    """An exact rational basis of ker M, scaled to integer vectors with gcd 1: the canonical basis
+    read off the reduced row echelon form (:func:`_rref`: python-flint, else sympy's rref_den)."""
     if M.cols == 0:
         return []
     if M.rows == 0:

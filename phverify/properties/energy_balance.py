@@ -291,8 +291,11 @@ def _rounded(model, Wr: sp.Matrix, formula) -> Finding:
     coefficient's basis point (reproducible: the same exact rationals give the same residual)."""
     import numpy as np
     L, n, m = model.linear, model.n, model.m
-    terms = [np.array(M, dtype=float) for M in (L.A, L.Bd, L.W, model.stage_cost_matrix(), model.system.Q)]
-    scale = max(1.0, *(float(np.abs(T).max(initial=0.0)) for T in terms)) ** 2
+    size = {name: float(np.abs(np.array(M, dtype=float)).max(initial=0.0))
+            for name, M in (("step", sp.Matrix.hstack(L.A, L.Bd)), ("W", L.W), ("S", model.stage_cost_matrix()),
+                            ("Q", model.system.Q))}
+    # the largest term the balance cancels: [A Bd]^T Q [A Bd] / 2, H(x), l or d
+    scale = max(1.0, size["step"] ** 2 * size["Q"], size["Q"], size["S"], size["W"])
     R = np.abs(np.array(Wr, dtype=float))
     worst = float(R.max(initial=0.0))
     details = {"method": "float64 coefficient residual (rounded model)", "max_residual": worst,

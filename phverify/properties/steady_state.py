@@ -104,7 +104,8 @@ def _kernel(M: np.ndarray) -> np.ndarray:
 def _rounded(ctx: SchemeContext) -> Finding:
     """Proposition 11 for a model of float roundings (model.rounded): the same three facts as the exact
     path (steady pairs, l = d on them, the zero-cost steady states) in floating point with a stated
-    tolerance, so ``passed`` at best; a gap far above it is ``failed`` at a steady pair (reproducible)."""
+    tolerance, so ``passed`` at best; a gap far above it is ``failed`` at the float steady pair where
+    |l - d| is largest (an SVD vector: a steady pair up to rounding)."""
     model = ctx.model
     L, n = model.linear, model.n
     assert L is not None, "check() takes this path for a linear model"
@@ -119,11 +120,15 @@ def _rounded(ctx: SchemeContext) -> Finding:
                "cost_equals_dissipation": worst <= ROUNDING_TOLERANCE * scale, "max_gap": worst,
                "tolerance": ROUNDING_TOLERANCE, "method": "floating point (rounded model)"}
     if worst > ROUNDING_TOLERANCE * scale:
-        i = int(np.argmax(np.abs(np.diag(gap)))) if T.shape[1] else 0
-        z = T[:, i]
-        details["counterexample"] = {"x": z[:n].tolist(), "u": z[n:].tolist(), "gap": float(z @ (S_cost - W) @ z)}
-        return Finding(NAME, Status.FAILED, f"l(x, u) - d(x, u) = {float(z @ (S_cost - W) @ z):.3g} at the steady "
-                       f"pair (x; u) = {np.round(z, 6).tolist()}, far above rounding", details)
+        lam, V = np.linalg.eigh((gap + gap.T) / 2)       # the steady pair where l - d is largest in size
+        z = T @ V[:, int(np.argmax(np.abs(lam)))]
+        value = float(z @ (S_cost - W) @ z)
+        details["counterexample"] = {"x": z[:n].tolist(), "u": z[n:].tolist(), "gap": value}
+        if abs(value) <= ROUNDING_TOLERANCE * scale:
+            return Finding(NAME, Status.INCONCLUSIVE, f"|l - d| reaches {worst:.3g} on the float steady pairs, "
+                           "but at no single pair beyond rounding", details)
+        return Finding(NAME, Status.FAILED, f"l(x, u) - d(x, u) = {value:.3g} at the (float, SVD) steady pair "
+                       f"(x; u) = {np.round(z, 6).tolist()}, far above rounding", details)
     return Finding(NAME, Status.PASSED,
                    f"the steady pairs form a subspace of dimension {T.shape[1]} (float64 SVD, tolerance "
                    f"{ROUNDING_TOLERANCE:g}); on it |l - d| <= {worst:.2g} (Proposition 11 up to rounding; the "

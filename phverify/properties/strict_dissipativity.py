@@ -174,8 +174,11 @@ def _linear_decision(ctx: SchemeContext) -> Finding:
     L = ctx.model.linear
     assert L is not None, "check() routes only linear models here"
     energy = ctx.prior("energy_balance")
-    if ctx.model.rounded and energy is not None and energy.status.holds:
-        W = L.W          # the balance holds up to rounding: decide on d, whose kernel the scheme made exact
+    if ctx.model.rounded:
+        if not ctx.model.exact_dissipation_kernel:
+            return Finding(NAME, Status.INCONCLUSIVE, "the model's matrices are roundings "
+                           f"({ctx.model.rounded}) and its dissipation form has no exact kernel: no exact decision")
+        W = L.W          # decide on d itself: its kernel is exact, l - (H(x+) - H(x)) carries the rounding
     else:
         W = L.W - quadratic_residual_matrix(ctx.model)      # l - (H(x+) - H(x)) = d - r
     decision = decide(W, manifold_of(ctx).normal, ctx.model.n)

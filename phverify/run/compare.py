@@ -72,7 +72,7 @@ def _dissipation_constant(model, finding: Finding | None) -> str | None:
         return None
     decision = finding.details.get("decision")
     if decision and decision.get("c2"):
-        return f"c^2 = {decision['c2']}"
+        return f"c^2 = {decision['c2']}" + (" (of the rounded model)" if model.rounded else "")
     c = finding.details.get("c")
     return f"h c^2 = {float(model.step) * c**2:.6g}" if isinstance(c, float) and c > 0 else None
 

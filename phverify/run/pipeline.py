@@ -234,11 +234,17 @@ def _run(prop: PropertySpec, ctx: SchemeContext) -> Finding:
 
 def _rounding_bound(finding: Finding, model) -> Finding:
     """A model whose matrices are float roundings (``model.rounded``) proves nothing from their
-    values: a ``proved`` finding becomes ``passed``, the rounding named in its evidence, unless the
-    scheme declares the property exact under rounding (decided by exact structure only)."""
-    if model.rounded and finding.status is Status.PROVED and finding.name not in model.exact_under_rounding:
+    values: a ``proved`` finding becomes ``passed``, and every finding the scheme does not declare
+    exact under rounding (decided by exact structure only) names the rounding in its evidence and
+    JSON (``rounded``), so that no value it reports reads as exact."""
+    if not model.rounded or finding.name in model.exact_under_rounding:
+        return finding
+    finding.details["rounded"] = model.rounded
+    if finding.status is Status.PROVED:
         finding.status = Status.PASSED
         finding.evidence += f" [exact on the model's matrices, which are roundings: {model.rounded}; so passed]"
+    elif "rounding" not in finding.evidence:
+        finding.evidence += f" [on the model's matrices, which are roundings: {model.rounded}]"
     return finding
 
 

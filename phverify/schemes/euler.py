@@ -93,7 +93,11 @@ class SymplecticEuler:
         A = mul_qq(system.J - system.R, system.Q)
         B, Q, R = system.B, system.Q, system.R
         lhs = sp.eye(k) - h * A[:k, :k]
-        inverse, _ = inverse_det_qq(lhs)
+        try:
+            inverse, _ = inverse_det_qq(lhs)
+        except ZeroDivisionError:      # A_11 is no pH block: I - h A_11 can be singular
+            raise UnsupportedError(f"symplectic Euler's step is not defined: I - h A_11 is singular at h = {h}",
+                                   "use another step h or another split") from None
         # x_1+ = P z with z = (x, u); x# = (x_1+, x_2) = E z; x+ = x + h (A E z + B u)
         P = inverse * sp.Matrix.hstack(sp.eye(k), h * A[:k, k:], h * B[:k, :])
         E = sp.Matrix.vstack(P, sp.Matrix.hstack(sp.zeros(n - k, k), sp.eye(n - k), sp.zeros(n - k, m)))

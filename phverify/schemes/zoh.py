@@ -35,7 +35,7 @@ from phverify.core.model import PHSystem
 from phverify.core.qq import ldl_psd, mul_qq, row_basis_qq
 
 NAME = "exact"
-PROVABLE = False          # float matrices: never routed through the exact LinearMaps proofs
+PROVABLE = False          # ZOHModel's float matrices: never routed through the exact LinearMaps proofs
 
 
 def supports(system: PHSystem) -> str | None:
@@ -80,7 +80,8 @@ class ZOHModel:
     """The zero-order-hold model (float matrices; see the module docstring).
 
     ``Ad``, ``Bd``: x+ = Ad x + Bd u. ``S``: supplied energy z^T S z; ``W``: dissipated energy
-    z^T W z, z = (x, u). ``proved`` claims are impossible: ``linear`` is None on purpose."""
+    z^T W z, z = (x, u). Nothing is proved from it: ``linear`` is None on purpose (``phverify check``
+    analyses :class:`ExactScheme`'s DiscreteModel instead)."""
 
     system: PHSystem
     step: sp.Rational
@@ -159,12 +160,15 @@ def dissipation_normal(system: PHSystem) -> sp.Matrix:
     Abar = sp.zeros(n + m, n + m)
     Abar[:n, :n] = mul_qq(system.J - system.R, system.Q)
     Abar[:n, n:] = system.B
-    row = sp.Matrix.hstack(mul_qq(system.R, system.Q), sp.zeros(n, m))
-    rows = [row]
+    block = sp.Matrix.hstack(mul_qq(system.R, system.Q), sp.zeros(n, m))
+    basis = row_basis_qq(block)
     for _ in range(n + m - 1):
-        row = mul_qq(row, Abar)
-        rows.append(row)
-    return row_basis_qq(sp.Matrix.vstack(*rows))
+        block = mul_qq(block, Abar)
+        grown = row_basis_qq(sp.Matrix.vstack(basis, block))
+        if grown.rows == basis.rows:       # ker O_{k+1} = ker O_k: the chain of kernels has stopped
+            break
+        basis = grown
+    return basis
 
 
 def _rational(M: np.ndarray) -> sp.Matrix:
@@ -181,8 +185,7 @@ def _with_exact_kernel(W: np.ndarray, N: sp.Matrix) -> sp.Matrix:
     Nf = np.array(N.tolist(), dtype=float)
     pinv = np.linalg.pinv(Nf)                                   # N^T (N N^T)^{-1}
     G = pinv.T @ W @ pinv
-    G = _rational((G + G.T) / 2)
-    G = (G + G.T) / 2
+    G = _rational((G + G.T) / 2)                                # exactly symmetric: the float average is
     if ldl_psd(G).rank != G.rows:
         raise UnsupportedError("the rounded ZOH dissipation form lost rank (its integral is below float64 "
                                "resolution)", "use a larger step h")
@@ -205,18 +208,18 @@ class ExactScheme:
 
     def discretize(self, system: PHSystem, h: sp.Rational, gradient: str = "mean"):
         from phverify.schemes.linear import linear_model
-        zoh = discretize(system, h)
+        floats = discretize(system, h)
         n, hf = system.n, float(h)
-        Cy = _rational(2 * zoh.S[n:, :n] / hf)
-        Dy = _rational(zoh.S[n:, n:] / hf)
-        W = _with_exact_kernel(zoh.W, dissipation_normal(system))
+        Cy = _rational(2 * floats.S[n:, :n] / hf)
+        Dy = _rational(floats.S[n:, n:] / hf)
+        W = _with_exact_kernel(floats.W, dissipation_normal(system))
         return linear_model(
-            system, h, NAME, _rational(zoh.Ad), _rational(zoh.Bd), Cy, Dy, W,
+            system, h, NAME, _rational(floats.Ad), _rational(floats.Bd), Cy, Dy, W,
             equations=[("x_{k+1} = e^{Ah} x_k + \\textstyle\\int_0^h e^{As} ds\\, B u_k,\\ A = (J - R)Q", ""),
                        ("y_k = \\tfrac{1}{h}\\textstyle\\int_0^h B^\\top Q x(t)\\, dt", ""),
                        ("\\text{dissipated} = \\textstyle\\int_0^h \\|R^{1/2} Q x(t)\\|^2 dt", "z^\\top W z")],
             covered_by_theorem_9=False, rounded=ROUNDED, exact_under_rounding=EXACT_UNDER_ROUNDING,
-            F_text="the factor F of W_xx / h (M = ker [R Q; R Q A; ...], exact)")
+            exact_dissipation_kernel=True, F_text="F with F^T F = W_xx / h; M = ker [R Q; R Q A; ...] exactly")
 
 
 SCHEME = ExactScheme()

@@ -64,4 +64,4 @@ def test_the_100_state_two_input_example_is_declared_exactly_from_numpy_matrices
     assert (system.n, system.m) == (100, 2)
     assert system.Q[0, 0] == 8 and system.Q[0, 1] == -4 and system.Q[60, 60] == sp.Rational(1, 4)
     assert system.R[55, 55] == sp.Rational(1, 2) and system.B[50, 0] == 1 and system.B[51, 1] == 1
-    assert all(f.status is Status.PROVED for f in result.structure)
+    assert len(result.structure) >= 7 and all(f.status is Status.PROVED for f in result.structure)

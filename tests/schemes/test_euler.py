@@ -88,3 +88,14 @@ def test_symplectic_euler_refuses_one_state_and_reports_its_missing_balance():
     z = sp.Matrix([sp.Rational(v) for v in ce["x"] + ce["u"]])
     assert (z.T * quadratic_residual_matrix(model) * z)[0, 0] == sp.Rational(ce["residual"]) != 0
     assert result.exit_code == 0
+
+
+def test_symplectic_euler_refuses_a_singular_implicit_block():
+    """A_11 is no pH block: here I - h A_11 = 0 at h = 1 (J = [[0, 2], [-2, 0]], Q = [[1, 1/2], [1/2, 1]],
+    A_11 = 2 * 1/2 = 1), and the scheme says so instead of crashing."""
+    from phverify.core.errors import UnsupportedError
+    from phverify.core.model import PHSystem
+    system = PHSystem.from_matrices([[0, 2], [-2, 0]], [[0, 0], [0, 0]],
+                                    [[1, sp.Rational(1, 2)], [sp.Rational(1, 2), 1]], [[0], [1]])
+    with pytest.raises(UnsupportedError, match="singular"):
+        discretize(system, "symplectic_euler", 1)

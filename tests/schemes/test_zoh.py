@@ -262,3 +262,29 @@ def test_check_with_the_exact_scheme_proves_only_what_rests_on_exact_structure()
     from phverify.report.json_report import case_json
     models = case_json(result)["models"]["exact"]
     assert "float64" in models["rounded"] and models["exact_under_rounding"] == ["invertibility", "manifold"]
+
+
+def test_without_the_energy_group_the_exact_scheme_still_decides_on_its_exact_kernel():
+    """Strict dissipativity of a rounded model is decided on d itself whatever else ran: deciding on
+    l - (H(x+) - H(x)) would decide on rounding noise (a 'not positive semidefinite' at -1e-32)."""
+    from phverify import check
+    from phverify.core.findings import Status
+    result = check("cases/paper_example_1.py", schemes=["exact"], checks=["structure", "manifold", "dissipativity"])
+    sd = result.finding("exact", "strict_dissipativity")
+    assert sd.status is Status.FAILED and "not positive semidefinite" not in sd.evidence
+    assert sd.details["counterexample"]["x0"] == ["0", "0", "1"] and sd.details["rounded"]
+
+
+def test_a_rounded_steady_state_failure_is_shown_at_the_pair_where_it_is_largest():
+    """A hand-built rounded model with x+ = x (every pair steady), d = 0 and l = h u x_1: l - d is
+    off-diagonal in (x, u), so the failing pair must mix x_1 and u (|l - d| = h/2 at (e_1 + e_u)/sqrt 2)."""
+    from phverify.core.region import Box
+    from phverify.properties import steady_state
+    from phverify.properties.spec import SchemeContext
+    from phverify.schemes.linear import linear_model
+    system = load_case("cases/rlc_circuit.py").system
+    model = linear_model(system, sp.Integer(1), "rounded_test", sp.eye(2), sp.zeros(2, 1), sp.Matrix([[1, 0]]),
+                         sp.zeros(1, 1), sp.zeros(3, 3), rounded="a test rounding")
+    finding = steady_state.check(SchemeContext(model, None, Box((-1, -1), (1, 1)), 0))
+    assert finding.status.value == "failed"
+    assert abs(finding.details["counterexample"]["gap"]) == pytest.approx(0.5)
