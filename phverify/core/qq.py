@@ -283,6 +283,18 @@ def zz(M: sp.Matrix) -> tuple[int, DomainMatrix]:
     return int(den), Z.convert_to(ZZ)
 
 
+def _flint_dense() -> bool:
+    """Whether sympy's dense matrices run on python-flint (DFM): then a dense product over QQ in C
+    is 3-4x faster than the fraction-free product over ZZ (mul_qq) (chain n = 80 and 160)."""
+    try:
+        return type(DomainMatrix([[QQ(1)]], (1, 1), QQ).to_dense().rep).__name__ == "DFM"
+    except Exception:          # no python-flint: pure-Python dense matrices
+        return False
+
+
+FLINT_DENSE = _flint_dense()
+
+
 def nullspace_qq(M: sp.Matrix) -> list[sp.Matrix]:
     """An exact rational basis of ker M, scaled to integer vectors with gcd 1: the canonical basis
     read off the reduced row echelon form (:func:`_rref`: python-flint, else sympy's rref_den)."""
@@ -354,18 +366,6 @@ def primitive(v: sp.Matrix) -> sp.Matrix:
 def rank_qq(M: sp.Matrix) -> int:
     """Exact rank of a rational matrix (fraction-free elimination over ZZ)."""
     return zz(M)[1].rank() if M.rows and M.cols else 0
-
-
-def _flint_dense() -> bool:
-    """Whether sympy's dense matrices run on python-flint (DFM): then a dense product over QQ in C
-    is 3-4x faster than the fraction-free product over ZZ below (chain n = 80 and 160)."""
-    try:
-        return type(DomainMatrix([[QQ(1)]], (1, 1), QQ).to_dense().rep).__name__ == "DFM"
-    except Exception:          # no python-flint: pure-Python dense matrices
-        return False
-
-
-FLINT_DENSE = _flint_dense()
 
 
 def mul_qq(*matrices: sp.Matrix) -> sp.Matrix:

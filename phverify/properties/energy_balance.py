@@ -18,6 +18,7 @@ from __future__ import annotations
 import random
 from typing import Any
 
+import numpy as np
 import sympy as sp
 from sympy.polys.domains import QQ
 
@@ -289,7 +290,6 @@ def _rounded(model, Wr: sp.Matrix, formula) -> Finding:
     size of the balance's terms. Within ROUNDING_TOLERANCE it is ``passed`` (the identity the scheme
     states holds up to rounding, not proved from rounded values); far beyond it, ``failed`` at the
     coefficient's basis point (reproducible: the same exact rationals give the same residual)."""
-    import numpy as np
     L, n, m = model.linear, model.n, model.m
     size = {name: float(np.abs(np.array(M, dtype=float)).max(initial=0.0))
             for name, M in (("step", sp.Matrix.hstack(L.A, L.Bd)), ("W", L.W), ("S", model.stage_cost_matrix()),

@@ -243,7 +243,7 @@ def _rounding_bound(finding: Finding, model) -> Finding:
     if finding.status is Status.PROVED:
         finding.status = Status.PASSED
         finding.evidence += f" [exact on the model's matrices, which are roundings: {model.rounded}; so passed]"
-    elif "rounding" not in finding.evidence:
+    elif model.rounded not in finding.evidence:        # rounding-aware checks name it themselves
         finding.evidence += f" [on the model's matrices, which are roundings: {model.rounded}]"
     return finding
 

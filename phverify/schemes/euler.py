@@ -17,7 +17,7 @@ from phverify.core.errors import UnsupportedError
 from phverify.core.factor import dissipation_factor, factor_times
 from phverify.core.model import PHSystem
 from phverify.core.qq import inverse_det_qq, linear_forms, mul_qq, quadratic_form
-from phverify.schemes.linear import linear_model, linear_only
+from phverify.schemes.linear import linear_model, linear_only, refuse
 
 NAME = "euler"
 
@@ -27,9 +27,7 @@ def supports(system: PHSystem) -> str | None:
 
 
 def discretize(system: PHSystem, h: sp.Rational, gradient: str = "mean") -> DiscreteModel:
-    reason = supports(system)
-    if reason:
-        raise UnsupportedError(reason, "analyse this system with the DDR scheme")
+    refuse(supports(system))
     B, Q, R, n, m = system.B, system.Q, system.R, system.n, system.m
     eye = sp.eye(n)
     A = eye + h * mul_qq(system.J - R, Q)
@@ -86,9 +84,7 @@ class SymplecticEuler:
         return reason
 
     def discretize(self, system: PHSystem, h: sp.Rational, gradient: str = "mean") -> DiscreteModel:
-        reason = self.supports(system)
-        if reason:
-            raise UnsupportedError(reason, "analyse this system with the DDR scheme")
+        refuse(self.supports(system))
         n, m, k = system.n, system.m, self.split(system)
         A = mul_qq(system.J - system.R, system.Q)
         B, Q, R = system.B, system.Q, system.R

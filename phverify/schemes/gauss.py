@@ -28,11 +28,10 @@ from __future__ import annotations
 import sympy as sp
 
 from phverify.core.discrete import DiscreteModel, LinearMaps, exact_inverse, input_symbols, latex_matrix
-from phverify.core.errors import UnsupportedError
 from phverify.core.factor import dissipation_factor, factor_times
 from phverify.core.model import PHSystem
 from phverify.core.qq import linear_forms, mul_qq, quadratic_form, row_basis_qq
-from phverify.schemes.linear import linear_only
+from phverify.schemes.linear import linear_only, refuse
 
 NAME = "gauss2"
 
@@ -43,9 +42,7 @@ def supports(system: PHSystem) -> str | None:
 
 
 def discretize(system: PHSystem, h: sp.Rational, gradient: str = "mean") -> DiscreteModel:
-    reason = supports(system)
-    if reason:
-        raise UnsupportedError(reason, "analyse this system with the DDR scheme")
+    refuse(supports(system))
     B, Q, R, n, m = system.B, system.Q, system.R, system.n, system.m
     A = mul_qq(system.J - R, Q)
     A2 = mul_qq(A, A)

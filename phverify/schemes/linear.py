@@ -12,10 +12,17 @@ from __future__ import annotations
 import sympy as sp
 
 from phverify.core.discrete import DiscreteModel, LinearMaps, input_symbols, latex_matrix
-from phverify.core.errors import DeclarationError
+from phverify.core.errors import DeclarationError, UnsupportedError
 from phverify.core.factor import dissipation_factor, pivoted_ldl
 from phverify.core.model import PHSystem
 from phverify.core.qq import det_qq, is_rational_matrix, linear_forms, quadratic_form, row_basis_qq, to_exact
+
+
+def refuse(reason: str | None) -> None:
+    """Raise the refusal of a scheme whose ``supports`` gave ``reason`` (None: nothing to refuse); the
+    advice is the DDR, which analyses every pH system phverify accepts."""
+    if reason:
+        raise UnsupportedError(reason, "analyse this system with the DDR scheme")
 
 
 def linear_only(system: PHSystem, scheme: str) -> str | None:

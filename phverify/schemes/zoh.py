@@ -33,6 +33,7 @@ from phverify.core.discrete import exact_step
 from phverify.core.errors import UnsupportedError
 from phverify.core.model import PHSystem
 from phverify.core.qq import ldl_psd, mul_qq, row_basis_qq
+from phverify.schemes.linear import linear_model
 
 NAME = "exact"
 PROVABLE = False          # ZOHModel's float matrices: never routed through the exact LinearMaps proofs
@@ -207,7 +208,6 @@ class ExactScheme:
         return supports(system)
 
     def discretize(self, system: PHSystem, h: sp.Rational, gradient: str = "mean"):
-        from phverify.schemes.linear import linear_model
         floats = discretize(system, h)
         n, hf = system.n, float(h)
         Cy = _rational(2 * floats.S[n:, :n] / hf)
