@@ -43,3 +43,72 @@ def qp_optimum(system, scheme, h, x0, xN, N):
     U = sol[:m * N]
     assert np.allclose(G @ U, g, atol=1e-9), "x_N not reachable in N steps"
     return 0.5 * U @ P @ U + q @ U, U
+
+
+def exact_maps(system, scheme, h):
+    """The maps of :func:`numeric_maps` in exact rationals (sympy), from the same formulas."""
+    import sympy as sp
+    n = system.n
+    J, R, Q, B = (sp.Matrix(getattr(system, k)) for k in "JRQB")
+    h = sp.Rational(h)
+    K = (J - R) * Q
+    Jm, Jp = sp.eye(n) - h / 2 * K, sp.eye(n) + h / 2 * K
+    Jm_inv = Jm.inv()
+    A = Jm_inv * Jp
+    if scheme == "ddr":
+        return A, h * B, B.T * Q * A, h / 2 * B.T * Q * B
+    return A, h * Jm_inv * B, B.T * Q * Jm_inv, h / 2 * B.T * Q * Jm_inv * B
+
+
+def high_precision_qp_optimum(system, scheme, h, x0, xN, N, bits=400):
+    """The optimum of :func:`qp_optimum` (the supply cost itself, no dissipation form) as a rigorous
+    arb ball: the exact maps enclosed at ``bits`` of precision, the condensed KKT system solved in
+    ball arithmetic (python-flint). An independent reference where double precision is not
+    accurate (ill-conditioned transfers)."""
+    import flint
+    import sympy as sp
+
+    def ball(M):
+        M = sp.Matrix(M)
+        return flint.arb_mat(M.rows, M.cols, [flint.arb(flint.fmpq(int(v.p), int(v.q))) for v in M])
+
+    def selector(k, m, cols):
+        E = flint.arb_mat(m, cols)
+        for i in range(m):
+            E[i, k * m + i] = 1
+        return E
+
+    old = flint.ctx.prec
+    flint.ctx.prec = bits
+    try:
+        A, Bd, Cy, Dy = (ball(M) for M in exact_maps(system, scheme, h))
+        n, m = Bd.nrows(), Bd.ncols()
+        cols = m * N
+        S_x0 = ball(sp.Matrix([sp.Rational(v) for v in x0]))     # A^k x0
+        T = flint.arb_mat(n, cols)                                # x_k = A^k x0 + T_k U
+        P, q = flint.arb_mat(cols, cols), flint.arb_mat(cols, 1)
+        hb = flint.arb(flint.fmpq(int(sp.Rational(h).p), int(sp.Rational(h).q)))
+        for k in range(N):
+            E = selector(k, m, cols)
+            quad = hb * (E.transpose() * (Cy * T + Dy * E))
+            P += quad + quad.transpose()
+            q += hb * (E.transpose() * (Cy * S_x0))
+            T = A * T + Bd * E
+            S_x0 = A * S_x0
+        g = ball(sp.Matrix([sp.Rational(v) for v in xN])) - S_x0
+        kkt = flint.arb_mat(cols + n, cols + n)
+        rhs = flint.arb_mat(cols + n, 1)
+        for i in range(cols):
+            rhs[i, 0] = -q[i, 0]
+            for j in range(cols):
+                kkt[i, j] = P[i, j]
+            for j in range(n):
+                kkt[i, cols + j] = T[j, i]
+                kkt[cols + j, i] = T[j, i]
+        for j in range(n):
+            rhs[cols + j, 0] = g[j, 0]
+        sol = kkt.solve(rhs)
+        U = flint.arb_mat(cols, 1, [sol[i, 0] for i in range(cols)])
+        return (U.transpose() * P * U)[0, 0] / 2 + (q.transpose() * U)[0, 0]
+    finally:
+        flint.ctx.prec = old

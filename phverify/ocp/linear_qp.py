@@ -47,6 +47,9 @@ PROXIMAL_STEPS = 40          # proximal Newton steps of the equality-constrained
 STEP_TOLERANCE = 1e-10       # relative size of the last proximal step that ends them
 COST_TOLERANCE = 1e-11       # or: two steps in a row changed the objective by less (relative to 1 + H(x0) + H(xN))
 TOLERANCE = 1e-10            # relative residuals and complementarity
+COST_ACCURACY = 1e-7         # relative: a solution whose estimated cost error (_cost_error) could exceed it,
+ERROR_SAFETY = 100.0         # the estimate times ERROR_SAFETY, is not a success
+INACCURATE = "Inaccurate_Solution"   # its status (no fallback: an NLP engine in double precision is no more accurate)
 
 
 def _np(M) -> np.ndarray:
@@ -181,8 +184,9 @@ class LinearQP:
         out[(N - 1) * b:] = last.T
         return out.T
 
-    def _assemble(self, N: int, diag_x: np.ndarray, diag_u: np.ndarray, fixed: np.ndarray):
-        """Band storage of the KKT matrix with barrier diagonals diag_x (N+1, n), diag_u (N, m).
+    def _assemble(self, N: int, diag_x: np.ndarray, diag_u: np.ndarray, fixed: np.ndarray, shift: float):
+        """Band storage of the KKT matrix with barrier diagonals diag_x (N+1, n), diag_u (N, m) and
+        -shift on the multipliers' diagonal.
         ``fixed`` (flat indices) get identity rows/columns (x_0, x_N: their steps are 0)."""
         n, m, b, kl, ku = self.n, self.m, self.block, self.kl, self.ku
         size = N * b + n
@@ -193,7 +197,7 @@ class LinearQP:
         st = idx[:N * b].reshape(N, b)
         extra[st[:, :n].ravel()] += diag_x[:N].ravel()
         extra[st[:, n:n + m].ravel()] += diag_u.ravel()
-        extra[st[:, n + m:].ravel()] -= self.rho                # proximal on the multipliers too: rank-
+        extra[st[:, n + m:].ravel()] -= shift                   # proximal on the multipliers too: rank-
         extra[N * b:] += diag_x[N]                              # deficient dynamics (uncontrollable parts)
         ab[dpos, :] += extra
         if len(fixed):
@@ -228,28 +232,20 @@ class LinearQP:
         Lam = np.zeros((N, n))
         zeros_x, zeros_u = np.zeros((N + 1, n)), np.zeros((N, m))
 
-        # 1) equality-constrained optimum: proximal steps on one factorisation; optimal if inside the bounds
-        factor = self._factor(N, zeros_x, zeros_u + self.rho, fixed)
-        iterations, previous, settled = 0, np.inf, 0
-        cost_scale = 1.0 + 0.5 * abs(float(x0 @ self.Q @ x0)) + 0.5 * abs(float(xN @ self.Q @ xN))
-        for iterations in range(1, PROXIMAL_STEPS + 1):  # noqa: B007 (the count is read after the loop)
-            if time.perf_counter() > deadline:
+        # 1) equality-constrained optimum: proximal steps on one factorisation, optimal if inside the bounds;
+        #    when they stall (an ill-conditioned transfer), Newton steps without the multipliers' proximal term
+        iterations, converged = 0, False
+        for shift in (self.rho, 0.0):
+            try:
+                factor = self._factor(N, zeros_x, zeros_u + self.rho, fixed, shift)
+            except np.linalg.LinAlgError:
+                continue
+            Xs, Us, Ls, more, converged = self._equality_phase(N, factor, x0, xN, X, U, Lam, deadline)
+            iterations += more
+            if converged or shift == self.rho:     # the proximal phase's iterate unless the plain one converged
+                X, U, Lam = Xs, Us, Ls
+            if converged:
                 break
-            rX, rU, rL = self._residuals(X, U, Lam, x0, None, None)
-            dX, dU, dL = self._newton(N, factor, rX, rU, rL, refine=0)   # the next step corrects it
-            X, U, Lam = X + dX, U + dU, Lam + dL
-            X[0], X[N] = x0, xN
-            if np.abs(dX).max() <= STEP_TOLERANCE * (1.0 + np.abs(X).max()) and \
-                    np.abs(dU).max(initial=0) <= STEP_TOLERANCE * (1.0 + np.abs(U).max(initial=0)):
-                break
-            # the proximal steps decrease the (convex) objective; once rounding in the gradient
-            # (|x| |W| eps) keeps the steps from shrinking further, the objective has settled
-            value = self._reduced_cost(X, U)
-            settled = settled + 1 if abs(previous - value) <= COST_TOLERANCE * cost_scale else 0
-            previous = value
-            if settled >= 2:
-                break
-        converged = iterations < PROXIMAL_STEPS or settled >= 2
         timed_out = time.perf_counter() > deadline
         inside = (not bounded_u or np.abs(U).max(initial=0) <= ub) and \
                  (not bounded_x or np.abs(X[1:N]).max(initial=0) <= xb)
@@ -269,8 +265,57 @@ class LinearQP:
         success = status == "Solve_Succeeded" and violation <= 1e-8 * scale and bound_violation <= 1e-8 * scale
         if status == "Solve_Succeeded" and not success:
             status = "Residual_Too_Large"
+        error = self._cost_error(X, U, Lam)
+        if success and ERROR_SAFETY * error > COST_ACCURACY * (1.0 + abs(cost)):
+            success, status = False, INACCURATE
         return OCPSolution(X, U, cost, status, success, iterations, max(violation, bound_violation),
-                           time.perf_counter() - t0, start)
+                           time.perf_counter() - t0, start, cost_error=error)
+
+    def _cost_error(self, X, U, Lam) -> float:
+        """An a posteriori estimate of |cost - optimum|: sum_k |lambda_k| . |x_{k+1} - A x_k - Bd u_k|, the
+        dynamics' residual weighted by its multipliers (the first-order change of the optimal value when
+        the constraints move by the residual). Not a bound: on mass-spring chains of 3-20 masses it was
+        0.03-20x the error measured against a 400-bit solve (hence ERROR_SAFETY). It grows where reaching
+        x_N is ill-conditioned: the multipliers reach 10^6 on a chain of 20 masses driven at one end."""
+        rL = X[1:] - _mul(X[:-1], self.A.T) - _mul(U, self.Bd.T)
+        return float(np.abs(Lam * rL).sum())
+
+    def _equality_phase(self, N, factor, x0, xN, X, U, Lam, deadline):
+        """Proximal Newton steps of the equality-constrained QP from (X, U, Lam) on one factorisation:
+        each right-hand side is the exact KKT residual, so a fixed point is a KKT point of the
+        unregularised QP. They stop when the last step is negligible or the objective settled (the
+        steps decrease the convex objective until rounding in the gradient, |x| |W| eps, keeps them from
+        shrinking further); after PROXIMAL_STEPS, converged only if the KKT residuals are at rounding
+        level (:meth:`_kkt_small`)."""
+        settled, previous = 0, np.inf
+        cost_scale = 1.0 + 0.5 * abs(float(x0 @ self.Q @ x0)) + 0.5 * abs(float(xN @ self.Q @ xN))
+        for iteration in range(1, PROXIMAL_STEPS + 1):
+            if time.perf_counter() > deadline:
+                return X, U, Lam, iteration - 1, False
+            rX, rU, rL = self._residuals(X, U, Lam, x0, None, None)
+            dX, dU, dL = self._newton(N, factor, rX, rU, rL, refine=0)   # the next step corrects it
+            X, U, Lam = X + dX, U + dU, Lam + dL
+            X[0], X[N] = x0, xN
+            if np.abs(dX).max() <= STEP_TOLERANCE * (1.0 + np.abs(X).max()) and \
+                    np.abs(dU).max(initial=0) <= STEP_TOLERANCE * (1.0 + np.abs(U).max(initial=0)):
+                return X, U, Lam, iteration, True
+            value = self._reduced_cost(X, U)
+            settled = settled + 1 if abs(previous - value) <= COST_TOLERANCE * cost_scale else 0
+            previous = value
+            if settled >= 2:
+                return X, U, Lam, iteration, True
+        return X, U, Lam, PROXIMAL_STEPS, self._kkt_small(X, U, Lam, *self._residuals(X, U, Lam, x0, None, None))
+
+    def _primal_scale(self, X, U) -> float:
+        """The size of the terms of the dynamics x_{k+1} - A x_k - Bd u_k (their residual's scale)."""
+        return 1.0 + np.abs(X).max() * (1.0 + np.abs(self.A).max()) + np.abs(U).max(initial=0) * np.abs(self.Bd).max()
+
+    def _kkt_small(self, X, U, Lam, rX, rU, rL) -> bool:
+        """Both KKT residuals at the rounding level of the terms they sum (relative TOLERANCE)."""
+        dual_scale = 1.0 + np.abs(self.hessian).max() * (np.abs(X).max() + np.abs(U).max(initial=0)) + \
+            np.abs(Lam).max(initial=0) * (1.0 + np.abs(self.A).max() + np.abs(self.Bd).max())
+        dual = max(np.abs(rX).max(), np.abs(rU).max(initial=0))
+        return bool(dual <= TOLERANCE * dual_scale and np.abs(rL).max() <= TOLERANCE * self._primal_scale(X, U))
 
     def _reduced_cost(self, X, U) -> float:
         """H(x_N) - H(x_0) + sum_k z_k^T W z_k: the objective sum_k z_k^T S z_k on the dynamics, evaluated
@@ -280,9 +325,10 @@ class LinearQP:
         dH = 0.5 * float(X[-1] @ self.Q @ X[-1]) - 0.5 * float(X[0] @ self.Q @ X[0])
         return dH + float(np.square(_mul(Z, self.G.T)).sum())
 
-    def _factor(self, N, diag_x, diag_u, fixed):
-        """LU factors of the KKT matrix with Hessian diagonals diag_x, diag_u added, and its band."""
-        ab = self._assemble(N, diag_x, diag_u, fixed)
+    def _factor(self, N, diag_x, diag_u, fixed, shift: float | None = None):
+        """LU factors of the KKT matrix with Hessian diagonals diag_x, diag_u added and -shift on the
+        multipliers' diagonal (default rho), and its band."""
+        ab = self._assemble(N, diag_x, diag_u, fixed, self.rho if shift is None else shift)
         band = np.asfortranarray(ab[self.kl:, :])            # the (kl + ku + 1)-row band without LU fill rows
         lu, piv, info = lapack.dgbtrf(ab, self.kl, self.ku, overwrite_ab=1)
         if info != 0:

@@ -21,6 +21,7 @@ class OCPSolution:
     seconds: float
     start: str = "cold"
     engine: str = "ipopt"  # which solver produced it: "ipopt", "fatrop" or "linear_qp"
+    cost_error: float = float("nan")   # the engine's a posteriori estimate of |cost - optimum| (nan: none)
 
     @property
     def horizon(self) -> int:
@@ -31,7 +32,8 @@ class OCPSolution:
         """The solve as JSON (no wall time: that goes to the run section)."""
         return {"N": self.horizon, "cost": self.cost, "status": self.status, "success": self.success,
                 "iterations": self.iterations, "constraint_violation": self.constraint_violation,
-                "start": self.start, "engine": self.engine}   # wall time goes to the run section (reproducibility)
+                "start": self.start, "engine": self.engine,     # wall time goes to the run section (reproducibility)
+                **({"cost_error": self.cost_error} if np.isfinite(self.cost_error) else {})}
 
 
 class OCPFailure(SolverError):
@@ -69,6 +71,14 @@ ADVICE = {
         "the solve needs more iterations: try other horizons or scale the problem",
         "IPOPT hit its iteration limit; drop the largest horizons (--horizons ...), bound the states "
         "(x_max=...) or scale the model so that its entries are of moderate size"),
+    "inaccurate": Advice(
+        ("Inaccurate_Solution", "linear_qp: Inaccurate_Solution"),
+        "the double-precision optimum is not accurate enough (an ill-conditioned transfer): lengthen the "
+        "horizon, actuate more states or move x_N",
+        "the structured QP's optimum carries an estimated cost error above 1e-7 relative (the dynamics' "
+        "residual weighted by multipliers of up to 1e6 and more): reaching x_N is ill-conditioned in double "
+        "precision, e.g. a long chain driven at one end near its shortest horizon; lengthen the horizons, "
+        "actuate more states, or choose x_N closer to the free motion"),
     "numerical": Advice(
         (),
         "try other horizons, bounds or --timeout",
@@ -84,8 +94,10 @@ def advice(status: str) -> str:
 
 def failure_kind(statuses: list[str]) -> str:
     """The kind of failure (a key of ADVICE) that a list of IPOPT statuses shows, the most
-    actionable first: infeasible, then time, then iterations, else numerical."""
+    actionable first: inaccurate, infeasible, then time, then iterations, else numerical."""
     text = " ".join(statuses).lower()
+    if "inaccurate" in text:
+        return "inaccurate"
     if "infeasible" in text:
         return "infeasible"
     if "walltime" in text or "cputime" in text or "time" in text:

@@ -22,6 +22,7 @@ import numpy as np
 from phverify.core.errors import DeclarationError
 from phverify.core.model import TransitionProblem
 from phverify.numeric.compile import CompiledModel, NumericModel, batch
+from phverify.ocp.reachability import certified_unreachable
 from phverify.ocp.solution import OCPFailure, OCPSolution, advice
 
 IPOPT_OPTIONS: dict[str, str | int | float] = {
@@ -325,16 +326,19 @@ class TransitionOCP:
         engine decides from then on)."""
         if self._structured_solution is None:
             from phverify.core.errors import UnsupportedError
-            from phverify.ocp.linear_qp import solve_linear_ocp
+            from phverify.ocp.linear_qp import INACCURATE, solve_linear_ocp
             try:
                 sol = solve_linear_ocp(self.compiled.model, self.problem, self.N, self.x0, self.xN,
                                        timeout=self.timeout)
             except (np.linalg.LinAlgError, FloatingPointError, ValueError, UnsupportedError):
                 sol = None
-            if sol is None or not sol.success:
+            if sol is not None and sol.status == INACCURATE:    # kept, unsuccessful: IPOPT is no more accurate
+                self._structured_solution = replace(sol, status=f"linear_qp: {INACCURATE}", engine="linear_qp")
+            elif sol is None or not sol.success:
                 self.structured = False
                 return None
-            self._structured_solution = replace(sol, status="linear_qp: optimal", engine="linear_qp")
+            else:
+                self._structured_solution = replace(sol, status="linear_qp: optimal", engine="linear_qp")
         best = self._structured_solution
         return replace(best, x=best.x.copy(), u=best.u.copy(), start=start)
 
@@ -428,15 +432,18 @@ def check_reachable(model, problem: TransitionProblem, N: int) -> None:
     L = model.linear
     if L is None:
         return
-    if reachable(np.array(L.A, dtype=float), np.array(L.Bd, dtype=float), problem, N) is False:
-        where = f"from x_0 = {list(problem.x0)} in {N} steps of the {model.scheme} model"
+    where = f"from x_0 = {list(problem.x0)} in {N} steps of the {model.scheme} model"
+    structural = certified_unreachable(model, problem, N)
+    if structural is None and reachable(np.array(L.A, dtype=float), np.array(L.Bd, dtype=float), problem, N) is False:
         structural = outside_reachable_subspace(L.A, L.Bd, problem, N)
-        if structural:
-            raise UnreachableError(f"x_N = {list(problem.xN)} cannot be reached {where} with any input: {structural}",
-                                   "choose x_N in A^N x_0 + the reachable subspace, add an input, or lengthen the "
-                                   "horizons (no input bound helps)")
-        raise UnreachableError(f"x_N = {list(problem.xN)} cannot be reached {where} with {problem.describe_bounds()}",
-                               "raise u_max, lengthen the horizons or choose a reachable x_N")
+        if not structural:
+            raise UnreachableError(f"x_N = {list(problem.xN)} cannot be reached {where} with "
+                                   f"{problem.describe_bounds()}", "raise u_max, lengthen the horizons or choose a "
+                                   "reachable x_N")
+    if structural:
+        raise UnreachableError(f"x_N = {list(problem.xN)} cannot be reached {where} with any input: {structural}",
+                               "choose x_N in A^N x_0 + the reachable subspace, add an input, or lengthen the "
+                               "horizons (no input bound helps)")
 
 
 def outside_reachable_subspace(A, Bd, problem: TransitionProblem, N: int) -> str | None:

@@ -36,6 +36,8 @@ from phverify.core.region import Box
 from phverify.numeric.compile import batch
 from phverify.numeric.geometry import Manifold
 from phverify.ocp import starts
+from phverify.ocp.linear_qp import INACCURATE
+from phverify.ocp.reachability import certified_unreachable
 from phverify.ocp.solution import OCPSolution, solver_advice
 from phverify.ocp.transcription import (
     MultiStart,
@@ -205,23 +207,28 @@ LP_FIRST_FROM = 20    # states: from this size the feasibility LP decides before
 
 
 def _lp_unreachable(ctx: SchemeContext, N: int) -> bool:
-    """A linear model with at least LP_FIRST_FROM states whose x_N the feasibility LP shows
-    unreachable in N steps: no solver is built (on such a model an infeasible QP costs IPOPT
-    minutes before it says so). Smaller models solve first and ask the LP only when no start
-    succeeded (_unreachable), so the LP never overrides a solve there."""
+    """A linear model whose x_N is unreachable in N steps before any solve: by the exact rank
+    certificate modulo a prime (any size: milliseconds), or, with at least LP_FIRST_FROM states,
+    by the feasibility LP (on such a model an infeasible QP costs IPOPT minutes before it says
+    so). Smaller models solve first and ask the LP only when no start succeeded (_unreachable),
+    so the LP never overrides a solve there. No solver is built for such a horizon."""
     L = ctx.model.linear
-    if L is None or ctx.model.n < LP_FIRST_FROM:
+    if L is None:
         return False
     assert ctx.problem is not None
+    if certified_unreachable(ctx.model, ctx.problem, N) is not None:
+        return True
+    if ctx.model.n < LP_FIRST_FROM:
+        return False
     return reachable(np.array(L.A, dtype=float), np.array(L.Bd, dtype=float), ctx.problem, N) is False
 
 
 def _not_solved(ctx: SchemeContext, N: int) -> MultiStart:
-    """The placeholder of a horizon the LP showed unreachable (never reported as a solve)."""
+    """The placeholder of a horizon shown unreachable before any solve (never reported as a solve)."""
     assert ctx.problem is not None
     n, m = ctx.model.n, ctx.model.m
     x = np.vstack([np.linspace(ctx.problem.x0, ctx.problem.xN, N + 1)]).reshape(N + 1, n)
-    sol = OCPSolution(x, np.zeros((N, m)), float("nan"), "unreachable (feasibility LP)", False, 0, float("inf"),
+    sol = OCPSolution(x, np.zeros((N, m)), float("nan"), "unreachable (not solved)", False, 0, float("inf"),
                       0.0, "none")
     return MultiStart(sol, [sol], float("nan"), True)
 
@@ -384,11 +391,12 @@ def check(ctx: SchemeContext) -> Finding:
 
 def _unreachable(ctx: SchemeContext, results: list[HorizonResult]) -> dict[int, str]:
     """{N: why} for the horizons whose target an LP on the linear dynamics shows unreachable (a
-    solved horizon is reachable; the LP decides only where no start succeeded)."""
+    solved horizon is reachable; the LP decides only where no start succeeded and the structured
+    QP did not end near-feasible but inaccurate)."""
     out = {}
     assert ctx.problem is not None
     for r in results:
-        if not r.best.success:
+        if not r.best.success and INACCURATE not in r.best.status:
             try:
                 check_reachable(ctx.model, ctx.problem, r.N)
             except UnreachableError as err:

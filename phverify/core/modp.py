@@ -1,0 +1,59 @@
+"""Exact certificates by arithmetic modulo a prime (python-flint ``nmod_mat``).
+
+Reduction modulo a prime p is a ring homomorphism from the rationals whose denominators p does
+not divide onto the field F_p, so it maps every minor of a rational matrix M to the same minor of
+M mod p. A minor that is nonzero mod p is therefore nonzero over QQ:
+
+    rank_QQ(M) >= rank_p(M),
+
+a one-sided but rigorous bound, at the cost of machine-word arithmetic (no growth of numerators
+and denominators). It proves what needs a *lower* bound on a rank (invertibility: rank_p = n;
+a vector outside a column space: rank_p [K | r] = cols(K) + 1); an upper bound (a kernel) still
+needs an exact kernel vector over QQ.
+"""
+from __future__ import annotations
+
+import flint
+import sympy as sp
+
+from phverify.core.qq import to_exact, zz
+
+PRIME = (1 << 61) - 1     # a Mersenne prime: p divides a case's denominators only by a coincidence we check
+
+
+class UnluckyPrime(ValueError):
+    """p divides a denominator of the matrix, so M mod p is undefined."""
+
+
+def reduce_mod_p(M: sp.Matrix, p: int = PRIME) -> flint.nmod_mat:
+    """The rational matrix M reduced modulo p (M = Z / d with d the lcm of its denominators)."""
+    d, Z = zz(M)
+    if d % p == 0:
+        raise UnluckyPrime(f"the prime {p} divides a denominator of the matrix")
+    inverse = pow(d, -1, p)
+    rows, cols = Z.shape
+    entries = [int(v) * inverse % p for row in Z.to_list() for v in row]
+    return flint.nmod_mat(rows, cols, entries, p)
+
+
+def vector_mod_p(values, p: int = PRIME) -> flint.nmod_mat:
+    """A column of numbers, each made exact as everywhere else (:func:`phverify.core.qq.to_exact`:
+    a float is the rational it prints as), reduced modulo p."""
+    return reduce_mod_p(sp.Matrix([to_exact(v) for v in values]), p)
+
+
+def rank_lower_bound(M: flint.nmod_mat) -> int:
+    """rank_p(M), a lower bound of the rank over QQ of the matrix M reduces."""
+    return int(M.rank())
+
+
+def hstack(*blocks: flint.nmod_mat) -> flint.nmod_mat:
+    """The blocks side by side (same rows, same modulus)."""
+    rows, p = blocks[0].nrows(), blocks[0].modulus()
+    cols = sum(b.ncols() for b in blocks)
+    entries: list[int] = []
+    lists = [b.tolist() for b in blocks]
+    for i in range(rows):
+        for block in lists:
+            entries.extend(int(v) for v in block[i])
+    return flint.nmod_mat(rows, cols, entries, p)

@@ -1,0 +1,87 @@
+"""The rank certificate of unreachability modulo a prime, against exact ranks over QQ computed
+from the definition with sympy (independent of python-flint's modular arithmetic)."""
+import pytest
+import sympy as sp
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import phverify
+from phverify.core.modp import PRIME, UnluckyPrime, rank_lower_bound, reduce_mod_p
+from phverify.examples import mass_spring_damper_chain
+from phverify.ocp.reachability import KrylovModP, krylov_mod_p, unreachable_certificate
+from phverify.ocp.transcription import UnreachableError, check_reachable
+
+small = st.fractions(min_value=-3, max_value=3, max_denominator=4)
+
+
+def exact_unreachable(A, Bd, x0, xN, N) -> bool:
+    """r = x_N - A^N x_0 outside span[Bd, ..., A^(N-1) Bd], by sympy's rank over QQ."""
+    K = sp.Matrix.hstack(*[A**k * Bd for k in range(N)])
+    r = sp.Matrix(xN) - A**N * sp.Matrix(x0)
+    return K.row_join(r).rank() > K.rank()
+
+
+@st.composite
+def linear_systems(draw):
+    n = draw(st.integers(2, 5))
+    m = draw(st.integers(1, 2))
+    A = sp.Matrix(n, n, [sp.Rational(v.numerator, v.denominator) for v in draw(st.lists(small, min_size=n * n,
+                                                                                          max_size=n * n))])
+    Bd = sp.Matrix(n, m, [sp.Rational(v.numerator, v.denominator) for v in draw(st.lists(small, min_size=n * m,
+                                                                                           max_size=n * m))])
+    x0 = draw(st.lists(st.integers(-2, 2), min_size=n, max_size=n))
+    xN = draw(st.lists(st.integers(-2, 2), min_size=n, max_size=n))
+    return A, Bd, x0, xN, draw(st.integers(1, n))
+
+
+@settings(deadline=None)
+@given(linear_systems())
+def test_certificate_is_sound_and_decides_full_rank_cases(system):
+    """Whenever the certificate claims unreachability, the exact ranks over QQ agree. When the Krylov
+    columns have full rank Nm < n over QQ and r lies outside their span, it decides (a prime of 61
+    bits divides the relevant minors only by a coincidence of probability ~ 1e-17 per draw)."""
+    A, Bd, x0, xN, N = system
+    claim = unreachable_certificate(KrylovModP(A, Bd, x0), xN, N)
+    truth = exact_unreachable(A, Bd, x0, xN, N)
+    if claim is not None:
+        assert truth, claim
+    K = sp.Matrix.hstack(*[A**k * Bd for k in range(N)])
+    if truth and N * Bd.cols < A.rows and K.rank() == N * Bd.cols:
+        assert claim is not None
+
+
+def test_certificate_never_claims_a_reachable_target():
+    """x_N = A^N x_0 + Bd u is reachable in one step (u = 1): no certificate, though N m < n."""
+    A = sp.Matrix([[1, 1, 0], [0, 1, 1], [0, 0, 1]])
+    Bd = sp.Matrix([0, 0, 1])
+    x0 = [1, 0, 0]
+    xN = list(A * sp.Matrix(x0) + Bd)
+    assert unreachable_certificate(KrylovModP(A, Bd, x0), xN, 1) is None
+    assert unreachable_certificate(KrylovModP(A, Bd, x0), [0, 0, 0], 1) is not None
+
+
+def test_modular_rank_is_a_lower_bound_of_the_rational_rank():
+    """rank_p <= rank over QQ; here the minor p * 1 - 0 vanishes mod p only."""
+    M = sp.Matrix([[PRIME, 0], [0, 1]])
+    assert M.rank() == 2
+    assert rank_lower_bound(reduce_mod_p(M)) == 1
+
+
+def test_a_denominator_divisible_by_the_prime_is_refused():
+    with pytest.raises(UnluckyPrime):
+        reduce_mod_p(sp.Matrix([[sp.Rational(1, PRIME)]]))
+    assert krylov_mod_p(sp.Matrix([[sp.Rational(1, PRIME)]]), sp.Matrix([[1]]), [1]) is None
+    assert krylov_mod_p(sp.Matrix([[sp.sqrt(2)]]), sp.Matrix([[1]]), [1]) is None
+
+
+def test_check_reachable_names_the_certificate_on_a_chain():
+    """A chain of 6 masses (n = 12) with one input: N = 5 < n steps cannot bring mass 1 back to rest
+    with the others at rest (exact rank 6 of [K_5 | r]); the error names the certificate."""
+    system = mass_spring_damper_chain(6, wall=True)
+    model = phverify.discretize(system, "ddr", 1)
+    x0 = [0.0] * system.n
+    x0[0] = 1.0
+    problem = phverify.TransitionProblem(x0=x0, xN=[0.0] * system.n, u_max=None, horizons=(5,))
+    assert exact_unreachable(model.linear.A, model.linear.Bd, x0, problem.xN, 5)
+    with pytest.raises(UnreachableError, match="modulo the prime"):
+        check_reachable(model, problem, 5)
