@@ -2,7 +2,7 @@
 
 Work that several checks share is computed once: the compiled CasADi twin of a discrete
 model, the Gram matrix F^T F, the structured QP solver of a linear model, its Krylov data modulo a
-prime (reachability certificates), mapped CasADi
+prime and reachability verdicts, mapped CasADi
 Functions and their NumPy twins, the CasADi form of a discrete gradient, and exact
 eliminations (row spaces, LDL^T decisions) that the DDR and midpoint models of one system
 share. Each table is bounded and is either
@@ -91,6 +91,7 @@ class RunCache:
         self.grams = IdentityMemo(16)           # DiscreteModel -> exact F^T F (manifold and Assumption 8)
         self.qp_solvers = IdentityMemo(32)      # linear model -> LinearQP (structured QP solver)
         self.krylov = IdentityMemo(16)          # linear model -> {x_0: Krylov data modulo a prime}
+        self.reach_verdicts = IdentityMemo(16)  # linear model -> {(x_0, x_N, bounds, N): why unreachable, or None}
         self.gradients = IdentityMemo(32)       # DiscreteGradient -> CasADi Function grad_bar H|_v^w
         self.numpy_twins = IdentityMemo(None)   # CasADi Function -> its NumPy twin, when it has one
         self.mapped = ContentMemo(None)         # (id(Function), count) -> (Function, Function.map(count))

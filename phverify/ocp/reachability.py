@@ -70,9 +70,19 @@ def unreachable_certificate(krylov: KrylovModP, xN, N: int) -> str | None:
             f"{krylov.p})")
 
 
-def certified_unreachable(model, problem, N: int) -> str | None:
-    """:func:`unreachable_certificate` for a linear DiscreteModel and a TransitionProblem (the Krylov
-    data kept per model and x_0 for the run), or None (nonlinear model, or no certificate)."""
+def spans_state_space(krylov: KrylovModP, N: int) -> bool:
+    """Whether span K_N = R^n is proved: rank_p K_N = n (then rank_QQ K_N = n, so every x_N is
+    reachable with unbounded inputs). The columns stop growing after n blocks."""
+    blocks = min(N, krylov.n)
+    if blocks * krylov.m < krylov.n:
+        return False
+    krylov._extend(blocks)
+    return rank_lower_bound(hstack(*krylov.blocks[:blocks])) == krylov.n
+
+
+def _krylov_of(model, problem) -> KrylovModP | None:
+    """The Krylov data of a linear model and the problem's x_0, kept for the run (None: nonlinear
+    model, non-rational matrices or an unlucky prime)."""
     L = model.linear
     if L is None:
         return None
@@ -80,5 +90,17 @@ def certified_unreachable(model, problem, N: int) -> str | None:
     key = tuple(float(v) for v in problem.x0)
     if key not in table:
         table[key] = krylov_mod_p(L.A, L.Bd, problem.x0)
-    krylov = table[key]
+    return table[key]
+
+
+def certified_unreachable(model, problem, N: int) -> str | None:
+    """:func:`unreachable_certificate` for a linear DiscreteModel and a TransitionProblem, or None
+    (nonlinear model, or no certificate)."""
+    krylov = _krylov_of(model, problem)
     return None if krylov is None else unreachable_certificate(krylov, problem.xN, N)
+
+
+def certified_spanning(model, problem, N: int) -> bool:
+    """:func:`spans_state_space` for a linear DiscreteModel (False when it cannot be decided)."""
+    krylov = _krylov_of(model, problem)
+    return krylov is not None and spans_state_space(krylov, N)

@@ -19,10 +19,11 @@ from dataclasses import dataclass, replace
 import casadi as ca
 import numpy as np
 
+from phverify.core.cache import RUN_CACHE
 from phverify.core.errors import DeclarationError
 from phverify.core.model import TransitionProblem
 from phverify.numeric.compile import CompiledModel, NumericModel, batch
-from phverify.ocp.reachability import certified_unreachable
+from phverify.ocp.reachability import certified_spanning, certified_unreachable
 from phverify.ocp.solution import OCPFailure, OCPSolution, advice
 
 IPOPT_OPTIONS: dict[str, str | int | float] = {
@@ -428,22 +429,35 @@ class UnreachableError(DeclarationError):
 
 
 def check_reachable(model, problem: TransitionProblem, N: int) -> None:
-    """Linear models: raise :class:`UnreachableError` when x_N is not in reach(x_0, N, bounds)."""
-    L = model.linear
-    if L is None:
+    """Linear models: raise :class:`UnreachableError` when x_N is not in reach(x_0, N, bounds). The
+    verdict is kept for the run (the sweep asks before solving and again when no start succeeded)."""
+    if model.linear is None:
         return
+    verdicts = RUN_CACHE.reach_verdicts.get(model, lambda _: {})
+    key = (tuple(map(float, problem.x0)), tuple(map(float, problem.xN)), problem.describe_bounds(), N)
+    if key not in verdicts:
+        verdicts[key] = _unreachable_why(model, problem, N)
+    if verdicts[key] is not None:
+        raise UnreachableError(*verdicts[key])
+
+
+def _unreachable_why(model, problem: TransitionProblem, N: int) -> tuple[str, str] | None:
+    """(problem, fix) of an unreachable x_N: the rank certificate modulo a prime, else the feasibility
+    LP and then why no input helps (none when the Krylov columns provably span R^n), or None."""
+    L = model.linear
     where = f"from x_0 = {list(problem.x0)} in {N} steps of the {model.scheme} model"
     structural = certified_unreachable(model, problem, N)
     if structural is None and reachable(np.array(L.A, dtype=float), np.array(L.Bd, dtype=float), problem, N) is False:
-        structural = outside_reachable_subspace(L.A, L.Bd, problem, N)
+        if not certified_spanning(model, problem, N):
+            structural = outside_reachable_subspace(L.A, L.Bd, problem, N)
         if not structural:
-            raise UnreachableError(f"x_N = {list(problem.xN)} cannot be reached {where} with "
-                                   f"{problem.describe_bounds()}", "raise u_max, lengthen the horizons or choose a "
-                                   "reachable x_N")
+            return (f"x_N = {list(problem.xN)} cannot be reached {where} with {problem.describe_bounds()}",
+                    "raise u_max, lengthen the horizons or choose a reachable x_N")
     if structural:
-        raise UnreachableError(f"x_N = {list(problem.xN)} cannot be reached {where} with any input: {structural}",
-                               "choose x_N in A^N x_0 + the reachable subspace, add an input, or lengthen the "
-                               "horizons (no input bound helps)")
+        return (f"x_N = {list(problem.xN)} cannot be reached {where} with any input: {structural}",
+                "choose x_N in A^N x_0 + the reachable subspace, add an input, or lengthen the horizons (no input "
+                "bound helps)")
+    return None
 
 
 def outside_reachable_subspace(A, Bd, problem: TransitionProblem, N: int) -> str | None:

@@ -47,7 +47,6 @@ from phverify.ocp.transcription import (
     best_of,
     check_reachable,
     energy_lower_bound,
-    reachable,
 )
 from phverify.properties.assumption_8 import ManifoldConstant, manifold_constant
 from phverify.properties.spec import PropertySpec, SchemeContext, manifold_of, theorem_9_hypotheses
@@ -220,7 +219,11 @@ def _lp_unreachable(ctx: SchemeContext, N: int) -> bool:
         return True
     if ctx.model.n < LP_FIRST_FROM:
         return False
-    return reachable(np.array(L.A, dtype=float), np.array(L.Bd, dtype=float), ctx.problem, N) is False
+    try:
+        check_reachable(ctx.model, ctx.problem, N)     # the LP; its verdict is kept for _unreachable
+    except UnreachableError:
+        return True
+    return False
 
 
 def _not_solved(ctx: SchemeContext, N: int) -> MultiStart:

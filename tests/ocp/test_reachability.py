@@ -85,3 +85,35 @@ def test_check_reachable_names_the_certificate_on_a_chain():
     assert exact_unreachable(model.linear.A, model.linear.Bd, x0, problem.xN, 5)
     with pytest.raises(UnreachableError, match="modulo the prime"):
         check_reachable(model, problem, 5)
+
+
+@settings(deadline=None)
+@given(linear_systems())
+def test_spanning_is_claimed_only_when_the_krylov_columns_span_the_state_space(system):
+    """spans_state_space (rank n modulo p) implies rank n over QQ, by sympy's rank."""
+    from phverify.ocp.reachability import spans_state_space
+    A, Bd, x0, _, N = system
+    K = sp.Matrix.hstack(*[A**k * Bd for k in range(N)])
+    if spans_state_space(KrylovModP(A, Bd, x0), N):
+        assert K.rank() == A.rows
+    elif K.rank() == A.rows:
+        pytest.fail("full rank over QQ but not modulo a 61-bit prime: a coincidence of probability ~1e-17")
+
+
+def test_a_reachability_verdict_is_computed_once_per_run(monkeypatch):
+    """The sweep asks before solving and again when no start succeeded: the LP runs once."""
+    import phverify.ocp.transcription as transcription
+    from phverify.core.cache import RUN_CACHE
+    calls = []
+    real = transcription.reachable
+    monkeypatch.setattr(transcription, "reachable", lambda *a: calls.append(a) or real(*a))
+    RUN_CACHE.clear()
+    system = mass_spring_damper_chain(3, wall=True)
+    model = phverify.discretize(system, "ddr", 1)
+    x0 = [0.0] * system.n
+    x0[0] = 1.0
+    problem = phverify.TransitionProblem(x0=x0, xN=[0.0] * system.n, u_max=1e-3, horizons=(8,))
+    for _ in range(2):
+        with pytest.raises(UnreachableError, match="cannot be reached"):
+            check_reachable(model, problem, 8)
+    assert len(calls) == 1
