@@ -203,6 +203,30 @@ def bench_scale(sizes=(25, 50, 100, 200)) -> None:
           + ", ".join(f"n = {n}: {v:.0f} s" for n, v in projected.items()))
 
 
+def bench_reachability(masses: int = 50, horizons=(20, 40)) -> None:
+    """Unreachable horizons of a chain (n = 2 masses states, one input: N < n steps cannot bring mass 1
+    back to rest with the others): the rank certificate modulo a prime against the feasibility LP
+    (HiGHS) that decided them before, on the same model and horizons."""
+    import phverify
+    from phverify.core.cache import RUN_CACHE
+    from phverify.examples import mass_spring_damper_chain
+    from phverify.ocp.reachability import certified_unreachable
+    from phverify.ocp.transcription import reachable
+    system = mass_spring_damper_chain(masses, wall=True)
+    model = phverify.discretize(system, "ddr", 1)
+    x0 = [0.0] * system.n
+    x0[0] = 1.0
+    problem = phverify.TransitionProblem(x0=x0, xN=[0.0] * system.n, u_max=20, horizons=tuple(horizons))
+    A, Bd = np.array(model.linear.A, dtype=float), np.array(model.linear.Bd, dtype=float)
+    print(f"== reachability: chain n = {system.n}, one input, N = {', '.join(map(str, horizons))} (all unreachable)")
+    for N in horizons:
+        RUN_CACHE.krylov.clear()                        # the certificate's Krylov data built inside the timing
+        why, t_cert = _timed(lambda: certified_unreachable(model, problem, N))
+        lp, t_lp = _timed(lambda: reachable(A, Bd, problem, N))
+        print(f"N = {N}: certificate {t_cert:.3f} s ({'proved unreachable' if why else 'undecided'}), LP {t_lp:.2f} s "
+              f"(reachable = {lp}); LP / certificate = {t_lp / max(t_cert, 1e-9):.0f}x")
+
+
 def bench_sampling(points: int = 1_000_000) -> None:
     print("== dissipation inequality sampling (strict_dissipativity.slack), warm, vs a CasADi map without twins")
     from phverify.core.cache import RUN_CACHE
@@ -331,6 +355,7 @@ def run_benchmarks(args) -> int:
     for n in (80, 160):
         bench_chain(n)
     bench_sampling()
+    bench_reachability()
     bench_example_2_sweep()
     bench_cases()
     sizes = [int(s) for s in args.sizes.split(",")]
@@ -483,7 +508,7 @@ ROWS: dict[str, Callable[[], None]] = {
     "interrupt": bench_interrupt,
     "trust": bench_trust,
     "mpc": bench_mpc,
-    "scale": bench_scale,
+    "scale": bench_scale, "reachability": bench_reachability,
     "linear_qp": lambda: bench_linear_qp((10_000, 100_000)), "chain": lambda: bench_chain(160),
     "sampling": bench_sampling, "example_2": bench_example_2_sweep, "cases": bench_cases, "ocp": bench_ocp}
 
