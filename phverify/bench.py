@@ -207,16 +207,15 @@ def bench_reachability(masses: int = 50, horizons=(20, 40)) -> None:
     """Unreachable horizons of a chain (n = 2 masses states, one input: N < n steps cannot bring mass 1
     back to rest with the others): the rank certificate modulo a prime against the feasibility LP
     (HiGHS) that decided them before, on the same model and horizons."""
-    import phverify
     from phverify.core.cache import RUN_CACHE
-    from phverify.examples import mass_spring_damper_chain
+    from phverify.core.model import TransitionProblem
     from phverify.ocp.reachability import certified_unreachable
     from phverify.ocp.transcription import reachable
     system = mass_spring_damper_chain(masses, wall=True)
-    model = phverify.discretize(system, "ddr", 1)
+    model = discretize(system, "ddr", 1)
     x0 = [0.0] * system.n
     x0[0] = 1.0
-    problem = phverify.TransitionProblem(x0=x0, xN=[0.0] * system.n, u_max=20, horizons=tuple(horizons))
+    problem = TransitionProblem(x0=x0, xN=[0.0] * system.n, u_max=20, horizons=tuple(horizons))
     A, Bd = np.array(model.linear.A, dtype=float), np.array(model.linear.Bd, dtype=float)
     print(f"== reachability: chain n = {system.n}, one input, N = {', '.join(map(str, horizons))} (all unreachable)")
     for N in horizons:
