@@ -190,7 +190,12 @@ class Manifold:
         return best
 
     def equation_strings(self) -> list[str]:
-        return [sp.sstr(e) for e in self.equations]
+        """The equations of M as sympy strings (printed once: at n = 100 that takes a second)."""
+        return list(self._equation_strings)
+
+    @cached_property
+    def _equation_strings(self) -> tuple[str, ...]:
+        return tuple(sp.sstr(e) for e in self.equations)
 
     def latex(self) -> str:
         if not self.equations:
@@ -219,8 +224,9 @@ class ImplicitManifold(Manifold):
         e = implicit_expressions(self.model, y, a, ca.SX(self.model.m, 1))
         return ca.Function("g", [y, a], [ca.vertcat(e["residual"], e["F"])])
 
-    def equation_strings(self) -> list[str]:
-        return [f"{sp.sstr(e)}  (with a = x^aut(x))" for e in self.equations]
+    @cached_property
+    def _equation_strings(self) -> tuple[str, ...]:
+        return tuple(f"{sp.sstr(e)}  (with a = x^aut(x))" for e in self.equations)
 
     def latex(self) -> str:
         return ("\\{x : R(x)^{1/2}\\bar\\nabla H|_x^{a} = 0,\\ a = x + h(J(x) - R(x))\\bar\\nabla H|_x^{a}\\}")

@@ -38,6 +38,7 @@ SAMPLES = 100_000
 HYPOTHESIS_POINTS = 300          # points (x, u) the Hypothesis search tries, in batches evaluated at once:
 HYPOTHESIS_BATCH = 10            # Hypothesis's own cost per example is ten times that of the slack at a point,
 HYPOTHESIS_FLOATS = 400          # and an example holds at most about this many floats (its buffer is bounded)
+HYPOTHESIS_ALL_FLOATS = 40_000   # floats the whole search draws at most (~8 s): from n ~ 130 on, fewer examples
 CURVED_SAMPLES = 500              # on a curved M every distance is a nearest-point solve
 CURVED_HYPOTHESIS_POINTS = 30
 TOLERANCE = 1e-9          # relative to the size of the terms
@@ -74,8 +75,9 @@ def sampled_search(ctx: SchemeContext, c: float) -> dict:
     values = slack(ctx, c, X, U)
     worst = int(np.argmin(values))
     points = HYPOTHESIS_POINTS if manifold_of(ctx).is_subspace else CURVED_HYPOTHESIS_POINTS
-    batch = hypothesis_batch(ctx.model.n + ctx.model.m)
-    examples = -(-points // batch)
+    dimension = ctx.model.n + ctx.model.m
+    batch = hypothesis_batch(dimension)
+    examples = max(1, min(-(-points // batch), HYPOTHESIS_ALL_FLOATS // (batch * dimension)))
     result = {"samples": len(X), "worst_slack": float(values[worst]), "input_bound": ub.tolist(),
               "counterexample": None, "hypothesis_examples": examples, "hypothesis_batch": batch,
               "hypothesis_points": None}
