@@ -393,9 +393,11 @@ def bench_mpc() -> None:
 
 
 def trust_systems():
-    """Two nonlinear pH systems written for this benchmark (not tuned on): n = 3 with a rank-1
-    damping R(x) = r(x) b b^T, r = (1 + x1^2)^(3/2), and n = 4 with a non-polynomial damping
-    R(x) = diag(1/(1 + x1^2), exp(-x2^2)/2, 0, 0)."""
+    """Nonlinear pH systems written for this benchmark (not tuned on): n = 3 with a rank-1
+    damping R(x) = r(x) b b^T, r = (1 + x1^2)^(3/2), n = 4 with a non-polynomial damping
+    R(x) = diag(1/(1 + x1^2), exp(-x2^2)/2, 0, 0), and n = 3 with the rank-1 damping
+    diag(0, 0, 1/4 + 3 tanh(x1 x2)^2), whose local minima oscillate with period 2 and are found
+    by few starts (issue 20: an independent 24-start solve beat phverify at N = 20 there)."""
     from phverify.core.model import PHSystem, TransitionProblem
     a, b, c = sp.symbols("a b c")
     r = (1 + a**2) ** sp.Rational(3, 2)
@@ -407,8 +409,13 @@ def trust_systems():
     four = PHSystem(states=(p1, p2, q1, q2), J=[[0, 0, 1, 0], [0, 0, -1, 1], [-1, 1, 0, 0], [0, -1, 0, 0]],
                     R=sp.diag(1 / (1 + p1**2), sp.exp(-p2**2) / 2, 0, 0), Q=sp.diag(1, 1, 2, 1),
                     B=[[1], [0], [0], [0]], name="trust: n = 4, non-polynomial damping")
+    x1, x2, x3 = sp.symbols("x1 x2 x3")
+    rugged = PHSystem(states=(x1, x2, x3), J=[[0, 1, 1], [-1, 0, 0], [-1, 0, 0]],
+                      R=sp.diag(0, 0, sp.Rational(1, 4) + 3 * sp.tanh(x1 * x2) ** 2), Q=sp.diag(1, 2, 1),
+                      B=[[1], [0], [0]], name="trust: n = 3, rank-1 tanh damping (rugged)")
     return [(three, TransitionProblem(x0=(1, 0, 1), xN=(0, 1, -1), u_max=5, horizons=(10, 20, 40, 80))),
-            (four, TransitionProblem(x0=(1, 0, 1, 0), xN=(0, 0.5, 0, 1), u_max=5, horizons=(10, 20, 40, 80)))]
+            (four, TransitionProblem(x0=(1, 0, 1, 0), xN=(0, 0.5, 0, 1), u_max=5, horizons=(10, 20, 40, 80))),
+            (rugged, TransitionProblem(x0=(2, -1, 1), xN=(-1, 1, 0), u_max=10, horizons=(5, 10, 20, 40)))]
 
 
 def independent_multistart(model, problem, N: int, starts: int = 24, seed: int = 1) -> float:

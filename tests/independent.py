@@ -43,3 +43,58 @@ def qp_optimum(system, scheme, h, x0, xN, N):
     U = sol[:m * N]
     assert np.allclose(G @ U, g, atol=1e-9), "x_N not reachable in N steps"
     return 0.5 * U @ P @ U + q @ U, U
+
+
+def ddr_maps_casadi(J, R, Q, B, h):
+    """Proposition 7's explicit DDR in CasADi, from the formulas of docs/design.md and nothing of
+    phverify: J(x), R(x) callables of a CasADi column x, Q, B constant numpy arrays; returns
+    (step(x, u), stage_cost(x, u)) with w = J_-(x)^{-1} x, J_- = I - h/2 (J - R) Q,
+    x^aut = 2 w - x, x+ = x^aut + h B u and l = h u^T (B^T Q x^aut + h/2 B^T Q B u)."""
+    import casadi as ca
+    n, m = B.shape
+    x, u = ca.SX.sym("x", n), ca.SX.sym("u", m)
+    K = J(x) - R(x)
+    Jm = ca.SX.eye(n) - h / 2 * ca.mtimes(K, ca.DM(Q))
+    w = ca.solve(Jm, x)
+    aut = 2 * w - x
+    y = ca.mtimes(ca.DM(B.T @ Q), aut) + h / 2 * ca.mtimes(ca.DM(B.T @ Q @ B), u)
+    step = ca.Function("step", [x, u], [aut + h * ca.mtimes(ca.DM(B), u)])
+    stage = ca.Function("stage", [x, u], [h * ca.dot(u, y)])
+    return step, stage
+
+
+def opti_multistart(step, stage, x0, xN, u_max, N, starts=24, seed=0, margin=1.0):
+    """The best cost of ``starts`` IPOPT solves of min sum_k stage(x_k, u_k) s.t. x_{k+1} = step(x_k, u_k),
+    x_0 = x0, x_N = xN, |u_k| <= u_max, posed with plain CasADi Opti: the straight line with zero input,
+    then seeded random states in the box spanned by x0 and xN (widened by ``margin``) and random inputs
+    in the bound. Returns (best cost, number of successful solves)."""
+    import casadi as ca
+    x0, xN = np.asarray(x0, float), np.asarray(xN, float)
+    n, m = x0.size, step.size1_in(1)
+    opti = ca.Opti()
+    X, U = opti.variable(n, N + 1), opti.variable(m, N)
+    opti.minimize(sum(stage(X[:, k], U[:, k]) for k in range(N)))
+    for k in range(N):
+        opti.subject_to(X[:, k + 1] == step(X[:, k], U[:, k]))
+    opti.subject_to(X[:, 0] == x0)
+    opti.subject_to(X[:, N] == xN)
+    opti.subject_to(opti.bounded(-u_max, ca.vec(U), u_max))
+    opti.solver("ipopt", {"print_time": 0},
+                {"print_level": 0, "sb": "yes", "tol": 1e-10, "max_iter": 3000})
+    rng = np.random.default_rng(seed)
+    lo, hi = np.minimum(x0, xN) - margin, np.maximum(x0, xN) + margin
+    best, solved = np.inf, 0
+    for k in range(starts):
+        if k == 0:
+            Xg, Ug = np.linspace(x0, xN, N + 1).T, np.zeros((m, N))
+        else:
+            Xg, Ug = rng.uniform(lo, hi, (N + 1, n)).T, rng.uniform(-u_max, u_max, (m, N))
+        opti.set_initial(X, Xg)
+        opti.set_initial(U, Ug)
+        try:
+            sol = opti.solve()
+        except RuntimeError:         # IPOPT failed from this start: it does not count
+            continue
+        solved += 1
+        best = min(best, float(sol.value(opti.f)))
+    return best, solved

@@ -1,7 +1,8 @@
 """The run cache: every memo table of the process, in one documented object.
 
 Work that several checks share is computed once: the compiled CasADi twin of a discrete
-model, the Gram matrix F^T F, the structured QP solver of a linear model, mapped CasADi
+model, the Gram matrix F^T F, the structured QP solver of a linear model, the nlpsol of a
+nonlinear DT-OCP per (stage Functions, horizon, engine, options), mapped CasADi
 Functions and their NumPy twins, the CasADi form of a discrete gradient, and exact
 eliminations (row spaces, LDL^T decisions) that the DDR and midpoint models of one system
 share. Each table is bounded and is either
@@ -94,6 +95,7 @@ class RunCache:
         self.mapped = ContentMemo(None)         # (id(Function), count) -> (Function, Function.map(count))
         self.row_spaces = ContentMemo(8)        # rational matrix entries -> row-space basis
         self.ldl = ContentMemo(8)               # rational matrix entries -> LDL^T PSD decision
+        self.ocp_solvers = ContentMemo(32)      # (stage Functions, N, engine, options) -> the DT-OCP's nlpsol
 
     def tables(self) -> dict[str, IdentityMemo | ContentMemo]:
         return {name: t for name, t in vars(self).items() if isinstance(t, (IdentityMemo, ContentMemo))}

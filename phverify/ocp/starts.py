@@ -3,7 +3,8 @@
 IPOPT finds local minima; which one depends on the start. Each function here returns
 a guess (X of shape (N + 1, n), U of shape (N, m)) built from what is known about the
 problem's geometry: the manifold M, a zero-cost steady state, the previous horizon's
-optimum, the control construction of Theorem 15 (sum turnpike), or seeded random data.
+optimum, the next longer horizon's optimum cut short (the sweep's downward pass), the
+control construction of Theorem 15 (sum turnpike), or seeded random data.
 A linear model's QP is convex, so one start suffices there (see :func:`portfolio`).
 """
 from __future__ import annotations
@@ -17,6 +18,8 @@ from phverify.numeric.compile import NumericModel
 Guess = tuple[np.ndarray, np.ndarray]
 RANDOM_STARTS = 6          # seeded random starts per horizon N <= RANDOM_STARTS_UP_TO (nonlinear models)
 RANDOM_STARTS_UP_TO = 40   # beyond it, 1: continuation from the previous horizon carries what they found
+EXTRA_RANDOM_STARTS = 6    # more seeded random starts (a stream of their own) on the short horizons N <= ...
+EXTRA_RANDOM_UP_TO = 20    # ... where a solve is cheap and the landscape has the most local minima
 
 
 def affine_input(compiled: NumericModel, x: np.ndarray, target: np.ndarray) -> np.ndarray:
@@ -82,6 +85,20 @@ def continuation(compiled: NumericModel, previous_x, previous_u, N: int, previou
     u_rest = steady_input(compiled, x_rest)
     X = np.vstack([previous_x[:k + 1], np.repeat(x_rest[None], extra, axis=0), previous_x[k + 1:]])
     U = np.vstack([previous_u[:k], np.repeat(u_rest[None], extra, axis=0), previous_u[k:]])
+    return X, U
+
+
+def compressed(longer_x, longer_u, N: int) -> Guess:
+    """The longer horizon's optimum cut to N steps (the inverse of :func:`continuation`): the
+    N' - N consecutive steps x_{j+1} .. x_{j+N'-N} are removed where they create the smallest
+    defect, ||x_j - x_{j+N'-N}|| (on the turnpike, in the resting stretch near M), so the
+    approach and the departure stay as they were; the input that left x_{j+N'-N} now leaves x_j."""
+    cut = len(longer_u) - N
+    if cut <= 0:
+        raise ValueError(f"a guess for N = {N} cannot be cut from a horizon of {len(longer_u)} steps")
+    j = int(np.argmin(np.linalg.norm(longer_x[:N] - longer_x[cut:cut + N], axis=1)))
+    X = np.vstack([longer_x[:j + 1], longer_x[j + 1 + cut:]])
+    U = np.vstack([longer_u[:j], longer_u[j + cut:]])
     return X, U
 
 

@@ -169,10 +169,23 @@ class TransitionOCP:
 
     @property
     def solver(self):
-        """The engine's nlpsol of this DT-OCP (built on first access)."""
+        """The engine's nlpsol of this DT-OCP, built on first access and shared through the run cache
+        by every DT-OCP of the same stage Functions, horizon, engine and options: x_0, x_N and the
+        bounds are arguments of a solve, not part of the solver, so the theorem-15 legs, the sweep's
+        passes and two cases of one model (Example 2 with and without its state box) build it once."""
         if self._solver is None:
-            self._solver = interruptible_build(lambda: ca.nlpsol("dtocp", self.engine, self._nlp, self.options))
+            from phverify.core.cache import RUN_CACHE
+            self._solver = RUN_CACHE.ocp_solvers.get(self._solver_key(), lambda: interruptible_build(
+                lambda: ca.nlpsol("dtocp", self.engine, self._nlp, self.options)))
         return self._solver
+
+    def _solver_key(self) -> tuple:
+        """What the nlpsol depends on: the serialized stage Functions the transcription maps (by content,
+        so that equal models of different cases share it), N, the engine and its options."""
+        c = self.compiled
+        names = ("residual", "next_from_aut", "stage_from_aut") if self.implicit else ("step", "stage_cost")
+        stages = tuple(getattr(c, name).serialize() for name in names)
+        return stages, self.N, self.engine, self.by_stage, repr(sorted(self.options.items()))
 
     def _transcribe(self, compiled, X, U, N: int):
         """(w, cost, defects): multiple shooting x_{k+1} = f(x_k, u_k) for an explicit scheme;

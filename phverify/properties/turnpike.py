@@ -44,6 +44,7 @@ from phverify.ocp.transcription import (
     advice,
     best_of,
     check_reachable,
+    cross_checked,
     energy_lower_bound,
     reachable,
 )
@@ -155,9 +156,11 @@ def _sum_tolerance(ctx: SchemeContext, c: float, dH: float, costs) -> float:
     return COST_TOLERANCE * scale / (h * c**2) if c > 0 else COST_TOLERANCE * scale
 
 
-def horizon_starts(ctx, ocp, previous, bound, rng, rest) -> list:
+def horizon_starts(ctx, ocp, previous, bound, rng, rest, extra_rng=None) -> list:
     """The start portfolio of one horizon (one start for a linear model's convex QP);
-    ``rest`` is x0's nearest point of M, ``previous`` the previous horizon's result."""
+    ``rest`` is x0's nearest point of M, ``previous`` the previous horizon's result; on the
+    short horizons ``extra_rng`` (a stream of its own, so the other random starts stay what
+    they were) draws starts.EXTRA_RANDOM_STARTS more random starts in V (random-7, ...)."""
     compiled, N, m = ctx.compiled, ocp.N, ctx.model.m
     line = ("straight-line", starts.straight_line(N, ocp.x0, ocp.xN, m))
     if ctx.model.linear is not None:
@@ -174,16 +177,23 @@ def horizon_starts(ctx, ocp, previous, bound, rng, rest) -> list:
             guesses.append(("construction", built))
     bounds = ctx.problem.input_bounds(m)
     u_bound = np.where(np.isfinite(bounds), bounds, 1.0)
-    for i in range(starts.RANDOM_STARTS if N <= starts.RANDOM_STARTS_UP_TO else 1):
+    count = starts.RANDOM_STARTS if N <= starts.RANDOM_STARTS_UP_TO else 1
+    for i in range(count):
         guesses.append((f"random-{i + 1}", starts.random_start(N, ocp.x0, ocp.xN, m, ctx.region.lower,
                                                                 ctx.region.upper, u_bound, rng)))
+    if extra_rng is not None and N <= starts.EXTRA_RANDOM_UP_TO:
+        for i in range(count, count + starts.EXTRA_RANDOM_STARTS):
+            guesses.append((f"random-{i + 1}", starts.random_start(N, ocp.x0, ocp.xN, m, ctx.region.lower,
+                                                                    ctx.region.upper, u_bound, extra_rng)))
     return guesses
 
 
 def sweep(ctx: SchemeContext, bound: TurnpikeBound | None, progress=None) -> list[HorizonResult]:
+    """Every horizon solved from its start portfolio, in the given order (each continuing from the
+    previous one), then, for a nonlinear model, the downward pass (:func:`descend`)."""
     compiled, problem, M = ctx.compiled, ctx.problem, manifold_of(ctx)
     assert problem is not None, "check() returns early when the case declares no TransitionProblem"
-    rng = ctx.rng(NAME, "random starts")
+    rng, extra_rng = ctx.rng(NAME, "random starts"), ctx.rng(NAME, "extra random starts")
     lower = energy_lower_bound(compiled, problem.x0, problem.xN)
     rest = starts.rest_point(problem.x0, M.project) if ctx.model.linear is None else None
     results, previous = [], None
@@ -194,11 +204,46 @@ def sweep(ctx: SchemeContext, bound: TurnpikeBound | None, progress=None) -> lis
             results.append(HorizonResult(N, _not_solved(ctx, N)))
             continue
         ocp = TransitionOCP(compiled, problem, N, ctx.timeout, engine=ctx.engine)
-        solve = best_of(ocp, horizon_starts(ctx, ocp, previous, bound, rng, rest), lower, ctx.cross_check)
+        solve = best_of(ocp, horizon_starts(ctx, ocp, previous, bound, rng, rest, extra_rng), lower,
+                        ctx.cross_check)
         result = HorizonResult(N, solve, dist=M.distance(solve.best.x))   # once: continuation and sums share it
         results.append(result)
         previous = result
+    if ctx.model.linear is None:
+        descend(ctx, results, progress)
     return results
+
+
+FROM_LONGER = "from-longer"   # the downward pass's start: the next longer horizon's best, cut short
+
+
+def descend(ctx: SchemeContext, results: list[HorizonResult], progress=None) -> None:
+    """The downward pass: from the second longest horizon down, each horizon is solved once more
+    from the best optimum of the next longer solved horizon cut short (:func:`starts.compressed`),
+    an attempt named FROM_LONGER, and keeps the better optimum (so an improvement carries down)."""
+    assert ctx.problem is not None, "check() returns early when the case declares no TransitionProblem"
+    M, solved = manifold_of(ctx), sorted((r for r in results if r.best.start != "none"), key=lambda r: r.N)
+    for shorter, longer in reversed(list(zip(solved, solved[1:]))):
+        if not longer.best.success or longer.N <= shorter.N:
+            continue
+        if progress:
+            progress(f"{ctx.model.scheme}: turnpike N = {shorter.N} from N = {longer.N}")
+        ocp = TransitionOCP(ctx.compiled, ctx.problem, shorter.N, ctx.timeout, engine=ctx.engine)
+        guess = starts.compressed(longer.best.x, longer.best.u, shorter.N)
+        before = shorter.best
+        shorter.solve = with_attempt(ocp, shorter.solve, ocp.solve(guess, FROM_LONGER), ctx.cross_check)
+        if shorter.best is not before:
+            shorter.dist = M.distance(shorter.best.x)
+
+
+def with_attempt(ocp: TransitionOCP, solve: MultiStart, attempt: OCPSolution, cross_check: bool) -> MultiStart:
+    """``solve`` with one more attempt, whose cost replaces the best when it is lower (a success
+    always replaces a best that did not succeed); a new best is cross-checked when asked."""
+    better = attempt.success and (not solve.best.success or attempt.cost < solve.best.cost)
+    if not better:
+        return dataclasses.replace(solve, attempts=[*solve.attempts, attempt])
+    result = MultiStart(attempt, [*solve.attempts, attempt], solve.lower_bound, solve.convex)
+    return cross_checked(ocp, result) if cross_check else result
 
 
 LP_FIRST_FROM = 20    # states: from this size the feasibility LP decides before any solve
