@@ -95,6 +95,7 @@ class RunCache:
         self.mapped = ContentMemo(None)         # (id(Function), count) -> (Function, Function.map(count))
         self.row_spaces = ContentMemo(8)        # rational matrix entries -> row-space basis
         self.ldl = ContentMemo(8)               # rational matrix entries -> LDL^T PSD decision
+        self.lean = IdentityMemo(64)            # SX Function -> the same with common subexpressions eliminated
         self.ocp_solvers = ContentMemo(32)      # (stage Functions, N, engine, options) -> the DT-OCP's nlpsol
 
     def tables(self) -> dict[str, IdentityMemo | ContentMemo]:

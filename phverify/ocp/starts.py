@@ -18,8 +18,7 @@ from phverify.numeric.compile import NumericModel
 Guess = tuple[np.ndarray, np.ndarray]
 RANDOM_STARTS = 6          # seeded random starts per horizon N <= RANDOM_STARTS_UP_TO (nonlinear models)
 RANDOM_STARTS_UP_TO = 40   # beyond it, 1: continuation from the previous horizon carries what they found
-EXTRA_RANDOM_STARTS = 6    # more seeded random starts (a stream of their own) on the short horizons N <= ...
-EXTRA_RANDOM_UP_TO = 20    # ... where a solve is cheap and the landscape has the most local minima
+EXTRA_RANDOM_STARTS = 6    # more seeded random starts (a stream of their own) on the sweep's shortest horizon
 
 
 def affine_input(compiled: NumericModel, x: np.ndarray, target: np.ndarray) -> np.ndarray:

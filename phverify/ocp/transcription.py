@@ -92,6 +92,21 @@ def interruptible_build(build):
     return outcome["value"]
 
 
+def lean(f: ca.Function) -> ca.Function:
+    """An SX Function with its common subexpressions eliminated (``ca.cse``): the same formulas, each
+    shared subexpression computed once (a stage of Example 2: 86 instructions instead of 123), one
+    per Function (RUN_CACHE.lean). Other Functions are returned as they are."""
+    from phverify.core.cache import RUN_CACHE
+
+    def build(f):
+        if not f.is_a("SXFunction"):
+            return f
+        inputs = [ca.SX.sym(f.name_in(i), f.sparsity_in(i)) for i in range(f.n_in())]
+        outputs = [ca.cse(v) for v in f.call(inputs)]
+        return ca.Function(f.name(), inputs, outputs, f.name_in(), f.name_out())
+    return RUN_CACHE.lean.get(f, build)
+
+
 class TransitionOCP:
     """DT-OCP for one compiled model, one problem and one horizon N.
 
@@ -179,12 +194,18 @@ class TransitionOCP:
                 lambda: ca.nlpsol("dtocp", self.engine, self._nlp, self.options)))
         return self._solver
 
+    def _stage(self, name: str) -> ca.Function:
+        """The compiled model's stage Function ``name`` as the transcription maps it: for a nonlinear
+        model with common subexpressions eliminated (:func:`lean`), so the expanded NLP and the
+        Hessian of its Lagrangian that the engine generates are smaller."""
+        f = getattr(self.compiled, name)
+        return f if self.compiled.model.linear is not None else lean(f)
+
     def _solver_key(self) -> tuple:
         """What the nlpsol depends on: the serialized stage Functions the transcription maps (by content,
         so that equal models of different cases share it), N, the engine and its options."""
-        c = self.compiled
         names = ("residual", "next_from_aut", "stage_from_aut") if self.implicit else ("step", "stage_cost")
-        stages = tuple(getattr(c, name).serialize() for name in names)
+        stages = tuple(self._stage(name).serialize() for name in names)
         return stages, self.N, self.engine, self.by_stage, repr(sorted(self.options.items()))
 
     def _transcribe(self, compiled, X, U, N: int):
@@ -193,13 +214,13 @@ class TransitionOCP:
         decision variables too, with r(x_k, A_k) = 0 and x_{k+1} = A_k + h B u_k as equality
         constraints (no Newton solve nested in the NLP)."""
         if not self.implicit:
-            defects = X[:, 1:] - compiled.step.map(N, "serial")(X[:, :-1], U)
-            cost = ca.sum2(compiled.stage_cost.map(N, "serial")(X[:, :-1], U))
+            defects = X[:, 1:] - self._stage("step").map(N, "serial")(X[:, :-1], U)
+            cost = ca.sum2(self._stage("stage_cost").map(N, "serial")(X[:, :-1], U))
             return ca.vertcat(ca.vec(X), ca.vec(U)), cost, ca.vec(defects)
         A = ca.MX.sym("A", self.n, N)
-        residual = compiled.residual.map(N, "serial")(X[:, :-1], A)
-        defects = X[:, 1:] - compiled.next_from_aut.map(N, "serial")(A, U)
-        cost = ca.sum2(compiled.stage_from_aut.map(N, "serial")(A, U))
+        residual = self._stage("residual").map(N, "serial")(X[:, :-1], A)
+        defects = X[:, 1:] - self._stage("next_from_aut").map(N, "serial")(A, U)
+        cost = ca.sum2(self._stage("stage_from_aut").map(N, "serial")(A, U))
         return ca.vertcat(ca.vec(X), ca.vec(U), ca.vec(A)), cost, ca.vertcat(ca.vec(residual), ca.vec(defects))
 
     def _transcribe_by_stage(self, compiled, N: int):
@@ -211,14 +232,14 @@ class TransitionOCP:
         last = ca.MX.sym("xN", n)
         X, U = ca.horzcat(W[:n, :], last), W[n:n + m, :]
         if not self.implicit:
-            defects = X[:, 1:] - compiled.step.map(N, "serial")(X[:, :-1], U)
-            cost = ca.sum2(compiled.stage_cost.map(N, "serial")(X[:, :-1], U))
+            defects = X[:, 1:] - self._stage("step").map(N, "serial")(X[:, :-1], U)
+            cost = ca.sum2(self._stage("stage_cost").map(N, "serial")(X[:, :-1], U))
             g = ca.vec(defects)
         else:
             A = W[n + m:, :]
-            defects = X[:, 1:] - compiled.next_from_aut.map(N, "serial")(A, U)
-            residual = compiled.residual.map(N, "serial")(X[:, :-1], A)
-            cost = ca.sum2(compiled.stage_from_aut.map(N, "serial")(A, U))
+            defects = X[:, 1:] - self._stage("next_from_aut").map(N, "serial")(A, U)
+            residual = self._stage("residual").map(N, "serial")(X[:, :-1], A)
+            cost = ca.sum2(self._stage("stage_from_aut").map(N, "serial")(A, U))
             g = ca.vec(ca.vertcat(defects, residual))
         return ca.vertcat(ca.vec(W), last), cost, g, X, U
 

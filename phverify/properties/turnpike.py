@@ -158,9 +158,10 @@ def _sum_tolerance(ctx: SchemeContext, c: float, dH: float, costs) -> float:
 
 def horizon_starts(ctx, ocp, previous, bound, rng, rest, extra_rng=None) -> list:
     """The start portfolio of one horizon (one start for a linear model's convex QP);
-    ``rest`` is x0's nearest point of M, ``previous`` the previous horizon's result; on the
-    short horizons ``extra_rng`` (a stream of its own, so the other random starts stay what
-    they were) draws starts.EXTRA_RANDOM_STARTS more random starts in V (random-7, ...)."""
+    ``rest`` is x0's nearest point of M, ``previous`` the previous horizon's result;
+    ``extra_rng`` (given on the sweep's shortest horizon: a stream of its own, so the other random
+    starts stay what they were) draws starts.EXTRA_RANDOM_STARTS more random starts in V
+    (random-7, ...)."""
     compiled, N, m = ctx.compiled, ocp.N, ctx.model.m
     line = ("straight-line", starts.straight_line(N, ocp.x0, ocp.xN, m))
     if ctx.model.linear is not None:
@@ -181,7 +182,7 @@ def horizon_starts(ctx, ocp, previous, bound, rng, rest, extra_rng=None) -> list
     for i in range(count):
         guesses.append((f"random-{i + 1}", starts.random_start(N, ocp.x0, ocp.xN, m, ctx.region.lower,
                                                                 ctx.region.upper, u_bound, rng)))
-    if extra_rng is not None and N <= starts.EXTRA_RANDOM_UP_TO:
+    if extra_rng is not None:
         for i in range(count, count + starts.EXTRA_RANDOM_STARTS):
             guesses.append((f"random-{i + 1}", starts.random_start(N, ocp.x0, ocp.xN, m, ctx.region.lower,
                                                                     ctx.region.upper, u_bound, extra_rng)))
@@ -190,13 +191,15 @@ def horizon_starts(ctx, ocp, previous, bound, rng, rest, extra_rng=None) -> list
 
 def sweep(ctx: SchemeContext, bound: TurnpikeBound | None, progress=None) -> list[HorizonResult]:
     """Every horizon solved from its start portfolio, in the given order (each continuing from the
-    previous one), then, for a nonlinear model, the downward pass (:func:`descend`)."""
+    previous one; the shortest, whose solves are the cheapest, with starts.EXTRA_RANDOM_STARTS
+    more random starts, which continuation carries upwards), then, for a nonlinear model, the
+    downward pass (:func:`descend`)."""
     compiled, problem, M = ctx.compiled, ctx.problem, manifold_of(ctx)
     assert problem is not None, "check() returns early when the case declares no TransitionProblem"
     rng, extra_rng = ctx.rng(NAME, "random starts"), ctx.rng(NAME, "extra random starts")
     lower = energy_lower_bound(compiled, problem.x0, problem.xN)
     rest = starts.rest_point(problem.x0, M.project) if ctx.model.linear is None else None
-    results, previous = [], None
+    results, previous, shortest = [], None, min(problem.horizons)
     for N in problem.horizons:
         if progress:
             progress(f"{ctx.model.scheme}: turnpike N = {N}")
@@ -204,8 +207,8 @@ def sweep(ctx: SchemeContext, bound: TurnpikeBound | None, progress=None) -> lis
             results.append(HorizonResult(N, _not_solved(ctx, N)))
             continue
         ocp = TransitionOCP(compiled, problem, N, ctx.timeout, engine=ctx.engine)
-        solve = best_of(ocp, horizon_starts(ctx, ocp, previous, bound, rng, rest, extra_rng), lower,
-                        ctx.cross_check)
+        extra = extra_rng if N == shortest else None
+        solve = best_of(ocp, horizon_starts(ctx, ocp, previous, bound, rng, rest, extra), lower, ctx.cross_check)
         result = HorizonResult(N, solve, dist=M.distance(solve.best.x))   # once: continuation and sums share it
         results.append(result)
         previous = result
