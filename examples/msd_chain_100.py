@@ -11,9 +11,16 @@ B = [0; e_1 e_2]. All entries are integers or exact rationals, so every proof st
     phverify check examples/msd_chain_100.py --checks structure,energy,manifold,dissipativity
 
 takes about 35 s here (both schemes, every finding proved or, for the midpoint rule, failed as
-Proposition 4 predicts). The turnpike sweep at this size is the open part of the scale work: the
-structured QP's proximal phase does not converge on long chains (n >= 60), and with the IPOPT
-fallback the DDR sweep over N = 10, 20, 40 did not finish within 10 minutes.
+Proposition 4 predicts). The turnpike at this size is the open part of the scale work:
+
+- N = 10, 20, 40 are unreachable whatever the input (2 inputs, 100 states: N m < n) and are proved
+  so by the rank certificate modulo a prime in milliseconds, before any solve;
+- a reachable transfer of this chain is ill-conditioned in double precision (the multipliers of
+  x_N = 0 reach 10^6 already at 20 masses): the structured QP then reports Inaccurate_Solution
+  (its a posteriori cost-error estimate exceeds the turnpike's 1e-7 tolerance) instead of a cost
+  that would be wrong in the third digit, so a turnpike over such horizons is inconclusive, not passed (measured on the 40-state chain);
+- Theorem 15's legs are solved at up to 16 n = 1600 steps, which at n = 100 takes more than ten
+  minutes.
 """
 from fractions import Fraction
 
