@@ -49,6 +49,7 @@ COST_TOLERANCE = 1e-11       # or: two steps in a row changed the objective by l
 TOLERANCE = 1e-10            # relative residuals and complementarity
 COST_ACCURACY = 1e-7         # relative: a solution whose estimated cost error (_cost_error) could exceed it,
 ERROR_SAFETY = 100.0         # the estimate times ERROR_SAFETY, is not a success
+SOLUTIONS_KEPT = 32           # solve_linear_ocp's solutions kept per model
 INACCURATE = "Inaccurate_Solution"   # its status (no fallback: an NLP engine in double precision is no more accurate)
 
 
@@ -136,6 +137,7 @@ class LinearQP:
         T[b:, n + m:b] = np.eye(n)
         self.template = T
         self._patterns: dict = {}
+        self.solutions: dict = {}     # solve_linear_ocp's solutions of this model, kept for the run
 
     # ---- structure -------------------------------------------------------------------------------------------
     def _pattern(self, N: int) -> _Pattern:
@@ -495,5 +497,15 @@ def _cached_solver(model) -> LinearQP:
 
 def solve_linear_ocp(model, problem, horizon: int, x0=None, xN=None, timeout: float | None = None) -> OCPSolution:
     """Drop-in for phverify.solve_ocp on linear models: the structured interior-point QP solve.
-    The solver (float matrices, reduced Hessian, KKT template) is built once per model."""
-    return _cached_solver(model).solve(problem, horizon, x0, xN, timeout=timeout)
+    The solver (float matrices, reduced Hessian, KKT template) is built once per model, and each
+    solve is kept for the run (the turnpike asks before its sweep whether a large model's QP ends
+    near-feasible, and the sweep then takes that solve); callers copy before changing its arrays."""
+    solver = _cached_solver(model)
+    start = problem.x0 if x0 is None else x0
+    end = problem.xN if xN is None else xN
+    key = (horizon, tuple(map(float, start)), tuple(map(float, end)), repr((problem.u_max, problem.x_max)), timeout)
+    if key not in solver.solutions:
+        if len(solver.solutions) >= SOLUTIONS_KEPT:
+            solver.solutions.pop(next(iter(solver.solutions)))
+        solver.solutions[key] = solver.solve(problem, horizon, x0, xN, timeout=timeout)
+    return solver.solutions[key]

@@ -468,7 +468,7 @@ def check_reachable(model, problem: TransitionProblem, N: int) -> None:
     if model.linear is None:
         return
     verdicts = RUN_CACHE.reach_verdicts.get(model, lambda _: {})
-    key = (tuple(map(float, problem.x0)), tuple(map(float, problem.xN)), problem.describe_bounds(), N)
+    key = (tuple(map(float, problem.x0)), tuple(map(float, problem.xN)), repr((problem.u_max, problem.x_max)), N)
     if key not in verdicts:
         verdicts[key] = _unreachable_why(model, problem, N)
     if verdicts[key] is not None:

@@ -31,12 +31,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from phverify.core.errors import UnsupportedError
 from phverify.core.findings import Finding, Status
 from phverify.core.region import Box
 from phverify.numeric.compile import batch
 from phverify.numeric.geometry import Manifold
 from phverify.ocp import starts
-from phverify.ocp.linear_qp import INACCURATE
+from phverify.ocp.linear_qp import INACCURATE, solve_linear_ocp
 from phverify.ocp.reachability import certified_unreachable
 from phverify.ocp.solution import OCPSolution, solver_advice
 from phverify.ocp.transcription import (
@@ -256,22 +257,34 @@ LP_FIRST_FROM = 20    # states: from this size the feasibility LP decides before
 def _lp_unreachable(ctx: SchemeContext, N: int) -> bool:
     """A linear model whose x_N is unreachable in N steps before any solve: by the exact rank
     certificate modulo a prime (any size: milliseconds), or, with at least LP_FIRST_FROM states,
-    by the feasibility LP (on such a model an infeasible QP costs IPOPT minutes before it says
-    so). Smaller models solve first and ask the LP only when no start succeeded (_unreachable),
-    so the LP never overrides a solve there. No solver is built for such a horizon."""
+    by the feasibility LP when the structured QP does not end near-feasible (on such a model an
+    infeasible QP would cost IPOPT minutes before it says so; the QP's solve is kept for the
+    sweep, and the LP, tens of seconds at n = 40-100, runs only where it has something to decide).
+    Smaller models solve first and ask the LP only when no start succeeded (_unreachable), so the
+    LP never overrides a solve there. No NLP solver is built for such a horizon."""
     L = ctx.model.linear
     if L is None:
         return False
     assert ctx.problem is not None
     if certified_unreachable(ctx.model, ctx.problem, N) is not None:
         return True
-    if ctx.model.n < LP_FIRST_FROM:
+    if ctx.model.n < LP_FIRST_FROM or _structured_qp_reaches(ctx, N):
         return False
     try:
         check_reachable(ctx.model, ctx.problem, N)     # the LP; its verdict is kept for _unreachable
     except UnreachableError:
         return True
     return False
+
+
+def _structured_qp_reaches(ctx: SchemeContext, N: int) -> bool:
+    """Whether the structured QP ends at a transfer that meets the dynamics and the bounds (solved,
+    or near-feasible but flagged inaccurate): then x_N is reachable and no LP is needed."""
+    try:
+        sol = solve_linear_ocp(ctx.model, ctx.problem, N, timeout=ctx.timeout)
+    except (np.linalg.LinAlgError, FloatingPointError, ValueError, UnsupportedError):
+        return False
+    return sol.success or sol.status == INACCURATE
 
 
 def _not_solved(ctx: SchemeContext, N: int) -> MultiStart:
