@@ -60,6 +60,12 @@ def exact_maps(system, scheme, h):
     return A, h * Jm_inv * B, B.T * Q * Jm_inv, h / 2 * B.T * Q * Jm_inv * B
 
 
+def _rational(v):
+    """A number as the rational it prints as (a float's decimal, as case files are read)."""
+    import sympy as sp
+    return sp.Rational(repr(v)) if isinstance(v, float) else sp.Rational(v)
+
+
 def high_precision_qp_optimum(system, scheme, h, x0, xN, N, bits=400):
     """The optimum of :func:`qp_optimum` (the supply cost itself, no dissipation form) as a rigorous
     arb ball: the exact maps enclosed at ``bits`` of precision, the condensed KKT system solved in
@@ -84,7 +90,7 @@ def high_precision_qp_optimum(system, scheme, h, x0, xN, N, bits=400):
         A, Bd, Cy, Dy = (ball(M) for M in exact_maps(system, scheme, h))
         n, m = Bd.nrows(), Bd.ncols()
         cols = m * N
-        S_x0 = ball(sp.Matrix([sp.Rational(v) for v in x0]))     # A^k x0
+        S_x0 = ball(sp.Matrix([_rational(v) for v in x0]))     # A^k x0
         T = flint.arb_mat(n, cols)                                # x_k = A^k x0 + T_k U
         P, q = flint.arb_mat(cols, cols), flint.arb_mat(cols, 1)
         hb = flint.arb(flint.fmpq(int(sp.Rational(h).p), int(sp.Rational(h).q)))
@@ -95,7 +101,7 @@ def high_precision_qp_optimum(system, scheme, h, x0, xN, N, bits=400):
             q += hb * (E.transpose() * (Cy * S_x0))
             T = A * T + Bd * E
             S_x0 = A * S_x0
-        g = ball(sp.Matrix([sp.Rational(v) for v in xN])) - S_x0
+        g = ball(sp.Matrix([_rational(v) for v in xN])) - S_x0
         kkt = flint.arb_mat(cols + n, cols + n)
         rhs = flint.arb_mat(cols + n, 1)
         for i in range(cols):

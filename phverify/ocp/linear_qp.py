@@ -504,8 +504,11 @@ def solve_linear_ocp(model, problem, horizon: int, x0=None, xN=None, timeout: fl
     start = problem.x0 if x0 is None else x0
     end = problem.xN if xN is None else xN
     key = (horizon, tuple(map(float, start)), tuple(map(float, end)), repr((problem.u_max, problem.x_max)), timeout)
-    if key not in solver.solutions:
+    if key in solver.solutions:
+        return solver.solutions[key]
+    solution = solver.solve(problem, horizon, x0, xN, timeout=timeout)
+    if solution.status != "Maximum_WallTime_Exceeded":      # a timed-out solve is not a verdict to keep
         if len(solver.solutions) >= SOLUTIONS_KEPT:
             solver.solutions.pop(next(iter(solver.solutions)))
-        solver.solutions[key] = solver.solve(problem, horizon, x0, xN, timeout=timeout)
-    return solver.solutions[key]
+        solver.solutions[key] = solution
+    return solution

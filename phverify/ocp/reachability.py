@@ -4,31 +4,46 @@ With unbounded inputs, x_{k+1} = A x_k + Bd u_k reaches from x_0 in N steps exac
 set A^N x_0 + span K_N, K_N = [Bd, A Bd, ..., A^(N-1) Bd] (n x Nm). So x_N is unreachable
 whatever the input (and whatever bound) when r = x_N - A^N x_0 lies outside span K_N, and
 
-    rank_QQ [K_N | r] >= rank_p [K_N | r] = Nm + 1 > Nm >= rank_QQ K_N
+    rank_QQ [K_N | r] >= rank_p [K_N | r] >= b_N + 1 > b_N >= rank_QQ K_N
 
-proves it (:mod:`phverify.core.modp`: reduction mod p cannot raise a rank). Word-size arithmetic
-only: milliseconds where the exact Krylov matrix over QQ (numerators and denominators growing
-with every power of A) takes minutes at n = 100, and the feasibility LP tens of seconds. The
-certificate is one-sided: when it does not apply (Nm >= n, or r in span K_N mod p) nothing is
-claimed and the LP or the solve decides.
+proves it (:mod:`phverify.core.modp`: reduction mod p cannot raise a rank). The upper bound b_N
+comes from exact ranks r_j = rank_QQ K_j of the first few blocks (EXACT_BLOCKS): A maps
+K_j / K_(j-1) onto K_(j+1) / K_j, so the increments r_(j+1) - r_j never grow and
+r_N <= r_J + (N - J)(r_J - r_(J-1)) (a chain driven at two neighbouring masses gains one
+dimension per step, not m = 2). Word-size arithmetic for the big matrix: milliseconds where the
+exact Krylov matrix over QQ (numerators and denominators growing with every power of A) takes
+minutes at n = 100, and the feasibility LP seconds to minutes. The certificate is one-sided: when
+it does not apply (b_N >= n, or r in span K_N mod p) nothing is claimed and the LP or the solve
+decides. It speaks about x_0 and x_N as the problem stores them (floats, each read as the rational
+it prints as); it is withdrawn when r lies within 1e-9 of span K_N in floating point, where a
+target the user wrote exactly (e.g. 1/3) may be reachable though its stored decimal is not.
 """
 from __future__ import annotations
 
 import flint
+import numpy as np
 import sympy as sp
 
 from phverify.core.cache import RUN_CACHE
 from phverify.core.modp import PRIME, UnluckyPrime, hstack, rank_lower_bound, reduce_mod_p, vector_mod_p
+from phverify.core.qq import mul_qq, rank_qq
+
+EXACT_BLOCKS = 4          # Krylov blocks whose ranks are computed over QQ for the bound b_N
+NEAR_SPAN = 1e-9          # relative float distance of r to span K_N below which no certificate is given
 
 
 class KrylovModP:
-    """Powers of A applied to Bd and to x_0, modulo p, extended on demand (one model, one x_0)."""
+    """Powers of A applied to Bd and to x_0, modulo p, extended on demand (one model, one x_0),
+    with the exact ranks of the first Krylov blocks and float twins for the rounding guard."""
 
     def __init__(self, A: sp.Matrix, Bd: sp.Matrix, x0, p: int = PRIME):
         self.A, self.p = reduce_mod_p(A, p), p
         self.blocks = [reduce_mod_p(Bd, p)]     # A^k Bd, k = 0, 1, ...
         self.powers_x0 = [vector_mod_p(x0, p)]  # A^k x_0
         self.n, self.m = A.rows, Bd.cols
+        self.exact_A, self.exact_blocks, self.ranks = A, [Bd], [rank_qq(Bd)]
+        self.float_A, self.float_Bd = np.array(A, dtype=float), np.array(Bd, dtype=float)
+        self.float_x0 = np.array([float(v) for v in x0])
 
     def _extend(self, N: int) -> None:
         while len(self.blocks) < N:
@@ -37,9 +52,37 @@ class KrylovModP:
             self.powers_x0.append(self.A * self.powers_x0[-1])
 
     def columns(self, N: int, xN) -> flint.nmod_mat:
-        """[K_N | x_N - A^N x_0] modulo p."""
-        self._extend(N)
-        return hstack(*self.blocks[:N], vector_mod_p(xN, self.p) - self.powers_x0[N])
+        """[K_N | x_N - A^N x_0] modulo p, with K_N cut to its first n blocks (the same span, by
+        Cayley-Hamilton, over QQ and over F_p alike)."""
+        blocks = min(N, self.n)
+        self._extend(max(blocks, N))
+        return hstack(*self.blocks[:blocks], vector_mod_p(xN, self.p) - self.powers_x0[N])
+
+    def rank_bound(self, N: int) -> int:
+        """b_N >= rank_QQ K_N from the exact ranks of the first min(N, EXACT_BLOCKS) blocks (module
+        docstring); at most min(n, Nm)."""
+        J = min(N, EXACT_BLOCKS)
+        while len(self.ranks) < J:
+            self.exact_blocks.append(mul_qq(self.exact_A, self.exact_blocks[-1]))
+            self.ranks.append(rank_qq(sp.Matrix.hstack(*self.exact_blocks)))
+        last = self.ranks[J - 1]
+        step = last - (self.ranks[J - 2] if J > 1 else 0)
+        return min(self.n, N * self.m, last + (N - J) * step)
+
+    def near_span_in_floats(self, N: int, xN) -> bool:
+        """Whether r = x_N - A^N x_0 lies within NEAR_SPAN (relative) of span K_N in double precision
+        (least squares on unit columns): then the stored target may be an exactly reachable one rounded."""
+        blocks, block, x = [], self.float_Bd, self.float_x0
+        for k in range(N):
+            if k < self.n:
+                blocks.append(block)
+                block = self.float_A @ block
+            x = self.float_A @ x
+        r = np.asarray(xN, dtype=float) - x
+        K = np.hstack(blocks)
+        K = K / np.maximum(np.linalg.norm(K, axis=0), 1e-300)
+        coefficients, *_ = np.linalg.lstsq(K, r, rcond=None)
+        return bool(np.linalg.norm(r - K @ coefficients) <= NEAR_SPAN * (1.0 + np.linalg.norm(r)))
 
 
 def krylov_mod_p(A: sp.Matrix, Bd: sp.Matrix, x0) -> KrylovModP | None:
@@ -57,17 +100,18 @@ def krylov_mod_p(A: sp.Matrix, Bd: sp.Matrix, x0) -> KrylovModP | None:
 def unreachable_certificate(krylov: KrylovModP, xN, N: int) -> str | None:
     """Why x_N is unreachable in N steps whatever the input (a proof, see the module docstring), or
     None when this certificate does not decide."""
-    if N * krylov.m >= krylov.n:
+    bound = krylov.rank_bound(N)
+    if bound >= krylov.n:
         return None
     try:
         columns = krylov.columns(N, xN)
     except UnluckyPrime:
         return None
-    if rank_lower_bound(columns) < N * krylov.m + 1:
+    if rank_lower_bound(columns) < bound + 1 or krylov.near_span_in_floats(N, xN):
         return None
     return (f"x_N - A^N x_0 lies outside the reachable subspace span[Bd, A Bd, ..., A^(N-1) Bd], of dimension "
-            f"at most N m = {N * krylov.m} < n = {krylov.n} (exact: rank {N * krylov.m + 1} modulo the prime "
-            f"{krylov.p})")
+            f"at most {bound} < n = {krylov.n} (exact: rank {bound + 1} modulo the prime {krylov.p}, and the "
+            f"dimension bounded by exact ranks of the first {min(N, EXACT_BLOCKS)} blocks)")
 
 
 def spans_state_space(krylov: KrylovModP, N: int) -> bool:

@@ -25,6 +25,7 @@ import numpy as np
 from phverify.core.model import MPCProblem
 from phverify.numeric.compile import NumericModel, batch
 from phverify.ocp import starts
+from phverify.ocp.linear_qp import INACCURATE
 from phverify.ocp.solution import OCPSolution
 from phverify.ocp.transcription import MultiStart, TransitionOCP, best_of, energy_lower_bound
 
@@ -79,8 +80,9 @@ def receding_horizon(compiled: NumericModel, mpc: MPCProblem, N: int, target: np
         solve = _step(ocp, compiled, previous, target, u_s)
         solves += len(solve.attempts)
         if not solve.best.success:
+            found = "no accurate solution" if INACCURATE in solve.best.status else "no solution"
             return _run(N, xs, us, costs, diss, values, solves, began, n, m,
-                        f"the OCP at closed-loop step k = {k} (x_k = {np.round(x, 6).tolist()}) has no solution: "
+                        f"the OCP at closed-loop step k = {k} (x_k = {np.round(x, 6).tolist()}) has {found}: "
                         f"{solve.best.status}")
         previous = solve.best
         u = previous.u[0]

@@ -94,12 +94,12 @@ def advice(status: str) -> str:
 
 def failure_kind(statuses: list[str]) -> str:
     """The kind of failure (a key of ADVICE) that a list of IPOPT statuses shows, the most
-    actionable first: inaccurate, infeasible, then time, then iterations, else numerical."""
+    actionable first: infeasible, inaccurate, then time, then iterations, else numerical."""
     text = " ".join(statuses).lower()
-    if "inaccurate" in text:
-        return "inaccurate"
     if "infeasible" in text:
         return "infeasible"
+    if "inaccurate" in text:
+        return "inaccurate"
     if "walltime" in text or "cputime" in text or "time" in text:
         return "time"
     if "iteration" in text:
@@ -112,4 +112,5 @@ def solver_advice(statuses: list[str]) -> str | None:
     solves (infeasible vs time vs iteration limit); None when no solve failed."""
     if not statuses:
         return None
-    return f"{ADVICE[failure_kind(statuses)].full} (IPOPT: {', '.join(dict.fromkeys(statuses))})"
+    by = "solver" if any(s.startswith("linear_qp") for s in statuses) else "IPOPT"
+    return f"{ADVICE[failure_kind(statuses)].full} ({by}: {', '.join(dict.fromkeys(statuses))})"

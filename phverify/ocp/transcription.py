@@ -109,6 +109,17 @@ def lean(f: ca.Function) -> ca.Function:
     return RUN_CACHE.lean.get(f, build)
 
 
+def solver_label(engine: str) -> str:
+    """How a finding names the solver that produced a solution."""
+    return {"ipopt": "IPOPT", "linear_qp": "the structured QP"}.get(engine, engine)
+
+
+def uniform_bounds(problem) -> bool:
+    """Whether the problem has one bound for all inputs and one for all states (or none): the only
+    bounds the structured QP of phverify.ocp.linear_qp takes."""
+    return not isinstance(problem.u_max, tuple) and not isinstance(problem.x_max, tuple)
+
+
 class TransitionOCP:
     """DT-OCP for one compiled model, one problem and one horizon N.
 
@@ -154,10 +165,8 @@ class TransitionOCP:
         self.free_end = free_end
         self.lbw, self.ubw = self.bounds(self.x0, None if free_end else self.xN)
         self.ng = int(g.numel())
-        # linear_qp takes one bound for all inputs and one for all states
-        uniform = not isinstance(problem.u_max, tuple) and not isinstance(problem.x_max, tuple)
-        self.structured = (solver == "auto" and compiled.model.linear is not None and not self.implicit and uniform
-                           and not free_end)
+        self.structured = (solver == "auto" and compiled.model.linear is not None and not self.implicit
+                           and uniform_bounds(problem) and not free_end)
         self._structured_solution: OCPSolution | None = None
         # a linear model without terminal condition: the convex form of the same QP for qrqp (see _convex_qp)
         self.convex = solver == "auto" and compiled.model.linear is not None and not self.implicit and free_end
@@ -678,7 +687,8 @@ def solve_ocp(model, problem: TransitionProblem, horizon: int, guess=None, timeo
                         ("manifold-bridge", starts.manifold_bridge(horizon, ocp.x0, ocp.xN, m, rest))]
     result = best_of(ocp, guesses, energy_lower_bound(compiled, ocp.x0, ocp.xN))
     if check and not result.best.success:
-        raise OCPFailure(f"{ocp.engine} did not solve the DT-OCP with N = {horizon} ({result.best.status})",
+        raise OCPFailure(f"{solver_label(result.best.engine)} did not solve the DT-OCP with N = {horizon} "
+                         f"({result.best.status})",
                          advice(result.best.status), result.best)
     return result.best
 

@@ -49,6 +49,8 @@ from phverify.ocp.transcription import (
     check_reachable,
     cross_checked,
     energy_lower_bound,
+    solver_label,
+    uniform_bounds,
 )
 from phverify.properties.assumption_8 import ManifoldConstant, manifold_constant
 from phverify.properties.spec import PropertySpec, SchemeContext, manifold_of, theorem_9_hypotheses
@@ -261,7 +263,9 @@ def _lp_unreachable(ctx: SchemeContext, N: int) -> bool:
     infeasible QP would cost IPOPT minutes before it says so; the QP's solve is kept for the
     sweep, and the LP, tens of seconds at n = 40-100, runs only where it has something to decide).
     Smaller models solve first and ask the LP only when no start succeeded (_unreachable), so the
-    LP never overrides a solve there. No NLP solver is built for such a horizon."""
+    LP never overrides a solve there (the certificate is exact about the stored x_N, and withdrawn
+    where a rounded x_N lies within rounding of the reachable set). No NLP solver is built for such
+    a horizon."""
     L = ctx.model.linear
     if L is None:
         return False
@@ -279,7 +283,11 @@ def _lp_unreachable(ctx: SchemeContext, N: int) -> bool:
 
 def _structured_qp_reaches(ctx: SchemeContext, N: int) -> bool:
     """Whether the structured QP ends at a transfer that meets the dynamics and the bounds (solved,
-    or near-feasible but flagged inaccurate): then x_N is reachable and no LP is needed."""
+    or near-feasible but flagged inaccurate): then x_N is reachable and no LP is needed. The structured
+    QP takes one bound for all inputs and one for all states (as in TransitionOCP), else: False."""
+    assert ctx.problem is not None
+    if not uniform_bounds(ctx.problem):
+        return False
     try:
         sol = solve_linear_ocp(ctx.model, ctx.problem, N, timeout=ctx.timeout)
     except (np.linalg.LinAlgError, FloatingPointError, ValueError, UnsupportedError):
@@ -565,7 +573,7 @@ def decide(ctx, results, bound, estimate: ManifoldConstant, why_not) -> Verdict:
     failed = [r for r in results if not r.best.success]
     if failed:
         status = failed[0].best.status
-        solver = _solver_name(failed[0].best.engine)
+        solver = solver_label(failed[0].best.engine)
         return Verdict(Status.INCONCLUSIVE, f"{solver} did not solve N = {[r.N for r in failed]} from any start "
                        f"({status}); {advice(status)}", "solver", "no verdict without converged solves")
     dH = float(ctx.compiled.H(ctx.problem.xN)) - float(ctx.compiled.H(ctx.problem.x0))
@@ -688,5 +696,3 @@ SPEC = PropertySpec(NAME, GROUP, {None: "Definition 12, Theorem 15 (sum turnpike
                     check, after=("assumption_8",))
 
 
-def _solver_name(engine: str) -> str:
-    return {"ipopt": "IPOPT", "linear_qp": "the structured QP"}.get(engine, engine)

@@ -22,9 +22,14 @@ def chain_transfer(masses, scheme, N):
 
 
 @pytest.mark.parametrize("scheme", ["ddr", "midpoint"])
-@pytest.mark.parametrize("masses,N", [(3, 10), (6, 24), (10, 40), (10, 80), (15, 80)])
-def test_a_successful_solve_is_accurate(masses, N, scheme):
+@pytest.mark.parametrize("masses,N,well_conditioned", [(3, 10, True), (6, 24, True), (10, 40, True), (10, 80, True),
+                                                       (15, 80, False)])
+def test_a_successful_solve_is_accurate(masses, N, well_conditioned, scheme):
+    """Well-conditioned transfers (measured errors <= 1.2e-11 relative) must succeed; at 15 masses
+    (errors ~3e-5) a success would have to be accurate, and a flag must carry its estimate."""
     solution, reference = chain_transfer(masses, scheme, N)
+    if well_conditioned:
+        assert solution.success, solution.status
     if solution.success:
         assert abs(solution.cost - reference) <= COST_ACCURACY * (1 + abs(reference)), (solution.cost, reference)
     else:
@@ -32,8 +37,8 @@ def test_a_successful_solve_is_accurate(masses, N, scheme):
 
 
 def test_double_precision_failure_is_flagged():
-    """Today's solver cannot reach 1e-7 on this transfer (the multipliers reach 4e6); should a more
-    accurate method land, this test turns into a success check."""
+    """Today's solver cannot reach 1e-7 on this transfer (the multipliers reach 4e6). Should a more
+    accurate method land, this test fails on its first assertion and must become a success check."""
     solution, reference = chain_transfer(20, "ddr", 80)
     assert abs(solution.cost - reference) > COST_ACCURACY * (1 + abs(reference))
     assert not solution.success and solution.status == INACCURATE

@@ -16,8 +16,9 @@ small = st.fractions(min_value=-3, max_value=3, max_denominator=4)
 
 def exact_unreachable(A, Bd, x0, xN, N) -> bool:
     """r = x_N - A^N x_0 outside span[Bd, ..., A^(N-1) Bd], by sympy's rank over QQ."""
+    from phverify.core.qq import to_exact
     K = sp.Matrix.hstack(*[A**k * Bd for k in range(N)])
-    r = sp.Matrix(xN) - A**N * sp.Matrix(x0)
+    r = sp.Matrix([to_exact(v) for v in xN]) - A**N * sp.Matrix([to_exact(v) for v in x0])
     return K.row_join(r).rank() > K.rank()
 
 
@@ -117,3 +118,52 @@ def test_a_reachability_verdict_is_computed_once_per_run(monkeypatch):
         with pytest.raises(UnreachableError, match="cannot be reached"):
             check_reachable(model, problem, 8)
     assert len(calls) == 1
+
+
+def test_an_exactly_reachable_target_stored_as_floats_is_not_certified_unreachable():
+    """x_N = A(A x_0 + Bd/2) + Bd/2 exactly (denominators 361): reachable in N = 2 steps, but its stored
+    floats, read as decimals, lie off the 2-dimensional reachable set by ~1e-17. The float guard
+    withdraws the certificate, so the solve (which succeeds) decides."""
+    from phverify.ocp.linear_qp import solve_linear_ocp
+    system = mass_spring_damper_chain(2, wall=True)
+    model = phverify.discretize(system, "ddr", 1)
+    L = model.linear
+    x0 = sp.Matrix([1, 0, 0, 0])
+    half = sp.Rational(1, 2)
+    xN = L.A * (L.A * x0 + L.Bd * half) + L.Bd * half
+    problem = phverify.TransitionProblem(x0=list(x0), xN=list(xN), u_max=None, horizons=(2,))
+    assert exact_unreachable(L.A, L.Bd, problem.x0, problem.xN, 2)     # the stored decimals are off the set
+    check_reachable(model, problem, 2)                                   # no UnreachableError
+    assert solve_linear_ocp(model, problem, 2).success
+
+
+def test_the_dimension_bound_uses_the_krylov_ranks_not_nm():
+    """Two inputs on neighbouring momenta of a 6-mass chain (n = 12): the Krylov ranks grow by one per
+    block after the first two, so rank K_4 <= 6 < N m = 8 and the certificate decides at N = 4 (where
+    N m + 1 = 9 exceeds the rank of [K_4 | r]); sympy's exact ranks confirm."""
+    system = mass_spring_damper_chain(6, wall=True)
+    B = sp.zeros(system.n, 2)
+    B[0, 0] = B[1, 1] = 1
+    two = phverify.PHSystem.from_matrices(system.J, system.R, system.Q, B)
+    model = phverify.discretize(two, "ddr", 1)
+    A, Bd = model.linear.A, model.linear.Bd
+    x0 = [0] * two.n
+    x0[-1] = 1
+    krylov = KrylovModP(A, Bd, x0)
+    K = sp.Matrix.hstack(*[A**k * Bd for k in range(4)])
+    assert krylov.rank_bound(4) >= K.rank() and krylov.rank_bound(4) < 8
+    claim = unreachable_certificate(krylov, [0] * two.n, 4)
+    assert claim is not None and exact_unreachable(A, Bd, x0, [0] * two.n, 4)
+
+
+def test_tuple_bounds_keep_the_structured_qp_out_of_the_reachability_decision():
+    """One bound per input is not a bound the structured QP takes: the pre-solve decision asks the LP."""
+    from types import SimpleNamespace
+
+    from phverify.properties.turnpike import _structured_qp_reaches
+    system = mass_spring_damper_chain(10, wall=True)
+    model = phverify.discretize(system, "ddr", 1)
+    x0 = [0.0] * system.n
+    x0[0] = 1.0
+    problem = phverify.TransitionProblem(x0=x0, xN=[0.0] * system.n, u_max=(0.05,), horizons=(40,))
+    assert _structured_qp_reaches(SimpleNamespace(model=model, problem=problem, timeout=None), 40) is False

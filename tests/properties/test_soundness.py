@@ -136,10 +136,10 @@ def test_turnpike_fails_for_a_rotated_manifold(example_1):
     assert ce["sum_dist2"] > ce["C"] and ce["N"] in problem.horizons
 
 
-def test_a_large_linear_model_asks_the_lp_before_any_solve(tmp_path):
-    """From turnpike.LP_FIRST_FROM states on, a horizon whose x_N the feasibility LP shows unreachable is
-    never handed to a solver: a 20-state chain with one input cannot reach a generic x_N in N < 20 steps
-    (the reachable subspace has dimension N), so both horizons are dropped with the reason and no solve ran."""
+def test_a_horizon_certified_unreachable_is_never_solved(tmp_path):
+    """A 20-state chain with one input cannot reach a generic x_N in N < 20 steps (the reachable
+    subspace has dimension N): the rank certificate modulo a prime says so before any solve, so both
+    horizons are dropped with the reason and no solve ran."""
     from phverify.properties import turnpike
     system = phverify.mass_spring_damper_chain(10, wall=True)
     assert system.n >= turnpike.LP_FIRST_FROM
@@ -153,3 +153,28 @@ def test_a_large_linear_model_asks_the_lp_before_any_solve(tmp_path):
     assert finding.status is Status.INCONCLUSIVE and "no horizon can reach x_N" in finding.evidence
     assert set(finding.details["unreachable"]) == {"4", "8"}
     assert "reachable subspace" in finding.details["unreachable"]["4"]
+    assert "modulo the prime" in finding.details["unreachable"]["4"]
+
+
+def test_a_large_linear_model_asks_the_lp_only_where_the_structured_qp_fails(monkeypatch):
+    """From turnpike.LP_FIRST_FROM states on: where the structured QP solves the horizon no LP runs;
+    where it cannot (|u| <= 1e-3 cannot move a 20-state chain to rest in 40 steps) the LP decides
+    before any NLP solver is built, and the horizon is dropped with the bounds named."""
+    import phverify.ocp.transcription as transcription
+    from phverify.core.cache import RUN_CACHE
+    from phverify.properties import turnpike
+    calls = []
+    real = transcription.reachable
+    monkeypatch.setattr(transcription, "reachable", lambda *a: calls.append(a[-1]) or real(*a))
+    RUN_CACHE.clear()
+    system = phverify.mass_spring_damper_chain(10, wall=True)
+    n = system.n
+    model = phverify.discretize(system, "ddr", 1)
+    x0 = (1,) + (0,) * (n - 1)
+    solvable = phverify.TransitionProblem(x0=x0, xN=(0,) * n, u_max=50, horizons=(40,))
+    assert turnpike._lp_unreachable(context(model, solvable, n), 40) is False and calls == []
+    tight = phverify.TransitionProblem(x0=x0, xN=(0,) * n, u_max=1e-3, horizons=(40,))
+    assert turnpike._lp_unreachable(context(model, tight, n), 40) is True and calls == [40]
+    with pytest.raises(transcription.UnreachableError, match=r"\|u_i\| <= 0.001"):
+        transcription.check_reachable(model, tight, 40)
+    assert calls == [40]
