@@ -13,8 +13,11 @@ B = [0; e_1 e_2]. All entries are integers or exact rationals, so every proof st
 takes about 35 s here (both schemes, every finding proved or, for the midpoint rule, failed as
 Proposition 4 predicts). The turnpike at this size is the open part of the scale work:
 
-- N = 10, 20, 40 are unreachable whatever the input (2 inputs, 100 states: N m < n) and are proved
-  so by the rank certificate modulo a prime in milliseconds, before any solve;
+- N = 10, 20, 40 are unreachable whatever the input and are proved so by the rank certificate
+  modulo a prime in a fraction of a second, before any solve: the two forces act on neighbouring
+  masses, so the reachable subspace grows by one dimension per step after the first two (exact
+  ranks 2, 4, 5, 6 of the first Krylov blocks) and has dimension at most N + 2 < n; from N = 98
+  on it is all of R^100 (rank 100 modulo the prime), so only the input bound can then stand in the way;
 - a reachable transfer of this chain is ill-conditioned in double precision (the multipliers of
   x_N = 0 reach 10^6 already at 20 masses): the structured QP then reports Inaccurate_Solution
   (its a posteriori cost-error estimate exceeds the turnpike's 1e-7 tolerance) instead of a cost
