@@ -45,17 +45,18 @@ class KrylovModP:
         self.float_A, self.float_Bd = np.array(A, dtype=float), np.array(Bd, dtype=float)
         self.float_x0 = np.array([float(v) for v in x0])
 
-    def _extend(self, N: int) -> None:
-        while len(self.blocks) < N:
+    def _extend(self, blocks: int, powers: int = 0) -> None:
+        """A^k Bd for k < blocks and A^k x_0 for k <= powers, modulo p."""
+        while len(self.blocks) < blocks:
             self.blocks.append(self.A * self.blocks[-1])
-        while len(self.powers_x0) <= N:
+        while len(self.powers_x0) <= powers:
             self.powers_x0.append(self.A * self.powers_x0[-1])
 
     def columns(self, N: int, xN) -> flint.nmod_mat:
         """[K_N | x_N - A^N x_0] modulo p, with K_N cut to its first n blocks (the same span, by
         Cayley-Hamilton, over QQ and over F_p alike)."""
         blocks = min(N, self.n)
-        self._extend(max(blocks, N))
+        self._extend(blocks, N)
         return hstack(*self.blocks[:blocks], vector_mod_p(xN, self.p) - self.powers_x0[N])
 
     def rank_bound(self, N: int) -> int:

@@ -324,7 +324,8 @@ def along_solution(ctx: SchemeContext, result: HorizonResult, c: float) -> None:
 
 def theorem_15_bound(ctx: SchemeContext) -> TurnpikeBound | None:
     """The control construction with x_bar = 0 (a zero-cost steady state in M_opt): the
-    shortest legs x0 -> 0 and 0 -> xN that IPOPT solves, each the best of its starts."""
+    shortest legs x0 -> 0 and 0 -> xN that IPOPT solves, each the best of its starts (a leg
+    length at which the rank certificate shows a leg unreachable is not solved)."""
     compiled, problem, model = ctx.compiled, ctx.problem, ctx.model
     assert problem is not None, "check() returns early when the case declares no TransitionProblem"
     n, m = model.n, model.m
@@ -335,6 +336,8 @@ def theorem_15_bound(ctx: SchemeContext) -> TurnpikeBound | None:
     shortest = -(-n // m)   # a k-step leg has m k free inputs for n terminal conditions
     dH = float(compiled.H(problem.xN)) - float(compiled.H(problem.x0))
     for k in sorted({shortest, n, 2 * n, 4 * n, 8 * n, 16 * n}):
+        if _leg_unreachable(ctx, problem.x0, x_bar, k) or _leg_unreachable(ctx, x_bar, problem.xN, k):
+            continue
         legs = []
         for start, end in ((problem.x0, x_bar), (x_bar, problem.xN)):
             ocp = TransitionOCP(compiled, problem, k, ctx.timeout, x0=start, xN=end, engine=ctx.engine)
@@ -345,6 +348,15 @@ def theorem_15_bound(ctx: SchemeContext) -> TurnpikeBound | None:
         if all(leg.success for leg in legs):
             return TurnpikeBound(k, k, x_bar, u_bar, legs[0].cost + legs[1].cost, dH, float(model.step), tuple(legs))
     return None
+
+
+def _leg_unreachable(ctx: SchemeContext, start, end, k: int) -> bool:
+    """Whether the rank certificate proves ``end`` unreachable from ``start`` in k steps (linear models)."""
+    if ctx.model.linear is None:
+        return False
+    assert ctx.problem is not None
+    leg = dataclasses.replace(ctx.problem, x0=tuple(map(float, start)), xN=tuple(map(float, end)), horizons=(k,))
+    return certified_unreachable(ctx.model, leg, k) is not None
 
 
 def unpredicted(ctx: SchemeContext) -> str | None:

@@ -167,3 +167,26 @@ def test_tuple_bounds_keep_the_structured_qp_out_of_the_reachability_decision():
     x0[0] = 1.0
     problem = phverify.TransitionProblem(x0=x0, xN=[0.0] * system.n, u_max=(0.05,), horizons=(40,))
     assert _structured_qp_reaches(SimpleNamespace(model=model, problem=problem, timeout=None), 40) is False
+
+
+def test_theorem_15_legs_are_not_solved_where_the_certificate_rules_them_out(monkeypatch):
+    """The two-input 6-mass chain reaches at most 8 < 12 dimensions in ceil(n/m) = 6 steps: the legs
+    x_0 -> 0 and 0 -> x_N are not solved at k = 6 (the certificate proves the first unreachable), and
+    the bound comes from a longer k."""
+    from phverify.core.region import Box
+    from phverify.properties import turnpike
+    from phverify.properties.spec import SchemeContext
+    system = mass_spring_damper_chain(6, wall=True)
+    B = sp.zeros(system.n, 2)
+    B[0, 0] = B[1, 1] = 1
+    two = phverify.PHSystem.from_matrices(system.J, system.R, system.Q, B)
+    model = phverify.discretize(two, "ddr", 1)
+    x0 = (0,) * (two.n - 1) + (1,)
+    problem = phverify.TransitionProblem(x0=x0, xN=(0,) * two.n, u_max=None, horizons=(24,))
+    ctx = SchemeContext(model, problem, Box.around([problem.x0, problem.xN], two.n), 0)
+    solved = []
+    real = turnpike.best_of
+    monkeypatch.setattr(turnpike, "best_of", lambda ocp, *a, **k: solved.append(ocp.N) or real(ocp, *a, **k))
+    assert turnpike._leg_unreachable(ctx, problem.x0, [0] * two.n, 6)
+    bound = turnpike.theorem_15_bound(ctx)
+    assert 6 not in solved and solved and bound is not None and bound.k1 >= 12
