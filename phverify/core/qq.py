@@ -32,7 +32,7 @@ def to_exact(value) -> sp.Expr:
     if isinstance(value, float):
         if not np.isfinite(value):
             raise TypeError(f"the non-finite number {value}")
-        return sp.Rational(repr(value))
+        return sp.Rational(repr(float(value)))   # np.float64 is a float whose repr is 'np.float64(...)'
     if isinstance(value, (int, np.integer)):
         return sp.Integer(int(value))
     if isinstance(value, np.floating):

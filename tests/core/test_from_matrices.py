@@ -65,3 +65,12 @@ def test_the_100_state_two_input_example_is_declared_exactly_from_numpy_matrices
     assert system.Q[0, 0] == 8 and system.Q[0, 1] == -4 and system.Q[60, 60] == sp.Rational(1, 4)
     assert system.R[55, 55] == sp.Rational(1, 2) and system.B[50, 0] == 1 and system.B[51, 1] == 1
     assert len(result.structure) >= 7 and all(f.status is Status.PROVED for f in result.structure)
+
+
+def test_a_numpy_float_scalar_is_read_as_the_decimal_it_prints_as():
+    """np.float64 subclasses float but prints as 'np.float64(0.1)': it must still mean 1/10."""
+    import numpy as np
+    import sympy as sp
+
+    from phverify.core.qq import to_exact
+    assert to_exact(np.float64(0.1)) == sp.Rational(1, 10) == to_exact(0.1)
