@@ -221,7 +221,7 @@ def bench_reachability(masses: int = 50, horizons=(20, 40)) -> None:
     print(f"== reachability: chain n = {system.n}, one input, N = {', '.join(map(str, horizons))} (all unreachable)")
     for N in horizons:
         RUN_CACHE.krylov.clear()                        # the certificate's Krylov data built inside the timing
-        why, t_cert = _timed(lambda: certified_unreachable(model, problem, N))
+        why, t_cert = _timed(lambda: certified_unreachable(model, problem.x0, problem.xN, N))
         lp, t_lp = _timed(lambda: reachable(A, Bd, problem, N))
         print(f"N = {N}: certificate {t_cert:.3f} s ({'proved unreachable' if why else 'undecided'}), LP {t_lp:.2f} s "
               f"(reachable = {lp}); LP / certificate = {t_lp / max(t_cert, 1e-9):.0f}x")

@@ -91,7 +91,7 @@ class RunCache:
         self.compiled = IdentityMemo(16)        # DiscreteModel -> CompiledModel / ImplicitCompiledModel
         self.grams = IdentityMemo(16)           # DiscreteModel -> exact F^T F (manifold and Assumption 8)
         self.qp_solvers = IdentityMemo(32)      # linear model -> LinearQP (structured QP solver)
-        self.krylov = IdentityMemo(16)          # linear model -> {x_0: Krylov data modulo a prime}
+        self.krylov = IdentityMemo(16)          # linear model -> its Krylov data modulo a prime (ocp.reachability)
         self.reach_verdicts = IdentityMemo(16)  # linear model -> {(x_0, x_N, bounds, N): why unreachable, or None}
         self.gradients = IdentityMemo(32)       # DiscreteGradient -> CasADi Function grad_bar H|_v^w
         self.numpy_twins = IdentityMemo(None)   # CasADi Function -> its NumPy twin, when it has one

@@ -26,38 +26,45 @@ import sympy as sp
 
 from phverify.core.cache import RUN_CACHE
 from phverify.core.modp import PRIME, UnluckyPrime, hstack, rank_lower_bound, reduce_mod_p, vector_mod_p
-from phverify.core.qq import mul_qq, rank_qq
+from phverify.core.qq import is_rational_matrix, mul_qq, rank_qq
 
 EXACT_BLOCKS = 4          # Krylov blocks whose ranks are computed over QQ for the bound b_N
 NEAR_SPAN = 1e-9          # relative float distance of r to span K_N below which no certificate is given
 
 
 class KrylovModP:
-    """Powers of A applied to Bd and to x_0, modulo p, extended on demand (one model, one x_0),
-    with the exact ranks of the first Krylov blocks and float twins for the rounding guard."""
+    """The Krylov data of one model: powers of A applied to Bd modulo p (extended on demand), the
+    exact ranks of the first blocks, float twins for the rounding guard, and, per x_0 asked about,
+    the powers A^k x_0 modulo p."""
 
-    def __init__(self, A: sp.Matrix, Bd: sp.Matrix, x0, p: int = PRIME):
+    def __init__(self, A: sp.Matrix, Bd: sp.Matrix, p: int = PRIME):
         self.A, self.p = reduce_mod_p(A, p), p
         self.blocks = [reduce_mod_p(Bd, p)]     # A^k Bd, k = 0, 1, ...
-        self.powers_x0 = [vector_mod_p(x0, p)]  # A^k x_0
         self.n, self.m = A.rows, Bd.cols
         self.exact_A, self.exact_blocks, self.ranks = A, [Bd], [rank_qq(Bd)]
         self.float_A, self.float_Bd = np.array(A, dtype=float), np.array(Bd, dtype=float)
-        self.float_x0 = np.array([float(v) for v in x0])
+        self._powers: dict[tuple[float, ...], list] = {}   # x_0 -> [A^k x_0 mod p, k = 0, 1, ...]
 
-    def _extend(self, blocks: int, powers: int = 0) -> None:
-        """A^k Bd for k < blocks and A^k x_0 for k <= powers, modulo p."""
+    def _extend(self, blocks: int) -> None:
+        """A^k Bd for k < blocks, modulo p."""
         while len(self.blocks) < blocks:
             self.blocks.append(self.A * self.blocks[-1])
-        while len(self.powers_x0) <= powers:
-            self.powers_x0.append(self.A * self.powers_x0[-1])
 
-    def columns(self, N: int, xN) -> flint.nmod_mat:
+    def _power_x0(self, x0, N: int) -> flint.nmod_mat:
+        """A^N x_0 modulo p."""
+        powers = self._powers.setdefault(tuple(map(float, x0)), [])
+        if not powers:
+            powers.append(vector_mod_p(x0, self.p))
+        while len(powers) <= N:
+            powers.append(self.A * powers[-1])
+        return powers[N]
+
+    def columns(self, N: int, x0, xN) -> flint.nmod_mat:
         """[K_N | x_N - A^N x_0] modulo p, with K_N cut to its first n blocks (the same span, by
         Cayley-Hamilton, over QQ and over F_p alike)."""
         blocks = min(N, self.n)
-        self._extend(blocks, N)
-        return hstack(*self.blocks[:blocks], vector_mod_p(xN, self.p) - self.powers_x0[N])
+        self._extend(blocks)
+        return hstack(*self.blocks[:blocks], vector_mod_p(xN, self.p) - self._power_x0(x0, N))
 
     def rank_bound(self, N: int) -> int:
         """b_N >= rank_QQ K_N from the exact ranks of the first min(N, EXACT_BLOCKS) blocks (module
@@ -70,10 +77,19 @@ class KrylovModP:
         step = last - (self.ranks[J - 2] if J > 1 else 0)
         return min(self.n, N * self.m, last + (N - J) * step)
 
-    def near_span_in_floats(self, N: int, xN) -> bool:
+    def spans(self, N: int) -> bool:
+        """Whether span K_N = R^n is proved: rank_p K_N = n (then rank_QQ K_N = n, so every x_N is
+        reachable with unbounded inputs). The columns stop growing after n blocks."""
+        blocks = min(N, self.n)
+        if blocks * self.m < self.n:
+            return False
+        self._extend(blocks)
+        return rank_lower_bound(hstack(*self.blocks[:blocks])) == self.n
+
+    def near_span_in_floats(self, N: int, x0, xN) -> bool:
         """Whether r = x_N - A^N x_0 lies within NEAR_SPAN (relative) of span K_N in double precision
         (least squares on unit columns): then the stored target may be an exactly reachable one rounded."""
-        blocks, block, x = [], self.float_Bd, self.float_x0
+        blocks, block, x = [], self.float_Bd, np.array([float(v) for v in x0])
         for k in range(N):
             if k < self.n:
                 blocks.append(block)
@@ -86,66 +102,49 @@ class KrylovModP:
         return bool(np.linalg.norm(r - K @ coefficients) <= NEAR_SPAN * (1.0 + np.linalg.norm(r)))
 
 
-def krylov_mod_p(A: sp.Matrix, Bd: sp.Matrix, x0) -> KrylovModP | None:
+def krylov_mod_p(A: sp.Matrix, Bd: sp.Matrix) -> KrylovModP | None:
     """The Krylov data of an exact rational model, or None (a non-rational matrix, or the rare prime
     that divides one of its denominators)."""
-    from phverify.core.qq import is_rational_matrix
     if not (is_rational_matrix(A) and is_rational_matrix(Bd)):
         return None
     try:
-        return KrylovModP(A, Bd, x0)
+        return KrylovModP(A, Bd)
     except UnluckyPrime:
         return None
 
 
-def unreachable_certificate(krylov: KrylovModP, xN, N: int) -> str | None:
-    """Why x_N is unreachable in N steps whatever the input (a proof, see the module docstring), or
-    None when this certificate does not decide."""
+def unreachable_certificate(krylov: KrylovModP, x0, xN, N: int) -> str | None:
+    """Why x_N is unreachable from x_0 in N steps whatever the input (a proof, see the module
+    docstring), or None when this certificate does not decide."""
     bound = krylov.rank_bound(N)
     if bound >= krylov.n:
         return None
     try:
-        columns = krylov.columns(N, xN)
+        columns = krylov.columns(N, x0, xN)
     except UnluckyPrime:
         return None
-    if rank_lower_bound(columns) < bound + 1 or krylov.near_span_in_floats(N, xN):
+    if rank_lower_bound(columns) < bound + 1 or krylov.near_span_in_floats(N, x0, xN):
         return None
     return (f"x_N - A^N x_0 lies outside the reachable subspace span[Bd, A Bd, ..., A^(N-1) Bd], of dimension "
             f"at most {bound} < n = {krylov.n} (exact: rank {bound + 1} modulo the prime {krylov.p}, and the "
             f"dimension bounded by exact ranks of the first {min(N, EXACT_BLOCKS)} blocks)")
 
 
-def spans_state_space(krylov: KrylovModP, N: int) -> bool:
-    """Whether span K_N = R^n is proved: rank_p K_N = n (then rank_QQ K_N = n, so every x_N is
-    reachable with unbounded inputs). The columns stop growing after n blocks."""
-    blocks = min(N, krylov.n)
-    if blocks * krylov.m < krylov.n:
-        return False
-    krylov._extend(blocks)
-    return rank_lower_bound(hstack(*krylov.blocks[:blocks])) == krylov.n
-
-
-def _krylov_of(model, problem) -> KrylovModP | None:
-    """The Krylov data of a linear model and the problem's x_0, kept for the run (None: nonlinear
-    model, non-rational matrices or an unlucky prime)."""
+def _krylov_of(model) -> KrylovModP | None:
+    """The Krylov data of a linear model, kept for the run (None: nonlinear model, non-rational
+    matrices or an unlucky prime)."""
     L = model.linear
-    if L is None:
-        return None
-    table = RUN_CACHE.krylov.get(model, lambda _: {})
-    key = tuple(float(v) for v in problem.x0)
-    if key not in table:
-        table[key] = krylov_mod_p(L.A, L.Bd, problem.x0)
-    return table[key]
+    return None if L is None else RUN_CACHE.krylov.get(model, lambda _: krylov_mod_p(L.A, L.Bd))
 
 
-def certified_unreachable(model, problem, N: int) -> str | None:
-    """:func:`unreachable_certificate` for a linear DiscreteModel and a TransitionProblem, or None
-    (nonlinear model, or no certificate)."""
-    krylov = _krylov_of(model, problem)
-    return None if krylov is None else unreachable_certificate(krylov, problem.xN, N)
+def certified_unreachable(model, x0, xN, N: int) -> str | None:
+    """:func:`unreachable_certificate` for a linear DiscreteModel, or None (nonlinear model, or no
+    certificate)."""
+    krylov = _krylov_of(model)
+    return None if krylov is None else unreachable_certificate(krylov, x0, xN, N)
 
 
-def certified_spanning(model, problem, N: int) -> bool:
-    """:func:`spans_state_space` for a linear DiscreteModel (False when it cannot be decided)."""
-    krylov = _krylov_of(model, problem)
-    return krylov is not None and spans_state_space(krylov, N)
+def certified_spanning(model, N: int) -> bool:
+    """:meth:`KrylovModP.spans` for a linear DiscreteModel (False when it cannot be decided)."""
+    krylov = _krylov_of(model)
+    return krylov is not None and krylov.spans(N)

@@ -489,9 +489,9 @@ def _unreachable_why(model, problem: TransitionProblem, N: int) -> tuple[str, st
     LP and then why no input helps (none when the Krylov columns provably span R^n), or None."""
     L = model.linear
     where = f"from x_0 = {list(problem.x0)} in {N} steps of the {model.scheme} model"
-    structural = certified_unreachable(model, problem, N)
+    structural = certified_unreachable(model, problem.x0, problem.xN, N)
     if structural is None and reachable(np.array(L.A, dtype=float), np.array(L.Bd, dtype=float), problem, N) is False:
-        if not certified_spanning(model, problem, N):
+        if not certified_spanning(model, N):
             structural = outside_reachable_subspace(L.A, L.Bd, problem, N)
         if not structural:
             return (f"x_N = {list(problem.xN)} cannot be reached {where} with {problem.describe_bounds()}",

@@ -270,7 +270,7 @@ def _lp_unreachable(ctx: SchemeContext, N: int) -> bool:
     if L is None:
         return False
     assert ctx.problem is not None
-    if certified_unreachable(ctx.model, ctx.problem, N) is not None:
+    if certified_unreachable(ctx.model, ctx.problem.x0, ctx.problem.xN, N) is not None:
         return True
     if ctx.model.n < LP_FIRST_FROM or _structured_qp_reaches(ctx, N):
         return False
@@ -352,11 +352,7 @@ def theorem_15_bound(ctx: SchemeContext) -> TurnpikeBound | None:
 
 def _leg_unreachable(ctx: SchemeContext, start, end, k: int) -> bool:
     """Whether the rank certificate proves ``end`` unreachable from ``start`` in k steps (linear models)."""
-    if ctx.model.linear is None:
-        return False
-    assert ctx.problem is not None
-    leg = dataclasses.replace(ctx.problem, x0=tuple(map(float, start)), xN=tuple(map(float, end)), horizons=(k,))
-    return certified_unreachable(ctx.model, leg, k) is not None
+    return certified_unreachable(ctx.model, start, end, k) is not None
 
 
 def unpredicted(ctx: SchemeContext) -> str | None:

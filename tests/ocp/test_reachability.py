@@ -42,7 +42,7 @@ def test_certificate_is_sound_and_decides_full_rank_cases(system):
     columns have full rank Nm < n over QQ and r lies outside their span, it decides (a prime of 61
     bits divides the relevant minors only by a coincidence of probability ~ 1e-17 per draw)."""
     A, Bd, x0, xN, N = system
-    claim = unreachable_certificate(KrylovModP(A, Bd, x0), xN, N)
+    claim = unreachable_certificate(KrylovModP(A, Bd), x0, xN, N)
     truth = exact_unreachable(A, Bd, x0, xN, N)
     if claim is not None:
         assert truth, claim
@@ -57,8 +57,8 @@ def test_certificate_never_claims_a_reachable_target():
     Bd = sp.Matrix([0, 0, 1])
     x0 = [1, 0, 0]
     xN = list(A * sp.Matrix(x0) + Bd)
-    assert unreachable_certificate(KrylovModP(A, Bd, x0), xN, 1) is None
-    assert unreachable_certificate(KrylovModP(A, Bd, x0), [0, 0, 0], 1) is not None
+    assert unreachable_certificate(KrylovModP(A, Bd), x0, xN, 1) is None
+    assert unreachable_certificate(KrylovModP(A, Bd), x0, [0, 0, 0], 1) is not None
 
 
 def test_modular_rank_is_a_lower_bound_of_the_rational_rank():
@@ -71,8 +71,8 @@ def test_modular_rank_is_a_lower_bound_of_the_rational_rank():
 def test_a_denominator_divisible_by_the_prime_is_refused():
     with pytest.raises(UnluckyPrime):
         reduce_mod_p(sp.Matrix([[sp.Rational(1, PRIME)]]))
-    assert krylov_mod_p(sp.Matrix([[sp.Rational(1, PRIME)]]), sp.Matrix([[1]]), [1]) is None
-    assert krylov_mod_p(sp.Matrix([[sp.sqrt(2)]]), sp.Matrix([[1]]), [1]) is None
+    assert krylov_mod_p(sp.Matrix([[sp.Rational(1, PRIME)]]), sp.Matrix([[1]])) is None
+    assert krylov_mod_p(sp.Matrix([[sp.sqrt(2)]]), sp.Matrix([[1]])) is None
 
 
 def test_check_reachable_names_the_certificate_on_a_chain():
@@ -91,11 +91,10 @@ def test_check_reachable_names_the_certificate_on_a_chain():
 @settings(deadline=None)
 @given(linear_systems())
 def test_spanning_is_claimed_only_when_the_krylov_columns_span_the_state_space(system):
-    """spans_state_space (rank n modulo p) implies rank n over QQ, by sympy's rank."""
-    from phverify.ocp.reachability import spans_state_space
-    A, Bd, x0, _, N = system
+    """KrylovModP.spans (rank n modulo p) implies rank n over QQ, by sympy's rank."""
+    A, Bd, _, _, N = system
     K = sp.Matrix.hstack(*[A**k * Bd for k in range(N)])
-    if spans_state_space(KrylovModP(A, Bd, x0), N):
+    if KrylovModP(A, Bd).spans(N):
         assert K.rank() == A.rows
     elif K.rank() == A.rows:
         pytest.fail("full rank over QQ but not modulo a 61-bit prime: a coincidence of probability ~1e-17")
@@ -149,10 +148,10 @@ def test_the_dimension_bound_uses_the_krylov_ranks_not_nm():
     A, Bd = model.linear.A, model.linear.Bd
     x0 = [0] * two.n
     x0[-1] = 1
-    krylov = KrylovModP(A, Bd, x0)
+    krylov = KrylovModP(A, Bd)
     K = sp.Matrix.hstack(*[A**k * Bd for k in range(4)])
     assert krylov.rank_bound(4) >= K.rank() and krylov.rank_bound(4) < 8
-    claim = unreachable_certificate(krylov, [0] * two.n, 4)
+    claim = unreachable_certificate(krylov, x0, [0] * two.n, 4)
     assert claim is not None and exact_unreachable(A, Bd, x0, [0] * two.n, 4)
 
 
