@@ -259,7 +259,8 @@ class LinearQP:
             iterations += more
         else:
             status = "Solve_Succeeded" if converged else "Maximum_Iterations_Exceeded"
-        violation = float(np.abs(X[1:] - _mul(X[:-1], self.A.T) - _mul(U, self.Bd.T)).max(initial=0.0))
+        defects = X[1:] - _mul(X[:-1], self.A.T) - _mul(U, self.Bd.T)
+        violation = float(np.abs(defects).max(initial=0.0))
         bound_violation = max(float(np.abs(U).max(initial=0) - ub) if bounded_u else 0.0,
                               float(np.abs(X[1:N]).max(initial=0) - xb) if bounded_x else 0.0, 0.0)
         cost = self._reduced_cost(X, U)
@@ -267,20 +268,11 @@ class LinearQP:
         success = status == "Solve_Succeeded" and violation <= 1e-8 * scale and bound_violation <= 1e-8 * scale
         if status == "Solve_Succeeded" and not success:
             status = "Residual_Too_Large"
-        error = self._cost_error(X, U, Lam)
+        error = _cost_error(Lam, defects)
         if success and ERROR_SAFETY * error > COST_ACCURACY * (1.0 + abs(cost)):
             success, status = False, INACCURATE
         return OCPSolution(X, U, cost, status, success, iterations, max(violation, bound_violation),
                            time.perf_counter() - t0, start, cost_error=error)
-
-    def _cost_error(self, X, U, Lam) -> float:
-        """An a posteriori estimate of |cost - optimum|: sum_k |lambda_k| . |x_{k+1} - A x_k - Bd u_k|, the
-        dynamics' residual weighted by its multipliers (the first-order change of the optimal value when
-        the constraints move by the residual). Not a bound: on mass-spring chains of 3-20 masses it was
-        0.03-20x the error measured against a 400-bit solve (hence ERROR_SAFETY). It grows where reaching
-        x_N is ill-conditioned: the multipliers reach 10^6 on a chain of 20 masses driven at one end."""
-        rL = X[1:] - _mul(X[:-1], self.A.T) - _mul(U, self.Bd.T)
-        return float(np.abs(Lam * rL).sum())
 
     def _equality_phase(self, N, factor, x0, xN, X, U, Lam, deadline):
         """Proximal Newton steps of the equality-constrained QP from (X, U, Lam) on one factorisation:
@@ -466,6 +458,39 @@ class LinearQP:
             zlu, zuu, zlx, zux = zlu + ad * dzlu, zuu + ad * dzuu, zlx + ad * dzlx, zux + ad * dzux
             X[0], X[N] = x0, xN
         return X, U, Lam, iteration + 1, status
+
+
+def _cost_error(Lam: np.ndarray, defects: np.ndarray) -> float:
+    """An a posteriori estimate of |cost - optimum|: sum_k |lambda_k| . |x_{k+1} - A x_k - Bd u_k|, the
+    dynamics' residual (``defects``) weighted by its multipliers (the first-order change of the optimal
+    value when the constraints move by the residual). Not a bound: on mass-spring chains of 3-20 masses
+    it was 0.03-20x the error measured against a 400-bit solve (hence ERROR_SAFETY). It grows where
+    reaching x_N is ill-conditioned: the multipliers reach 10^6 on a chain of 20 masses driven at one end."""
+    return float(np.abs(Lam * defects).sum())
+
+
+def uniform_bounds(problem) -> bool:
+    """Whether the problem has one bound for all inputs and one for all states (or none): the only
+    bounds the structured QP takes."""
+    return not isinstance(problem.u_max, tuple) and not isinstance(problem.x_max, tuple)
+
+
+def settled(solution: OCPSolution) -> bool:
+    """A structured solve that no fallback engine would improve: a success, or a near-feasible
+    optimum flagged Inaccurate_Solution (double precision is the limit, not the method)."""
+    return solution.success or solution.status == INACCURATE
+
+
+def structured_attempt(model, problem, horizon: int, x0=None, xN=None, timeout: float | None = None) \
+        -> OCPSolution | None:
+    """:func:`solve_linear_ocp`, or None where the structured QP cannot take the problem (bounds per
+    component, a model it refuses) or breaks down numerically."""
+    if not uniform_bounds(problem):
+        return None
+    try:
+        return solve_linear_ocp(model, problem, horizon, x0, xN, timeout=timeout)
+    except (np.linalg.LinAlgError, FloatingPointError, ValueError, UnsupportedError):
+        return None
 
 
 def _exact_rank(W, eigenvalues) -> int:

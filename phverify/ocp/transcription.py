@@ -23,6 +23,7 @@ from phverify.core.cache import RUN_CACHE
 from phverify.core.errors import DeclarationError
 from phverify.core.model import TransitionProblem
 from phverify.numeric.compile import CompiledModel, NumericModel, batch
+from phverify.ocp.linear_qp import settled, structured_attempt, uniform_bounds
 from phverify.ocp.reachability import certified_spanning, certified_unreachable
 from phverify.ocp.solution import OCPFailure, OCPSolution, advice
 
@@ -98,8 +99,6 @@ def lean(f: ca.Function) -> ca.Function:
     """An SX Function with its common subexpressions eliminated (``ca.cse``): the same formulas, each
     shared subexpression computed once (a stage of Example 2: 86 instructions instead of 123), one
     per Function (RUN_CACHE.lean). Other Functions are returned as they are."""
-    from phverify.core.cache import RUN_CACHE
-
     def build(f):
         if not f.is_a("SXFunction"):
             return f
@@ -112,12 +111,6 @@ def lean(f: ca.Function) -> ca.Function:
 def solver_label(engine: str) -> str:
     """How a finding names the solver that produced a solution."""
     return {"ipopt": "IPOPT", "linear_qp": "the structured QP"}.get(engine, engine)
-
-
-def uniform_bounds(problem) -> bool:
-    """Whether the problem has one bound for all inputs and one for all states (or none): the only
-    bounds the structured QP of phverify.ocp.linear_qp takes."""
-    return not isinstance(problem.u_max, tuple) and not isinstance(problem.x_max, tuple)
 
 
 class TransitionOCP:
@@ -200,7 +193,6 @@ class TransitionOCP:
         bounds are arguments of a solve, not part of the solver, so the theorem-15 legs, the sweep's
         passes and two cases of one model (Example 2 with and without its state box) build it once."""
         if self._solver is None:
-            from phverify.core.cache import RUN_CACHE
             self._solver = RUN_CACHE.ocp_solvers.get(self._solver_key(), lambda: interruptible_build(
                 lambda: ca.nlpsol("dtocp", self.engine, self._nlp, self.options)))
         return self._solver
@@ -367,22 +359,15 @@ class TransitionOCP:
 
     def _solve_structured(self, start: str) -> OCPSolution | None:
         """The structured QP's optimum (solved once), or None when it did not report success (the
-        engine decides from then on)."""
+        engine decides from then on); an optimum flagged inaccurate is kept, unsuccessful (IPOPT in
+        double precision is no more accurate)."""
         if self._structured_solution is None:
-            from phverify.core.errors import UnsupportedError
-            from phverify.ocp.linear_qp import INACCURATE, solve_linear_ocp
-            try:
-                sol = solve_linear_ocp(self.compiled.model, self.problem, self.N, self.x0, self.xN,
-                                       timeout=self.timeout)
-            except (np.linalg.LinAlgError, FloatingPointError, ValueError, UnsupportedError):
-                sol = None
-            if sol is not None and sol.status == INACCURATE:    # kept, unsuccessful: IPOPT is no more accurate
-                self._structured_solution = replace(sol, status=f"linear_qp: {INACCURATE}", engine="linear_qp")
-            elif sol is None or not sol.success:
+            sol = structured_attempt(self.compiled.model, self.problem, self.N, self.x0, self.xN, self.timeout)
+            if sol is None or not settled(sol):
                 self.structured = False
                 return None
-            else:
-                self._structured_solution = replace(sol, status="linear_qp: optimal", engine="linear_qp")
+            status = "linear_qp: optimal" if sol.success else f"linear_qp: {sol.status}"
+            self._structured_solution = replace(sol, status=status, engine="linear_qp")
         best = self._structured_solution
         return replace(best, x=best.x.copy(), u=best.u.copy(), start=start)
 

@@ -4,9 +4,9 @@ transcription as the fallback."""
 from __future__ import annotations
 
 from phverify.core.model import TransitionProblem
-from phverify.ocp.linear_qp import INACCURATE, LinearQP
+from phverify.ocp.linear_qp import LinearQP, settled, uniform_bounds
 from phverify.ocp.solution import OCPSolution
-from phverify.ocp.transcription import ipopt_linear_qp, uniform_bounds
+from phverify.ocp.transcription import ipopt_linear_qp
 from phverify.schemes.zoh import ZOHModel
 
 
@@ -19,6 +19,6 @@ def solve(model: ZOHModel, problem: TransitionProblem, horizon: int, timeout: fl
     verdict stands."""
     if uniform_bounds(problem):
         sol = LinearQP(model).solve(problem, horizon, timeout=timeout)
-        if sol.success or sol.status == INACCURATE:
+        if settled(sol):
             return sol
     return ipopt_linear_qp(model.Ad, model.Bd, model.S, problem, horizon, timeout)

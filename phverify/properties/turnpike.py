@@ -31,13 +31,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from phverify.core.errors import UnsupportedError
 from phverify.core.findings import Finding, Status
 from phverify.core.region import Box
 from phverify.numeric.compile import batch
 from phverify.numeric.geometry import Manifold
 from phverify.ocp import starts
-from phverify.ocp.linear_qp import INACCURATE, solve_linear_ocp
+from phverify.ocp.linear_qp import INACCURATE, settled, structured_attempt
 from phverify.ocp.reachability import certified_unreachable
 from phverify.ocp.solution import OCPSolution, solver_advice
 from phverify.ocp.transcription import (
@@ -50,7 +49,6 @@ from phverify.ocp.transcription import (
     cross_checked,
     energy_lower_bound,
     solver_label,
-    uniform_bounds,
 )
 from phverify.properties.assumption_8 import ManifoldConstant, manifold_constant
 from phverify.properties.spec import PropertySpec, SchemeContext, manifold_of, theorem_9_hypotheses
@@ -286,13 +284,8 @@ def _structured_qp_reaches(ctx: SchemeContext, N: int) -> bool:
     or near-feasible but flagged inaccurate): then x_N is reachable and no LP is needed. The structured
     QP takes one bound for all inputs and one for all states (as in TransitionOCP), else: False."""
     assert ctx.problem is not None
-    if not uniform_bounds(ctx.problem):
-        return False
-    try:
-        sol = solve_linear_ocp(ctx.model, ctx.problem, N, timeout=ctx.timeout)
-    except (np.linalg.LinAlgError, FloatingPointError, ValueError, UnsupportedError):
-        return False
-    return sol.success or sol.status == INACCURATE
+    sol = structured_attempt(ctx.model, ctx.problem, N, timeout=ctx.timeout)
+    return sol is not None and settled(sol)
 
 
 def _not_solved(ctx: SchemeContext, N: int) -> MultiStart:
