@@ -20,7 +20,9 @@ from phverify.core.model import PHSystem
 @dataclass(frozen=True)
 class LinearMaps:
     """Exact matrices: x+ = A x + Bd u, y = Cy x + Dy u, dissipation = z^T W z with
-    z = (x, u), F(x) = Fx x, and ``normal`` (rational rows) with ker normal = M."""
+    z = (x, u), F(x) = Fx x, and ``normal`` (rational rows) with ker normal = M. ``coordinates``
+    T and ``coordinate_gram`` T^T F^T F T, when the scheme knows them, let Assumption 8's constant
+    be certified on sparse matrices (:mod:`phverify.certify.linear_constant`)."""
 
     A: sp.Matrix
     Bd: sp.Matrix
@@ -31,6 +33,8 @@ class LinearMaps:
     normal: sp.Matrix | None
     det_J_minus: sp.Rational
     gram: sp.Matrix | None = None       # F^T F exactly, when F is not the factor G of R times a rational matrix
+    coordinates: sp.Matrix | None = None        # invertible T, x = T w, F T sparse: J_- (DDR, midpoint)
+    coordinate_gram: sp.Matrix | None = None    # T^T F^T F T exactly: Q R Q for the DDR and the midpoint rule
 
 
 @dataclass(frozen=True)

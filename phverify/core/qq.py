@@ -112,11 +112,11 @@ def det_qq(M: sp.Matrix) -> sp.Rational:
         det *= pivot
         for i in candidates:
             if i != p:
-                _axpy(rows[i], -(rows[i][col] / pivot), prow)
+                sparse_axpy(rows[i], -(rows[i][col] / pivot), prow)
     return QQ.to_sympy(det) * _permutation_sign(pivot_row)
 
 
-def _axpy(row: dict, factor, other: dict) -> None:
+def sparse_axpy(row: dict, factor, other: dict) -> None:
     """row += factor * other on sparse rows, dropping exact zeros."""
     for j, v in other.items():
         new = row.get(j, QQ.zero) + factor * v
@@ -198,7 +198,7 @@ def _ldl_psd(M: sp.Matrix) -> LDLResult:
         s = {i: v for i, v in prow.items() if i in active}
         for i, si in s.items():     # rows[i] -= (s_i / d) s  (symmetric Schur complement)
             rows[i].pop(k, None)
-            _axpy(rows[i], -(si / d), s)
+            sparse_axpy(rows[i], -(si / d), s)
         for i in active:
             rows[i].pop(k, None)
         steps.append((k, d, s))
@@ -249,7 +249,7 @@ def first_nonpositive_leading_minor(M: sp.Matrix) -> tuple[int, sp.Rational] | N
         minor *= d
         prow = {j: v for j, v in rows[k].items() if j > k}
         for i, si in prow.items():
-            _axpy(rows[i], -(si / d), prow)
+            sparse_axpy(rows[i], -(si / d), prow)
     return None
 
 
@@ -312,6 +312,26 @@ def nullspace_qq(M: sp.Matrix) -> list[sp.Matrix]:
             v[p] = -R[i, f]
         basis.append(primitive(v))
     return basis
+
+
+def kernel_columns(M: sp.Matrix) -> tuple[list[int], list[dict]]:
+    """The pivot columns of M's reduced row echelon form and the canonical kernel basis read off it
+    (the same vectors as :func:`nullspace_qq`, before scaling to integers) as sparse columns
+    {row: QQ value}: for each free column f, x_f = 1 and x_p = -R[i, f] at the i-th pivot p. No
+    sympy number is made, so a sparse n = 1000 matrix costs what its elimination costs."""
+    if M.rows == 0:
+        return [], [{j: QQ.one} for j in range(M.cols)]
+    R, pivots = qq(M).to_dense().rref()
+    pivots = list(pivots)
+    rows = R.to_sdm()
+    free = [j for j in range(M.cols) if j not in set(pivots)]
+    where = {f: i for i, f in enumerate(free)}
+    basis: list[dict] = [{f: QQ.one} for f in free]
+    for i, p in enumerate(pivots):
+        for j, v in rows.get(i, {}).items():
+            if j in where:
+                basis[where[j]][p] = -v
+    return pivots, basis
 
 
 def _rref(Z: DomainMatrix) -> tuple[sp.Matrix, list[int]]:

@@ -19,12 +19,13 @@ import scipy.optimize as so
 import sympy as sp
 
 from phverify.certify.constant import certified_constant
+from phverify.certify.linear_constant import certified_linear_constant
 from phverify.certify.positivity import positive
 from phverify.core.findings import Finding, Status
 from phverify.core.hamiltonian import NON_SMOOTH
-from phverify.core.qq import mul_qq
 from phverify.core.region import Box
 from phverify.numeric.compile import batch
+from phverify.properties.manifold import gram_of
 from phverify.properties.spec import PropertySpec, SchemeContext, manifold_of
 
 NAME = "assumption_8"
@@ -66,7 +67,7 @@ def manifold_constant(ctx: SchemeContext, region: Box | None = None) -> Manifold
 def _manifold_constant(ctx: SchemeContext, region: Box | None) -> ManifoldConstant:
     model, M = ctx.model, manifold_of(ctx)
     if model.linear is not None:
-        return _linear_constant(model, M)
+        return _linear_constant(model)
     if ctx.manifold_is_everything():       # F = 0: dist = 0 everywhere, c dist <= ||F|| for every c; 0 by convention
         return ManifoldConstant(0.0, True, None, "F = 0, so M = R^n and dist(x, M) = 0: c = 0 (any c holds)")
     region = region or ctx.region
@@ -93,38 +94,18 @@ def _manifold_constant(ctx: SchemeContext, region: Box | None) -> ManifoldConsta
                             f"sampled cross-check c = {best:.6g} ({sampled})", certificate.c, best)
 
 
-def _linear_constant(model, M) -> ManifoldConstant:
-    """c = a rational lower bound of the smallest non-zero singular value of F's matrix,
-    certified exactly: ||F x||^2 >= c^2 dist(x, M)^2 for every x in R^n.
-
-    With N the exact normal basis of M = ker F (r x n, full row rank), write x = N^T y + m,
-    m in M: F m = 0, so ||F x||^2 = y^T (N F^T F N^T) y, and dist(x, M)^2 = ||P x||^2 =
-    y^T (N N^T) y (P = N^T (N N^T)^{-1} N the projector onto M's normal space). Hence
-    F^T F - c^2 P >= 0 on R^n iff the r x r matrix N F^T F N^T - c^2 N N^T >= 0: decided by one
-    exact LDL^T (no inverse of N N^T, smaller matrix, smaller numbers)."""
-    from scipy.linalg import eigh
-
-    from phverify.core.qq import ldl_psd
-    from phverify.properties.manifold import gram_of
-    N = M.normal
-    if N.rows == 0:
-        return ManifoldConstant(0.0, True, None, "F = 0, M = R^n: dist(x, M) = 0 for every x")
-    gram = gram_of(model)           # exact_gram(model), shared with the manifold check
-    G = mul_qq(N, gram, N.T)
-    K = mul_qq(N, N.T)
-    try:
-        values = eigh(np.array(G.evalf(), dtype=float), np.array(K.evalf(), dtype=float), eigvals_only=True)
-        estimate = float(np.sqrt(max(values.min(), 0.0)))
-    except np.linalg.LinAlgError:
-        estimate = 0.0
-    for shrink in (1e-9, 1e-6, 1e-3, 1e-1):
-        c = sp.Rational(int(estimate * (1 - shrink) * 10**12), 10**12)
-        if c > 0 and ldl_psd(G - c**2 * K).psd:
-            return ManifoldConstant(float(c), True, None,
-                                    f"c = {c} <= smallest non-zero singular value of {model.F_text}; "
-                                    "N F^T F N^T - c^2 N N^T >= 0 (N the exact normal basis of M = ker F, so "
-                                    "F^T F - c^2 P_normal >= 0) verified by an exact LDL^T (holds on R^n)")
-    return ManifoldConstant(0.0, True, None, "no rational c > 0 could be certified")
+def _linear_constant(model) -> ManifoldConstant:
+    """c = a rational lower bound of the smallest non-zero singular value of F's matrix, within
+    1e-9 of it, certified exactly: ||F x||^2 >= c^2 dist(x, M)^2 for every x in R^n
+    (:mod:`phverify.certify.linear_constant`). The scheme's step coordinates x = J_- w are used
+    when it provides them (F J_- = R^{1/2} Q: sparse, small numbers), else x itself with F^T F."""
+    L = model.linear
+    if L.coordinates is not None and L.coordinate_gram is not None:
+        T, gram, where = L.coordinates, L.coordinate_gram, "x = J_- w (T = J_-, G_T = Q R Q)"
+    else:
+        T, gram, where = sp.eye(model.n), gram_of(model), "T = I (G_T = F^T F)"
+    found = certified_linear_constant(T, gram, model.F_text, where)
+    return ManifoldConstant(float(found.c), True, None, found.method)
 
 
 def _ratio_function(ctx: SchemeContext):

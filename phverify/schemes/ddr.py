@@ -90,4 +90,5 @@ def _linear_maps(system: PHSystem, h, Jm, factor) -> LinearMaps:
     P = sp.Matrix.hstack(QJi, sp.zeros(n, system.m))
     W = h * mul_qq(P.T, R, P)
     Fx, normal = factor_times(factor, QJi)
-    return LinearMaps(A, h * B, Cy, Dy, W, Fx, normal, det)
+    return LinearMaps(A, h * B, Cy, Dy, W, Fx, normal, det,
+                         coordinates=Jm, coordinate_gram=mul_qq(Q, R, Q))   # F J_- = R^{1/2} Q

@@ -46,7 +46,8 @@ def discretize(system: PHSystem, h: sp.Rational, gradient: str = "mean") -> Disc
     W = h / 4 * mul_qq(P.T, R, P)
     factor = dissipation_factor(system)
     Fx, normal = factor_times(factor, QJi)
-    linear = LinearMaps(A, Bd, Cy, Dy, W, Fx, normal, det)
+    linear = LinearMaps(A, Bd, Cy, Dy, W, Fx, normal, det,
+                        coordinates=Jm, coordinate_gram=mul_qq(Q, R, Q))   # F J_- = R^{1/2} Q
     x, u = system.x, sp.Matrix(input_symbols(m))
     z = sp.Matrix.vstack(x, u)
     output = linear_forms(sp.Matrix.hstack(Cy, Dy), z)

@@ -149,11 +149,11 @@ def test_float_conversion_is_correctly_rounded():
 @settings(max_examples=25, deadline=None)
 @given(st.integers(1, 4), st.integers(1, 2), st.sampled_from(["ddr", "midpoint"]), st.data())
 def test_steady_states_and_the_constant_c_against_sympy(n, m, scheme, data):
-    """Proposition 11's kernels (computed after multiplying by J_-) and Assumption 8's c (an r x r
-    LDL^T on M's normal basis) against sympy's nullspace and singular values of F's matrix."""
+    """Proposition 11's kernels (computed after multiplying by J_-) and Assumption 8's c (the
+    sparse inertia certificate in the step coordinates x = J_- w) against sympy's nullspace and the
+    singular values of F's matrix."""
     from phverify import discretize
     from phverify.core.region import Box
-    from phverify.numeric.geometry import derive_manifold
     from phverify.properties import steady_state
     from phverify.properties.assumption_8 import _linear_constant
     from phverify.properties.spec import SchemeContext
@@ -169,8 +169,7 @@ def test_steady_states_and_the_constant_c_against_sympy(n, m, scheme, data):
     for b in finding.details["zero_cost_basis"]:
         z = sp.Matrix([sp.Rational(s) for s in b["x"] + b["u"]])
         assert steady * z == sp.zeros(n, 1) and L.W * z == sp.zeros(n + m, 1)
-    M = derive_manifold(model)
-    constant = _linear_constant(model, M)
+    constant = _linear_constant(model)
     F = np.array(L.Fx.evalf(30), dtype=float)
     singular = np.linalg.svd(F, compute_uv=False) if F.size else np.zeros(0)
     positive = singular[singular > 1e-9]
