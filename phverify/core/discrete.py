@@ -64,6 +64,7 @@ class DiscreteModel:
     rounded: str | None = None                     # why the exact matrices are float roundings (None: exact)
     exact_under_rounding: tuple = ()               # properties whose verdict rests on exact structure only
     exact_dissipation_kernel: bool = False         # rounded W whose kernel the scheme made exact (ZOH)
+    maps_from_matrices: bool = False               # the symbolic maps are the forms of ``linear``'s matrices
 
     @property
     def implicit(self) -> bool:

@@ -111,9 +111,11 @@ def _quadratic_mismatch(expr, W: sp.Matrix, z) -> bool | None:
 def maps_mismatch(model) -> str | None:
     """Which symbolic map of a linear model differs from its exact matrices (or None).
 
-    The proof runs on the matrices; this ties it to the expressions the report shows
-    and the numerics compile: the coefficients of each expression are read off its terms
-    and compared exactly with the matrix entries (sympy's Poly when not in expanded form)."""
+    The proof runs on the matrices; this ties it to the expressions the report shows: the
+    coefficients of each expression are read off its terms and compared exactly with the matrix
+    entries (sympy's Poly when not in expanded form). Needed only for a model whose maps were not
+    made from its matrices (``maps_from_matrices``: a scheme of one's own); the numerics of a
+    linear model are compiled from the matrices."""
     L = model.linear
     z = list(model.states) + list(model.inputs)
     checks = {
@@ -142,7 +144,7 @@ def _poly_mismatch(model, name, z) -> bool:
 
 
 def _linear(model, formula) -> Finding:
-    mismatch = maps_mismatch(model)
+    mismatch = None if model.maps_from_matrices else maps_mismatch(model)   # else equal by construction
     if mismatch:
         return Finding(NAME, Status.FAILED, f"the model's symbolic {mismatch} differs from its exact matrices, so the "
                        "balance cannot be proved for the maps shown", {"method": "exact quadratic form"}, formula)

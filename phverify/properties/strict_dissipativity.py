@@ -38,7 +38,8 @@ SAMPLES = 100_000
 HYPOTHESIS_POINTS = 300          # points (x, u) the Hypothesis search tries, in batches evaluated at once:
 HYPOTHESIS_BATCH = 10            # Hypothesis's own cost per example is ten times that of the slack at a point,
 HYPOTHESIS_FLOATS = 400          # and an example holds at most about this many floats (its buffer is bounded)
-HYPOTHESIS_ALL_FLOATS = 40_000   # floats the whole search draws at most (~8 s): from n ~ 130 on, fewer examples
+HYPOTHESIS_ALL_FLOATS = 10_000   # floats the whole search draws at most (~2 s): from n ~ 40 on, fewer examples
+SAMPLE_FLOATS = 10_000_000       # floats of the vectorised samples at most (80 MB a copy): from n ~ 100 on, fewer
 CURVED_SAMPLES = 500              # on a curved M every distance is a nearest-point solve
 CURVED_HYPOTHESIS_POINTS = 30
 TOLERANCE = 1e-9          # relative to the size of the terms
@@ -69,7 +70,8 @@ def sampled_search(ctx: SchemeContext, c: float) -> dict:
     """Vectorised samples of V x U, then a Hypothesis search (shrinking) for a violation."""
     rng = ctx.rng(NAME, "samples")
     ub = input_bound(ctx)
-    count = SAMPLES if manifold_of(ctx).is_subspace else CURVED_SAMPLES
+    count = min(SAMPLES, SAMPLE_FLOATS // (ctx.model.n + ctx.model.m)) if manifold_of(ctx).is_subspace \
+        else CURVED_SAMPLES
     X = ctx.region.sample(count - 1, rng)
     U = rng.uniform(-ub, ub, size=(len(X), ctx.model.m))
     values = slack(ctx, c, X, U)

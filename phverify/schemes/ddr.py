@@ -73,7 +73,8 @@ def discretize(system: PHSystem, h: sp.Rational, gradient: str = "mean") -> Disc
     return DiscreteModel(
         scheme=NAME, system=system, step=h, inputs=tuple(u), J_minus=Jm, J_plus=Jp, det_J_minus=det,
         next_state=x_aut + h * B * u, output=output, dissipation=dissipation,
-        manifold_map=F, factor=factor, linear=linear, equations=equations, factor_problem=factor_problem)
+        manifold_map=F, factor=factor, linear=linear, equations=equations, factor_problem=factor_problem,
+        maps_from_matrices=linear is not None)
 
 
 def _adjugate(M: sp.Matrix) -> sp.Matrix:

@@ -47,6 +47,7 @@ def discretize(system: PHSystem, h: sp.Rational, gradient: str = "mean") -> Disc
         scheme=NAME, system=system, step=h, inputs=tuple(u), J_minus=eye, J_plus=A, det_J_minus=sp.Integer(1),
         next_state=linear_forms(sp.Matrix.hstack(A, Bd), z), output=output, dissipation=quadratic_form(W, z),
         manifold_map=linear_forms(Fx, x), factor=factor, linear=linear, equations=equations, F_text="R^(1/2) Q",
+        maps_from_matrices=True,
         covered_by_theorem_9=False,
         known_failures={"energy_balance": "explicit Euler: H(x+) - H(x) - l + d = (h^2/2)||A x + B u||_Q^2 "
                                           "(its own construction, see phverify.schemes.euler)"})

@@ -82,4 +82,5 @@ def discretize(system: PHSystem, h: sp.Rational, gradient: str = "mean") -> Disc
         next_state=linear_forms(sp.Matrix.hstack(Ad, Bd), z), output=output,
         dissipation=quadratic_form(W, z), manifold_map=linear_forms(Fx, x), factor=factor,
         linear=linear, equations=equations, F_text="[R^(1/2) Q D^(-1); (h/sqrt 12) R^(1/2) Q A D^(-1)]",
+        maps_from_matrices=True,
         covered_by_theorem_9=False)

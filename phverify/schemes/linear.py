@@ -72,4 +72,4 @@ def linear_model(system: PHSystem, h: sp.Rational, name: str, A, Bd, Cy, Dy, W, 
         scheme=name, system=system, step=h, inputs=tuple(u), J_minus=J_minus, J_plus=A * J_minus, det_J_minus=det,
         next_state=linear_forms(sp.Matrix.hstack(A, Bd), z), output=linear_forms(sp.Matrix.hstack(Cy, Dy), z),
         dissipation=quadratic_form(W, z), manifold_map=linear_forms(Fx, x),
-        factor=dissipation_factor(system), linear=linear, equations=shown, **facts)
+        factor=dissipation_factor(system), linear=linear, equations=shown, maps_from_matrices=True, **facts)

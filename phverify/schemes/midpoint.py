@@ -66,4 +66,4 @@ def discretize(system: PHSystem, h: sp.Rational, gradient: str = "mean") -> Disc
         det_J_minus=det,
         next_state=linear_forms(sp.Matrix.hstack(A, Bd), z), output=output,
         dissipation=quadratic_form(W, z), manifold_map=F, factor=factor,
-        linear=linear, equations=equations, proposition_4=True)
+        linear=linear, equations=equations, proposition_4=True, maps_from_matrices=True)

@@ -193,3 +193,17 @@ def test_ddr_energy_balance_is_proved_symbolically_for_state_dependent_systems(s
              | {u: sp.Rational(-1, 2) for u in model.inputs})
     residual = energy_balance.residual(model).xreplace(point)
     assert sp.nsimplify(residual) == 0
+
+
+@given(system=linear_ph_systems(n=st.integers(1, 3)), h=steps(), scheme=SCHEMES)
+def test_maps_not_made_from_the_matrices_are_compared_with_them(system, h, scheme):
+    """A model whose symbolic step is not the matrices' (e.g. a scheme of one's own that builds both)
+    fails the balance for the maps shown; the built-in schemes make their maps from their matrices
+    (``maps_from_matrices``), so there the comparison is skipped and the exact proof stands."""
+    model = discretize(system, scheme, h)
+    assert model.maps_from_matrices
+    assert energy_balance.check(context(model)).status is Status.PROVED
+    shifted = model.next_state + sp.Matrix([1] + [0] * (model.n - 1)) * model.states[0]
+    own = dataclasses.replace(model, next_state=shifted, maps_from_matrices=False)
+    finding = energy_balance.check(context(own))
+    assert finding.status is Status.FAILED and "next_state differs" in finding.evidence
