@@ -80,7 +80,7 @@ def dissection_order(rows: Rows, n: int) -> list[int]:
     order: list[int] = []
     stack = [set(range(n))]
     pending_separators: list[list[int]] = []
-    parts = []
+    parts: list[list[int]] = []
     while stack:                  # iterative: a chain of 10^4 vertices is 10^4 levels deep otherwise
         part = stack.pop()
         for component in _components(part, neighbours):
@@ -96,10 +96,10 @@ def dissection_order(rows: Rows, n: int) -> list[int]:
             stack.append(component - separator)
     # every vertex of a part precedes the separators that split it off: leaves, then separators
     # from the last found (the smallest) to the first (the top one)
-    for part in parts:
-        order.extend(part)
-    for separator in reversed(pending_separators):
-        order.extend(separator)
+    for leaf in parts:
+        order.extend(leaf)
+    for split in reversed(pending_separators):
+        order.extend(split)
     return order
 
 
