@@ -15,6 +15,20 @@ import sympy as sp
 
 from phverify.core.factor import DissipationFactor
 from phverify.core.model import PHSystem
+from phverify.core.qq import linear_forms, quadratic_form
+
+
+class _FromMatrices:
+    """The value a linear scheme gives for a symbolic map that is made from its exact matrices on
+    first use (:data:`FROM_MATRICES`): at n = 160 the step's n linear forms and the dissipation's
+    (n + m)^2-term quadratic form take seconds to build, and only small models show them."""
+
+    def __repr__(self) -> str:
+        return "FROM_MATRICES"
+
+
+FROM_MATRICES = _FromMatrices()
+LAZY_MAPS = ("next_state", "output", "dissipation", "manifold_map")
 
 
 @dataclass(frozen=True)
@@ -66,6 +80,33 @@ class DiscreteModel:
     exact_dissipation_kernel: bool = False         # rounded W whose kernel the scheme made exact (ZOH)
     maps_from_matrices: bool = False               # the symbolic maps are the forms of ``linear``'s matrices
 
+    def __post_init__(self) -> None:
+        for name in LAZY_MAPS:
+            if self.__dict__.get(name) is FROM_MATRICES:
+                if self.linear is None:
+                    raise ValueError(f"{name} can be made from the matrices only of a linear model")
+                object.__delattr__(self, name)       # made on first use by __getattr__
+
+    def __getattr__(self, name: str):
+        """A map given as FROM_MATRICES, made from ``linear`` now (called only when the attribute is
+        missing, i.e. once per map): x+ = [A Bd] z, y = [Cy Dy] z, d = z^T W z, F = Fx x, z = (x, u)."""
+        L = self.__dict__.get("linear")
+        if name not in LAZY_MAPS or L is None:
+            raise AttributeError(f"'DiscreteModel' object has no attribute '{name}'")
+        x = self.system.x
+        z = sp.Matrix.vstack(x, sp.Matrix(self.inputs))
+        value = {"next_state": lambda: linear_forms(sp.Matrix.hstack(L.A, L.Bd), z),
+                 "output": lambda: linear_forms(sp.Matrix.hstack(L.Cy, L.Dy), z),
+                 "dissipation": lambda: quadratic_form(L.W, z),
+                 "manifold_map": lambda: linear_forms(L.Fx, x)}[name]()
+        object.__setattr__(self, name, value)
+        return value
+
+    @property
+    def has_manifold_map(self) -> bool:
+        """Whether the model has an F, without making a lazy one (given as FROM_MATRICES)."""
+        return self.__dict__.get("manifold_map", FROM_MATRICES) is not None
+
     @property
     def implicit(self) -> bool:
         """True when the step is given by a residual r(x, a) = 0 (no closed-form next state):
@@ -103,6 +144,9 @@ class DiscreteModel:
     def dissipation_depends_on_input(self) -> bool:
         """False for DDR (the dissipated energy h||F(x_k)||^2 does not involve u_k), True for
         the midpoint rule: the fact that decides between Theorem 9 and Proposition 4."""
+        if self.linear is not None:     # z^T W z involves u iff the symmetric W has a non-zero u row
+            W, n = self.linear.W, self.n
+            return any(W[i, j] + W[j, i] != 0 for i in range(n, W.rows) for j in range(W.cols))
         return bool(self.dissipation.free_symbols & set(self.inputs))
 
     @property
@@ -150,6 +194,14 @@ def exact_inverse(Jm: sp.Matrix) -> tuple[sp.Matrix, sp.Rational]:
     (fraction-free elimination for the inverse, sparse exact LU for the determinant)."""
     from phverify.core.qq import inverse_det_qq
     return inverse_det_qq(Jm)
+
+
+def forms_latex(M: sp.Matrix, variables, limit: int = 8) -> str:
+    """``latex_matrix`` of the column of linear forms M v, without building the forms when the
+    column is too long to be shown."""
+    if M.rows > limit:
+        return latex_matrix(sp.zeros(M.rows, 1), limit)
+    return latex_matrix(linear_forms(M, variables), limit)
 
 
 def latex_matrix(M: sp.Matrix, limit: int = 8) -> str:

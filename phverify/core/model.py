@@ -12,13 +12,14 @@ import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any
 
 import numpy as np
 import sympy as sp
 
 from phverify.core.errors import DeclarationError, DimensionError
-from phverify.core.qq import to_exact
+from phverify.core.qq import is_rational_matrix, to_exact
 
 
 def _exact_entry(name: str, index: str, value: Any) -> sp.Expr:
@@ -300,9 +301,12 @@ class PHSystem:
         """H = 1/2 x^T Q x with a constant Q (the paper's Sections 3 and 5)."""
         return self.Q is not None
 
-    @property
+    @cached_property
     def is_linear(self) -> bool:
-        """J and R constant (the setting of the paper's Section 3)."""
+        """J and R constant (the setting of the paper's Section 3); a rational matrix is read off its
+        representation's domain (n = 160: 0.8 s per call entry by entry)."""
+        if is_rational_matrix(self.J) and is_rational_matrix(self.R):
+            return True
         xs = set(self.states)
         return not any(e.free_symbols & xs for e in list(self.J) + list(self.R))
 

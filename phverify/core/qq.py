@@ -5,6 +5,7 @@ sympy's ``DomainMatrix`` over the rationals keeps the arithmetic exact and fast.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from fractions import Fraction
 from numbers import Number
@@ -297,21 +298,28 @@ FLINT_DENSE = _flint_dense()
 
 def nullspace_qq(M: sp.Matrix) -> list[sp.Matrix]:
     """An exact rational basis of ker M, scaled to integer vectors with gcd 1: the canonical basis
-    read off the reduced row echelon form (:func:`_rref`: python-flint, else sympy's rref_den)."""
+    read off the reduced row echelon form (:func:`kernel_columns`)."""
     if M.cols == 0:
         return []
-    if M.rows == 0:
-        return [primitive(sp.eye(M.cols).col(i)) for i in range(M.cols)]
-    R, pivots = _rref(zz(M)[1])
-    free = [j for j in range(M.cols) if j not in set(pivots)]
-    basis = []
-    for f in free:                # the canonical kernel basis of the RREF: x_f = 1, x_p = -R[i, f]
-        v = sp.zeros(M.cols, 1)
-        v[f] = 1
-        for i, p in enumerate(pivots):
-            v[p] = -R[i, f]
-        basis.append(primitive(v))
-    return basis
+    if not is_rational_matrix(M):
+        raise ValueError("nullspace_qq needs a rational matrix")
+    return [_primitive_vector(v, M.cols) for v in kernel_columns(M)[1]]
+
+
+def _primitive_vector(entries: dict, n: int) -> sp.Matrix:
+    """The n x 1 vector with the given non-zero QQ entries, scaled to coprime integers with a positive
+    first non-zero entry (what :func:`primitive` does, in Python integers: no sympy arithmetic)."""
+    if not entries:
+        return sp.zeros(n, 1)
+    scale = math.lcm(*(int(v.denominator) for v in entries.values()))
+    ints = {i: int(v.numerator) * (scale // int(v.denominator)) for i, v in entries.items()}
+    g = math.gcd(*ints.values())
+    if ints[min(ints)] < 0:
+        g = -g
+    column = [0] * n
+    for i, v in ints.items():
+        column[i] = v // g
+    return sp.Matrix(column)
 
 
 def kernel_columns(M: sp.Matrix) -> tuple[list[int], list[dict]]:
@@ -366,8 +374,10 @@ def row_basis_qq(M: sp.Matrix) -> sp.Matrix:
 
 
 def _rowspace(M: sp.Matrix) -> list[sp.Matrix]:
-    if is_rational_matrix(M):
-        M = sp.Matrix.vstack(*[primitive(M.row(i).T).T for i in range(M.rows)])
+    if is_rational_matrix(M):       # the RREF over QQ (python-flint's, in C, when installed)
+        R, pivots = qq(M).to_dense().rref()
+        rows = R.to_sdm()
+        return [_primitive_vector(dict(rows.get(i, {})), M.cols) for i in range(len(pivots))]
     R, pivots = _rref(zz(M)[1])
     return [primitive(R.row(i).T) for i in range(len(pivots))]
 

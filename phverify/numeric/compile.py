@@ -17,6 +17,7 @@ from typing import Protocol
 import casadi as ca
 import numpy as np
 import sympy as sp
+from sympy.polys.matrices import DomainMatrix
 from sympy.printing.numpy import NumPyPrinter
 
 from phverify.core.cache import RUN_CACHE
@@ -172,17 +173,31 @@ def _numpy_twins(model: DiscreteModel) -> dict:
     return out
 
 
+BLAS_FROM = 64 * 64      # entries of M from which X @ M goes to BLAS (n = 160: 10x faster than einsum)
+
+
 def _mul(X: np.ndarray, M: np.ndarray) -> np.ndarray:
-    """X @ M for many rows X and a small M without BLAS: on shared cores a threaded BLAS call on this
-    shape is 10x slower, and its spinning worker threads slow the NumPy code that follows."""
+    """X @ M for many rows X; a small M without BLAS: on shared cores a threaded BLAS call on this
+    shape is 10x slower, and its spinning worker threads slow the NumPy code that follows. From
+    BLAS_FROM entries on, the O(n^2) work per row makes BLAS the faster (64 x 64: 8x)."""
+    if M.size >= BLAS_FROM:
+        return X @ M
     return np.einsum("ij,jk->ik", X, M)
 
 
 def _np(M: sp.Matrix) -> np.ndarray:
     """M as floats. Rational entries p/q by Python's correctly rounded integer division (an 80 x 80
-    matrix with 23-digit denominators: 20 ms, where evalf takes 0.1-0.3 s); others by evalf(17)."""
+    matrix with 23-digit denominators: 20 ms, where evalf takes 0.1-0.3 s), read off the matrix's
+    internal QQ representation when it has one (no sympy number made); others by evalf(17)."""
     if not (M.rows and M.cols):
         return np.zeros(M.shape)
+    rep = getattr(M, "_rep", None)
+    if isinstance(rep, DomainMatrix) and (rep.domain.is_QQ or rep.domain.is_ZZ):
+        out = np.zeros(M.shape)
+        for i, row in rep.to_sdm().items():
+            for j, v in row.items():
+                out[i, j] = int(v.numerator) / int(v.denominator) if rep.domain.is_QQ else float(int(v))
+        return out
     rows = M.tolist()
     if all(e.is_Rational for row in rows for e in row):
         return np.array([[int(e.p) / int(e.q) for e in row] for row in rows], dtype=float)

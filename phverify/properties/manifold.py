@@ -7,7 +7,7 @@ import sympy as sp
 from sympy.polys.domains import QQ
 
 from phverify.core.cache import RUN_CACHE
-from phverify.core.discrete import latex_matrix
+from phverify.core.discrete import forms_latex, latex_matrix
 from phverify.core.findings import Finding, Status
 from phverify.core.qq import is_rational_matrix, qq, rank_qq
 from phverify.numeric.geometry import exact_gram
@@ -65,7 +65,9 @@ def _explicit(ctx: SchemeContext) -> Finding:
                        "{F = 0} is not where the scheme dissipates no energy",
                        {"equations": M.equation_strings(), "jacobian_rank": None, "kernel_dim": None})
     details = {"equations": M.equation_strings(), "subspace": M.is_subspace}
-    formulas = [("F(x)", latex_matrix(model.manifold_map)), ("\\mathcal{M}", M.latex() if len(M.equations) <= 8
+    F_shown = forms_latex(model.linear.Fx, model.system.x) if model.linear is not None else \
+        latex_matrix(model.manifold_map)
+    formulas = [("F(x)", F_shown), ("\\mathcal{M}", M.latex() if len(M.equations) <= 8
                 else rf"\text{{({len(M.equations)} linear equations, listed in the JSON)}}")]
     if model.linear is not None:
         rank = rank_qq(M.normal)

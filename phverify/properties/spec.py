@@ -110,7 +110,7 @@ class SchemeContext:
     @cached_property
     def manifold(self) -> Manifold:
         """The scheme's manifold M, derived once per context."""
-        if self.model.manifold_map is None:
+        if not self.model.has_manifold_map:
             reason = (self.model.factor_problem or "no factor of R").split("; ")[0]
             raise UnsupportedError(reason, "supply R_sqrt=G with G^T G = R")
         from phverify.numeric.geometry import derive_manifold

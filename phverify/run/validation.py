@@ -8,11 +8,12 @@ from __future__ import annotations
 
 import numpy as np
 import sympy as sp
+from sympy.polys.domains import QQ
 
 from phverify.core.errors import DeclarationError, StructureError
 from phverify.core.findings import Finding, Status
 from phverify.core.model import PHSystem
-from phverify.core.qq import first_nonpositive_leading_minor, is_rational_matrix, ldl_psd
+from phverify.core.qq import first_nonpositive_leading_minor, is_rational_matrix, ldl_psd, qq
 from phverify.core.region import Box
 
 PSD_SAMPLES = 2000      # state samples for a PSD check sympy cannot decide
@@ -54,7 +55,7 @@ def check_free_symbols(system: PHSystem) -> None:
                                f"add {extra[0]} to states or give its value with params={{{extra[0]}: value}}")
     for name in ("J", "R", "Q", "B", "R_sqrt"):
         M = getattr(system, name)
-        if M is None:
+        if M is None or is_rational_matrix(M):
             continue
         for (i, j), entry in np.ndenumerate(np.array(M, dtype=object)):
             extra = sorted(s.name for s in sp.sympify(entry).free_symbols - allowed)
@@ -65,14 +66,19 @@ def check_free_symbols(system: PHSystem) -> None:
 
 
 def check_constant(M: sp.Matrix, name: str, why: str) -> Finding:
-    for (i, j), entry in np.ndenumerate(np.array(M, dtype=object)):
+    for (i, j), entry in ([] if is_rational_matrix(M) else np.ndenumerate(np.array(M, dtype=object))):
         if sp.sympify(entry).free_symbols:
             raise StructureError(f"{name} depends on the state: {name}[{i},{j}] = {entry}", why)
     return Finding(f"{name}_constant", Status.PROVED, f"{name} has no state-dependent entries")
 
 
 def _nonzero_entry(S: sp.Matrix):
-    """First (i, j, value) of S that does not simplify to zero, or None."""
+    """First (i, j, value) with j >= i of S that does not simplify to zero, or None (a rational S is
+    read off its sparse QQ representation)."""
+    if is_rational_matrix(S):
+        rows = qq(S).to_sdm()
+        first = min(((i, j) for i, row in rows.items() for j in row if j >= i), default=None)
+        return None if first is None else (*first, QQ.to_sympy(rows[first[0]][first[1]]))
     for i in range(S.rows):
         for j in range(i, S.cols):
             value = S[i, j]

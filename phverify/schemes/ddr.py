@@ -15,7 +15,16 @@ from __future__ import annotations
 
 import sympy as sp
 
-from phverify.core.discrete import DiscreteModel, LinearMaps, exact_inverse, input_symbols, j_minus_plus, latex_matrix
+from phverify.core.discrete import (
+    FROM_MATRICES,
+    DiscreteModel,
+    LinearMaps,
+    exact_inverse,
+    forms_latex,
+    input_symbols,
+    j_minus_plus,
+    latex_matrix,
+)
 from phverify.core.errors import UnsupportedError
 from phverify.core.factor import dissipation_factor, factor_times
 from phverify.core.model import PHSystem
@@ -43,28 +52,20 @@ def discretize(system: PHSystem, h: sp.Rational, gradient: str = "mean") -> Disc
         factor, factor_problem = None, str(err)
     B, Q, R, n, m = system.B, system.Q, system.R, system.n, system.m
     x, u = system.x, sp.Matrix(input_symbols(m))
-    linear = _linear_maps(system, h, Jm, factor) if system.is_linear else None
-    if linear is not None:   # exact matrices: build the expressions from them, no simplification needed
-        det = linear.det_J_minus
-        z = sp.Matrix.vstack(x, u)
-        x_aut = linear_forms(linear.A, x)
-        output = linear_forms(sp.Matrix.hstack(linear.Cy, linear.Dy), z)
-        dissipation = quadratic_form(linear.W, z)
-        F = linear_forms(linear.Fx, x)
-    else:
-        det = sp.factor(Jm.det(method="berkowitz"))
-        w = (_adjugate(Jm) * x / det) if n <= ADJUGATE_MAX_N else Jm.LUsolve(x)
-        w = w.applyfunc(sp.cancel)
-        x_aut = 2 * w - x
-        output = B.T * Q * x_aut + h / 2 * B.T * Q * B * u
-        Qw = Q * w
-        dissipation = h * (Qw.T * R * Qw)[0, 0]
-        F = (factor.G * Qw).applyfunc(sp.factor) if factor is not None else None
+    if system.is_linear:   # exact matrices: the expressions are made from them (on first use)
+        return _linear_model(system, h, Jm, Jp, factor, factor_problem, _linear_maps(system, h, Jm, factor))
+    det = sp.factor(Jm.det(method="berkowitz"))
+    w = (_adjugate(Jm) * x / det) if n <= ADJUGATE_MAX_N else Jm.LUsolve(x)
+    w = w.applyfunc(sp.cancel)
+    x_aut = 2 * w - x
+    output = B.T * Q * x_aut + h / 2 * B.T * Q * B * u
+    Qw = Q * w
+    dissipation = h * (Qw.T * R * Qw)[0, 0]
+    F = (factor.G * Qw).applyfunc(sp.factor) if factor is not None else None
     equations = [
         ("J_-(x)", latex_matrix(Jm)), ("J_+(x)", latex_matrix(Jp)),
         ("\\det J_-(x)", sp.latex(det)),
-        ("x^{\\mathrm{aut}}_{k+1} = J_-(x_k)^{-1}J_+(x_k)x_k", latex_matrix(x_aut) if linear is None or n <= 8
-         else latex_matrix(linear.A)),
+        ("x^{\\mathrm{aut}}_{k+1} = J_-(x_k)^{-1}J_+(x_k)x_k", latex_matrix(x_aut)),
         ("x_{k+1} = x^{\\mathrm{aut}}_{k+1} + hBu_k,\\ hB", latex_matrix(h * B)),
         ("Y_k = B^\\top Q x^{\\mathrm{aut}}_{k+1} + \\tfrac h2 B^\\top QBu_k", latex_matrix(output)),
         ("\\text{dissipated} = h\\|R(x_k)^{1/2}QJ_-(x_k)^{-1}x_k\\|^2", sp.latex(dissipation) if n <= 4 else
@@ -73,8 +74,30 @@ def discretize(system: PHSystem, h: sp.Rational, gradient: str = "mean") -> Disc
     return DiscreteModel(
         scheme=NAME, system=system, step=h, inputs=tuple(u), J_minus=Jm, J_plus=Jp, det_J_minus=det,
         next_state=x_aut + h * B * u, output=output, dissipation=dissipation,
-        manifold_map=F, factor=factor, linear=linear, equations=equations, factor_problem=factor_problem,
-        maps_from_matrices=linear is not None)
+        manifold_map=F, factor=factor, equations=equations, factor_problem=factor_problem)
+
+
+def _linear_model(system: PHSystem, h, Jm, Jp, factor, factor_problem, linear: LinearMaps) -> DiscreteModel:
+    """The linear DDR: the step, dissipation and F made from the exact matrices when first used;
+    the output (m forms) and the shown equations now."""
+    n, x, u = system.n, system.x, sp.Matrix(input_symbols(system.m))
+    z = sp.Matrix.vstack(x, u)
+    output = linear_forms(sp.Matrix.hstack(linear.Cy, linear.Dy), z)
+    equations = [
+        ("J_-(x)", latex_matrix(Jm)), ("J_+(x)", latex_matrix(Jp)),
+        ("\\det J_-(x)", sp.latex(linear.det_J_minus)),
+        ("x^{\\mathrm{aut}}_{k+1} = J_-(x_k)^{-1}J_+(x_k)x_k", forms_latex(linear.A, x) if n <= 8
+         else latex_matrix(linear.A)),
+        ("x_{k+1} = x^{\\mathrm{aut}}_{k+1} + hBu_k,\\ hB", latex_matrix(h * system.B)),
+        ("Y_k = B^\\top Q x^{\\mathrm{aut}}_{k+1} + \\tfrac h2 B^\\top QBu_k", latex_matrix(output)),
+        ("\\text{dissipated} = h\\|R(x_k)^{1/2}QJ_-(x_k)^{-1}x_k\\|^2",
+         sp.latex(quadratic_form(linear.W, z)) if n <= 4 else "\\text{(not shown)}"),
+    ] + ([("F(x) = R(x)^{1/2} Q J_-(x)^{-1} x", forms_latex(linear.Fx, x))] if factor is not None else [])
+    return DiscreteModel(
+        scheme=NAME, system=system, step=h, inputs=tuple(u), J_minus=Jm, J_plus=Jp, det_J_minus=linear.det_J_minus,
+        next_state=FROM_MATRICES, output=output, dissipation=FROM_MATRICES,
+        manifold_map=FROM_MATRICES if factor is not None else None, factor=factor, linear=linear,
+        equations=equations, factor_problem=factor_problem, maps_from_matrices=True)
 
 
 def _adjugate(M: sp.Matrix) -> sp.Matrix:

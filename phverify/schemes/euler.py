@@ -12,11 +12,11 @@ from __future__ import annotations
 
 import sympy as sp
 
-from phverify.core.discrete import DiscreteModel, LinearMaps, input_symbols, latex_matrix
+from phverify.core.discrete import FROM_MATRICES, DiscreteModel, LinearMaps, input_symbols, latex_matrix
 from phverify.core.errors import UnsupportedError
 from phverify.core.factor import dissipation_factor, factor_times
 from phverify.core.model import PHSystem
-from phverify.core.qq import inverse_det_qq, linear_forms, mul_qq, quadratic_form
+from phverify.core.qq import inverse_det_qq, linear_forms, mul_qq
 from phverify.schemes.linear import linear_model, linear_only, refuse
 
 NAME = "euler"
@@ -45,8 +45,8 @@ def discretize(system: PHSystem, h: sp.Rational, gradient: str = "mean") -> Disc
                  ("\\text{dissipated} = h\\|R^{1/2} Q x_k\\|^2", "z^\\top W z,\\ W = " + latex_matrix(W))]
     return DiscreteModel(
         scheme=NAME, system=system, step=h, inputs=tuple(u), J_minus=eye, J_plus=A, det_J_minus=sp.Integer(1),
-        next_state=linear_forms(sp.Matrix.hstack(A, Bd), z), output=output, dissipation=quadratic_form(W, z),
-        manifold_map=linear_forms(Fx, x), factor=factor, linear=linear, equations=equations, F_text="R^(1/2) Q",
+        next_state=FROM_MATRICES, output=output, dissipation=FROM_MATRICES,
+        manifold_map=FROM_MATRICES, factor=factor, linear=linear, equations=equations, F_text="R^(1/2) Q",
         maps_from_matrices=True,
         covered_by_theorem_9=False,
         known_failures={"energy_balance": "explicit Euler: H(x+) - H(x) - l + d = (h^2/2)||A x + B u||_Q^2 "

@@ -27,10 +27,10 @@ from __future__ import annotations
 
 import sympy as sp
 
-from phverify.core.discrete import DiscreteModel, LinearMaps, exact_inverse, input_symbols, latex_matrix
+from phverify.core.discrete import FROM_MATRICES, DiscreteModel, LinearMaps, exact_inverse, input_symbols, latex_matrix
 from phverify.core.factor import dissipation_factor, factor_times
 from phverify.core.model import PHSystem
-from phverify.core.qq import linear_forms, mul_qq, quadratic_form, row_basis_qq
+from phverify.core.qq import linear_forms, mul_qq, row_basis_qq
 from phverify.schemes.linear import linear_only, refuse
 
 NAME = "gauss2"
@@ -79,8 +79,8 @@ def discretize(system: PHSystem, h: sp.Rational, gradient: str = "mean") -> Disc
     ]
     return DiscreteModel(
         scheme=NAME, system=system, step=h, inputs=tuple(u), J_minus=D, J_plus=Np, det_J_minus=det,
-        next_state=linear_forms(sp.Matrix.hstack(Ad, Bd), z), output=output,
-        dissipation=quadratic_form(W, z), manifold_map=linear_forms(Fx, x), factor=factor,
+        next_state=FROM_MATRICES, output=output, dissipation=FROM_MATRICES, manifold_map=FROM_MATRICES,
+        factor=factor,
         linear=linear, equations=equations, F_text="[R^(1/2) Q D^(-1); (h/sqrt 12) R^(1/2) Q A D^(-1)]",
         maps_from_matrices=True,
         covered_by_theorem_9=False)

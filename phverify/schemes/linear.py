@@ -11,11 +11,11 @@ from __future__ import annotations
 
 import sympy as sp
 
-from phverify.core.discrete import DiscreteModel, LinearMaps, input_symbols, latex_matrix
+from phverify.core.discrete import FROM_MATRICES, DiscreteModel, LinearMaps, input_symbols, latex_matrix
 from phverify.core.errors import DeclarationError, UnsupportedError
 from phverify.core.factor import dissipation_factor, pivoted_ldl
 from phverify.core.model import PHSystem
-from phverify.core.qq import det_qq, is_rational_matrix, linear_forms, quadratic_form, row_basis_qq, to_exact
+from phverify.core.qq import det_qq, is_rational_matrix, row_basis_qq, to_exact
 
 
 def refuse(reason: str | None) -> None:
@@ -63,13 +63,11 @@ def linear_model(system: PHSystem, h: sp.Rational, name: str, A, Bd, Cy, Dy, W, 
     # check (d(x, 0) = h||F(x)||^2) refuses a W_xx that is not
     gram = sum((d * l * l.T for d, l in zip(D, L)), sp.zeros(n, n))
     linear = LinearMaps(A, Bd, Cy, Dy, W, Fx, normal, det, gram=gram)
-    x, u = system.x, sp.Matrix(input_symbols(m))
-    z = sp.Matrix.vstack(x, u)
+    u = sp.Matrix(input_symbols(m))
     shown = list(equations) or [("x_{k+1} = A x_k + B_d u_k,\\ A", latex_matrix(A)), ("B_d", latex_matrix(Bd)),
                                 ("\\text{dissipated} = z^\\top W z,\\ W", latex_matrix(W))]
     facts.setdefault("F_text", "the factor F of W_xx / h (d(x, 0) = h ||F x||^2)")
     return DiscreteModel(
         scheme=name, system=system, step=h, inputs=tuple(u), J_minus=J_minus, J_plus=A * J_minus, det_J_minus=det,
-        next_state=linear_forms(sp.Matrix.hstack(A, Bd), z), output=linear_forms(sp.Matrix.hstack(Cy, Dy), z),
-        dissipation=quadratic_form(W, z), manifold_map=linear_forms(Fx, x),
+        next_state=FROM_MATRICES, output=FROM_MATRICES, dissipation=FROM_MATRICES, manifold_map=FROM_MATRICES,
         factor=dissipation_factor(system), linear=linear, equations=shown, maps_from_matrices=True, **facts)

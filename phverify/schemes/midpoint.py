@@ -9,11 +9,20 @@ from __future__ import annotations
 
 import sympy as sp
 
-from phverify.core.discrete import DiscreteModel, LinearMaps, exact_inverse, input_symbols, j_minus_plus, latex_matrix
+from phverify.core.discrete import (
+    FROM_MATRICES,
+    DiscreteModel,
+    LinearMaps,
+    exact_inverse,
+    forms_latex,
+    input_symbols,
+    j_minus_plus,
+    latex_matrix,
+)
 from phverify.core.errors import UnsupportedError
 from phverify.core.factor import dissipation_factor, factor_times
 from phverify.core.model import PHSystem
-from phverify.core.qq import linear_forms, mul_qq, quadratic_form
+from phverify.core.qq import linear_forms, mul_qq
 
 NAME = "midpoint"
 
@@ -51,7 +60,6 @@ def discretize(system: PHSystem, h: sp.Rational, gradient: str = "mean") -> Disc
     x, u = system.x, sp.Matrix(input_symbols(m))
     z = sp.Matrix.vstack(x, u)
     output = linear_forms(sp.Matrix.hstack(Cy, Dy), z)
-    F = linear_forms(Fx, x)
     equations = [
         ("J_-", latex_matrix(Jm)), ("J_+", latex_matrix(Jp)),
         ("x_{k+1} = J_-^{-1} J_+ x_k + h J_-^{-1} B u_k,\\ J_-^{-1}J_+", latex_matrix(A)),
@@ -59,11 +67,10 @@ def discretize(system: PHSystem, h: sp.Rational, gradient: str = "mean") -> Disc
         ("y_k = \\tfrac12 B^\\top Q J_-^{-1}(2x_k + hBu_k)", latex_matrix(output)),
         ("\\text{dissipated} = \\tfrac{h}{4}\\|R^{1/2}QJ_-^{-1}(2x_k+hBu_k)\\|^2",
          "z^\\top W z,\\ W = " + latex_matrix(W)),
-        ("F(x) = R^{1/2} Q J_-^{-1} x", latex_matrix(F)),
+        ("F(x) = R^{1/2} Q J_-^{-1} x", forms_latex(Fx, x)),
     ]
     return DiscreteModel(
         scheme=NAME, system=system, step=h, inputs=tuple(u), J_minus=Jm, J_plus=Jp,
         det_J_minus=det,
-        next_state=linear_forms(sp.Matrix.hstack(A, Bd), z), output=output,
-        dissipation=quadratic_form(W, z), manifold_map=F, factor=factor,
-        linear=linear, equations=equations, proposition_4=True, maps_from_matrices=True)
+        next_state=FROM_MATRICES, output=output, dissipation=FROM_MATRICES, manifold_map=FROM_MATRICES,
+        factor=factor, linear=linear, equations=equations, proposition_4=True, maps_from_matrices=True)

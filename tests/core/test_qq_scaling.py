@@ -79,6 +79,7 @@ def test_kernels_rowspaces_ranks_and_products(M, data):
     assert rank_qq(M) == M.rank()
     basis = nullspace_qq(M)
     assert len(basis) == M.cols - M.rank() and all(M * v == sp.zeros(M.rows, 1) for v in basis)
+    assert basis == [primitive(v) for v in M.nullspace()]     # sympy's canonical basis, scaled alike
     rref, pivots = M.rref()
     assert rowspace_qq(M) == [primitive(rref.row(i).T) for i in range(len(pivots))]
     B = data.draw(matrices(M.cols, 2))
@@ -144,6 +145,9 @@ def test_float_conversion_is_correctly_rounded():
     assert values[0, 0] == float(Fraction(10**30 + 1, 3 * 10**29 + 7)) and values[0, 1] == -2 / 3
     # c sqrt(3): the rational and the irrational factor each rounded once, then their product
     assert abs(values[1, 0] - float(M[1, 0].evalf(40))) <= 4e-16 * abs(values[1, 0])
+    # a product made over QQ is read off its internal representation: still correctly rounded
+    P = mul_qq(sp.Matrix([[sp.Rational(10**30 + 1, 3 * 10**29 + 7)]]), sp.Matrix([[sp.Rational(7, 9)]]))
+    assert _np(P)[0, 0] == float(Fraction(7 * (10**30 + 1), 9 * (3 * 10**29 + 7)))
 
 
 @settings(max_examples=25, deadline=None)
