@@ -183,7 +183,7 @@ def chain_seconds(n: int) -> tuple[float, str, int]:
     return t, ratio, sum(f.status.value == "proved" for r in result.schemes.values() for f in r.findings)
 
 
-def bench_scale(sizes=(25, 50, 100, 200)) -> None:
+def bench_scale(sizes=(50, 100, 200, 300)) -> None:
     """The growth of the exact linear pipeline with n (issue: linear models with a thousand states):
     the chain check at each size against the calibration loop, the exponent k of t ~ n^k fitted by
     least squares on log t against log n, and what it projects for n = 300 and 1000 (an extrapolation,
@@ -201,6 +201,32 @@ def bench_scale(sizes=(25, 50, 100, 200)) -> None:
     print(f"fitted exponent k = {k:.2f} (t ~ n^k over n = {sizes[0]}..{sizes[-1]}); between consecutive sizes: "
           + ", ".join(f"{e:.2f}" for e in local) + f"; extrapolated with {last:.2f}, not measured: "
           + ", ".join(f"n = {n}: {v:.0f} s" for n, v in projected.items()))
+
+
+def bench_constant(sizes=(100, 200, 600, 1000), baseline_up_to: int = 200) -> None:
+    """Assumption 8's certified c of a chain's linear F: the sparse inertia certificate in the step
+    coordinates x = J_- w (certify/linear_constant.py) against, up to ``baseline_up_to`` states, the
+    dense exact r x r LDL^T on M's normal basis that it replaced (N F^T F N^T - c^2 N N^T >= 0, with
+    F = R^{1/2} Q J_-^{-1} and N computed here inside the timing), both at the certificate's c."""
+    from phverify.certify.linear_constant import certified_linear_constant
+    from phverify.core.discrete import j_minus_plus
+    from phverify.core.qq import inverse_det_qq, ldl_psd, mul_qq, row_basis_qq
+    print(f"== Assumption 8's constant: chain n = {', '.join(map(str, sizes))}, sparse certificate vs dense LDL^T")
+    for n in sizes:
+        system = mass_spring_damper_chain(n // 2, wall=True)
+        Jm, _ = j_minus_plus(system, sp.Integer(1))
+        found, t_new = _timed(lambda: certified_linear_constant(Jm, mul_qq(system.Q, system.R, system.Q)))
+        line = f"n = {n}: certificate {t_new:.2f} s (c = {float(found.c):.9g}, dim M = {found.kernel_dim})"
+        if n <= baseline_up_to:
+            def dense():
+                inverse, _ = inverse_det_qq(Jm)
+                F = mul_qq(system.R, system.Q, inverse)           # same kernel and Gram as R^{1/2} Q J_-^{-1}
+                N = row_basis_qq(F)
+                gram = mul_qq(inverse.T, system.Q, system.R, system.Q, inverse)
+                return ldl_psd(mul_qq(N, gram, N.T) - found.c**2 * mul_qq(N, N.T)).psd
+            holds, t_old = _timed(dense)
+            line += f"; dense LDL^T {t_old:.2f} s (holds = {holds}); dense / certificate = {t_old / t_new:.0f}x"
+        print(line)
 
 
 def bench_reachability(masses: int = 50, horizons=(20, 40)) -> None:
@@ -515,7 +541,7 @@ ROWS: dict[str, Callable[[], None]] = {
     "interrupt": bench_interrupt,
     "trust": bench_trust,
     "mpc": bench_mpc,
-    "scale": bench_scale, "reachability": bench_reachability,
+    "scale": bench_scale, "reachability": bench_reachability, "constant": bench_constant,
     "linear_qp": lambda: bench_linear_qp((10_000, 100_000)), "chain": lambda: bench_chain(160),
     "sampling": bench_sampling, "example_2": bench_example_2_sweep, "cases": bench_cases, "ocp": bench_ocp}
 
