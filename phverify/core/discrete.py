@@ -10,7 +10,9 @@ what the exact proofs and the fast numerics use.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
+import numpy as np
 import sympy as sp
 
 from phverify.core.factor import DissipationFactor
@@ -28,7 +30,44 @@ class _FromMatrices:
 
 
 FROM_MATRICES = _FromMatrices()
+COORDINATE_CHECKS = 2          # random points at which LinearMaps.coordinates_agree compares the two forms
+COORDINATE_SEED = 20261217
 LAZY_MAPS = ("next_state", "output", "dissipation", "manifold_map")
+
+
+@dataclass(frozen=True)
+class StepCoordinates:
+    """A linear step in coordinates v = (w, u) in which every map is sparse (no J_-^{-1}):
+    x = X v, x+ = Xn v, y = Y v, dissipation = v^T D v, with (x, u) = (X v, u) a bijection.
+    DDR (Proposition 7): w = J_-^{-1} x, X = [J_-, 0], Xn = [J_+, hB], Y = [B^T Q J_+, (h/2) B^T Q B],
+    D = diag(h Q R Q, 0) (J_- and J_+ commute, so x^aut = J_-^{-1} J_+ x = J_+ w). Midpoint rule
+    (Proposition 4): w = x_bar = (x + x+)/2, X = [J_-, -(h/2) B], Xn = [J_+, (h/2) B], Y = [B^T Q, 0],
+    D = diag(h Q R Q, 0). The model's A, Bd, Cy, Dy, W are these maps written in (x, u)."""
+
+    X: sp.Matrix
+    Xn: sp.Matrix
+    Y: sp.Matrix
+    D: sp.Matrix
+    variable: str            # what w is, for the evidence
+
+
+def ddr_coordinates(system, h, Jm, Jp) -> StepCoordinates:
+    """The DDR's StepCoordinates (see there)."""
+    from phverify.core.qq import mul_qq
+    B, Q, R, n, m = system.B, system.Q, system.R, system.n, system.m
+    BtQ = mul_qq(B.T, Q)
+    return StepCoordinates(sp.Matrix.hstack(Jm, sp.zeros(n, m)), sp.Matrix.hstack(Jp, h * B),
+                           sp.Matrix.hstack(mul_qq(BtQ, Jp), h / 2 * mul_qq(BtQ, B)),
+                           sp.diag(h * mul_qq(Q, R, Q), sp.zeros(m, m)), "w = J_-^{-1} x")
+
+
+def midpoint_coordinates(system, h, Jm, Jp) -> StepCoordinates:
+    """The implicit midpoint rule's StepCoordinates (see there)."""
+    from phverify.core.qq import mul_qq
+    B, Q, R, m = system.B, system.Q, system.R, system.m
+    return StepCoordinates(sp.Matrix.hstack(Jm, -h / 2 * B), sp.Matrix.hstack(Jp, h / 2 * B),
+                           sp.Matrix.hstack(mul_qq(B.T, Q), sp.zeros(m, m)),
+                           sp.diag(h * mul_qq(Q, R, Q), sp.zeros(m, m)), "w = (x_k + x_{k+1}) / 2")
 
 
 @dataclass(frozen=True)
@@ -49,6 +88,69 @@ class LinearMaps:
     gram: sp.Matrix | None = None       # F^T F exactly, when F is not the factor G of R times a rational matrix
     coordinates: sp.Matrix | None = None        # invertible T, x = T w, F T sparse: J_- (DDR, midpoint)
     coordinate_gram: sp.Matrix | None = None    # T^T F^T F T exactly: Q R Q for the DDR and the midpoint rule
+    step: StepCoordinates | None = None         # the step in sparse coordinates (DDR, midpoint)
+    row_scales: tuple | None = None             # Fx = diag(row_scales) normal, when Fx is given FROM_MATRICES
+
+    def __post_init__(self) -> None:
+        if self.__dict__.get("Fx") is FROM_MATRICES:
+            if self.row_scales is None or self.normal is None:
+                raise ValueError("Fx can be made from the matrices only with row_scales and normal")
+            object.__delattr__(self, "Fx")          # made on first use by __getattr__
+
+    def __getattr__(self, name: str):
+        """Fx given as FROM_MATRICES: diag(row_scales) normal, made now (once): the square roots of the
+        factor's pivots times rational rows, an n x r sympy matrix that only the symbolic F needs."""
+        if name != "Fx" or self.__dict__.get("row_scales") is None:
+            raise AttributeError(f"'LinearMaps' object has no attribute '{name}'")
+        from phverify.core.qq import scaled_rows
+        value = scaled_rows(self.row_scales, self.normal)
+        object.__setattr__(self, "Fx", value)
+        return value
+
+    def F_latex(self, variables, limit: int = 8) -> str:
+        """``latex_matrix`` of F(x) = Fx x, making Fx only when the column is short enough to be shown."""
+        rows = self.Fx.rows if self.Fx_made or self.normal is None else self.normal.rows
+        return forms_latex(self.Fx, variables, limit) if rows <= limit else latex_matrix(sp.zeros(rows, 1), limit)
+
+    @cached_property
+    def coordinates_agree(self) -> bool:
+        """Whether ``step``, ``coordinates`` and ``coordinate_gram`` are this model's maps (the fast exact
+        paths of the energy balance, the manifold and Assumption 8 run on them; else those checks use the
+        dense matrices). A Freivalds check, exact and O(n^2) per point, at COORDINATE_CHECKS seeded random
+        integer points v = (w, u), z = (X v, u): [A Bd] z = Xn v, [Cy Dy] z = Y v, z^T W z = v^T D v and
+        ||F T w||^2 = w^T G_T w (F = diag(row_scales) normal). A difference of two maps vanishes at such a
+        point with probability <= 2/2001 (Schwarz-Zippel), so a model whose matrices were altered is
+        caught; the schemes build both from the same J_-, J_+, Q, R, B (tested exactly)."""
+        if self.step is None and self.coordinates is None:
+            return False
+        from phverify.core.qq import mul_qq
+        rng = np.random.default_rng(COORDINATE_SEED)
+        n, m = self.A.rows, self.Bd.cols
+        for _ in range(COORDINATE_CHECKS):
+            v = sp.Matrix([int(k) for k in rng.integers(-1000, 1001, size=n + m)])
+            w = v[:n, :]
+            if self.step is not None:
+                C = self.step
+                z = sp.Matrix.vstack(mul_qq(C.X, v), v[n:, :])
+                if (mul_qq(sp.Matrix.hstack(self.A, self.Bd), z) != mul_qq(C.Xn, v)
+                        or mul_qq(sp.Matrix.hstack(self.Cy, self.Dy), z) != mul_qq(C.Y, v)
+                        or mul_qq(z.T, self.W, z) != mul_qq(v.T, C.D, v)):
+                    return False
+            if self.coordinates is not None and self.coordinate_gram is not None:
+                Tw = mul_qq(self.coordinates, w)
+                if self.row_scales is not None and self.normal is not None:
+                    Ny = mul_qq(self.normal, Tw)
+                    norm2 = sum((sp.nsimplify(s**2) * y**2 for s, y in zip(self.row_scales, Ny)), sp.Integer(0))
+                else:
+                    norm2 = sp.expand(sum(e**2 for e in self.Fx * Tw))
+                if sp.nsimplify(norm2) != mul_qq(w.T, self.coordinate_gram, w)[0, 0]:
+                    return False
+        return True
+
+    @property
+    def Fx_made(self) -> bool:
+        """Whether Fx exists as a sympy matrix (not still to be made from row_scales and normal)."""
+        return "Fx" in self.__dict__
 
 
 @dataclass(frozen=True)
@@ -163,6 +265,18 @@ class DiscreteModel:
         assert L is not None, "stage_cost_matrix needs a linear model"
         E = self.step * sp.Matrix.vstack(sp.zeros(n, n + m), sp.Matrix.hstack(L.Cy, L.Dy))   # l = z^T E z
         return (E + E.T) / 2
+
+
+def factor_rows(factor: DissipationFactor | None, M: sp.Matrix) -> tuple:
+    """(Fx, normal, row_scales) of F = G M for the dissipation factor G = diag(row_scales) N: the
+    rational rows N M exactly, and Fx FROM_MATRICES (made on first use) when the factor has rational
+    rows; else G M itself and no normal."""
+    from phverify.core.qq import mul_qq
+    if factor is None or factor.rational_rows is None:
+        return (factor.G * M if factor is not None else sp.zeros(0, M.cols)), None, None
+    rows = factor.rational_rows
+    normal = mul_qq(rows, M) if rows.rows else sp.zeros(0, M.cols)
+    return FROM_MATRICES, normal, factor.row_scales
 
 
 def input_symbols(m: int) -> tuple:

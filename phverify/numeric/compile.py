@@ -22,6 +22,7 @@ from sympy.printing.numpy import NumPyPrinter
 
 from phverify.core.cache import RUN_CACHE
 from phverify.core.discrete import DiscreteModel
+from phverify.core.qq import qq
 
 CASADI_FUNCTIONS = {
     "sqrt": ca.sqrt, "Abs": ca.fabs, "exp": ca.exp, "log": ca.log, "sin": ca.sin, "cos": ca.cos,
@@ -89,7 +90,8 @@ class CompiledModel:
             y = ca.mtimes(_dm(L.Cy), x) + ca.mtimes(_dm(L.Dy), u)
             z = ca.vertcat(x, u)
             diss = ca.mtimes([z.T, _dm(L.W), z])
-            F = ca.mtimes(_dm(L.Fx), x)
+            Ff = _float_factor(L)
+            F = ca.mtimes(ca.DM(Ff) if Ff.size else ca.DM(*Ff.shape), x)
             stage = float(m.step) * ca.dot(u, y)
         else:
             syms = list(m.states) + list(m.inputs)
@@ -148,7 +150,8 @@ def _numpy_twins(model: DiscreteModel) -> dict:
 
     if model.linear is not None:
         L = model.linear
-        A, Bd, Cy, Dy, W, Fx = (_np(M) for M in (L.A, L.Bd, L.Cy, L.Dy, L.W, L.Fx))
+        A, Bd, Cy, Dy, W = (_np(M) for M in (L.A, L.Bd, L.Cy, L.Dy, L.W))
+        Fx = _float_factor(L)
         h, n = float(model.step), model.n
 
         def step(X, U):
@@ -174,6 +177,25 @@ def _numpy_twins(model: DiscreteModel) -> dict:
 
 
 BLAS_FROM = 64 * 64      # entries of M from which X @ M goes to BLAS (n = 160: 10x faster than einsum)
+
+
+def _float_factor(L) -> np.ndarray:
+    """F's matrix as floats; when Fx = diag(row_scales) normal is still to be made (``Fx_made``), entry
+    by entry as :func:`_np` would round the product s q (the rational c q of s = c * rest, times rest
+    evaluated once), without making the sympy matrix."""
+    if L.Fx_made or L.normal is None:
+        return _np(L.Fx)
+    normal, out = L.normal, np.zeros(L.normal.shape)
+    factors: dict = {}
+    for i, row in (qq(normal).to_sdm().items() if normal.rows else []):
+        c, rest = sp.sympify(L.row_scales[i]).as_coeff_Mul()
+        if rest not in factors:
+            factors[rest] = float(rest.evalf(17)) if rest != 1 else 1.0
+        for j, v in row.items():
+            product = c * sp.Rational(int(v.numerator), int(v.denominator))
+            out[i, j] = (int(product.p) / int(product.q)) * factors[rest] if rest != 1 else \
+                int(product.p) / int(product.q)
+    return out
 
 
 def _mul(X: np.ndarray, M: np.ndarray) -> np.ndarray:

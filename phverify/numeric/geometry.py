@@ -261,7 +261,18 @@ def derive_manifold(model: DiscreteModel) -> Manifold:
 
 
 def _linear_normal(model) -> sp.Matrix:
+    """The canonical (RREF) basis of M's normal space. With the scheme's step coordinates x = T w
+    (T = J_-, T^T F^T F T = Q R Q), M = T ker(Q R Q): the normal space is the left kernel of that
+    basis, whose entries are small, instead of the row space of F = R^{1/2} Q J_-^{-1}, whose entries
+    carry det J_- (the same subspace, so the same RREF; n = 300: 3x faster)."""
     L = model.linear
+    if L.coordinates is not None and L.coordinate_gram is not None and L.coordinates_agree:
+        kernel = nullspace_qq(L.coordinate_gram)
+        if not kernel:                                  # M = {0}: every row
+            return sp.eye(model.n)
+        basis = mul_qq(L.coordinates, sp.Matrix.hstack(*kernel))
+        left = nullspace_qq(basis.T)
+        return row_basis_qq(sp.Matrix.hstack(*left).T) if left else sp.zeros(0, model.n)
     rows = L.normal if L.normal is not None else L.Fx.applyfunc(sp.nsimplify)
     return row_basis_qq(rows)
 

@@ -55,6 +55,23 @@ def quadratic_residual_matrix(model) -> sp.Matrix:
     return Wr.to_Matrix()
 
 
+def step_residual_matrix(model) -> sp.Matrix:
+    """Symmetric W_r with r = v^T W_r v in the step coordinates v = (w, u) of
+    :class:`~phverify.core.discrete.StepCoordinates` (x = X v, x+ = Xn v, y = Y v, d = v^T D v):
+    (1/2) Xn^T Q Xn - (1/2) X^T Q X - sym(h E_u^T Y) + D, E_u = [0 I], a product of sparse matrices
+    over QQ. Since (x, u) -> v is a bijection, r vanishes identically iff W_r = 0."""
+    L, n, m = model.linear, model.n, model.m
+    C = L.step
+    Q, X, Xn = (qq(M).to_sparse() for M in (model.system.Q, C.X, C.Xn))
+    Y = qq(C.Y).to_sparse()
+    half = QQ(1, 2)
+    supply = (qq(sp.Matrix.vstack(sp.zeros(n, m), sp.eye(m))).to_sparse() * Y) * QQ.from_sympy(model.step)
+    D = qq(C.D).to_sparse()
+    Wr = (Xn.transpose() * Q * Xn - X.transpose() * Q * X) * half - (supply + supply.transpose()) * half + \
+        (D + D.transpose()) * half
+    return Wr.to_Matrix()
+
+
 def _coefficients(expr, z, degree: int) -> dict | None:
     """{monomial exponent tuple: coefficient} of a polynomial in z read off its terms, or None
     when a term is not a rational times a monomial of the given degree (then use Poly)."""
@@ -148,12 +165,15 @@ def _linear(model, formula) -> Finding:
     if mismatch:
         return Finding(NAME, Status.FAILED, f"the model's symbolic {mismatch} differs from its exact matrices, so the "
                        "balance cannot be proved for the maps shown", {"method": "exact quadratic form"}, formula)
-    Wr = quadratic_residual_matrix(model)
     if model.rounded:
-        return _rounded(model, Wr, formula)
+        return _rounded(model, quadratic_residual_matrix(model), formula)
+    step = model.linear.step if model.linear.coordinates_agree else None    # else: the dense matrices
+    Wr = step_residual_matrix(model) if step is not None else quadratic_residual_matrix(model)
     nonzero = [(i, j) for i in range(Wr.rows) for j in range(Wr.cols) if Wr[i, j] != 0]
     if nonzero:
         z, value = _nonzero_point(Wr)
+        if step is not None:          # back from v = (w, u) to (x, u) = (X v, u): the same residual
+            z = list(step.X * sp.Matrix(z)) + z[model.n:]
         where = {"x": [str(v) for v in z[:model.n]], "u": [str(v) for v in z[model.n:]], "residual": str(value)}
         return Finding(NAME, Status.FAILED,
                        f"the residual is the quadratic form z^T W z with W != 0 (exact arithmetic): at x = "
@@ -161,9 +181,12 @@ def _linear(model, formula) -> Finding:
                        {"method": "exact quadratic form", "counterexample": where}, formula,
                        expected_by=model.known_failures.get(NAME))
     size = Wr.rows
+    variables = (f"v = (w, u), {step.variable}, x = X v (the step's sparse coordinates, a bijection of (x, u); "
+                 "the model's dense matrices agree with them at seeded random points, a Freivalds check)"
+                 if step is not None else "z = (x, u)")
     return Finding(NAME, Status.PROVED,
                    f"residual = z^T W z with W the {size}x{size} zero matrix (exact rational arithmetic on the "
-                   "coefficient matrices of the quadratic forms in z = (x, u))",
+                   f"coefficient matrices of the quadratic forms in {variables})",
                    {"method": "exact quadratic form"}, formula)
 
 

@@ -7,7 +7,7 @@ import sympy as sp
 from sympy.polys.domains import QQ
 
 from phverify.core.cache import RUN_CACHE
-from phverify.core.discrete import forms_latex, latex_matrix
+from phverify.core.discrete import latex_matrix
 from phverify.core.findings import Finding, Status
 from phverify.core.qq import is_rational_matrix, qq, rank_qq
 from phverify.numeric.geometry import exact_gram
@@ -65,7 +65,7 @@ def _explicit(ctx: SchemeContext) -> Finding:
                        "{F = 0} is not where the scheme dissipates no energy",
                        {"equations": M.equation_strings(), "jacobian_rank": None, "kernel_dim": None})
     details = {"equations": M.equation_strings(), "subspace": M.is_subspace}
-    F_shown = forms_latex(model.linear.Fx, model.system.x) if model.linear is not None else \
+    F_shown = model.linear.F_latex(model.system.x) if model.linear is not None else \
         latex_matrix(model.manifold_map)
     formulas = [("F(x)", F_shown), ("\\mathcal{M}", M.latex() if len(M.equations) <= 8
                 else rf"\text{{({len(M.equations)} linear equations, listed in the JSON)}}")]

@@ -19,14 +19,16 @@ from phverify.core.discrete import (
     FROM_MATRICES,
     DiscreteModel,
     LinearMaps,
+    ddr_coordinates,
     exact_inverse,
+    factor_rows,
     forms_latex,
     input_symbols,
     j_minus_plus,
     latex_matrix,
 )
 from phverify.core.errors import UnsupportedError
-from phverify.core.factor import dissipation_factor, factor_times
+from phverify.core.factor import dissipation_factor
 from phverify.core.model import PHSystem
 from phverify.core.qq import linear_forms, mul_qq, quadratic_form
 
@@ -53,7 +55,7 @@ def discretize(system: PHSystem, h: sp.Rational, gradient: str = "mean") -> Disc
     B, Q, R, n, m = system.B, system.Q, system.R, system.n, system.m
     x, u = system.x, sp.Matrix(input_symbols(m))
     if system.is_linear:   # exact matrices: the expressions are made from them (on first use)
-        return _linear_model(system, h, Jm, Jp, factor, factor_problem, _linear_maps(system, h, Jm, factor))
+        return _linear_model(system, h, Jm, Jp, factor, factor_problem, _linear_maps(system, h, Jm, Jp, factor))
     det = sp.factor(Jm.det(method="berkowitz"))
     w = (_adjugate(Jm) * x / det) if n <= ADJUGATE_MAX_N else Jm.LUsolve(x)
     w = w.applyfunc(sp.cancel)
@@ -92,7 +94,7 @@ def _linear_model(system: PHSystem, h, Jm, Jp, factor, factor_problem, linear: L
         ("Y_k = B^\\top Q x^{\\mathrm{aut}}_{k+1} + \\tfrac h2 B^\\top QBu_k", latex_matrix(output)),
         ("\\text{dissipated} = h\\|R(x_k)^{1/2}QJ_-(x_k)^{-1}x_k\\|^2",
          sp.latex(quadratic_form(linear.W, z)) if n <= 4 else "\\text{(not shown)}"),
-    ] + ([("F(x) = R(x)^{1/2} Q J_-(x)^{-1} x", forms_latex(linear.Fx, x))] if factor is not None else [])
+    ] + ([("F(x) = R(x)^{1/2} Q J_-(x)^{-1} x", linear.F_latex(x))] if factor is not None else [])
     return DiscreteModel(
         scheme=NAME, system=system, step=h, inputs=tuple(u), J_minus=Jm, J_plus=Jp, det_J_minus=linear.det_J_minus,
         next_state=FROM_MATRICES, output=output, dissipation=FROM_MATRICES,
@@ -104,7 +106,7 @@ def _adjugate(M: sp.Matrix) -> sp.Matrix:
     return M.adjugate(method="berkowitz").applyfunc(sp.expand)
 
 
-def _linear_maps(system: PHSystem, h, Jm, factor) -> LinearMaps:
+def _linear_maps(system: PHSystem, h, Jm, Jp, factor) -> LinearMaps:
     B, Q, R, n = system.B, system.Q, system.R, system.n
     inv, det = exact_inverse(Jm)
     A = 2 * inv - sp.eye(n)
@@ -113,6 +115,8 @@ def _linear_maps(system: PHSystem, h, Jm, factor) -> LinearMaps:
     Dy = h / 2 * mul_qq(B.T, Q, B)
     P = sp.Matrix.hstack(QJi, sp.zeros(n, system.m))
     W = h * mul_qq(P.T, R, P)
-    Fx, normal = factor_times(factor, QJi)
+    Fx, normal, scales = factor_rows(factor, QJi)
     return LinearMaps(A, h * B, Cy, Dy, W, Fx, normal, det,
-                         coordinates=Jm, coordinate_gram=mul_qq(Q, R, Q))   # F J_- = R^{1/2} Q
+                         coordinates=Jm, coordinate_gram=mul_qq(Q, R, Q),   # F J_- = R^{1/2} Q
+                         row_scales=scales,
+                         step=ddr_coordinates(system, h, Jm, Jp))

@@ -14,13 +14,14 @@ from phverify.core.discrete import (
     DiscreteModel,
     LinearMaps,
     exact_inverse,
-    forms_latex,
+    factor_rows,
     input_symbols,
     j_minus_plus,
     latex_matrix,
+    midpoint_coordinates,
 )
 from phverify.core.errors import UnsupportedError
-from phverify.core.factor import dissipation_factor, factor_times
+from phverify.core.factor import dissipation_factor
 from phverify.core.model import PHSystem
 from phverify.core.qq import linear_forms, mul_qq
 
@@ -54,9 +55,11 @@ def discretize(system: PHSystem, h: sp.Rational, gradient: str = "mean") -> Disc
     P = mul_qq(QJi, sp.Matrix.hstack(2 * sp.eye(n), h * B))          # Q J_-^{-1} [2I, hB]
     W = h / 4 * mul_qq(P.T, R, P)
     factor = dissipation_factor(system)
-    Fx, normal = factor_times(factor, QJi)
+    Fx, normal, scales = factor_rows(factor, QJi)
     linear = LinearMaps(A, Bd, Cy, Dy, W, Fx, normal, det,
-                        coordinates=Jm, coordinate_gram=mul_qq(Q, R, Q))   # F J_- = R^{1/2} Q
+                        coordinates=Jm, coordinate_gram=mul_qq(Q, R, Q),   # F J_- = R^{1/2} Q
+                         row_scales=scales,
+                         step=midpoint_coordinates(system, h, Jm, Jp))
     x, u = system.x, sp.Matrix(input_symbols(m))
     z = sp.Matrix.vstack(x, u)
     output = linear_forms(sp.Matrix.hstack(Cy, Dy), z)
@@ -67,7 +70,7 @@ def discretize(system: PHSystem, h: sp.Rational, gradient: str = "mean") -> Disc
         ("y_k = \\tfrac12 B^\\top Q J_-^{-1}(2x_k + hBu_k)", latex_matrix(output)),
         ("\\text{dissipated} = \\tfrac{h}{4}\\|R^{1/2}QJ_-^{-1}(2x_k+hBu_k)\\|^2",
          "z^\\top W z,\\ W = " + latex_matrix(W)),
-        ("F(x) = R^{1/2} Q J_-^{-1} x", forms_latex(Fx, x)),
+        ("F(x) = R^{1/2} Q J_-^{-1} x", linear.F_latex(x)),
     ]
     return DiscreteModel(
         scheme=NAME, system=system, step=h, inputs=tuple(u), J_minus=Jm, J_plus=Jp,

@@ -15,7 +15,7 @@ import phverify
 from phverify.certify.linear_constant import _blocks, certified_linear_constant, holds
 from phverify.core.discrete import j_minus_plus
 from phverify.core.inertia import dissection_order, inertia
-from phverify.core.qq import kernel_columns, ldl_psd, mul_qq, nullspace_qq, qq
+from phverify.core.qq import kernel_columns, ldl_psd, mul_qq, nullspace_qq, primitive, qq
 from phverify.numeric.geometry import derive_manifold, exact_gram
 from phverify.strategies import linear_ph_systems, steps
 
@@ -146,3 +146,16 @@ def test_chain_constant_at_two_hundred_states():
     sigma = s[s > 1e-9 * s.max()].min()
     assert found.kernel_dim == 101
     assert sigma * (1 - 1e-8) <= float(found.c) <= sigma
+
+
+@SETTINGS
+@given(linear_ph_systems(n=st.integers(1, 5), m=st.integers(1, 2)), steps(), st.sampled_from(["ddr", "midpoint"]))
+def test_normal_from_the_step_coordinates_is_the_row_space_of_F(system, h, scheme):
+    """M's normal basis from the left kernel of J_- ker(Q R Q) (no J_-^{-1}) is the canonical RREF basis of
+    the row space of F = R^{1/2} Q J_-^{-1}, computed here by sympy from the dense F."""
+    model = phverify.discretize(system, scheme, h)
+    F = (model.linear.normal if model.linear.normal is not None else model.linear.Fx)
+    rref, pivots = F.rref()
+    expected = [primitive(rref.row(i).T).T for i in range(len(pivots))]
+    got = derive_manifold(model).normal
+    assert [got.row(i) for i in range(got.rows)] == expected

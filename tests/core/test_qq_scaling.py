@@ -180,3 +180,22 @@ def test_steady_states_and_the_constant_c_against_sympy(n, m, scheme, data):
     if positive.size:
         assert constant.exact and 0 < constant.c <= positive.min() * (1 + 1e-9)
         assert constant.c >= positive.min() * (1 - 1e-6)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(1, 10), st.sampled_from(["ddr", "midpoint"]), st.data())
+def test_float_factor_without_the_sympy_matrix_is_the_same_rounding(n, scheme, data):
+    """F's float matrix read off diag(row_scales) and the rational normal rows, before the sympy Fx is
+    made, equals the rounding of the made sympy Fx entry by entry (the numerics do not change)."""
+    import dataclasses
+
+    from phverify import discretize
+    from phverify.core.discrete import FROM_MATRICES
+    from phverify.numeric.compile import _float_factor, _np
+    from phverify.strategies import linear_ph_systems
+    model = discretize(data.draw(linear_ph_systems(n=st.just(n))), scheme, sp.Rational(1, 3))
+    lazy = dataclasses.replace(model.linear, Fx=FROM_MATRICES)    # small models make Fx to show F
+    assert not lazy.Fx_made
+    before = _float_factor(lazy)
+    assert np.array_equal(before, _np(model.linear.Fx)) and not lazy.Fx_made
+    assert lazy.Fx == model.linear.Fx and lazy.Fx_made

@@ -111,8 +111,8 @@ def test_midpoint_step_matches_numpy_solve(system, h, data):
 def test_wrong_dissipation_form_is_reported_failed(system, h, scheme):
     model = discretize(system, scheme, h)
     n, m = model.n, model.m
-    wrong = dataclasses.replace(model, dissipation=sp.Integer(0),
-                                linear=dataclasses.replace(model.linear, W=sp.zeros(n + m, n + m)))
+    wrong = dataclasses.replace(model, dissipation=sp.Integer(0),       # as a scheme of one's own: no step coordinates
+                                linear=dataclasses.replace(model.linear, W=sp.zeros(n + m, n + m), step=None))
     finding = energy_balance.check(context(wrong))
     assert finding.status is Status.FAILED, finding.evidence
     # the reported counterexample really violates the wrong model's balance
@@ -207,3 +207,39 @@ def test_maps_not_made_from_the_matrices_are_compared_with_them(system, h, schem
     own = dataclasses.replace(model, next_state=shifted, maps_from_matrices=False)
     finding = energy_balance.check(context(own))
     assert finding.status is Status.FAILED and "next_state differs" in finding.evidence
+
+
+@given(system=linear_ph_systems(), h=steps(), scheme=SCHEMES)
+@settings(max_examples=30, deadline=None)
+def test_step_coordinates_are_the_models_maps(system, h, scheme):
+    """The sparse step coordinates the balance is proved in are the model's dense maps written in
+    v = (w, u): [A Bd] S = Xn, [Cy Dy] S = Y and S^T W S = D with S = [[X], [0, I]] (sympy's products),
+    and the proof in them agrees with the proof on the dense matrices."""
+    model = discretize(system, scheme, h)
+    L, C, n, m = model.linear, model.linear.step, model.n, model.m
+    S = sp.Matrix.vstack(C.X, sp.Matrix.hstack(sp.zeros(m, n), sp.eye(m)))
+    assert sp.Matrix.hstack(L.A, L.Bd) * S == C.Xn
+    assert sp.Matrix.hstack(L.Cy, L.Dy) * S == C.Y
+    assert S.T * L.W * S == C.D
+    dense = dataclasses.replace(model, linear=dataclasses.replace(L, step=None))
+    assert energy_balance.check(context(model)).status is energy_balance.check(context(dense)).status is Status.PROVED
+
+
+@given(system=linear_ph_systems(n=st.integers(2, 4)), h=steps(), scheme=SCHEMES)
+def test_dense_matrices_that_are_not_the_step_are_decided_on_the_dense_matrices(system, h, scheme):
+    """A model whose dense A differs from its step coordinates (what the numerics solve is not what the
+    coordinates say) is caught by the Freivalds check, and its balance is decided on the dense matrices:
+    failed, with a counterexample whose residual the altered maps reproduce exactly."""
+    model = discretize(system, scheme, h)
+    assert model.linear.coordinates_agree
+    L = dataclasses.replace(model.linear, A=model.linear.A + sp.eye(model.n))
+    wrong = dataclasses.replace(model, linear=L)
+    assert not L.coordinates_agree
+    finding = energy_balance.check(context(wrong))
+    assert finding.status is Status.FAILED
+    ce = finding.details["counterexample"]
+    x, u = sp.Matrix([sp.Rational(v) for v in ce["x"]]), sp.Matrix([sp.Rational(v) for v in ce["u"]])
+    x_next = L.A * x + L.Bd * u
+    supplied = h * (u.T * (L.Cy * x + L.Dy * u))[0, 0]
+    dissipated = (sp.Matrix.vstack(x, u).T * L.W * sp.Matrix.vstack(x, u))[0, 0]
+    assert system.hamiltonian(x_next) - system.hamiltonian(x) - supplied + dissipated == sp.Rational(ce["residual"])
