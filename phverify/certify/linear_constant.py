@@ -37,6 +37,7 @@ from phverify.core.qq import kernel_columns, qq
 
 SHRINKS = (1e-9, 1e-6, 1e-3, 1e-1)   # relative margins below the float estimate, tried in turn
 DIGITS = 12                          # c is the estimate truncated to this many decimal places
+HALVINGS = 60                        # after SHRINKS, c halved this many times at most (holds is monotone)
 
 
 @dataclass(frozen=True)
@@ -60,11 +61,14 @@ def certified_linear_constant(T: sp.Matrix, gram: sp.Matrix, F_text: str = "F",
     k = len(kernel)
     if k == n:
         return LinearConstant(sp.Integer(0), 0.0, k, "F = 0, M = R^n: dist(x, M) = 0 for every x")
-    estimate = _estimate(T, gram, k)
+    estimate = _estimate(T, gram, pivots, kernel)
     blocks = _blocks(T, gram, pivots, kernel)
-    for shrink in SHRINKS:
-        c = sp.Rational(int(estimate * (1 - shrink) * 10**DIGITS), 10**DIGITS)
-        if c > 0 and holds(blocks, c):
+    tried = [sp.Rational(int(estimate * (1 - shrink) * 10**DIGITS), 10**DIGITS) for shrink in SHRINKS]
+    tried = [c for c in tried if c > 0] or [sp.Integer(1)]
+    while len(tried) < len(SHRINKS) + HALVINGS:   # holds is monotone in c: halve until it holds
+        tried.append(tried[-1] / 2)
+    for c in tried:
+        if holds(blocks, c):
             return LinearConstant(c, estimate, k, (
                 f"c = {c} <= smallest non-zero singular value of {F_text}; with {coordinates}, "
                 f"M = T ker(G_T) (G_T = T^T F^T F T, dim M = {k}), the block matrix "
@@ -72,19 +76,39 @@ def certified_linear_constant(T: sp.Matrix, gram: sp.Matrix, F_text: str = "F",
                 "ker G_T, C its coordinate complement) has exactly dim M negative eigenvalues (exact sparse "
                 "LDL^T inertia over QQ), so by Haynsworth's inertia formula ||F x||^2 - c^2 dist(x, M)^2 >= 0 "
                 "(holds on R^n)"))
-    return LinearConstant(sp.Integer(0), estimate, k, "no rational c > 0 could be certified")
+    return LinearConstant(sp.Integer(0), estimate, k, f"no rational c > 0 could be certified (tried {len(tried)} "
+                          "values down to " + f"{float(tried[-1]):.3g})")
 
 
-def _estimate(T: sp.Matrix, gram: sp.Matrix, k: int) -> float:
-    """The smallest non-zero singular value of F in floating point: the square root of the
-    (k+1)-th smallest eigenvalue of the pencil (G_T, T^T T) (those of F^T F; the k smallest are
-    the zeros of ker F)."""
-    Tf = _floats(T)
-    try:
-        values = scipy.linalg.eigh(_floats(gram), Tf.T @ Tf, eigvals_only=True)
-    except np.linalg.LinAlgError:
+def _estimate(T: sp.Matrix, gram: sp.Matrix, pivots: list, kernel: list) -> float:
+    """The smallest non-zero singular value of F in floating point, from the pencil restricted to the
+    complement C of K = ker G_T: c^2 = min over y of y^T C^T G_T C y / dist(T C y, M)^2, the smallest
+    eigenvalue of (C^T G_T C, (T C)^T P (T C)), P = I - U U^T with U an orthonormal basis of M = T K.
+    Both are positive definite there, so the zeros of ker F (whose rounding would otherwise stand in
+    for a tiny sigma_min^2) do not enter, and 1/c^2 is computed as the largest eigenvalue of the
+    inverted pencil, which keeps its relative accuracy when sigma_min / sigma_max is tiny."""
+    Tf, Gf = _floats(T), _floats(gram)
+    n = T.rows
+    Kf = np.zeros((n, len(kernel)))
+    for col, vector in enumerate(kernel):
+        for i, v in vector.items():
+            Kf[i, col] = float(v)
+    TC = Tf[:, pivots]
+    if len(kernel):
+        U, _ = np.linalg.qr(Tf @ Kf)
+        TC = TC - U @ (U.T @ TC)
+    G, D = Gf[np.ix_(pivots, pivots)], TC.T @ TC
+    if not len(pivots):
         return 0.0
-    return float(np.sqrt(max(np.sort(values)[k], 0.0)))
+    try:      # 1/c^2 is the largest eigenvalue of (D, G): an extreme one, accurate relative to itself
+        values = scipy.linalg.eigh(D, G, eigvals_only=True)
+        return float(1 / np.sqrt(values.max())) if values.max() > 0 else 0.0
+    except (np.linalg.LinAlgError, ValueError):          # G not numerically positive definite
+        try:
+            values = scipy.linalg.eigh(G, D, eigvals_only=True)
+        except (np.linalg.LinAlgError, ValueError):
+            return 0.0
+        return float(np.sqrt(max(values.min(), 0.0)))
 
 
 def _floats(M: sp.Matrix) -> np.ndarray:

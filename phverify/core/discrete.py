@@ -12,8 +12,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from functools import cached_property
 
-import numpy as np
 import sympy as sp
+from sympy.polys.domains import QQ
+from sympy.polys.matrices import DomainMatrix
 
 from phverify.core.factor import DissipationFactor
 from phverify.core.model import PHSystem
@@ -30,8 +31,6 @@ class _FromMatrices:
 
 
 FROM_MATRICES = _FromMatrices()
-COORDINATE_CHECKS = 2          # random points at which LinearMaps.coordinates_agree compares the two forms
-COORDINATE_SEED = 20261217
 LAZY_MAPS = ("next_state", "output", "dissipation", "manifold_map")
 
 
@@ -113,39 +112,35 @@ class LinearMaps:
         return forms_latex(self.Fx, variables, limit) if rows <= limit else latex_matrix(sp.zeros(rows, 1), limit)
 
     @cached_property
-    def coordinates_agree(self) -> bool:
-        """Whether ``step``, ``coordinates`` and ``coordinate_gram`` are this model's maps (the fast exact
-        paths of the energy balance, the manifold and Assumption 8 run on them; else those checks use the
-        dense matrices). A Freivalds check, exact and O(n^2) per point, at COORDINATE_CHECKS seeded random
-        integer points v = (w, u), z = (X v, u): [A Bd] z = Xn v, [Cy Dy] z = Y v, z^T W z = v^T D v and
-        ||F T w||^2 = w^T G_T w (F = diag(row_scales) normal). A difference of two maps vanishes at such a
-        point with probability <= 2/2001 (Schwarz-Zippel), so a model whose matrices were altered is
-        caught; the schemes build both from the same J_-, J_+, Q, R, B (tested exactly)."""
-        if self.step is None and self.coordinates is None:
+    def step_agrees(self) -> bool:
+        """Whether ``step`` is this model's step: [A Bd] S = Xn, [Cy Dy] S = Y and S^T W S = D exactly,
+        S = [[X], [0, I]] with X's w-block the invertible ``coordinates`` (det J_- != 0). Sparse exact
+        products, O(n^2) times the few non-zeros per column of S; the energy balance is proved in the
+        step coordinates only then, else on the dense matrices."""
+        C, n = self.step, self.A.rows
+        if C is None or self.coordinates is None or self.det_J_minus == 0 or C.X[:, :n] != self.coordinates:
             return False
-        from phverify.core.qq import mul_qq
-        rng = np.random.default_rng(COORDINATE_SEED)
-        n, m = self.A.rows, self.Bd.cols
-        for _ in range(COORDINATE_CHECKS):
-            v = sp.Matrix([int(k) for k in rng.integers(-1000, 1001, size=n + m)])
-            w = v[:n, :]
-            if self.step is not None:
-                C = self.step
-                z = sp.Matrix.vstack(mul_qq(C.X, v), v[n:, :])
-                if (mul_qq(sp.Matrix.hstack(self.A, self.Bd), z) != mul_qq(C.Xn, v)
-                        or mul_qq(sp.Matrix.hstack(self.Cy, self.Dy), z) != mul_qq(C.Y, v)
-                        or mul_qq(z.T, self.W, z) != mul_qq(v.T, C.D, v)):
-                    return False
-            if self.coordinates is not None and self.coordinate_gram is not None:
-                Tw = mul_qq(self.coordinates, w)
-                if self.row_scales is not None and self.normal is not None:
-                    Ny = mul_qq(self.normal, Tw)
-                    norm2 = sum((sp.nsimplify(s**2) * y**2 for s, y in zip(self.row_scales, Ny)), sp.Integer(0))
-                else:
-                    norm2 = sp.expand(sum(e**2 for e in self.Fx * Tw))
-                if sp.nsimplify(norm2) != mul_qq(w.T, self.coordinate_gram, w)[0, 0]:
-                    return False
-        return True
+        m = C.X.cols - n
+        S = _sparse(sp.Matrix.vstack(C.X, sp.Matrix.hstack(sp.zeros(m, n), sp.eye(m))))
+        return (_sparse(sp.Matrix.hstack(self.A, self.Bd)) * S == _sparse(C.Xn)
+                and _sparse(sp.Matrix.hstack(self.Cy, self.Dy)) * S == _sparse(C.Y)
+                and S.transpose() * _sparse(self.W) * S == _sparse(C.D))
+
+    @cached_property
+    def gram_agrees(self) -> bool:
+        """Whether ``coordinate_gram`` is T^T F^T F T for F = diag(row_scales) normal and T =
+        ``coordinates``: (N T)^T diag(s^2) (N T) = G_T exactly (N T is sparse for the DDR and the
+        midpoint rule: the factor's rational rows times Q). M's normal basis and Assumption 8's
+        constant use the step coordinates only then."""
+        T, G = self.coordinates, self.coordinate_gram
+        if T is None or G is None or self.row_scales is None or self.normal is None or self.det_J_minus == 0:
+            return False
+        squares = [sp.sympify(s) ** 2 for s in self.row_scales]
+        if not all(v.is_Rational for v in squares):
+            return False
+        NT = _sparse(self.normal) * _sparse(T)
+        scaled = DomainMatrix.diag([QQ.from_sympy(v) for v in squares], QQ, (len(squares), len(squares)))
+        return NT.transpose() * scaled.to_sparse() * NT == _sparse(G) if squares else G.is_zero_matrix
 
     @property
     def Fx_made(self) -> bool:
@@ -180,9 +175,10 @@ class DiscreteModel:
     rounded: str | None = None                     # why the exact matrices are float roundings (None: exact)
     exact_under_rounding: tuple = ()               # properties whose verdict rests on exact structure only
     exact_dissipation_kernel: bool = False         # rounded W whose kernel the scheme made exact (ZOH)
-    maps_from_matrices: bool = False               # the symbolic maps are the forms of ``linear``'s matrices
 
     def __post_init__(self) -> None:
+        lazy = [self.__dict__.get(name) is FROM_MATRICES for name in LAZY_MAPS]
+        object.__setattr__(self, "_maps_from_matrices", all(lazy[:3]) and (lazy[3] or self.manifold_map is None))
         for name in LAZY_MAPS:
             if self.__dict__.get(name) is FROM_MATRICES:
                 if self.linear is None:
@@ -203,6 +199,13 @@ class DiscreteModel:
                  "manifold_map": lambda: linear_forms(L.Fx, x)}[name]()
         object.__setattr__(self, name, value)
         return value
+
+    @property
+    def maps_from_matrices(self) -> bool:
+        """Whether the scheme gave every symbolic map as FROM_MATRICES: then they are the forms of
+        ``linear``'s matrices by construction (a copy made by ``dataclasses.replace`` passes the maps
+        themselves, so it is compared like a scheme of one's own)."""
+        return self.__dict__["_maps_from_matrices"]
 
     @property
     def has_manifold_map(self) -> bool:
@@ -265,6 +268,12 @@ class DiscreteModel:
         assert L is not None, "stage_cost_matrix needs a linear model"
         E = self.step * sp.Matrix.vstack(sp.zeros(n, n + m), sp.Matrix.hstack(L.Cy, L.Dy))   # l = z^T E z
         return (E + E.T) / 2
+
+
+def _sparse(M: sp.Matrix) -> DomainMatrix:
+    """M over QQ in sparse form (products cost what their non-zeros cost)."""
+    from phverify.core.qq import qq
+    return qq(M).to_sparse()
 
 
 def factor_rows(factor: DissipationFactor | None, M: sp.Matrix) -> tuple:

@@ -100,11 +100,13 @@ def _linear_constant(model) -> ManifoldConstant:
     (:mod:`phverify.certify.linear_constant`). The scheme's step coordinates x = J_- w are used
     when it provides them (F J_- = R^{1/2} Q: sparse, small numbers), else x itself with F^T F."""
     L = model.linear
-    if L.coordinates is not None and L.coordinate_gram is not None and L.coordinates_agree:
+    if L.coordinates is not None and L.coordinate_gram is not None and L.gram_agrees:
         T, gram, where = L.coordinates, L.coordinate_gram, "x = J_- w (T = J_-, G_T = Q R Q)"
     else:
         T, gram, where = sp.eye(model.n), gram_of(model), "T = I (G_T = F^T F)"
     found = certified_linear_constant(T, gram, model.F_text, where)
+    if found.c == 0 and found.kernel_dim < model.n:    # a linear F always has c > 0: none certified, not none
+        return ManifoldConstant(0.0, False, None, found.method)
     return ManifoldConstant(float(found.c), True, None, found.method)
 
 

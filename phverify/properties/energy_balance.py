@@ -167,7 +167,7 @@ def _linear(model, formula) -> Finding:
                        "balance cannot be proved for the maps shown", {"method": "exact quadratic form"}, formula)
     if model.rounded:
         return _rounded(model, quadratic_residual_matrix(model), formula)
-    step = model.linear.step if model.linear.coordinates_agree else None    # else: the dense matrices
+    step = model.linear.step if model.linear.step_agrees else None    # else: the dense matrices
     Wr = step_residual_matrix(model) if step is not None else quadratic_residual_matrix(model)
     nonzero = [(i, j) for i in range(Wr.rows) for j in range(Wr.cols) if Wr[i, j] != 0]
     if nonzero:
@@ -182,7 +182,7 @@ def _linear(model, formula) -> Finding:
                        expected_by=model.known_failures.get(NAME))
     size = Wr.rows
     variables = (f"v = (w, u), {step.variable}, x = X v (the step's sparse coordinates, a bijection of (x, u); "
-                 "the model's dense matrices agree with them at seeded random points, a Freivalds check)"
+                 "the model's dense matrices are shown to be these maps exactly)"
                  if step is not None else "z = (x, u)")
     return Finding(NAME, Status.PROVED,
                    f"residual = z^T W z with W the {size}x{size} zero matrix (exact rational arithmetic on the "

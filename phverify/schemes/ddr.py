@@ -30,7 +30,7 @@ from phverify.core.discrete import (
 from phverify.core.errors import UnsupportedError
 from phverify.core.factor import dissipation_factor
 from phverify.core.model import PHSystem
-from phverify.core.qq import linear_forms, mul_qq, quadratic_form
+from phverify.core.qq import mul_qq, quadratic_form
 
 NAME = "ddr"
 ADJUGATE_MAX_N = 6  # beyond this, solve J_-(x) w = x by LU instead of the adjugate
@@ -84,22 +84,22 @@ def _linear_model(system: PHSystem, h, Jm, Jp, factor, factor_problem, linear: L
     the output (m forms) and the shown equations now."""
     n, x, u = system.n, system.x, sp.Matrix(input_symbols(system.m))
     z = sp.Matrix.vstack(x, u)
-    output = linear_forms(sp.Matrix.hstack(linear.Cy, linear.Dy), z)
     equations = [
         ("J_-(x)", latex_matrix(Jm)), ("J_+(x)", latex_matrix(Jp)),
         ("\\det J_-(x)", sp.latex(linear.det_J_minus)),
         ("x^{\\mathrm{aut}}_{k+1} = J_-(x_k)^{-1}J_+(x_k)x_k", forms_latex(linear.A, x) if n <= 8
          else latex_matrix(linear.A)),
         ("x_{k+1} = x^{\\mathrm{aut}}_{k+1} + hBu_k,\\ hB", latex_matrix(h * system.B)),
-        ("Y_k = B^\\top Q x^{\\mathrm{aut}}_{k+1} + \\tfrac h2 B^\\top QBu_k", latex_matrix(output)),
+        ("Y_k = B^\\top Q x^{\\mathrm{aut}}_{k+1} + \\tfrac h2 B^\\top QBu_k",
+         forms_latex(sp.Matrix.hstack(linear.Cy, linear.Dy), z)),
         ("\\text{dissipated} = h\\|R(x_k)^{1/2}QJ_-(x_k)^{-1}x_k\\|^2",
          sp.latex(quadratic_form(linear.W, z)) if n <= 4 else "\\text{(not shown)}"),
     ] + ([("F(x) = R(x)^{1/2} Q J_-(x)^{-1} x", linear.F_latex(x))] if factor is not None else [])
     return DiscreteModel(
         scheme=NAME, system=system, step=h, inputs=tuple(u), J_minus=Jm, J_plus=Jp, det_J_minus=linear.det_J_minus,
-        next_state=FROM_MATRICES, output=output, dissipation=FROM_MATRICES,
+        next_state=FROM_MATRICES, output=FROM_MATRICES, dissipation=FROM_MATRICES,
         manifold_map=FROM_MATRICES if factor is not None else None, factor=factor, linear=linear,
-        equations=equations, factor_problem=factor_problem, maps_from_matrices=True)
+        equations=equations, factor_problem=factor_problem)
 
 
 def _adjugate(M: sp.Matrix) -> sp.Matrix:

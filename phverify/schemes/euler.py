@@ -12,11 +12,11 @@ from __future__ import annotations
 
 import sympy as sp
 
-from phverify.core.discrete import FROM_MATRICES, DiscreteModel, LinearMaps, input_symbols, latex_matrix
+from phverify.core.discrete import FROM_MATRICES, DiscreteModel, LinearMaps, forms_latex, input_symbols, latex_matrix
 from phverify.core.errors import UnsupportedError
 from phverify.core.factor import dissipation_factor, factor_times
 from phverify.core.model import PHSystem
-from phverify.core.qq import inverse_det_qq, linear_forms, mul_qq
+from phverify.core.qq import inverse_det_qq, mul_qq
 from phverify.schemes.linear import linear_model, linear_only, refuse
 
 NAME = "euler"
@@ -39,15 +39,13 @@ def discretize(system: PHSystem, h: sp.Rational, gradient: str = "mean") -> Disc
     linear = LinearMaps(A, Bd, Cy, Dy, W, Fx, normal, sp.Integer(1))
     x, u = system.x, sp.Matrix(input_symbols(m))
     z = sp.Matrix.vstack(x, u)
-    output = linear_forms(sp.Matrix.hstack(Cy, Dy), z)
     equations = [("x_{k+1} = (I + h(J - R)Q) x_k + h B u_k,\\ I + h(J-R)Q", latex_matrix(A)),
-                 ("y_k = B^\\top Q x_k", latex_matrix(output)),
+                 ("y_k = B^\\top Q x_k", forms_latex(sp.Matrix.hstack(Cy, Dy), z)),
                  ("\\text{dissipated} = h\\|R^{1/2} Q x_k\\|^2", "z^\\top W z,\\ W = " + latex_matrix(W))]
     return DiscreteModel(
         scheme=NAME, system=system, step=h, inputs=tuple(u), J_minus=eye, J_plus=A, det_J_minus=sp.Integer(1),
-        next_state=FROM_MATRICES, output=output, dissipation=FROM_MATRICES,
+        next_state=FROM_MATRICES, output=FROM_MATRICES, dissipation=FROM_MATRICES,
         manifold_map=FROM_MATRICES, factor=factor, linear=linear, equations=equations, F_text="R^(1/2) Q",
-        maps_from_matrices=True,
         covered_by_theorem_9=False,
         known_failures={"energy_balance": "explicit Euler: H(x+) - H(x) - l + d = (h^2/2)||A x + B u||_Q^2 "
                                           "(its own construction, see phverify.schemes.euler)"})

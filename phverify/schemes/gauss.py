@@ -27,10 +27,18 @@ from __future__ import annotations
 
 import sympy as sp
 
-from phverify.core.discrete import FROM_MATRICES, DiscreteModel, LinearMaps, exact_inverse, input_symbols, latex_matrix
+from phverify.core.discrete import (
+    FROM_MATRICES,
+    DiscreteModel,
+    LinearMaps,
+    exact_inverse,
+    forms_latex,
+    input_symbols,
+    latex_matrix,
+)
 from phverify.core.factor import dissipation_factor, factor_times
 from phverify.core.model import PHSystem
-from phverify.core.qq import linear_forms, mul_qq, row_basis_qq
+from phverify.core.qq import mul_qq, row_basis_qq
 from phverify.schemes.linear import linear_only, refuse
 
 NAME = "gauss2"
@@ -68,19 +76,17 @@ def discretize(system: PHSystem, h: sp.Rational, gradient: str = "mean") -> Disc
     linear = LinearMaps(Ad, Bd, Cy, Dy, W, Fx, normal, det, gram=gram)
     x, u = system.x, sp.Matrix(input_symbols(m))
     z = sp.Matrix.vstack(x, u)
-    output = linear_forms(sp.Matrix.hstack(Cy, Dy), z)
     equations = [
         ("D = I - \\tfrac{h}{2}A + \\tfrac{h^2}{12}A^2,\\ A = (J - R)Q", latex_matrix(D)),
         ("x_{k+1} = D^{-1}(I + \\tfrac{h}{2}A + \\tfrac{h^2}{12}A^2) x_k + h D^{-1} B u_k,\\ "
          "D^{-1}(I + \\tfrac{h}{2}A + \\tfrac{h^2}{12}A^2)", latex_matrix(Ad)),
         ("h D^{-1} B", latex_matrix(Bd)),
-        ("y_k = B^\\top Q Y,\\ Y = \\textstyle\\sum_i b_i X_i", latex_matrix(output)),
+        ("y_k = B^\\top Q Y,\\ Y = \\textstyle\\sum_i b_i X_i", forms_latex(sp.Matrix.hstack(Cy, Dy), z)),
         ("\\text{dissipated} = h\\textstyle\\sum_i b_i \\|R^{1/2} Q X_i\\|^2", "z^\\top W z,\\ W = " + latex_matrix(W)),
     ]
     return DiscreteModel(
         scheme=NAME, system=system, step=h, inputs=tuple(u), J_minus=D, J_plus=Np, det_J_minus=det,
-        next_state=FROM_MATRICES, output=output, dissipation=FROM_MATRICES, manifold_map=FROM_MATRICES,
+        next_state=FROM_MATRICES, output=FROM_MATRICES, dissipation=FROM_MATRICES, manifold_map=FROM_MATRICES,
         factor=factor,
         linear=linear, equations=equations, F_text="[R^(1/2) Q D^(-1); (h/sqrt 12) R^(1/2) Q A D^(-1)]",
-        maps_from_matrices=True,
         covered_by_theorem_9=False)

@@ -70,4 +70,4 @@ def linear_model(system: PHSystem, h: sp.Rational, name: str, A, Bd, Cy, Dy, W, 
     return DiscreteModel(
         scheme=name, system=system, step=h, inputs=tuple(u), J_minus=J_minus, J_plus=A * J_minus, det_J_minus=det,
         next_state=FROM_MATRICES, output=FROM_MATRICES, dissipation=FROM_MATRICES, manifold_map=FROM_MATRICES,
-        factor=dissipation_factor(system), linear=linear, equations=shown, maps_from_matrices=True, **facts)
+        factor=dissipation_factor(system), linear=linear, equations=shown, **facts)

@@ -15,6 +15,7 @@ from phverify.core.discrete import (
     LinearMaps,
     exact_inverse,
     factor_rows,
+    forms_latex,
     input_symbols,
     j_minus_plus,
     latex_matrix,
@@ -23,7 +24,7 @@ from phverify.core.discrete import (
 from phverify.core.errors import UnsupportedError
 from phverify.core.factor import dissipation_factor
 from phverify.core.model import PHSystem
-from phverify.core.qq import linear_forms, mul_qq
+from phverify.core.qq import mul_qq
 
 NAME = "midpoint"
 
@@ -62,12 +63,11 @@ def discretize(system: PHSystem, h: sp.Rational, gradient: str = "mean") -> Disc
                          step=midpoint_coordinates(system, h, Jm, Jp))
     x, u = system.x, sp.Matrix(input_symbols(m))
     z = sp.Matrix.vstack(x, u)
-    output = linear_forms(sp.Matrix.hstack(Cy, Dy), z)
     equations = [
         ("J_-", latex_matrix(Jm)), ("J_+", latex_matrix(Jp)),
         ("x_{k+1} = J_-^{-1} J_+ x_k + h J_-^{-1} B u_k,\\ J_-^{-1}J_+", latex_matrix(A)),
         ("h J_-^{-1} B", latex_matrix(Bd)),
-        ("y_k = \\tfrac12 B^\\top Q J_-^{-1}(2x_k + hBu_k)", latex_matrix(output)),
+        ("y_k = \\tfrac12 B^\\top Q J_-^{-1}(2x_k + hBu_k)", forms_latex(sp.Matrix.hstack(Cy, Dy), z)),
         ("\\text{dissipated} = \\tfrac{h}{4}\\|R^{1/2}QJ_-^{-1}(2x_k+hBu_k)\\|^2",
          "z^\\top W z,\\ W = " + latex_matrix(W)),
         ("F(x) = R^{1/2} Q J_-^{-1} x", linear.F_latex(x)),
@@ -75,5 +75,5 @@ def discretize(system: PHSystem, h: sp.Rational, gradient: str = "mean") -> Disc
     return DiscreteModel(
         scheme=NAME, system=system, step=h, inputs=tuple(u), J_minus=Jm, J_plus=Jp,
         det_J_minus=det,
-        next_state=FROM_MATRICES, output=output, dissipation=FROM_MATRICES, manifold_map=FROM_MATRICES,
-        factor=factor, linear=linear, equations=equations, proposition_4=True, maps_from_matrices=True)
+        next_state=FROM_MATRICES, output=FROM_MATRICES, dissipation=FROM_MATRICES, manifold_map=FROM_MATRICES,
+        factor=factor, linear=linear, equations=equations, proposition_4=True)

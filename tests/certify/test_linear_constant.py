@@ -159,3 +159,35 @@ def test_normal_from_the_step_coordinates_is_the_row_space_of_F(system, h, schem
     expected = [primitive(rref.row(i).T).T for i in range(len(pivots))]
     got = derive_manifold(model).normal
     assert [got.row(i) for i in range(got.rows)] == expected
+
+
+def test_a_tiny_singular_value_is_certified_not_refuted():
+    """R = diag(1, 10^-20, 0): sigma_min(F) ~ 1e-10 (the float pencil's rounding of ker F's zeros would
+    hide it): a c > 0 is still certified, and it holds exactly while 2c does not."""
+    x1, x2, x3 = sp.symbols("x1 x2 x3")
+    system = phverify.PHSystem(states=(x1, x2, x3), J=[[0, 0, 1], [0, 0, 0], [-1, 0, 0]],
+                               R=sp.diag(1, sp.Rational(1, 10**20), 0), Q=sp.eye(3), B=[[1], [0], [0]])
+    model = phverify.discretize(system, "ddr", 1)
+    L = model.linear
+    found = certified_linear_constant(L.coordinates, L.coordinate_gram)
+    assert 5e-11 < float(found.c) < 2e-10
+    pivots, kernel = kernel_columns(L.coordinate_gram)
+    blocks = _blocks(L.coordinates, L.coordinate_gram, pivots, kernel)
+    assert holds(blocks, found.c) and not holds(blocks, 4 * found.c)
+
+
+@SETTINGS
+@given(linear_ph_systems(dissipative=True), steps())
+def test_an_altered_gram_is_not_used(system, h):
+    """The fast paths read coordinate_gram only when it is T^T F^T F T exactly (gram_agrees): a gram with the
+    damping of one coordinate dropped is refused, and M and c then come from the dense F."""
+    import dataclasses
+    model = phverify.discretize(system, "ddr", h)
+    L = model.linear
+    assert L.gram_agrees
+    R = system.R.copy()
+    i = next(i for i in range(system.n) if R[i, i] != 0)
+    for j in range(system.n):
+        R[i, j] = R[j, i] = 0
+    wrong = dataclasses.replace(L, coordinate_gram=mul_qq(system.Q, R, system.Q))
+    assert wrong.coordinate_gram != L.coordinate_gram and not wrong.gram_agrees

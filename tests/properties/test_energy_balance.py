@@ -204,9 +204,13 @@ def test_maps_not_made_from_the_matrices_are_compared_with_them(system, h, schem
     assert model.maps_from_matrices
     assert energy_balance.check(context(model)).status is Status.PROVED
     shifted = model.next_state + sp.Matrix([1] + [0] * (model.n - 1)) * model.states[0]
-    own = dataclasses.replace(model, next_state=shifted, maps_from_matrices=False)
+    own = dataclasses.replace(model, next_state=shifted)     # a copy passes its maps: compared like one's own
+    assert not own.maps_from_matrices
     finding = energy_balance.check(context(own))
     assert finding.status is Status.FAILED and "next_state differs" in finding.evidence
+    altered = dataclasses.replace(model, dissipation=model.dissipation + model.states[0] ** 2)
+    finding = energy_balance.check(context(altered))
+    assert finding.status is Status.FAILED and "dissipation differs" in finding.evidence
 
 
 @given(system=linear_ph_systems(), h=steps(), scheme=SCHEMES)
@@ -225,16 +229,19 @@ def test_step_coordinates_are_the_models_maps(system, h, scheme):
     assert energy_balance.check(context(model)).status is energy_balance.check(context(dense)).status is Status.PROVED
 
 
-@given(system=linear_ph_systems(n=st.integers(2, 4)), h=steps(), scheme=SCHEMES)
-def test_dense_matrices_that_are_not_the_step_are_decided_on_the_dense_matrices(system, h, scheme):
+@given(system=linear_ph_systems(n=st.integers(2, 4)), h=steps(), scheme=SCHEMES,
+       which=st.sampled_from(["A", "Cy", "W"]))
+def test_dense_matrices_that_are_not_the_step_are_decided_on_the_dense_matrices(system, h, scheme, which):
     """A model whose dense A differs from its step coordinates (what the numerics solve is not what the
     coordinates say) is caught by the Freivalds check, and its balance is decided on the dense matrices:
     failed, with a counterexample whose residual the altered maps reproduce exactly."""
     model = discretize(system, scheme, h)
-    assert model.linear.coordinates_agree
-    L = dataclasses.replace(model.linear, A=model.linear.A + sp.eye(model.n))
-    wrong = dataclasses.replace(model, linear=L)
-    assert not L.coordinates_agree
+    assert model.linear.step_agrees
+    M = getattr(model.linear, which)
+    L = dataclasses.replace(model.linear, **{which: M + sp.ones(*M.shape)})
+    from phverify.core.discrete import FROM_MATRICES, LAZY_MAPS  # the maps made from the altered matrices
+    wrong = dataclasses.replace(model, linear=L, **{name: FROM_MATRICES for name in LAZY_MAPS})
+    assert not L.step_agrees
     finding = energy_balance.check(context(wrong))
     assert finding.status is Status.FAILED
     ce = finding.details["counterexample"]
