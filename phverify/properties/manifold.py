@@ -30,6 +30,14 @@ def dissipation_mismatch(model) -> str | None:
     d(x, 0) = h ||F(x)||^2 identically (both schemes, eqs. energy_balance_linear_DTpH and
     DT-pH_energybal). Returns a description of the mismatch, or None."""
     h = model.step
+    if model.linear is not None and model.linear.step_agrees and model.linear.gram_agrees:
+        # x = T w (v = (w, 0) at u = 0): d(x, 0) = w^T D_ww w and ||F x||^2 = w^T G_T w, both exactly
+        L, n = model.linear, model.n
+        D = qq(L.step.D[:n, :n])
+        diff = ((D + D.transpose()) * QQ(1, 2) - qq(L.coordinate_gram) * QQ.from_sympy(h)).to_sdm()
+        bad = sorted((i, j) for i, row in diff.items() for j, v in row.items() if v)
+        return f"D_ww - h T^T F^T F T has the non-zero entry [{bad[0][0]},{bad[0][1]}] (step coordinates)" \
+            if bad else None
     if model.linear is not None:
         L, n = model.linear, model.n
         gram = gram_of(model)

@@ -12,7 +12,7 @@ from phverify.core.findings import Status
 from phverify.core.region import Box
 from phverify.properties import assumption_8, energy_balance, manifold, steady_state, strict_dissipativity
 from phverify.properties.spec import SchemeContext
-from phverify.strategies import linear_ph_systems, pd_matrices, psd_matrices, skew_matrices
+from phverify.strategies import linear_ph_systems, pd_matrices, psd_matrices, skew_matrices, steps
 
 ORDER = [energy_balance, manifold, assumption_8, strict_dissipativity, steady_state]
 
@@ -333,3 +333,22 @@ def test_hypothesis_search_batches_fit_a_large_state():
     assert 1 <= batch < strict_dissipativity.HYPOTHESIS_BATCH
     found, covered = strict_dissipativity.hypothesis_search(ctx, 0.1, np.array([10.0]), examples=3, batch=batch)
     assert found is None and covered >= 0.9 * 3 * batch
+
+
+@given(linear_ph_systems(dissipative=True), steps(), st.sampled_from(["ddr", "midpoint"]), st.booleans())
+@settings(max_examples=20, deadline=None)
+def test_dissipation_factor_check_in_step_coordinates_agrees_with_the_dense_one(system, h, scheme, doubled):
+    """d(x, 0) = h||F(x)||^2 decided in the step coordinates (D_ww = h G_T) and on the dense matrices
+    (W_xx = h F^T F) give the same answer, for the scheme's model and for one whose dissipation is doubled
+    in both forms consistently (so the step still agrees and only the factor check can see it)."""
+    import dataclasses
+
+    from phverify.properties.manifold import dissipation_mismatch
+    model = phverify.discretize(system, scheme, h)
+    L = model.linear
+    if doubled:
+        L = dataclasses.replace(L, W=2 * L.W, step=dataclasses.replace(L.step, D=2 * L.step.D))
+    assert L.step_agrees and L.gram_agrees
+    fast = dissipation_mismatch(dataclasses.replace(model, linear=L))
+    dense = dissipation_mismatch(dataclasses.replace(model, linear=dataclasses.replace(L, step=None)))
+    assert (fast is None) == (dense is None) == (not doubled)
