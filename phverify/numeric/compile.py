@@ -191,10 +191,10 @@ def _float_factor(L) -> np.ndarray:
         c, rest = sp.sympify(L.row_scales[i]).as_coeff_Mul()
         if rest not in factors:
             factors[rest] = float(rest.evalf(17)) if rest != 1 else 1.0
-        for j, v in row.items():
-            product = c * sp.Rational(int(v.numerator), int(v.denominator))
-            out[i, j] = (int(product.p) / int(product.q)) * factors[rest] if rest != 1 else \
-                int(product.p) / int(product.q)
+        cp, cq = int(c.p), int(c.q)
+        for j, v in row.items():     # int / int is the correctly rounded value of the (unreduced) fraction
+            value = (cp * int(v.numerator)) / (cq * int(v.denominator))
+            out[i, j] = value * factors[rest] if rest != 1 else value
     return out
 
 
