@@ -59,7 +59,7 @@ def _implicit(ctx: SchemeContext) -> Finding:
 
 
 def _linear(ctx: SchemeContext) -> Finding:
-    from phverify.core.qq import is_rational_matrix, mul_qq, primitive
+    from phverify.core.qq import is_rational_matrix, mul_qq, primitive, rank_qq
     model = ctx.model
     L, n = model.linear, model.n
     assert L is not None, "check() takes this path for a linear model"
@@ -78,7 +78,7 @@ def _linear(ctx: SchemeContext) -> Finding:
     basis = [{"x": [str(v) for v in z[:n]], "u": [str(v) for v in z[n:]]} for z in S]
     m_opt = [z[:n, 0] for z in S]
     details = {"steady_state_dim": len(T), "zero_cost_basis": basis, "zero_cost_dim": len(S),
-               "M_opt_nonempty": True, "M_opt_dim": sp.Matrix.hstack(*m_opt).rank() if m_opt else 0,
+               "M_opt_nonempty": True, "M_opt_dim": rank_qq(sp.Matrix.hstack(*m_opt)) if m_opt else 0,
                "cost_equals_dissipation": identity}
     if not identity:
         return Finding(NAME, Status.FAILED, "l(x, u) differs from the dissipation at a steady state (exact)", details)
