@@ -34,6 +34,7 @@ from sympy.polys.matrices import DomainMatrix
 
 from phverify.core.inertia import inertia
 from phverify.core.qq import kernel_columns, qq
+from phverify.numeric.compile import _np as exact_floats
 
 SHRINKS = (1e-9, 1e-6, 1e-3, 1e-1)   # relative margins below the float estimate, tried in turn
 DIGITS = 12                          # c is the estimate truncated to this many decimal places
@@ -87,7 +88,7 @@ def _estimate(T: sp.Matrix, gram: sp.Matrix, pivots: list, kernel: list) -> floa
     Both are positive definite there, so the zeros of ker F (whose rounding would otherwise stand in
     for a tiny sigma_min^2) do not enter, and 1/c^2 is computed as the largest eigenvalue of the
     inverted pencil, which keeps its relative accuracy when sigma_min / sigma_max is tiny."""
-    Tf, Gf = _floats(T), _floats(gram)
+    Tf, Gf = exact_floats(T), exact_floats(gram)
     n = T.rows
     Kf = np.zeros((n, len(kernel)))
     for col, vector in enumerate(kernel):
@@ -109,14 +110,6 @@ def _estimate(T: sp.Matrix, gram: sp.Matrix, pivots: list, kernel: list) -> floa
         except (np.linalg.LinAlgError, ValueError):
             return 0.0
         return float(np.sqrt(max(values.min(), 0.0)))
-
-
-def _floats(M: sp.Matrix) -> np.ndarray:
-    out = np.zeros(M.shape)
-    for i, row in qq(M).to_sdm().items():
-        for j, v in row.items():
-            out[i, j] = float(v)
-    return out
 
 
 @dataclass(frozen=True)

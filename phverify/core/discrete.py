@@ -16,9 +16,9 @@ import sympy as sp
 from sympy.polys.domains import QQ
 from sympy.polys.matrices import DomainMatrix
 
-from phverify.core.factor import DissipationFactor
+from phverify.core.factor import DissipationFactor, rational_rows_times
 from phverify.core.model import PHSystem
-from phverify.core.qq import linear_forms, quadratic_form
+from phverify.core.qq import linear_forms, mul_qq, qq, quadratic_form, scaled_rows
 
 
 class _FromMatrices:
@@ -52,7 +52,6 @@ class StepCoordinates:
 
 def ddr_coordinates(system, h, Jm, Jp) -> StepCoordinates:
     """The DDR's StepCoordinates (see there)."""
-    from phverify.core.qq import mul_qq
     B, Q, R, n, m = system.B, system.Q, system.R, system.n, system.m
     BtQ = mul_qq(B.T, Q)
     return StepCoordinates(sp.Matrix.hstack(Jm, sp.zeros(n, m)), sp.Matrix.hstack(Jp, h * B),
@@ -62,7 +61,6 @@ def ddr_coordinates(system, h, Jm, Jp) -> StepCoordinates:
 
 def midpoint_coordinates(system, h, Jm, Jp) -> StepCoordinates:
     """The implicit midpoint rule's StepCoordinates (see there)."""
-    from phverify.core.qq import mul_qq
     B, Q, R, m = system.B, system.Q, system.R, system.m
     return StepCoordinates(sp.Matrix.hstack(Jm, -h / 2 * B), sp.Matrix.hstack(Jp, h / 2 * B),
                            sp.Matrix.hstack(mul_qq(B.T, Q), sp.zeros(m, m)),
@@ -101,7 +99,6 @@ class LinearMaps:
         factor's pivots times rational rows, an n x r sympy matrix that only the symbolic F needs."""
         if name != "Fx" or self.__dict__.get("row_scales") is None:
             raise AttributeError(f"'LinearMaps' object has no attribute '{name}'")
-        from phverify.core.qq import scaled_rows
         value = scaled_rows(self.row_scales, self.normal)
         object.__setattr__(self, "Fx", value)
         return value
@@ -272,7 +269,6 @@ class DiscreteModel:
 
 def _sparse(M: sp.Matrix) -> DomainMatrix:
     """M over QQ in sparse form (products cost what their non-zeros cost)."""
-    from phverify.core.qq import qq
     return qq(M).to_sparse()
 
 
@@ -280,12 +276,9 @@ def factor_rows(factor: DissipationFactor | None, M: sp.Matrix) -> tuple:
     """(Fx, normal, row_scales) of F = G M for the dissipation factor G = diag(row_scales) N: the
     rational rows N M exactly, and Fx FROM_MATRICES (made on first use) when the factor has rational
     rows; else G M itself and no normal."""
-    from phverify.core.qq import mul_qq
     if factor is None or factor.rational_rows is None:
         return (factor.G * M if factor is not None else sp.zeros(0, M.cols)), None, None
-    rows = factor.rational_rows
-    normal = mul_qq(rows, M) if rows.rows else sp.zeros(0, M.cols)
-    return FROM_MATRICES, normal, factor.row_scales
+    return FROM_MATRICES, rational_rows_times(factor, M), factor.row_scales
 
 
 def input_symbols(m: int) -> tuple:

@@ -64,10 +64,17 @@ def pivoted_ldl(R: sp.Matrix) -> tuple[list, list]:
     return D, L
 
 
+def rational_rows_times(factor: DissipationFactor, M: sp.Matrix) -> sp.Matrix:
+    """The factor's rational rows times M, exactly in QQ (the factor must have rational rows)."""
+    from phverify.core.qq import mul_qq
+    assert factor.rational_rows is not None, "only a factor with rational rows"
+    return mul_qq(factor.rational_rows, M) if factor.rational_rows.rows else sp.zeros(0, M.cols)
+
+
 def factor_times(factor: DissipationFactor, M: sp.Matrix) -> tuple[sp.Matrix, sp.Matrix | None]:
     """(G M, rational rows times M) with the rational part computed exactly in QQ."""
-    from phverify.core.qq import mul_qq, scaled_rows
+    from phverify.core.qq import scaled_rows
     if factor.rational_rows is None:
         return factor.G * M, None
-    normal = mul_qq(factor.rational_rows, M) if factor.rational_rows.rows else sp.zeros(0, M.cols)
+    normal = rational_rows_times(factor, M)
     return scaled_rows(factor.row_scales, normal), normal

@@ -266,7 +266,7 @@ def _linear_normal(model) -> sp.Matrix:
     basis, whose entries are small, instead of the row space of F = R^{1/2} Q J_-^{-1}, whose entries
     carry det J_- (the same subspace, so the same RREF; n = 300: 3x faster)."""
     L = model.linear
-    if L.coordinates is not None and L.coordinate_gram is not None and L.gram_agrees:
+    if L.gram_agrees:        # then coordinates and coordinate_gram exist
         kernel = nullspace_qq(L.coordinate_gram)
         if not kernel:                                  # M = {0}: every row
             return sp.eye(model.n)

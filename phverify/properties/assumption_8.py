@@ -100,7 +100,7 @@ def _linear_constant(model) -> ManifoldConstant:
     (:mod:`phverify.certify.linear_constant`). The scheme's step coordinates x = J_- w are used
     when it provides them (F J_- = R^{1/2} Q: sparse, small numbers), else x itself with F^T F."""
     L = model.linear
-    if L.coordinates is not None and L.coordinate_gram is not None and L.gram_agrees:
+    if L.gram_agrees:        # then coordinates and coordinate_gram exist
         T, gram, where = L.coordinates, L.coordinate_gram, "x = J_- w (T = J_-, G_T = Q R Q)"
     else:
         T, gram, where = sp.eye(model.n), gram_of(model), "T = I (G_T = F^T F)"
