@@ -13,6 +13,7 @@ from typing import Any, SupportsComplex, cast
 
 import numpy as np
 import sympy as sp
+from sympy import default_sort_key
 from sympy.polys.domains import QQ, ZZ
 from sympy.polys.matrices import DomainMatrix
 
@@ -329,9 +330,14 @@ def kernel_columns(M: sp.Matrix) -> tuple[list[int], list[dict]]:
     sympy number is made, so a sparse n = 1000 matrix costs what its elimination costs."""
     if M.rows == 0:
         return [], [{j: QQ.one} for j in range(M.cols)]
-    R, pivots = qq(M).to_dense().rref()
-    pivots = list(pivots)
-    rows = R.to_sdm()
+    rows = qq(M).to_sdm()
+    echelon = echelon_pivots(rows, M.rows)
+    if echelon is not None:     # M = diag(pivot values) RREF(M): divide each row by its pivot
+        pivots = echelon
+        rows = {i: {j: v / rows[i][p] for j, v in rows[i].items()} for i, p in enumerate(pivots)}
+    else:
+        R, found = qq(M).to_dense().rref()
+        pivots, rows = list(found), R.to_sdm()
     free = [j for j in range(M.cols) if j not in set(pivots)]
     where = {f: i for i, f in enumerate(free)}
     basis: list[dict] = [{f: QQ.one} for f in free]
@@ -394,8 +400,32 @@ def primitive(v: sp.Matrix) -> sp.Matrix:
 
 
 def rank_qq(M: sp.Matrix) -> int:
-    """Exact rank of a rational matrix (fraction-free elimination over ZZ)."""
-    return zz(M)[1].rank() if M.rows and M.cols else 0
+    """Exact rank of a rational matrix: its row count when it is already in scaled echelon form
+    (:func:`echelon_pivots`: a basis made by :func:`row_basis_qq`), else by fraction-free elimination
+    over ZZ."""
+    if not (M.rows and M.cols):
+        return 0
+    if echelon_pivots(qq(M).to_sdm(), M.rows) is not None:
+        return M.rows
+    return zz(M)[1].rank()
+
+
+def echelon_pivots(rows: dict, count: int) -> list[int] | None:
+    """The pivot columns when the ``count`` sparse rows {i: {j: v}} are a reduced row echelon form up
+    to non-zero row scales (every row non-zero, leading columns increasing, no other row non-zero in
+    a leading column), else None. Then the leading block is diagonal and invertible, so the rows are
+    independent, and dividing each by its leading entry gives the RREF itself: a basis from
+    :func:`row_basis_qq` needs no second elimination (n = 500: 26 s each for the rank and the kernel)."""
+    if len(rows) != count or any(not rows.get(i) for i in range(count)):
+        return None
+    pivots = [min(rows[i]) for i in range(count)]
+    if any(a >= b for a, b in zip(pivots, pivots[1:])):
+        return None
+    leading = set(pivots)
+    for i in range(count):
+        if sum(1 for j in rows[i] if j in leading) != 1:      # only its own leading column
+            return None
+    return pivots
 
 
 def mul_qq(*matrices: sp.Matrix) -> sp.Matrix:
@@ -462,6 +492,26 @@ def linear_forms(M: sp.Matrix, variables) -> sp.Matrix:
     if len(set(v)) != len(v):
         return sp.Matrix([sp.Add(*[c * s for c, s in zip(row, v) if c != 0]) for row in rows])
     return sp.Matrix([_sum([_term(c, s) for c, s in zip(row, v) if c != 0]) for row in rows])
+
+
+def sstr_fast(expr: sp.Expr) -> str:
+    """``sp.sstr(expr)``, the same string, in linear time for a linear form c_1 x_1 + ... with rational
+    c_i and symbols x_i (the equations of a large subspace M; sympy's printer takes 0.1 s for 250
+    terms): terms in sympy's order for distinct symbols (lex on the monomials, generators sorted by
+    ``default_sort_key``: the symbols' own order), each printed as sympy prints c*x."""
+    if not isinstance(expr, sp.Add):
+        return sp.sstr(expr)
+    pairs = [term.as_coeff_Mul() for term in expr.args]
+    if not all(c.is_Rational and isinstance(v, sp.Symbol) for c, v in pairs):
+        return sp.sstr(expr)
+    pairs.sort(key=lambda pair: default_sort_key(pair[1]))
+    out = []
+    for c, v in pairs:
+        p, q, name = abs(int(c.p)), int(c.q), sp.sstr(v)
+        text = (name if p == 1 else f"{p}*{name}") + (f"/{q}" if q != 1 else "")
+        out.append(("- " if c < 0 else "+ ") + text)
+    first = out[0]
+    return ("-" + first[2:] if first.startswith("-") else first[2:]) + "".join(" " + t for t in out[1:])
 
 
 def quadratic_form(W: sp.Matrix, variables) -> sp.Expr:

@@ -20,7 +20,7 @@ import numpy as np
 import sympy as sp
 
 from phverify.core.discrete import DiscreteModel
-from phverify.core.qq import mul_qq, nullspace_qq, row_basis_qq
+from phverify.core.qq import linear_forms, mul_qq, nullspace_qq, row_basis_qq, sstr_fast
 from phverify.numeric.compile import to_casadi
 
 ANCHOR_COUNT = 64       # points projected once to seed nearest-point solves on curved M
@@ -195,7 +195,7 @@ class Manifold:
 
     @cached_property
     def _equation_strings(self) -> tuple[str, ...]:
-        return tuple(sp.sstr(e) for e in self.equations)
+        return tuple(sstr_fast(e) for e in self.equations)
 
     def latex(self) -> str:
         if not self.equations:
@@ -254,9 +254,7 @@ def derive_manifold(model: DiscreteModel) -> Manifold:
                                 notes=("a = x^aut(x) solves the implicit step; M is traced numerically",))
     if model.linear is not None:
         normal = _linear_normal(model)
-        x = sp.Matrix(states)
-        equations = tuple(sp.expand((row.T * x)[0, 0]) for row in [normal.row(i).T for i in range(normal.rows)])
-        return Manifold(states, equations, normal)
+        return Manifold(states, tuple(linear_forms(normal, states)), normal)
     return _nonlinear_manifold(model)
 
 

@@ -199,3 +199,48 @@ def test_float_factor_without_the_sympy_matrix_is_the_same_rounding(n, scheme, d
     before = _float_factor(lazy)
     assert np.array_equal(before, _np(model.linear.Fx)) and not lazy.Fx_made
     assert lazy.Fx == model.linear.Fx and lazy.Fx_made
+
+
+@settings(max_examples=60)
+@given(matrices(3, 5), st.lists(st.integers(-3, 3), min_size=9, max_size=9))
+def test_a_row_basis_is_recognised_as_echelon_and_gives_sympys_rank_and_kernel(M, mix):
+    """rank_qq and nullspace_qq skip the elimination for a basis made by row_basis_qq (scaled RREF):
+    same rank as sympy, and the same canonical kernel as the eliminated route, reached here through
+    an invertible mix of the rows that is not in echelon form."""
+    from phverify.core.qq import echelon_pivots, qq, row_basis_qq
+    basis = row_basis_qq(M)
+    assert rank_qq(basis) == M.rank()
+    if basis.rows:
+        assert echelon_pivots(qq(basis).to_sdm(), basis.rows) is not None
+    r = basis.rows
+    P = sp.Matrix(r, r, mix[: r * r]) + 5 * sp.eye(r) if r else sp.zeros(0, 0)   # diagonally dominant
+    mixed = P * basis if r else basis
+    assert nullspace_qq(basis) == nullspace_qq(mixed)
+    for v in nullspace_qq(basis):
+        assert (M * v).is_zero_matrix
+    assert len(nullspace_qq(basis)) == M.cols - M.rank()
+
+
+def test_echelon_pivots_refuses_what_is_not_a_scaled_rref():
+    from phverify.core.qq import echelon_pivots, qq
+    for rows in ([[1, 2, 0], [1, 0, 3]],      # a second non-zero in the first leading column
+                 [[0, 1, 0], [1, 0, 0]],      # leading columns decreasing
+                 [[1, 0, 2], [0, 0, 0]]):     # a zero row
+        M = sp.Matrix(rows)
+        assert echelon_pivots(qq(M).to_sdm(), M.rows) is None
+        assert rank_qq(M) == M.rank()
+    M = sp.Matrix([[2, 0, 4], [0, -3, 1]])
+    assert echelon_pivots(qq(M).to_sdm(), 2) == [0, 1]
+
+
+names = st.sampled_from(["x1", "x2", "x10", "x100", "q_1", "p", "alpha", "X", "x_a", "dq", "Q2"])
+
+
+@settings(max_examples=80)
+@given(st.lists(names, min_size=1, max_size=8, unique=True),
+       st.lists(st.builds(sp.Rational, st.integers(-300, 300), st.integers(1, 12)), min_size=8, max_size=8),
+       st.booleans(), st.sampled_from([0, sp.Rational(-5, 3), 2]))
+def test_sstr_fast_prints_what_sympy_prints(symbols, coefficients, real, constant):
+    from phverify.core.qq import sstr_fast
+    form = sp.Add(*[c * sp.Symbol(s, real=real) for c, s in zip(coefficients, symbols)]) + constant
+    assert sstr_fast(form) == sp.sstr(form)
