@@ -89,6 +89,7 @@ class RunCache:
 
     def __init__(self) -> None:
         self.compiled = IdentityMemo(16)        # DiscreteModel -> CompiledModel / ImplicitCompiledModel
+        self.float_maps = IdentityMemo(16)      # LinearMaps -> its maps in floats (numeric.compile.float_maps)
         self.grams = IdentityMemo(16)           # DiscreteModel -> exact F^T F (manifold and Assumption 8)
         self.qp_solvers = IdentityMemo(32)      # linear model -> LinearQP (structured QP solver)
         self.krylov = IdentityMemo(16)          # linear model -> its Krylov data modulo a prime (ocp.reachability)

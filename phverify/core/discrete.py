@@ -18,7 +18,7 @@ from sympy.polys.matrices import DomainMatrix
 
 from phverify.core.factor import DissipationFactor, rational_rows_times
 from phverify.core.model import PHSystem
-from phverify.core.qq import linear_forms, mul_qq, qq, quadratic_form, scaled_rows
+from phverify.core.qq import linear_forms, mul_qq, qq, quadratic_form, quadratic_value_qq, scaled_rows, solve_qq
 
 
 class _FromMatrices:
@@ -32,6 +32,21 @@ class _FromMatrices:
 
 FROM_MATRICES = _FromMatrices()
 LAZY_MAPS = ("next_state", "output", "dissipation", "manifold_map")
+
+
+class _FromStep:
+    """The value a scheme with sparse :class:`StepCoordinates` gives for a dense matrix of
+    :class:`LinearMaps` that is made from the step on first use (:data:`FROM_STEP`): A, W and M's
+    normal rows carry J_-^{-1}, whose exact entries at n = 1000 have about 900 digits each."""
+
+    def __repr__(self) -> str:
+        return "FROM_STEP"
+
+
+FROM_STEP = _FromStep()
+STEP_MAPS = ("A", "Bd", "Cy", "Dy", "W", "normal")
+EXACT_DENSE_MAX = 120    # up to this order the dense maps are exact (rounded to floats for the numerics);
+                         # beyond it the properties work in the step coordinates and the numerics in floats
 
 
 @dataclass(frozen=True)
@@ -87,25 +102,115 @@ class LinearMaps:
     coordinate_gram: sp.Matrix | None = None    # T^T F^T F T exactly: Q R Q for the DDR and the midpoint rule
     step: StepCoordinates | None = None         # the step in sparse coordinates (DDR, midpoint)
     row_scales: tuple | None = None             # Fx = diag(row_scales) normal, when Fx is given FROM_MATRICES
+    coordinate_normal: sp.Matrix | None = None  # normal T (sparse rows), when normal is given FROM_STEP
 
     def __post_init__(self) -> None:
         if self.__dict__.get("Fx") is FROM_MATRICES:
-            if self.row_scales is None or self.normal is None:
+            if self.row_scales is None or self.__dict__.get("normal") is None:
                 raise ValueError("Fx can be made from the matrices only with row_scales and normal")
             object.__delattr__(self, "Fx")          # made on first use by __getattr__
+        from_step = frozenset(name for name in STEP_MAPS if self.__dict__.get(name) is FROM_STEP)
+        if from_step and (self.step is None or self.coordinates is None):
+            raise ValueError("dense maps can be made from the step only with step coordinates")
+        if "normal" in from_step and self.coordinate_normal is None:
+            raise ValueError("normal can be made from the step only with coordinate_normal")
+        object.__setattr__(self, "_from_step", from_step)
+        for name in from_step:
+            object.__delattr__(self, name)          # made on first use by __getattr__
 
     def __getattr__(self, name: str):
-        """Fx given as FROM_MATRICES: diag(row_scales) normal, made now (once): the square roots of the
-        factor's pivots times rational rows, an n x r sympy matrix that only the symbolic F needs."""
-        if name != "Fx" or self.__dict__.get("row_scales") is None:
+        """A map given as FROM_MATRICES (Fx: diag(row_scales) normal, the square roots of the factor's
+        pivots times rational rows, which only the symbolic F needs) or FROM_STEP (:meth:`_from_step_map`),
+        made now, once."""
+        if name == "Fx" and self.__dict__.get("row_scales") is not None:
+            value = scaled_rows(self.row_scales, self.normal)
+        elif name in STEP_MAPS and name in self.__dict__.get("_from_step", ()):
+            value = self._from_step_map(name)
+        else:
             raise AttributeError(f"'LinearMaps' object has no attribute '{name}'")
-        value = scaled_rows(self.row_scales, self.normal)
-        object.__setattr__(self, "Fx", value)
+        object.__setattr__(self, name, value)
         return value
+
+    def _from_step_map(self, name: str) -> sp.Matrix:
+        """A dense map written in (x, u) from the step coordinates, exactly: z = S v with S = [[X_w, X_u],
+        [0, I]], so S^{-1} = [[X_w^{-1}, -X_w^{-1} X_u], [0, I]], [A Bd] = Xn S^{-1}, [Cy Dy] = Y S^{-1},
+        W = S^{-T} D S^{-1} and normal = (normal T) X_w^{-1} (exact solves with X_w = T = J_-)."""
+        C, T = self.step, self.coordinates
+        n = T.rows
+        Xu, Xn_w, Xn_u, Y_w, Y_u = C.X[:, n:], C.Xn[:, :n], C.Xn[:, n:], C.Y[:, :n], C.Y[:, n:]
+        if name == "A":
+            return solve_qq(T.T, Xn_w.T).T
+        if name == "Bd":
+            return Xn_u - mul_qq(Xn_w, self._solved_inputs) if Xu.cols else Xn_u
+        if name == "Cy":
+            return solve_qq(T.T, Y_w.T).T
+        if name == "Dy":
+            return Y_u - mul_qq(self.Cy, Xu) if Xu.cols else Y_u
+        if name == "normal":
+            return solve_qq(T.T, self.coordinate_normal.T).T
+        inverse = solve_qq(T, sp.eye(n))
+        S_inv = sp.Matrix.vstack(sp.Matrix.hstack(inverse, -self._solved_inputs),
+                                 sp.Matrix.hstack(sp.zeros(Xu.cols, n), sp.eye(Xu.cols)))
+        return mul_qq(S_inv.T, C.D, S_inv)
+
+    @cached_property
+    def _solved_inputs(self) -> sp.Matrix:
+        """X_w^{-1} X_u (exact; m right-hand sides)."""
+        n = self.coordinates.rows
+        return solve_qq(self.coordinates, self.step.X[:, n:])
+
+    @cached_property
+    def _input_columns(self) -> sp.Matrix:
+        """S^{-1} [0; I] = [-X_w^{-1} X_u; I]: the step coordinates of a unit input at x = 0."""
+        m = self.step.X.cols - self.coordinates.rows
+        return sp.Matrix.vstack(-self._solved_inputs, sp.eye(m))
+
+    @property
+    def dissipation_involves_input(self) -> bool:
+        """Whether z^T W z involves u, i.e. the symmetric W has a non-zero u column; from the step when
+        the dense W is not cheap: W [0; I] = S^{-T} D S^{-1} [0; I] vanishes iff D S^{-1} [0; I] does."""
+        if self.dense_is_cheap or self.made("W"):
+            W, n = self.W, self.W.rows - self.Dy.rows
+            return any(W[i, j] + W[j, i] != 0 for i in range(n, W.rows) for j in range(W.cols))
+        return not mul_qq(self.step.D, self._input_columns).is_zero_matrix
+
+    def dissipation_input_block(self) -> sp.Matrix:
+        """W's u-block W_uu, the dissipation at x = 0 as a form in u (exact): from the step when the
+        dense W is not cheap, W_uu = P^T D P with P = S^{-1} [0; I]."""
+        if self.dense_is_cheap or self.made("W"):
+            n = self.W.rows - self.Dy.rows
+            return self.W[n:, n:]
+        P = self._input_columns
+        return mul_qq(P.T, self.step.D, P)
+
+    @property
+    def dense_is_cheap(self) -> bool:
+        """Whether the properties and the numerics use the exact dense maps: given densely, or made
+        from the step up to EXACT_DENSE_MAX states. Otherwise they work in the step coordinates and
+        the numerics in floats from a sparse LU of T (:func:`phverify.numeric.compile.float_maps`);
+        a dense map asked for is still made exactly, only slowly."""
+        return not self.__dict__["_from_step"] or self.coordinates.rows <= EXACT_DENSE_MAX
+
+    def made(self, name: str) -> bool:
+        """Whether the map ``name`` exists (given, or already made from the step or the matrices)."""
+        return name in self.__dict__
+
+    def exact_step(self, x: sp.Matrix, u: sp.Matrix) -> tuple[sp.Matrix, sp.Matrix, sp.Expr]:
+        """(x+, y, dissipation) at one exact point (x, u): from the dense maps when they are cheap,
+        else from v = S^{-1} (x, u) (one exact solve with T)."""
+        z = sp.Matrix.vstack(x, u)
+        if self.dense_is_cheap:
+            return (mul_qq(sp.Matrix.hstack(self.A, self.Bd), z), mul_qq(sp.Matrix.hstack(self.Cy, self.Dy), z),
+                    quadratic_value_qq(self.W, z))
+        C, T = self.step, self.coordinates
+        n = T.rows
+        w = solve_qq(T, x - mul_qq(C.X[:, n:], u)) if C.X.cols > n else solve_qq(T, x)
+        v = sp.Matrix.vstack(w, u)
+        return mul_qq(C.Xn, v), mul_qq(C.Y, v), quadratic_value_qq(C.D, v)
 
     def F_latex(self, variables, limit: int = 8) -> str:
         """``latex_matrix`` of F(x) = Fx x, making Fx only when the column is short enough to be shown."""
-        rows = self.Fx.rows if self.Fx_made or self.normal is None else self.normal.rows
+        rows = self.Fx.rows if self.Fx_made else self.normal_rows
         return forms_latex(self.Fx, variables, limit) if rows <= limit else latex_matrix(sp.zeros(rows, 1), limit)
 
     @cached_property
@@ -114,10 +219,12 @@ class LinearMaps:
         S = [[X], [0, I]] with X's w-block the invertible ``coordinates`` (det J_- != 0). Sparse exact
         products, O(n^2) times the few non-zeros per column of S; the energy balance is proved in the
         step coordinates only then, else on the dense matrices."""
-        C, n = self.step, self.A.rows
-        if C is None or self.coordinates is None or self.det_J_minus == 0 or C.X[:, :n] != self.coordinates:
+        C, T = self.step, self.coordinates
+        if C is None or T is None or self.det_J_minus == 0 or C.X[:, :T.rows] != T:
             return False
-        m = C.X.cols - n
+        n, m = T.rows, C.X.cols - T.rows
+        if self.__dict__["_from_step"] >= {"A", "Bd", "Cy", "Dy", "W"}:
+            return True        # the dense maps are (made from) the step's: equal by construction
         S = _sparse(sp.Matrix.vstack(C.X, sp.Matrix.hstack(sp.zeros(m, n), sp.eye(m))))
         return (_sparse(sp.Matrix.hstack(self.A, self.Bd)) * S == _sparse(C.Xn)
                 and _sparse(sp.Matrix.hstack(self.Cy, self.Dy)) * S == _sparse(C.Y)
@@ -130,14 +237,29 @@ class LinearMaps:
         midpoint rule: the factor's rational rows times Q). M's normal basis and Assumption 8's
         constant use the step coordinates only then."""
         T, G = self.coordinates, self.coordinate_gram
-        if T is None or G is None or self.row_scales is None or self.normal is None or self.det_J_minus == 0:
+        if T is None or G is None or self.row_scales is None or self.det_J_minus == 0:
+            return False
+        if "normal" not in self.__dict__["_from_step"] and self.__dict__.get("normal") is None:
             return False
         squares = [sp.sympify(s) ** 2 for s in self.row_scales]
         if not all(v.is_Rational for v in squares):
             return False
-        NT = _sparse(self.normal) * _sparse(T)
+        NT = _sparse(self.coordinate_normal) if "normal" in self.__dict__["_from_step"] \
+            else _sparse(self.normal) * _sparse(T)      # made from the step: normal T is coordinate_normal
         scaled = DomainMatrix.diag([QQ.from_sympy(v) for v in squares], QQ, (len(squares), len(squares)))
         return NT.transpose() * scaled.to_sparse() * NT == _sparse(G) if squares else G.is_zero_matrix
+
+    @property
+    def has_normal(self) -> bool:
+        """Whether rational normal rows exist (given, or to be made from the step), without making them."""
+        return "normal" in self.__dict__["_from_step"] or self.__dict__.get("normal") is not None
+
+    @property
+    def normal_rows(self) -> int:
+        """How many rows F has (those of ``normal``, or of Fx when there are none), without making them."""
+        if "normal" in self.__dict__["_from_step"]:
+            return self.coordinate_normal.rows
+        return self.normal.rows if self.normal is not None else self.Fx.rows
 
     @property
     def Fx_made(self) -> bool:
@@ -247,8 +369,7 @@ class DiscreteModel:
         """False for DDR (the dissipated energy h||F(x_k)||^2 does not involve u_k), True for
         the midpoint rule: the fact that decides between Theorem 9 and Proposition 4."""
         if self.linear is not None:     # z^T W z involves u iff the symmetric W has a non-zero u row
-            W, n = self.linear.W, self.n
-            return any(W[i, j] + W[j, i] != 0 for i in range(n, W.rows) for j in range(W.cols))
+            return self.linear.dissipation_involves_input
         return bool(self.dissipation.free_symbols & set(self.inputs))
 
     @property
@@ -265,6 +386,25 @@ class DiscreteModel:
         assert L is not None, "stage_cost_matrix needs a linear model"
         E = self.step * sp.Matrix.vstack(sp.zeros(n, n + m), sp.Matrix.hstack(L.Cy, L.Dy))   # l = z^T E z
         return (E + E.T) / 2
+
+
+def step_maps(system: PHSystem, step: StepCoordinates, J_minus: sp.Matrix, factor: DissipationFactor | None) \
+        -> LinearMaps:
+    """The LinearMaps of a linear scheme given by its sparse step coordinates with T = J_- (the DDR and
+    the midpoint rule): every dense map FROM_STEP (made exactly when first asked for), F T = G Q
+    (F = R^{1/2} Q J_-^{-1} with R = G^T G), so T^T F^T F T = Q R Q and M's normal rows in the
+    coordinates are the factor's rational rows times Q: sparse, with no J_-^{-1}."""
+    from phverify.core.qq import det_qq
+    Q, R = system.Q, system.R
+    gram = mul_qq(Q, R, Q)
+    if factor is not None and factor.rational_rows is not None:
+        return LinearMaps(FROM_STEP, FROM_STEP, FROM_STEP, FROM_STEP, FROM_STEP, FROM_MATRICES, FROM_STEP,
+                          det_qq(J_minus), coordinates=J_minus, coordinate_gram=gram, step=step,
+                          row_scales=factor.row_scales, coordinate_normal=rational_rows_times(factor, Q))
+    QJi = solve_qq(J_minus.T, Q.T).T           # Q J_-^{-1} (Q symmetric)
+    Fx = factor.G * QJi if factor is not None else sp.zeros(0, system.n)
+    return LinearMaps(FROM_STEP, FROM_STEP, FROM_STEP, FROM_STEP, FROM_STEP, Fx, None, det_qq(J_minus),
+                      coordinates=J_minus, coordinate_gram=gram, step=step)
 
 
 def _sparse(M: sp.Matrix) -> DomainMatrix:
@@ -324,3 +464,19 @@ def latex_matrix(M: sp.Matrix, limit: int = 8) -> str:
     if M.rows > limit or M.cols > limit:
         return rf"\text{{({M.rows}\times{M.cols} matrix, not shown)}}"
     return sp.latex(M)
+
+
+def latex_map(L: LinearMaps, name: str, shape: tuple[int, int], limit: int = 8) -> str:
+    """``latex_matrix`` of the map ``name`` of L (of the given shape), made only when it is shown."""
+    if shape[0] > limit or shape[1] > limit:
+        return rf"\text{{({shape[0]}\times{shape[1]} matrix, not shown)}}"
+    return sp.latex(getattr(L, name))
+
+
+def output_latex(L: LinearMaps, variables, limit: int = 8) -> str:
+    """``forms_latex`` of y = [Cy Dy] z, made only when shown: up to ``limit`` outputs, and, beyond
+    EXACT_DENSE_MAX states (forms of that many terms with coefficients of hundreds of digits), not at all."""
+    rows = L.step.Y.rows if L.step is not None else L.Cy.rows
+    if rows > limit or not L.dense_is_cheap:
+        return latex_matrix(sp.zeros(rows, 1), 0 if rows <= limit else limit)
+    return forms_latex(sp.Matrix.hstack(L.Cy, L.Dy), variables, limit)

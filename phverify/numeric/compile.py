@@ -85,13 +85,12 @@ class CompiledModel:
         x, u = self._symbols
         m = self.model
         if m.linear is not None:
-            L = m.linear
-            nxt = ca.mtimes(_dm(L.A), x) + ca.mtimes(_dm(L.Bd), u)
-            y = ca.mtimes(_dm(L.Cy), x) + ca.mtimes(_dm(L.Dy), u)
+            f = float_maps(m.linear)
+            nxt = ca.mtimes(_dm_float(f.A), x) + ca.mtimes(_dm_float(f.Bd), u)
+            y = ca.mtimes(_dm_float(f.Cy), x) + ca.mtimes(_dm_float(f.Dy), u)
             z = ca.vertcat(x, u)
-            diss = ca.mtimes([z.T, _dm(L.W), z])
-            Ff = _float_factor(L)
-            F = ca.mtimes(ca.DM(Ff) if Ff.size else ca.DM(*Ff.shape), x)
+            diss = ca.mtimes([z.T, _dm_float(f.W), z])
+            F = ca.mtimes(_dm_float(f.Fx), x)
             stage = float(m.step) * ca.dot(u, y)
         else:
             syms = list(m.states) + list(m.inputs)
@@ -149,10 +148,9 @@ def _numpy_twins(model: DiscreteModel) -> dict:
         return 0.5 * np.einsum("ij,ij->i", _mul(X, Q), X)[:, None]
 
     if model.linear is not None:
-        L = model.linear
-        A, Bd, Cy, Dy, W = (_np(M) for M in (L.A, L.Bd, L.Cy, L.Dy, L.W))
-        Fx = _float_factor(L)
-        h, n = float(model.step), model.n
+        f = float_maps(model.linear)
+        A, Bd, Cy, Dy, W, Fx = f.A, f.Bd, f.Cy, f.Dy, f.W, f.Fx
+        h = float(model.step)
 
         def step(X, U):
             return _mul(X, A.T) + _mul(U, Bd.T)
@@ -176,6 +174,62 @@ def _numpy_twins(model: DiscreteModel) -> dict:
     return out
 
 
+@dataclass(frozen=True)
+class FloatMaps:
+    """A linear model's maps in double precision: x+ = A x + Bd u, y = Cy x + Dy u, d = z^T W z,
+    F(x) = Fx x; ``method`` says how they were obtained."""
+
+    A: np.ndarray
+    Bd: np.ndarray
+    Cy: np.ndarray
+    Dy: np.ndarray
+    W: np.ndarray
+    Fx: np.ndarray
+    method: str
+
+
+def float_maps(L) -> FloatMaps:
+    """The float maps of LinearMaps L, once per L: the exact dense matrices correctly rounded when they
+    are cheap (``L.dense_is_cheap``), else from the sparse step coordinates through one sparse LU of
+    T = J_- (:func:`_maps_from_step`), with no exact J_-^{-1}."""
+    return RUN_CACHE.float_maps.get(L, _float_maps)
+
+
+def _float_maps(L) -> FloatMaps:
+    if L.dense_is_cheap:
+        return FloatMaps(*(_np(M) for M in (L.A, L.Bd, L.Cy, L.Dy, L.W)), _float_factor(L),
+                         "exact matrices, correctly rounded")
+    return _maps_from_step(L)
+
+
+def _maps_from_step(L) -> FloatMaps:
+    """z = S v with S = [[T, X_u], [0, I]]: [A Bd] = Xn S^{-1}, [Cy Dy] = Y S^{-1}, W = S^{-T} D S^{-1}
+    and Fx = diag(row_scales) (normal T) T^{-1}, with T^{-1} from scipy's sparse LU (SuperLU) of the
+    rounded T (entries small rationals; the error is that of one well-conditioned solve)."""
+    import scipy.sparse as sps
+    from scipy.sparse.linalg import splu
+    C, T = L.step, L.coordinates
+    n = T.rows
+    m = C.X.cols - n
+    lu = splu(sps.csc_matrix(_np(T)))
+    T_inv = lu.solve(np.eye(n))
+    X_u = _np(C.X[:, n:]) if m else np.zeros((n, 0))
+    S_inv = np.block([[T_inv, -T_inv @ X_u], [np.zeros((m, n)), np.eye(m)]])
+    AB, CD = _np(C.Xn) @ S_inv, _np(C.Y) @ S_inv
+    W = S_inv.T @ (_np(C.D) @ S_inv)
+    if L.made("Fx") or not L.has_normal:
+        Fx = _np(L.Fx)
+    else:
+        scales = np.array([float(sp.sympify(v).evalf(17)) for v in L.row_scales])
+        Fx = scales[:, None] * (_np(L.coordinate_normal) @ T_inv) if len(scales) else np.zeros((0, n))
+    return FloatMaps(AB[:, :n], AB[:, n:], CD[:, :n], CD[:, n:], (W + W.T) / 2, Fx,
+                     f"from the sparse step coordinates ({C.variable}) through a sparse LU of T (float64)")
+
+
+def _dm_float(M: np.ndarray) -> ca.DM:
+    return ca.DM(M) if M.size else ca.DM(*M.shape)
+
+
 BLAS_FROM = 64 * 64      # entries of M from which X @ M goes to BLAS (n = 160: 10x faster than einsum)
 
 
@@ -183,7 +237,7 @@ def _float_factor(L) -> np.ndarray:
     """F's matrix as floats; when Fx = diag(row_scales) normal is still to be made (``Fx_made``), entry
     by entry as :func:`_np` would round the product s q (the rational c q of s = c * rest, times rest
     evaluated once), without making the sympy matrix."""
-    if L.Fx_made or L.normal is None:
+    if L.Fx_made or not L.has_normal:
         return _np(L.Fx)
     normal, out = L.normal, np.zeros(L.normal.shape)
     factors: dict = {}

@@ -31,7 +31,6 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-import sympy as sp
 from scipy.linalg import blas, lapack
 
 from phverify.core.discrete import DiscreteModel
@@ -58,6 +57,11 @@ def _np(M) -> np.ndarray:
     return exact_floats(M)
 
 
+def float_maps(L):
+    from phverify.numeric.compile import float_maps as maps
+    return maps(L)
+
+
 @dataclass(frozen=True)
 class QuadraticStage:
     """The float data of a linear DT-OCP: x+ = A x + Bd u, supplied energy z^T S z, dissipated
@@ -68,19 +72,32 @@ class QuadraticStage:
     S: np.ndarray
     W: np.ndarray
     Q: np.ndarray
-    exact_W: sp.Matrix | None = None    # the exact rational W, when there is one (its rank is then exact)
+    exact_rank: int | None = None       # W's rank in exact arithmetic, when W is rational
 
 
 def quadratic_stage(model: DiscreteModel | ZOHModel) -> QuadraticStage:
-    """The QP data of a linear model: a DiscreteModel's exact matrices correctly rounded, or the
-    zero-order-hold model's float matrices as they are."""
+    """The QP data of a linear model: a DiscreteModel's float maps (:func:`float_maps`: its exact
+    matrices correctly rounded, or beyond EXACT_DENSE_MAX states floats from the sparse step), or the
+    zero-order-hold model's float matrices as they are. W's exact rank is that of the step's sparse D
+    when there is a step (W = S^{-T} D S^{-1}, S invertible)."""
     if isinstance(model, ZOHModel):
         return QuadraticStage(*(np.asarray(M, dtype=float) for M in (model.Ad, model.Bd, model.S, model.W, model.Q)))
     if model.linear is None:
         raise UnsupportedError("the structured QP solver needs a linear model (constant J, R)",
                                "use phverify.solve_ocp (IPOPT) for state-dependent J(x), R(x)")
+    from phverify.core.qq import is_rational_matrix, rank_qq
     L = model.linear
-    return QuadraticStage(_np(L.A), _np(L.Bd), _np(model.stage_cost_matrix()), _np(L.W), _np(model.system.Q), L.W)
+    f = float_maps(L)
+    if L.dense_is_cheap:
+        S = _np(model.stage_cost_matrix())
+        rank = rank_qq(L.W) if is_rational_matrix(L.W) else None
+    else:         # l = h u^T (Cy x + Dy u) = z^T S z
+        n, h = model.n, float(model.step)
+        E = np.zeros((n + model.m, n + model.m))
+        E[n:, :] = h * np.hstack([f.Cy, f.Dy])
+        S = (E + E.T) / 2
+        rank = rank_qq(L.step.D)
+    return QuadraticStage(f.A, f.Bd, S, f.W, _np(model.system.Q), rank)
 
 
 @dataclass(frozen=True)
@@ -118,7 +135,7 @@ class LinearQP:
         # the objective is evaluated as sum_k ||G z_k||^2 with G^T G = W (rank r rows): the quadratic form
         # z^T W z itself cancels catastrophically when |z| is large and G z small (on M)
         lam, V = np.linalg.eigh(W)
-        r = _exact_rank(stage.exact_W, lam)
+        r = _exact_rank(stage.exact_rank, lam)
         keep = np.argsort(lam)[::-1][:r]
         self.G = (np.sqrt(np.maximum(lam[keep], 0.0))[:, None] * V[:, keep].T)
         self.hessian = 2 * W                                  # of z^T W z
@@ -493,11 +510,10 @@ def structured_attempt(model, problem, horizon: int, x0=None, xN=None, timeout: 
         return None
 
 
-def _exact_rank(W, eigenvalues) -> int:
-    """rank of the exact W (rational: fraction-free elimination), else by a relative tolerance."""
-    from phverify.core.qq import is_rational_matrix, rank_qq
-    if W is not None and is_rational_matrix(W):
-        return rank_qq(W)
+def _exact_rank(exact: int | None, eigenvalues) -> int:
+    """W's exact rank when known, else by a relative tolerance on its eigenvalues."""
+    if exact is not None:
+        return exact
     return int(np.sum(eigenvalues > 1e-12 * max(1.0, float(np.abs(eigenvalues).max()))))
 
 

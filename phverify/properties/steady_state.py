@@ -63,6 +63,8 @@ def _linear(ctx: SchemeContext) -> Finding:
     model = ctx.model
     L, n = model.linear, model.n
     assert L is not None, "check() takes this path for a linear model"
+    if not L.dense_is_cheap:
+        return _in_step_coordinates(ctx)
     steady = sp.Matrix.hstack(L.A - sp.eye(n), L.Bd)
     # ker [A - I, Bd] = ker J_- [A - I, Bd] (J_- invertible, det exact and non-zero): the product has
     # the small entries of J_+ - J_- and J_- Bd where A's carry det J_- as denominator, so the
@@ -84,6 +86,38 @@ def _linear(ctx: SchemeContext) -> Finding:
         return Finding(NAME, Status.FAILED, "l(x, u) differs from the dissipation at a steady state (exact)", details)
     text = (f"the steady pairs form a subspace of dimension {len(T)}; on an exact basis of it l(x, u) equals the "
             f"dissipated energy (Proposition 11, exact); zero-cost steady states S: dimension {len(S)}"
+            + (f", basis (x; u) = {[b['x'] + b['u'] for b in basis]}" if basis else " (only the origin)")
+            + "; M_opt contains 0, so it is non-empty")
+    return Finding(NAME, Status.PROVED, text, details)
+
+
+def _in_step_coordinates(ctx: SchemeContext) -> Finding:
+    """Proposition 11 in the step coordinates v = (w, u) (x = X v, x+ = Xn v, y = Y v, d = v^T D v; a
+    bijection of (x, u)), without the dense A, Bd, W: the steady pairs are ker(Xn - X), l(v) = h u^T Y v
+    is compared with d on an exact basis of them, and the zero-cost steady states are those with
+    D v = 0 (W = S^{-T} D S^{-1}, so W z = 0 iff D v = 0). The same three facts as the dense route."""
+    from phverify.core.qq import mul_qq, primitive, rank_qq
+    model = ctx.model
+    L, n, m = model.linear, model.n, model.m
+    C = L.step
+    T = nullspace_qq(C.Xn - C.X)
+    basis_T = sp.Matrix.hstack(*T) if T else sp.zeros(n + m, 0)
+    supply = model.step * sp.Matrix.vstack(sp.zeros(n, n + m), C.Y)             # l(v) = v^T supply v
+    difference = (supply + supply.T) / 2 - (C.D + C.D.T) / 2
+    identity = (not T) or all(v == 0 for v in mul_qq(basis_T.T, difference, basis_T))
+    V = [basis_T * c for c in nullspace_qq(mul_qq(C.D, basis_T))] if T else []
+    S = [primitive(sp.Matrix.vstack(mul_qq(C.X, v), v[n:, :])) for v in V]      # z = (X v, u)
+    basis = [{"x": [str(v) for v in z[:n]], "u": [str(v) for v in z[n:]]} for z in S]
+    m_opt = [z[:n, 0] for z in S]
+    details = {"steady_state_dim": len(T), "zero_cost_basis": basis, "zero_cost_dim": len(S),
+               "M_opt_nonempty": True, "M_opt_dim": rank_qq(sp.Matrix.hstack(*m_opt)) if m_opt else 0,
+               "cost_equals_dissipation": identity, "coordinates": C.variable}
+    if not identity:
+        return Finding(NAME, Status.FAILED, "l(x, u) differs from the dissipation at a steady state (exact, in the "
+                       "step coordinates)", details)
+    text = (f"the steady pairs form a subspace of dimension {len(T)} (ker(Xn - X) in the step coordinates v = "
+            f"(w, u), {C.variable}); on an exact basis of it l equals the dissipated energy (Proposition 11, "
+            f"exact); zero-cost steady states S: dimension {len(S)}"
             + (f", basis (x; u) = {[b['x'] + b['u'] for b in basis]}" if basis else " (only the origin)")
             + "; M_opt contains 0, so it is non-empty")
     return Finding(NAME, Status.PROVED, text, details)

@@ -28,7 +28,6 @@ from hypothesis import HealthCheck, Phase, given, seed, settings
 from hypothesis import strategies as st
 
 from phverify.core.findings import Finding, Status
-from phverify.core.qq import mul_qq, quadratic_value_qq
 from phverify.numeric.compile import batch
 from phverify.properties.assumption_8 import ManifoldConstant, manifold_constant
 from phverify.properties.spec import PropertySpec, SchemeContext, manifold_of, theorem_9_hypotheses
@@ -407,14 +406,13 @@ def proposition_4_counterexample(ctx: SchemeContext) -> dict | None:
         x0 = scale * b
         u0 = sp.zeros(model.m, 1)
         u0[j] = -2 * scale / h
-        z = sp.Matrix.vstack(x0, u0)       # exact: x1 = A x0 + Bd u0, l = h u^T y, d = z^T W z
-        x1 = mul_qq(sp.Matrix.hstack(L.A, L.Bd), z)
-        cost = h * (u0.T * mul_qq(sp.Matrix.hstack(L.Cy, L.Dy), z))[0, 0]
+        x1, y, dissipation = L.exact_step(x0, u0)      # exact: x1 = A x0 + Bd u0, y, d = z^T W z
+        cost = h * (u0.T * y)[0, 0]
         return {"x0": [float(v) for v in x0], "u": [float(v) for v in u0], "xN": [float(v) for v in x1], "N": 1,
                 "exact": {"x0": [str(v) for v in x0], "u": [str(v) for v in u0], "xN": [str(v) for v in x1]},
                 "xN_is_minus_x0": bool(x1 == -x0),
                 "cost": str(cost),
-                "dissipation": str(quadratic_value_qq(L.W, z)),
+                "dissipation": str(dissipation),
                 "dist_x0_M": float(M.distance(np.array([[float(v) for v in x0]]))[0])}
     return None
 

@@ -397,9 +397,8 @@ def optimum_is_unique(model) -> str | None:
     from phverify.core.qq import rank_qq
     if not model.dissipation_depends_on_input:
         return "the sum is constant on the optimal set (optima differ only by directions in M)"
-    n, m = model.n, model.m
-    W = model.linear.W
-    if all(v.is_Rational for v in W) and rank_qq(W[n:, n:]) == m:
+    W_uu = model.linear.dissipation_input_block()
+    if all(v.is_Rational for v in W_uu) and rank_qq(W_uu) == model.m:
         return "the optimum is unique (G Q J_-^{-1} B has full column rank, exact)"
     return None
 

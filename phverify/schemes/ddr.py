@@ -20,17 +20,18 @@ from phverify.core.discrete import (
     DiscreteModel,
     LinearMaps,
     ddr_coordinates,
-    exact_inverse,
-    factor_rows,
     forms_latex,
     input_symbols,
     j_minus_plus,
+    latex_map,
     latex_matrix,
+    output_latex,
+    step_maps,
 )
 from phverify.core.errors import UnsupportedError
 from phverify.core.factor import dissipation_factor
 from phverify.core.model import PHSystem
-from phverify.core.qq import mul_qq, quadratic_form
+from phverify.core.qq import quadratic_form
 
 NAME = "ddr"
 ADJUGATE_MAX_N = 6  # beyond this, solve J_-(x) w = x by LU instead of the adjugate
@@ -88,10 +89,9 @@ def _linear_model(system: PHSystem, h, Jm, Jp, factor, factor_problem, linear: L
         ("J_-(x)", latex_matrix(Jm)), ("J_+(x)", latex_matrix(Jp)),
         ("\\det J_-(x)", sp.latex(linear.det_J_minus)),
         ("x^{\\mathrm{aut}}_{k+1} = J_-(x_k)^{-1}J_+(x_k)x_k", forms_latex(linear.A, x) if n <= 8
-         else latex_matrix(linear.A)),
+         else latex_map(linear, "A", (n, n))),
         ("x_{k+1} = x^{\\mathrm{aut}}_{k+1} + hBu_k,\\ hB", latex_matrix(h * system.B)),
-        ("Y_k = B^\\top Q x^{\\mathrm{aut}}_{k+1} + \\tfrac h2 B^\\top QBu_k",
-         forms_latex(sp.Matrix.hstack(linear.Cy, linear.Dy), z)),
+        ("Y_k = B^\\top Q x^{\\mathrm{aut}}_{k+1} + \\tfrac h2 B^\\top QBu_k", output_latex(linear, z)),
         ("\\text{dissipated} = h\\|R(x_k)^{1/2}QJ_-(x_k)^{-1}x_k\\|^2",
          sp.latex(quadratic_form(linear.W, z)) if n <= 4 else "\\text{(not shown)}"),
     ] + ([("F(x) = R(x)^{1/2} Q J_-(x)^{-1} x", linear.F_latex(x))] if factor is not None else [])
@@ -107,16 +107,7 @@ def _adjugate(M: sp.Matrix) -> sp.Matrix:
 
 
 def _linear_maps(system: PHSystem, h, Jm, Jp, factor) -> LinearMaps:
-    B, Q, R, n = system.B, system.Q, system.R, system.n
-    inv, det = exact_inverse(Jm)
-    A = 2 * inv - sp.eye(n)
-    QJi = mul_qq(Q, inv)
-    Cy = mul_qq(B.T, Q, A)
-    Dy = h / 2 * mul_qq(B.T, Q, B)
-    P = sp.Matrix.hstack(QJi, sp.zeros(n, system.m))
-    W = h * mul_qq(P.T, R, P)
-    Fx, normal, scales = factor_rows(factor, QJi)
-    return LinearMaps(A, h * B, Cy, Dy, W, Fx, normal, det,
-                         coordinates=Jm, coordinate_gram=mul_qq(Q, R, Q),   # F J_- = R^{1/2} Q
-                         row_scales=scales,
-                         step=ddr_coordinates(system, h, Jm, Jp))
+    """The linear DDR's maps from its sparse step coordinates (:func:`ddr_coordinates`): the dense
+    A = J_-^{-1} J_+ = 2 J_-^{-1} - I, Bd = hB, Cy = B^T Q A, Dy = (h/2) B^T Q B and
+    W = h [Q J_-^{-1}, 0]^T R [Q J_-^{-1}, 0] are made from them exactly when asked for."""
+    return step_maps(system, ddr_coordinates(system, h, Jm, Jp), Jm, factor)
