@@ -38,6 +38,8 @@ SAMPLES = 100_000
 HYPOTHESIS_POINTS = 300          # points (x, u) the Hypothesis search tries, in batches evaluated at once:
 HYPOTHESIS_BATCH = 10            # Hypothesis's own cost per example is ten times that of the slack at a point,
 HYPOTHESIS_FLOATS = 400          # and an example holds at most about this many floats (its buffer is bounded)
+HYPOTHESIS_MAX_DIMENSION = 800  # points of more coordinates are beyond one example's buffer (8 KiB: 900 floats
+                                # generate, 1000 do not), so the search is skipped and says so
 HYPOTHESIS_ALL_FLOATS = 10_000   # floats the whole search draws at most (~2 s): from n ~ 40 on, fewer examples
 SAMPLE_FLOATS = 10_000_000       # floats of the vectorised samples at most (80 MB a copy): from n ~ 100 on, fewer
 CURVED_SAMPLES = 500              # on a curved M every distance is a nearest-point solve
@@ -86,6 +88,11 @@ def sampled_search(ctx: SchemeContext, c: float) -> dict:
     if values[worst] < -TOLERANCE:
         result["counterexample"] = one_step(ctx, X[worst], U[worst])
         return result
+    if dimension > HYPOTHESIS_MAX_DIMENSION:      # Hypothesis cannot generate one such point
+        result.update(hypothesis_examples=0, hypothesis_points=0,
+                      hypothesis_skipped=f"a point (x, u) has {dimension} coordinates, more than one Hypothesis "
+                                         f"example holds ({HYPOTHESIS_MAX_DIMENSION})")
+        return result
     found, result["hypothesis_points"] = hypothesis_search(ctx, c, ub, examples, batch)
     if found:
         result["counterexample"] = dict(one_step(ctx, np.array(found["x0"]), np.array(found["u"])),
@@ -97,6 +104,14 @@ def one_step(ctx: SchemeContext, x0: np.ndarray, u: np.ndarray) -> dict:
     """A replayable counterexample (x0, u, xN = f(x0, u), N = 1)."""
     xN = np.array(ctx.compiled.step(x0, u)).ravel()
     return {"x0": x0.tolist(), "u": u.tolist(), "xN": xN.tolist(), "N": 1}
+
+
+def hypothesis_text(search: dict) -> str:
+    """What the Hypothesis search covered, for the evidence: its parenthesis is left open for the caller."""
+    if search.get("hypothesis_skipped"):
+        return f"no Hypothesis search ({search['hypothesis_skipped']}"
+    return (f"{search['hypothesis_examples']} Hypothesis examples of {search['hypothesis_batch']} points "
+            f"({search['hypothesis_points']} distinct")
 
 
 def hypothesis_batch(dimension: int) -> int:
@@ -320,10 +335,9 @@ def _sampled_only(ctx: SchemeContext) -> Finding:
         ce = search["counterexample"]
         return Finding(NAME, Status.FAILED, f"the dissipation inequality fails at x = {ce['x0']}, u = {ce['u']}",
                        _details(estimate, search, ce))
-    return Finding(NAME, Status.PASSED, f"no violation on {search['samples']} samples and "
-                   f"{search['hypothesis_examples']} Hypothesis examples of {search['hypothesis_batch']} points "
-                   f"({search['hypothesis_points']} distinct; no theorem of the paper covers a "
-                   "u-dependent dissipation of a nonlinear model)", _details(estimate, search))
+    return Finding(NAME, Status.PASSED, f"no violation on {search['samples']} samples and {hypothesis_text(search)}; "
+                   "no theorem of the paper covers a u-dependent dissipation of a nonlinear model)",
+                   _details(estimate, search))
 
 
 def _details(estimate, search, counterexample=None) -> dict:
@@ -349,8 +363,7 @@ def _ddr(ctx: SchemeContext) -> Finding:
     direct = hypotheses != "hold"
     why_direct = "Theorem 9 does not apply" if hypotheses == "fail" else "Theorem 9's hypotheses are not established"
     where = f"{search['samples']} fresh samples (independent of those that estimated c) of V x " \
-            f"{_input_box(search['input_bound'])} and {search['hypothesis_examples']} " \
-            f"Hypothesis examples of {search['hypothesis_batch']} points ({search['hypothesis_points']} distinct; " \
+            f"{_input_box(search['input_bound'])} and {hypothesis_text(search)}; " \
             f"worst relative slack {search['worst_slack']:.3g})"
     formulas = [("\\alpha(s)", f"h c^2 s^2,\\ c = {estimate.c:.6g}")]
     applied = f"Definition 2 (strict dissipativity), checked directly: {why_direct}" if direct else None

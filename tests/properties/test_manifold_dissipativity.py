@@ -352,3 +352,34 @@ def test_dissipation_factor_check_in_step_coordinates_agrees_with_the_dense_one(
     fast = dissipation_mismatch(dataclasses.replace(model, linear=L))
     dense = dissipation_mismatch(dataclasses.replace(model, linear=dataclasses.replace(L, step=None)))
     assert (fast is None) == (dense is None) == (not doubled)
+
+
+def test_a_point_too_large_for_hypothesis_is_not_searched_and_the_evidence_says_so(monkeypatch):
+    """Above HYPOTHESIS_MAX_DIMENSION coordinates Hypothesis cannot generate one point (its example
+    buffer is bounded): the search is skipped, the result and the evidence say so, and the vectorised
+    samples still decide (here forced at Example 1's dimension 4)."""
+    from phverify.run.case import load_case
+    monkeypatch.setattr(strict_dissipativity, "HYPOTHESIS_MAX_DIMENSION", 3)
+    case = load_case("cases/paper_example_1.py")
+    result = phverify.check(case, schemes=["ddr"], checks=["structure", "energy", "manifold", "dissipativity"])
+    finding = result.finding("ddr", "strict_dissipativity")
+    sampled = finding.details["sampled"]
+    assert sampled["hypothesis_examples"] == 0 and "4 coordinates" in sampled["hypothesis_skipped"]
+    assert "no Hypothesis search (a point (x, u) has 4 coordinates" in finding.evidence
+    assert finding.status is Status.PROVED and sampled["samples"] > 0
+
+
+def test_hypothesis_generates_points_of_the_largest_searched_dimension():
+    """HYPOTHESIS_MAX_DIMENSION is within what one Hypothesis example can hold."""
+    from hypothesis import Phase
+    drawn = []
+    d = strict_dissipativity.HYPOTHESIS_MAX_DIMENSION
+
+    @settings(max_examples=5, database=None, deadline=None, phases=[Phase.generate],
+              suppress_health_check=list(HealthCheck))
+    @given(st.lists(st.tuples(*[st.floats(-1, 1, allow_nan=False) for _ in range(d)]), min_size=1, max_size=1))
+    def draw(points):
+        drawn.append(len(points[0]))
+
+    draw()
+    assert drawn and set(drawn) == {d}
