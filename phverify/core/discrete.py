@@ -18,7 +18,16 @@ from sympy.polys.matrices import DomainMatrix
 
 from phverify.core.factor import DissipationFactor, rational_rows_times
 from phverify.core.model import PHSystem
-from phverify.core.qq import linear_forms, mul_qq, qq, quadratic_form, quadratic_value_qq, scaled_rows, solve_qq
+from phverify.core.qq import (
+    block_diagonal,
+    linear_forms,
+    mul_qq,
+    qq,
+    quadratic_form,
+    quadratic_value_qq,
+    scaled_rows,
+    solve_qq,
+)
 
 
 class _FromMatrices:
@@ -71,7 +80,7 @@ def ddr_coordinates(system, h, Jm, Jp) -> StepCoordinates:
     BtQ = mul_qq(B.T, Q)
     return StepCoordinates(sp.Matrix.hstack(Jm, sp.zeros(n, m)), sp.Matrix.hstack(Jp, h * B),
                            sp.Matrix.hstack(mul_qq(BtQ, Jp), h / 2 * mul_qq(BtQ, B)),
-                           sp.diag(h * mul_qq(Q, R, Q), sp.zeros(m, m)), "w = J_-^{-1} x")
+                           block_diagonal(h * mul_qq(Q, R, Q), m), "w = J_-^{-1} x")
 
 
 def midpoint_coordinates(system, h, Jm, Jp) -> StepCoordinates:
@@ -79,7 +88,7 @@ def midpoint_coordinates(system, h, Jm, Jp) -> StepCoordinates:
     B, Q, R, m = system.B, system.Q, system.R, system.m
     return StepCoordinates(sp.Matrix.hstack(Jm, -h / 2 * B), sp.Matrix.hstack(Jp, h / 2 * B),
                            sp.Matrix.hstack(mul_qq(B.T, Q), sp.zeros(m, m)),
-                           sp.diag(h * mul_qq(Q, R, Q), sp.zeros(m, m)), "w = (x_k + x_{k+1}) / 2")
+                           block_diagonal(h * mul_qq(Q, R, Q), m), "w = (x_k + x_{k+1}) / 2")
 
 
 @dataclass(frozen=True)

@@ -12,6 +12,7 @@ import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from fractions import Fraction
 from functools import cached_property
 from typing import Any
 
@@ -38,7 +39,7 @@ def _matrix(name: str, value: Any, rows: int, cols: int | None, allow_vector: bo
     """
     shape = f"{rows}x{cols}" if cols else f"{rows}xm"
     if isinstance(value, (sp.MatrixBase,)):
-        entries = [[value[i, j] for j in range(value.cols)] for i in range(value.rows)]
+        entries = value.tolist()
     elif isinstance(value, (list, tuple)) or hasattr(value, "tolist"):
         entries = value.tolist() if hasattr(value, "tolist") else list(value)
         if entries and all(not isinstance(r, (list, tuple)) for r in entries):
@@ -78,8 +79,16 @@ def _matrix(name: str, value: Any, rows: int, cols: int | None, allow_vector: bo
                              f"give {name} {cols} columns")
     if width == 0:
         raise DimensionError(f"{name} has no columns", f"give {name} at least one column")
-    return sp.Matrix([[_exact_entry(name, f"[{i},{j}]", e) for j, e in enumerate(r)]
-                      for i, r in enumerate(entries)])
+    converted: dict = {}      # plain numbers repeat (a sparse matrix is mostly 0): each is converted once
+
+    def exact(i: int, j: int, e):
+        if type(e) not in (int, float, Fraction):
+            return _exact_entry(name, f"[{i},{j}]", e)
+        key = (type(e), e)
+        if key not in converted:
+            converted[key] = _exact_entry(name, f"[{i},{j}]", e)
+        return converted[key]
+    return sp.Matrix([[exact(i, j, e) for j, e in enumerate(r)] for i, r in enumerate(entries)])
 
 
 def _count(k: int, noun: str) -> str:

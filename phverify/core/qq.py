@@ -84,6 +84,29 @@ def inverse_det_qq(M: sp.Matrix) -> tuple[sp.Matrix, sp.Rational]:
     return (num.to_field() * (QQ.one / QQ.convert(den))).to_Matrix(), det
 
 
+def columns(vectors, rows: int) -> sp.Matrix:
+    """The rows x k matrix whose columns are these k vectors, built at once (sympy's hstack joins them
+    one at a time, quadratic in k: 18 s for the 500 normal vectors of the n = 1000 chain)."""
+    return sp.Matrix([list(v) for v in vectors]).T if vectors else sp.zeros(rows, 0)
+
+
+def block_diagonal(A: sp.Matrix, m: int) -> sp.Matrix:
+    """diag(A, 0_m) (sympy's diag takes seconds for a 1000 x 1000 block)."""
+    return A.row_join(sp.zeros(A.rows, m)).col_join(sp.zeros(m, A.cols + m))
+
+
+def entry_strings(v: sp.Matrix) -> list[str]:
+    """str() of each entry of a rational matrix in row-major order, read off its QQ representation when
+    it has one (500 vectors of 1000 entries: no sympy number made)."""
+    rep = getattr(v, "_rep", None)
+    if isinstance(rep, DomainMatrix) and (rep.domain.is_QQ or rep.domain.is_ZZ):
+        if rep.domain.is_ZZ:
+            return [str(int(e)) for e in rep.to_list_flat()]
+        return [f"{int(e.numerator)}/{int(e.denominator)}" if int(e.denominator) != 1 else str(int(e.numerator))
+                for e in rep.to_list_flat()]         # as sympy prints a Rational
+    return [str(c) for c in v]
+
+
 def solve_qq(A: sp.Matrix, B: sp.Matrix) -> sp.Matrix:
     """A^{-1} B exactly for a square invertible rational A (python-flint's Dixon p-adic solver when
     installed: the chain's J_- at n = 1000 with 50 right-hand sides in about 5 s; else sympy's LU)."""
@@ -384,7 +407,7 @@ def rowspace_qq(M: sp.Matrix) -> list[sp.Matrix]:
 def row_basis_qq(M: sp.Matrix) -> sp.Matrix:
     """The basis of :func:`rowspace_qq` as the rows of one matrix (0 x M.cols when M has rank 0)."""
     basis = rowspace_qq(M)
-    return sp.Matrix.hstack(*basis).T if basis else sp.zeros(0, M.cols)
+    return columns(basis, M.cols).T
 
 
 def _rowspace(M: sp.Matrix) -> list[sp.Matrix]:

@@ -20,8 +20,8 @@ import numpy as np
 import sympy as sp
 
 from phverify.core.discrete import DiscreteModel
-from phverify.core.qq import linear_forms, mul_qq, nullspace_qq, row_basis_qq, sstr_fast
-from phverify.numeric.compile import to_casadi
+from phverify.core.qq import columns, linear_forms, mul_qq, nullspace_qq, row_basis_qq, sstr_fast
+from phverify.numeric.compile import _np, to_casadi
 
 ANCHOR_COUNT = 64       # points projected once to seed nearest-point solves on curved M
 ANCHOR_RADIUS = 5.0
@@ -56,7 +56,7 @@ class Manifold:
     @cached_property
     def _normal_orthonormal(self) -> np.ndarray:
         assert self.normal is not None, "only a subspace M has a normal space"
-        N = np.array(self.normal.evalf(), dtype=float).reshape(self.normal.rows, len(self.states))
+        N = _np(self.normal).reshape(self.normal.rows, len(self.states))     # correctly rounded
         if N.shape[0] == 0:
             return np.zeros((len(self.states), 0))
         q, _ = np.linalg.qr(N.T)
@@ -268,9 +268,9 @@ def _linear_normal(model) -> sp.Matrix:
         kernel = nullspace_qq(L.coordinate_gram)
         if not kernel:                                  # M = {0}: every row
             return sp.eye(model.n)
-        basis = mul_qq(L.coordinates, sp.Matrix.hstack(*kernel))
+        basis = mul_qq(L.coordinates, columns(kernel, model.n))
         left = nullspace_qq(basis.T)
-        return row_basis_qq(sp.Matrix.hstack(*left).T) if left else sp.zeros(0, model.n)
+        return row_basis_qq(columns(left, model.n).T) if left else sp.zeros(0, model.n)
     rows = L.normal if L.normal is not None else L.Fx.applyfunc(sp.nsimplify)
     return row_basis_qq(rows)
 

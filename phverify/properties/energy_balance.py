@@ -169,8 +169,7 @@ def _linear(model, formula) -> Finding:
         return _rounded(model, quadratic_residual_matrix(model), formula)
     step = model.linear.step if model.linear.step_agrees else None    # else: the dense matrices
     Wr = step_residual_matrix(model) if step is not None else quadratic_residual_matrix(model)
-    nonzero = [(i, j) for i in range(Wr.rows) for j in range(Wr.cols) if Wr[i, j] != 0]
-    if nonzero:
+    if any(qq(Wr).to_sdm().values()):       # a non-zero entry (the sparse rows hold only those)
         z, value = _nonzero_point(Wr)
         if step is not None:          # back from v = (w, u) to (x, u) = (X v, u): the same residual
             z = list(step.X * sp.Matrix(z)) + z[model.n:]

@@ -9,7 +9,7 @@ from sympy.polys.domains import QQ
 from phverify.core.cache import RUN_CACHE
 from phverify.core.discrete import latex_matrix
 from phverify.core.findings import Finding, Status
-from phverify.core.qq import is_rational_matrix, qq, rank_qq
+from phverify.core.qq import entry_strings, is_rational_matrix, qq, rank_qq
 from phverify.numeric.geometry import exact_gram
 from phverify.properties.spec import JacobianRank, PropertySpec, SchemeContext, manifold_of
 
@@ -80,7 +80,7 @@ def _explicit(ctx: SchemeContext) -> Finding:
     if model.linear is not None:
         rank = rank_qq(M.normal)
         details.update(jacobian_rank=rank, kernel_dim=model.n - rank, dimension=model.n - rank,
-                       tangent_basis=[[str(c) for c in v] for v in M.tangent_basis], rank_method="exact")
+                       tangent_basis=[entry_strings(v) for v in M.tangent_basis], rank_method="exact")
         return Finding(NAME, Status.PROVED,
                        f"M = ker({model.F_text}) is a subspace of dimension {model.n - rank}; exact rational "
                        f"basis of its normal space: {M.equation_strings() or 'none (M = R^n)'}; DF = "

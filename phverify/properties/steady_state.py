@@ -17,7 +17,7 @@ import numpy as np
 import sympy as sp
 
 from phverify.core.findings import Finding, Status
-from phverify.core.qq import nullspace_qq
+from phverify.core.qq import columns, nullspace_qq
 from phverify.properties.spec import PropertySpec, SchemeContext, manifold_of
 
 NAME = "steady_state"
@@ -73,14 +73,14 @@ def _linear(ctx: SchemeContext) -> Finding:
         steady = mul_qq(model.J_minus, steady)
     T = nullspace_qq(steady)
     difference = model.stage_cost_matrix() - (L.W + L.W.T) / 2
-    basis_T = sp.Matrix.hstack(*T) if T else sp.zeros(n + model.m, 0)
+    basis_T = columns(T, n + model.m)
     identity = (not T) or all(v == 0 for v in mul_qq(basis_T.T, difference, basis_T))
     # S = ker [[A - I, Bd], [W]] = {T c : W T c = 0}, T a basis of the steady pairs
     S = [primitive(basis_T * c) for c in nullspace_qq(mul_qq(L.W, basis_T))] if T else []
     basis = [{"x": [str(v) for v in z[:n]], "u": [str(v) for v in z[n:]]} for z in S]
     m_opt = [z[:n, 0] for z in S]
     details = {"steady_state_dim": len(T), "zero_cost_basis": basis, "zero_cost_dim": len(S),
-               "M_opt_nonempty": True, "M_opt_dim": rank_qq(sp.Matrix.hstack(*m_opt)) if m_opt else 0,
+               "M_opt_nonempty": True, "M_opt_dim": rank_qq(columns(m_opt, n)) if m_opt else 0,
                "cost_equals_dissipation": identity}
     if not identity:
         return Finding(NAME, Status.FAILED, "l(x, u) differs from the dissipation at a steady state (exact)", details)
@@ -101,16 +101,18 @@ def _in_step_coordinates(ctx: SchemeContext) -> Finding:
     L, n, m = model.linear, model.n, model.m
     C = L.step
     T = nullspace_qq(C.Xn - C.X)
-    basis_T = sp.Matrix.hstack(*T) if T else sp.zeros(n + m, 0)
+    basis_T = columns(T, n + m)
     supply = model.step * sp.Matrix.vstack(sp.zeros(n, n + m), C.Y)             # l(v) = v^T supply v
     difference = (supply + supply.T) / 2 - (C.D + C.D.T) / 2
     identity = (not T) or all(v == 0 for v in mul_qq(basis_T.T, difference, basis_T))
-    V = [basis_T * c for c in nullspace_qq(mul_qq(C.D, basis_T))] if T else []
-    S = [primitive(sp.Matrix.vstack(mul_qq(C.X, v), v[n:, :])) for v in V]      # z = (X v, u)
+    kernel = nullspace_qq(mul_qq(C.D, basis_T)) if T else []
+    V = mul_qq(basis_T, columns(kernel, len(T))) if kernel else sp.zeros(n + m, 0)
+    Z = mul_qq(sp.Matrix.vstack(C.X, sp.zeros(m, n).row_join(sp.eye(m))), V)       # z = (X v, u)
+    S = [primitive(Z[:, k]) for k in range(Z.cols)]
     basis = [{"x": [str(v) for v in z[:n]], "u": [str(v) for v in z[n:]]} for z in S]
     m_opt = [z[:n, 0] for z in S]
     details = {"steady_state_dim": len(T), "zero_cost_basis": basis, "zero_cost_dim": len(S),
-               "M_opt_nonempty": True, "M_opt_dim": rank_qq(sp.Matrix.hstack(*m_opt)) if m_opt else 0,
+               "M_opt_nonempty": True, "M_opt_dim": rank_qq(columns(m_opt, n)) if m_opt else 0,
                "cost_equals_dissipation": identity, "coordinates": C.variable}
     if not identity:
         return Finding(NAME, Status.FAILED, "l(x, u) differs from the dissipation at a steady state (exact, in the "

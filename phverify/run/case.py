@@ -214,7 +214,7 @@ def check_defined(system: PHSystem, problem: TransitionProblem) -> None:
         shown = ", ".join(f"{v:g}" for v in point)
         for name in ("J", "R", "R_sqrt"):
             M = getattr(system, name)
-            if M is None:
+            if M is None or not M.free_symbols:         # constant (a linear system): defined everywhere
                 continue
             for i in range(M.rows):
                 for j in range(M.cols):

@@ -244,3 +244,21 @@ def test_sstr_fast_prints_what_sympy_prints(symbols, coefficients, real, constan
     from phverify.core.qq import sstr_fast
     form = sp.Add(*[c * sp.Symbol(s, real=real) for c, s in zip(coefficients, symbols)]) + constant
     assert sstr_fast(form) == sp.sstr(form)
+
+
+@settings(max_examples=40)
+@given(matrices(3, 2))
+def test_entry_strings_print_what_sympy_prints(M):
+    from phverify.core.qq import entry_strings, mul_qq
+    for A in (M, mul_qq(M, sp.eye(2)), nullspace_qq(M.T)[0] if nullspace_qq(M.T) else M):
+        assert entry_strings(A) == [str(c) for c in A]
+
+
+@settings(max_examples=30)
+@given(matrices(4, 3), st.integers(0, 3))
+def test_columns_and_block_diagonal_build_what_hstack_and_diag_build(M, m):
+    from phverify.core.qq import block_diagonal, columns
+    vectors = [M[:, j] for j in range(M.cols)]
+    assert columns(vectors, 4) == sp.Matrix.hstack(*vectors)
+    assert columns([], 4).shape == (4, 0)
+    assert block_diagonal(M[:3, :3], m) == sp.diag(M[:3, :3], sp.zeros(m, m))
