@@ -9,10 +9,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import sympy as sp
+from sympy.polys.domains import QQ
 
 from phverify.core.errors import UnsupportedError
 from phverify.core.model import PHSystem
-from phverify.core.qq import is_rational_matrix
+from phverify.core.qq import columns, is_rational_matrix, scaled_rows
 
 
 @dataclass(frozen=True)
@@ -35,8 +36,8 @@ def dissipation_factor(system: PHSystem) -> DissipationFactor:
                                  (1,) * G.rows if rows is not None else None)
     if is_rational_matrix(R):
         D, L = pivoted_ldl(R)
-        G = sp.Matrix.vstack(*[sp.sqrt(d) * l.T for d, l in zip(D, L)]) if D else sp.zeros(0, R.cols)
-        rows = sp.Matrix.vstack(*[l.T for l in L]) if L else sp.zeros(0, R.cols)
+        rows = columns(L, R.cols).T
+        G = scaled_rows([sp.sqrt(d) for d in D], rows) if D else sp.zeros(0, R.cols)
         return DissipationFactor(G, "G = D^{1/2} L^T from the exact pivoted LDL^T decomposition of R", rows,
                                  tuple(sp.sqrt(d) for d in D))
     if R.is_diagonal():
@@ -49,18 +50,32 @@ def dissipation_factor(system: PHSystem) -> DissipationFactor:
 
 
 def pivoted_ldl(R: sp.Matrix) -> tuple[list, list]:
-    """Exact R = sum_k d_k l_k l_k^T with d_k > 0 (symmetric pivoting; R rational PSD)."""
-    S = sp.Matrix(R)
+    """Exact R = sum_k d_k l_k l_k^T with d_k > 0 (R rational PSD), by symmetric pivoting on the largest
+    diagonal entry (the first of equal ones) of the remaining Schur complement, S <- S - d l l^T with
+    l = S[:, k] / d; over QQ on the sparse rows of R, so a sparse R costs what its fill-in costs."""
+    from phverify.core.qq import qq
+    n = R.rows
+    S = {i: dict(row) for i, row in qq(R).to_sdm().items()}
     D, L = [], []
-    for _ in range(S.rows):
-        k = max(range(S.rows), key=lambda i: S[i, i])
-        d = S[k, k]
+    for _ in range(n):
+        k = max(range(n), key=lambda i: S.get(i, {}).get(i, QQ.zero))
+        d = S.get(k, {}).get(k, QQ.zero)
         if d <= 0:
             break
-        l = S[:, k] / d
-        D.append(d)
+        column = {i: row[k] / d for i, row in S.items() if row.get(k)}
+        for i, li in column.items():
+            row = S[i]
+            for j, lj in column.items():
+                value = row.get(j, QQ.zero) - d * li * lj
+                if value:
+                    row[j] = value
+                else:
+                    row.pop(j, None)
+        l = sp.zeros(n, 1)
+        for i, v in column.items():
+            l[i] = QQ.to_sympy(v)
+        D.append(QQ.to_sympy(d))
         L.append(l)
-        S = S - d * l * l.T
     return D, L
 
 

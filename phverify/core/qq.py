@@ -84,6 +84,16 @@ def inverse_det_qq(M: sp.Matrix) -> tuple[sp.Matrix, sp.Rational]:
     return (num.to_field() * (QQ.one / QQ.convert(den))).to_Matrix(), det
 
 
+def content_key(M: sp.Matrix) -> tuple:
+    """A hashable key of M's entries for the content memos: its non-zero entries read off the QQ / ZZ
+    representation when it has one (the n = 1000 chain's Q: 3000 entries, not 10^6 sympy numbers)."""
+    rep = getattr(M, "_rep", None)
+    if isinstance(rep, DomainMatrix) and (rep.domain.is_QQ or rep.domain.is_ZZ) and rep.shape == M.shape:
+        rows = rep.convert_to(QQ).to_sdm()
+        return M.shape, tuple((i, tuple(sorted(rows[i].items()))) for i in sorted(rows))
+    return M.shape, tuple(M)
+
+
 def columns(vectors, rows: int) -> sp.Matrix:
     """The rows x k matrix whose columns are these k vectors, built at once (sympy's hstack joins them
     one at a time, quadratic in k: 18 s for the 500 normal vectors of the n = 1000 chain)."""
@@ -194,7 +204,7 @@ class LDLResult:
 
 def ldl_psd(M: sp.Matrix) -> LDLResult:
     """See :func:`_ldl_psd` (results cached by the matrix's entries)."""
-    return RUN_CACHE.ldl.get((M.shape, tuple(M)), lambda: _ldl_psd(M))
+    return RUN_CACHE.ldl.get(content_key(M), lambda: _ldl_psd(M))
 
 
 def _ldl_psd(M: sp.Matrix) -> LDLResult:
@@ -338,20 +348,36 @@ def nullspace_qq(M: sp.Matrix) -> list[sp.Matrix]:
     return [_primitive_vector(v, M.cols) for v in kernel_columns(M)[1]]
 
 
-def _primitive_vector(entries: dict, n: int) -> sp.Matrix:
-    """The n x 1 vector with the given non-zero QQ entries, scaled to coprime integers with a positive
-    first non-zero entry (what :func:`primitive` does, in Python integers: no sympy arithmetic)."""
-    if not entries:
-        return sp.zeros(n, 1)
+def _primitive_ints(entries: dict) -> dict:
+    """The non-zero QQ entries {i: v} scaled to coprime Python integers with a positive first one
+    (what :func:`primitive` does, with no sympy arithmetic)."""
     scale = math.lcm(*(int(v.denominator) for v in entries.values()))
     ints = {i: int(v.numerator) * (scale // int(v.denominator)) for i, v in entries.items()}
     g = math.gcd(*ints.values())
     if ints[min(ints)] < 0:
         g = -g
+    return {i: v // g for i, v in ints.items()}
+
+
+def _primitive_vector(entries: dict, n: int) -> sp.Matrix:
+    """The n x 1 vector with the given non-zero QQ entries, scaled by :func:`_primitive_ints`."""
     column = [0] * n
-    for i, v in ints.items():
-        column[i] = v // g
+    for i, v in (_primitive_ints(entries).items() if entries else ()):
+        column[i] = v
     return sp.Matrix(column)
+
+
+def kernel_matrix_qq(M: sp.Matrix) -> sp.Matrix:
+    """The basis of :func:`nullspace_qq` as the columns of one integer matrix, built at once (no sympy
+    vector per column: the n = 1000 chain's 500 normal vectors)."""
+    if not is_rational_matrix(M):
+        raise ValueError("kernel_matrix_qq needs a rational matrix")
+    basis = kernel_columns(M)[1] if M.cols else []
+    rows: dict = {}
+    for j, entries in enumerate(basis):
+        for i, v in (_primitive_ints(entries).items() if entries else ()):
+            rows.setdefault(i, {})[j] = ZZ(v)
+    return DomainMatrix(rows, (M.cols, len(basis)), ZZ).to_Matrix()
 
 
 def kernel_columns(M: sp.Matrix) -> tuple[list[int], list[dict]]:
@@ -401,13 +427,22 @@ def rowspace_qq(M: sp.Matrix) -> list[sp.Matrix]:
     scaled to coprime integers, which leaves the RREF unchanged and keeps the integers small)."""
     if M.rows == 0 or M.cols == 0:
         return []
-    return [v.copy() for v in RUN_CACHE.row_spaces.get((M.shape, tuple(M)), lambda: _rowspace(M))]
+    return [v.copy() for v in RUN_CACHE.row_spaces.get(content_key(M), lambda: _rowspace(M))]
 
 
 def row_basis_qq(M: sp.Matrix) -> sp.Matrix:
-    """The basis of :func:`rowspace_qq` as the rows of one matrix (0 x M.cols when M has rank 0)."""
-    basis = rowspace_qq(M)
-    return columns(basis, M.cols).T
+    """The basis of :func:`rowspace_qq` as the rows of one matrix (0 x M.cols when M has rank 0), built
+    at once from Python integers when M is rational."""
+    if M.rows == 0 or M.cols == 0 or not is_rational_matrix(M):
+        return columns(rowspace_qq(M), M.cols).T
+    return RUN_CACHE.row_spaces.get(("rows",) + content_key(M), lambda: _row_basis(M)).copy()
+
+
+def _row_basis(M: sp.Matrix) -> sp.Matrix:
+    R, pivots = qq(M).to_dense().rref()
+    rref = R.to_sdm()
+    rows = {i: {j: ZZ(v) for j, v in _primitive_ints(dict(rref[i])).items()} for i in range(len(pivots))}
+    return DomainMatrix(rows, (len(pivots), M.cols), ZZ).to_Matrix()
 
 
 def _rowspace(M: sp.Matrix) -> list[sp.Matrix]:

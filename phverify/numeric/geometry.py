@@ -20,7 +20,7 @@ import numpy as np
 import sympy as sp
 
 from phverify.core.discrete import DiscreteModel
-from phverify.core.qq import columns, linear_forms, mul_qq, nullspace_qq, row_basis_qq, sstr_fast
+from phverify.core.qq import kernel_matrix_qq, linear_forms, mul_qq, row_basis_qq, sstr_fast
 from phverify.numeric.compile import _np, to_casadi
 
 ANCHOR_COUNT = 64       # points projected once to seed nearest-point solves on curved M
@@ -51,7 +51,10 @@ class Manifold:
 
     @cached_property
     def tangent_basis(self) -> list:
-        return nullspace_qq(self.normal) if self.is_subspace else []
+        if not self.is_subspace:
+            return []
+        K = kernel_matrix_qq(self.normal)          # the columns of nullspace_qq, built at once
+        return [K[:, j] for j in range(K.cols)]
 
     @cached_property
     def _normal_orthonormal(self) -> np.ndarray:
@@ -265,12 +268,11 @@ def _linear_normal(model) -> sp.Matrix:
     carry det J_- (the same subspace, so the same RREF; n = 300: 3x faster)."""
     L = model.linear
     if L.gram_agrees:        # then coordinates and coordinate_gram exist
-        kernel = nullspace_qq(L.coordinate_gram)
-        if not kernel:                                  # M = {0}: every row
+        kernel = kernel_matrix_qq(L.coordinate_gram)
+        if not kernel.cols:                             # M = {0}: every row
             return sp.eye(model.n)
-        basis = mul_qq(L.coordinates, columns(kernel, model.n))
-        left = nullspace_qq(basis.T)
-        return row_basis_qq(columns(left, model.n).T) if left else sp.zeros(0, model.n)
+        left = kernel_matrix_qq(mul_qq(L.coordinates, kernel).T)
+        return row_basis_qq(left.T) if left.cols else sp.zeros(0, model.n)
     rows = L.normal if L.normal is not None else L.Fx.applyfunc(sp.nsimplify)
     return row_basis_qq(rows)
 

@@ -17,7 +17,7 @@ import numpy as np
 import sympy as sp
 
 from phverify.core.findings import Finding, Status
-from phverify.core.qq import columns, nullspace_qq
+from phverify.core.qq import columns, kernel_matrix_qq, nullspace_qq
 from phverify.properties.spec import PropertySpec, SchemeContext, manifold_of
 
 NAME = "steady_state"
@@ -100,13 +100,13 @@ def _in_step_coordinates(ctx: SchemeContext) -> Finding:
     model = ctx.model
     L, n, m = model.linear, model.n, model.m
     C = L.step
-    T = nullspace_qq(C.Xn - C.X)
-    basis_T = columns(T, n + m)
+    basis_T = kernel_matrix_qq(C.Xn - C.X)
+    T = range(basis_T.cols)
     supply = model.step * sp.Matrix.vstack(sp.zeros(n, n + m), C.Y)             # l(v) = v^T supply v
     difference = (supply + supply.T) / 2 - (C.D + C.D.T) / 2
     identity = (not T) or all(v == 0 for v in mul_qq(basis_T.T, difference, basis_T))
-    kernel = nullspace_qq(mul_qq(C.D, basis_T)) if T else []
-    V = mul_qq(basis_T, columns(kernel, len(T))) if kernel else sp.zeros(n + m, 0)
+    kernel = kernel_matrix_qq(mul_qq(C.D, basis_T)) if T else sp.zeros(0, 0)
+    V = mul_qq(basis_T, kernel) if kernel.cols else sp.zeros(n + m, 0)
     Z = mul_qq(sp.Matrix.vstack(C.X, sp.zeros(m, n).row_join(sp.eye(m))), V)       # z = (X v, u)
     S = [primitive(Z[:, k]) for k in range(Z.cols)]
     basis = [{"x": [str(v) for v in z[:n]], "u": [str(v) for v in z[n:]]} for z in S]

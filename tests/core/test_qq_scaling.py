@@ -262,3 +262,21 @@ def test_columns_and_block_diagonal_build_what_hstack_and_diag_build(M, m):
     assert columns(vectors, 4) == sp.Matrix.hstack(*vectors)
     assert columns([], 4).shape == (4, 0)
     assert block_diagonal(M[:3, :3], m) == sp.diag(M[:3, :3], sp.zeros(m, m))
+
+
+@settings(max_examples=60)
+@given(st.integers(1, 6).flatmap(lambda n: st.tuples(st.just(n), st.integers(0, n))).flatmap(
+    lambda nr: matrices(nr[1], nr[0]) if nr[1] else st.just(sp.zeros(0, nr[0]))))
+def test_pivoted_ldl_reassembles_r_with_positive_pivots_on_the_largest_diagonal(G):
+    """R = G^T G (PSD): sum_k d_k l_k l_k^T = R exactly, d_k > 0, as many terms as sympy's rank, and
+    each pivot is the largest remaining diagonal entry (l_k is 1 there)."""
+    from phverify.core.factor import pivoted_ldl
+    R = G.T * G if G.rows else sp.zeros(G.cols, G.cols)
+    D, L = pivoted_ldl(R)
+    assert sum((d * l * l.T for d, l in zip(D, L)), sp.zeros(R.rows, R.rows)) == R
+    assert all(d > 0 for d in D) and len(D) == R.rank()
+    S = R
+    for d, l in zip(D, L):
+        k = max(range(S.rows), key=lambda i: S[i, i])
+        assert d == S[k, k] and l[k] == 1
+        S = S - d * l * l.T
