@@ -498,6 +498,28 @@ def settled(solution: OCPSolution) -> bool:
     return solution.success or solution.status == INACCURATE
 
 
+BAND_BUDGET = 2**30     # bytes of the banded KKT matrix a solve may allocate (the LU and its copy double it)
+
+
+def band_bytes(n: int, m: int, N: int) -> int:
+    """Bytes of the banded KKT matrix of horizon N: (3 (2n + m) - 2) band rows of N (2n + m) + n columns.
+    The band is dense in n (bandwidth 2n + m - 1), so n = 1000 needs 1 GiB per 10 steps."""
+    b = 2 * n + m
+    return 8 * (3 * (b - 1) + 1) * (N * b + n)
+
+
+def beyond_budget(model, N: int) -> str | None:
+    """Why the structured QP does not attempt horizon N of this linear model (its band exceeds
+    BAND_BUDGET, and a direct IPOPT transcription of the dense A is larger still), or None."""
+    if model.linear is None:
+        return None
+    need = band_bytes(model.n, model.m, N)
+    if need <= BAND_BUDGET:
+        return None
+    return (f"the structured QP's banded KKT matrix at N = {N} would take {need / 2**30:.1f} GiB (budget "
+            f"{BAND_BUDGET / 2**30:.0f} GiB; its bandwidth 2n + m - 1 = {2 * model.n + model.m - 1} is dense in n)")
+
+
 def structured_attempt(model, problem, horizon: int, x0=None, xN=None, timeout: float | None = None) \
         -> OCPSolution | None:
     """:func:`solve_linear_ocp`, or None where the structured QP cannot take the problem (bounds per

@@ -26,7 +26,7 @@ import sympy as sp
 
 from phverify.core.cache import RUN_CACHE
 from phverify.core.modp import PRIME, UnluckyPrime, hstack, rank_lower_bound, reduce_mod_p, vector_mod_p
-from phverify.core.qq import is_rational_matrix, mul_qq, rank_qq
+from phverify.core.qq import is_rational_matrix, mul_qq, qq, rank_qq
 
 EXACT_BLOCKS = 4          # Krylov blocks whose ranks are computed over QQ for the bound b_N
 NEAR_SPAN = 1e-9          # relative float distance of r to span K_N below which no certificate is given
@@ -38,12 +38,55 @@ class KrylovModP:
     the powers A^k x_0 modulo p."""
 
     def __init__(self, A: sp.Matrix, Bd: sp.Matrix, p: int = PRIME):
-        self.A, self.p = reduce_mod_p(A, p), p
-        self.blocks = [reduce_mod_p(Bd, p)]     # A^k Bd, k = 0, 1, ...
-        self.n, self.m = A.rows, Bd.cols
+        self._start(reduce_mod_p(A, p), reduce_mod_p(Bd, p), np.array(A, dtype=float), np.array(Bd, dtype=float), p)
         self.exact_A, self.exact_blocks, self.ranks = A, [Bd], [rank_qq(Bd)]
-        self.float_A, self.float_Bd = np.array(A, dtype=float), np.array(Bd, dtype=float)
+        self.step_blocks: tuple | None = None
+
+    def _start(self, A_p, Bd_p, float_A, float_Bd, p: int) -> None:
+        self.A, self.p = A_p, p
+        self.blocks = [Bd_p]                    # A^k Bd, k = 0, 1, ...
+        self.n, self.m = A_p.nrows(), Bd_p.ncols()
+        self.float_A, self.float_Bd = float_A, float_Bd
         self._powers: dict[tuple[float, ...], list] = {}   # x_0 -> [A^k x_0 mod p, k = 0, 1, ...]
+
+    @classmethod
+    def from_step(cls, L, float_A: np.ndarray, float_Bd: np.ndarray, p: int = PRIME) -> KrylovModP:
+        """The Krylov data of LinearMaps L from its sparse step coordinates (no dense exact A): with
+        T = X_w and T Xn_w = Xn_w T (J_- and J_+ commute for the DDR and the midpoint rule),
+        A = Xn_w T^{-1} and Bd = Xn_u - A X_u, so modulo p one inverse of T gives A and Bd, and
+
+            T^j K_j = [Xn_w^i T^(j-1-i) C]_(i < j),   C = T Bd = T Xn_u - Xn_w X_u,
+
+        a sparse matrix of small entries with the rank of K_j (T^j is invertible)."""
+        C, T = L.step, L.coordinates
+        n = T.rows
+        Xn_w, Xn_u, X_u = C.Xn[:, :n], C.Xn[:, n:], C.X[:, n:]
+        T_p = reduce_mod_p(T, p)
+        if int(T_p.det()) == 0:
+            raise UnluckyPrime(f"T is singular modulo the prime {p}")
+        A_p = reduce_mod_p(Xn_w, p) * T_p.inv()
+        Bd_p = reduce_mod_p(Xn_u, p) - A_p * reduce_mod_p(X_u, p) if X_u.cols else reduce_mod_p(Xn_u, p)
+        self = cls.__new__(cls)
+        self._start(A_p, Bd_p, float_A, float_Bd, p)
+        self.step_blocks = (T, Xn_w, mul_qq(T, Xn_u) - mul_qq(Xn_w, X_u) if X_u.cols else mul_qq(T, Xn_u))
+        self.ranks = [rank_qq(self.step_blocks[2])]
+        return self
+
+    def _exact_rank(self, j: int) -> int:
+        """rank_QQ K_j (j >= 2): of the dense exact blocks, or of T^j K_j in the step coordinates."""
+        if self.step_blocks is None:
+            self.exact_blocks.append(mul_qq(self.exact_A, self.exact_blocks[-1]))
+            return rank_qq(sp.Matrix.hstack(*self.exact_blocks))
+        T, Xn_w, C = self.step_blocks
+        blocks = []
+        for i in range(j):
+            block = C
+            for _ in range(j - 1 - i):
+                block = mul_qq(T, block)
+            for _ in range(i):
+                block = mul_qq(Xn_w, block)
+            blocks.append(block)
+        return rank_qq(sp.Matrix.hstack(*blocks))
 
     def _extend(self, blocks: int) -> None:
         """A^k Bd for k < blocks, modulo p."""
@@ -71,8 +114,7 @@ class KrylovModP:
         docstring); at most min(n, Nm)."""
         J = min(N, EXACT_BLOCKS)
         while len(self.ranks) < J:
-            self.exact_blocks.append(mul_qq(self.exact_A, self.exact_blocks[-1]))
-            self.ranks.append(rank_qq(sp.Matrix.hstack(*self.exact_blocks)))
+            self.ranks.append(self._exact_rank(len(self.ranks) + 1))
         last = self.ranks[J - 1]
         step = last - (self.ranks[J - 2] if J > 1 else 0)
         return min(self.n, N * self.m, last + (N - J) * step)
@@ -134,7 +176,24 @@ def _krylov_of(model) -> KrylovModP | None:
     """The Krylov data of a linear model, kept for the run (None: nonlinear model, non-rational
     matrices or an unlucky prime)."""
     L = model.linear
-    return None if L is None else RUN_CACHE.krylov.get(model, lambda _: krylov_mod_p(L.A, L.Bd))
+    if L is None:
+        return None
+    return RUN_CACHE.krylov.get(model, lambda _: krylov_mod_p(L.A, L.Bd) if L.dense_is_cheap else _from_step(L))
+
+
+def _from_step(L) -> KrylovModP | None:
+    """:meth:`KrylovModP.from_step` when T and Xn_w commute exactly (sparse products), else the dense
+    exact route (the maps made from the step)."""
+    from phverify.numeric.compile import float_maps
+    C, T = L.step, L.coordinates
+    Xn_w, S_T = qq(C.Xn[:, :T.rows]).to_sparse(), qq(T).to_sparse()
+    if S_T * Xn_w != Xn_w * S_T:
+        return krylov_mod_p(L.A, L.Bd)
+    f = float_maps(L)
+    try:
+        return KrylovModP.from_step(L, f.A, f.Bd)
+    except UnluckyPrime:
+        return None
 
 
 def certified_unreachable(model, x0, xN, N: int) -> str | None:

@@ -36,7 +36,7 @@ from phverify.core.region import Box
 from phverify.numeric.compile import batch
 from phverify.numeric.geometry import Manifold
 from phverify.ocp import starts
-from phverify.ocp.linear_qp import INACCURATE, settled, structured_attempt
+from phverify.ocp.linear_qp import INACCURATE, beyond_budget, settled, structured_attempt
 from phverify.ocp.reachability import certified_unreachable
 from phverify.ocp.solution import OCPSolution, solver_advice
 from phverify.ocp.transcription import (
@@ -329,6 +329,8 @@ def theorem_15_bound(ctx: SchemeContext) -> TurnpikeBound | None:
     shortest = -(-n // m)   # a k-step leg has m k free inputs for n terminal conditions
     dH = float(compiled.H(problem.xN)) - float(compiled.H(problem.x0))
     for k in sorted({shortest, n, 2 * n, 4 * n, 8 * n, 16 * n}):
+        if beyond_budget(model, k):
+            break                               # longer legs are larger still
         if _leg_unreachable(ctx, problem.x0, x_bar, k) or _leg_unreachable(ctx, x_bar, problem.xN, k):
             continue
         legs = []
@@ -421,6 +423,10 @@ def second_stage(ctx: SchemeContext, result: HorizonResult) -> None:
 def check(ctx: SchemeContext) -> Finding:
     if ctx.problem is None:
         return Finding(NAME, Status.SKIPPED, "the case declares no TransitionProblem")
+    too_large = beyond_budget(ctx.model, max(ctx.problem.horizons))
+    if too_large:
+        return Finding(NAME, Status.INCONCLUSIVE, f"not solved: {too_large}; shorten the horizons "
+                       "(--horizons) or reduce the model", {"not_solved": too_large})
     why_not = theorem_applies(ctx)
     bound = theorem_15_bound(ctx) if why_not is None else None
     horizons, added = planned_horizons(ctx, needs_fit=why_not is not None or bound is None)

@@ -189,3 +189,39 @@ def test_theorem_15_legs_are_not_solved_where_the_certificate_rules_them_out(mon
     assert turnpike._leg_unreachable(ctx, problem.x0, [0] * two.n, 6)
     bound = turnpike.theorem_15_bound(ctx)
     assert 6 not in solved and solved and bound is not None and bound.k1 >= 12
+
+
+@settings(max_examples=20, deadline=None)
+@given(st.integers(2, 6), st.sampled_from(["ddr", "midpoint"]), st.integers(1, 2), st.sampled_from([1, 2]))
+def test_the_step_route_gives_the_dense_routes_krylov_data(masses, scheme, inputs, h):
+    """KrylovModP.from_step (no dense exact A): A and Bd modulo p, and the exact ranks of the first
+    blocks from the sparse T^j K_j, equal those of the dense exact matrices, checked with sympy's rank."""
+    system = mass_spring_damper_chain(masses, wall=True)
+    B = sp.zeros(system.n, inputs)
+    for j in range(inputs):
+        B[j, j] = 1
+    model = phverify.discretize(phverify.PHSystem.from_matrices(system.J, system.R, system.Q, B), scheme, h)
+    L = model.linear
+    dense = KrylovModP(L.A, L.Bd)
+    step = KrylovModP.from_step(L, dense.float_A, dense.float_Bd)
+    assert step.A == dense.A and step.blocks[0] == dense.blocks[0]
+    for j in range(1, 5):
+        K = sp.Matrix.hstack(*[L.A**k * L.Bd for k in range(j)])
+        assert step.rank_bound(j) == dense.rank_bound(j) == min(system.n, K.rank())
+
+
+def test_a_turnpike_beyond_the_qp_memory_budget_is_inconclusive_at_once(monkeypatch):
+    """A linear model whose banded KKT matrix at the largest horizon exceeds BAND_BUDGET is not
+    solved (the band is dense in n: n = 1000 needs 15 GiB at N = 160): the turnpike is inconclusive,
+    names the memory it would need, and no OCP is built."""
+    import phverify.ocp.linear_qp as linear_qp
+    from phverify.ocp import transcription
+    from phverify.run.case import load_case
+    monkeypatch.setattr(linear_qp, "BAND_BUDGET", 10_000)
+    built = []
+    monkeypatch.setattr(transcription.TransitionOCP, "__init__", lambda *a, **k: built.append(a))
+    case = load_case("cases/msd_chain_5.py")
+    finding = phverify.check(case, schemes=["ddr"], checks=["turnpike"]).finding("ddr", "turnpike")
+    assert finding.status.value == "inconclusive" and "banded KKT matrix" in finding.evidence
+    assert "GiB" in finding.details["not_solved"] and not built
+    assert linear_qp.band_bytes(1000, 50, 160) > 15 * 2**30
