@@ -183,24 +183,23 @@ def chain_seconds(n: int) -> tuple[float, str, int]:
     return t, ratio, sum(f.status.value == "proved" for r in result.schemes.values() for f in r.findings)
 
 
-def bench_scale(sizes=(50, 100, 200, 300)) -> None:
+def bench_scale(sizes=(100, 300, 1000)) -> None:
     """The growth of the exact linear pipeline with n (issue: linear models with a thousand states):
-    the chain check at each size against the calibration loop, the exponent k of t ~ n^k fitted by
-    least squares on log t against log n, and what it projects for n = 300 and 1000 (an extrapolation,
-    printed as such, not a measurement)."""
+    the chain check at each size against the calibration loop, peak memory (max RSS, which only
+    grows, so the rows run from small to large), and the exponent k of t ~ n^k fitted by least
+    squares on log t against log n."""
+    import resource
     print(f"== scale: chain check (structure..dissipativity, ddr + midpoint) at n = {', '.join(map(str, sizes))}")
     times = []
     for n in sizes:
         t, ratio, proved = chain_seconds(n)
         times.append(t)
-        print(f"n = {n}: {t:.2f} s {ratio}; {proved} proved findings")
+        peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20      # KiB -> GiB (Linux)
+        print(f"n = {n}: {t:.2f} s {ratio}; {proved} proved findings; peak memory so far {peak:.2f} GiB")
     k, c = np.polyfit(np.log(sizes), np.log(times), 1)
     local = [np.log(times[i + 1] / times[i]) / np.log(sizes[i + 1] / sizes[i]) for i in range(len(sizes) - 1)]
-    last = local[-1]                       # the exponent still grows with n: extrapolate with the last one
-    projected = {n: times[-1] * (n / sizes[-1]) ** last for n in (300, 1000)}
     print(f"fitted exponent k = {k:.2f} (t ~ n^k over n = {sizes[0]}..{sizes[-1]}); between consecutive sizes: "
-          + ", ".join(f"{e:.2f}" for e in local) + f"; extrapolated with {last:.2f}, not measured: "
-          + ", ".join(f"n = {n}: {v:.0f} s" for n, v in projected.items()))
+          + ", ".join(f"{e:.2f}" for e in local))
 
 
 def bench_constant(sizes=(100, 200, 600, 1000), baseline_up_to: int = 200) -> None:
