@@ -20,6 +20,7 @@ from phverify.core.factor import DissipationFactor, rational_rows_times
 from phverify.core.model import PHSystem
 from phverify.core.qq import (
     block_diagonal,
+    det_qq,
     linear_forms,
     mul_qq,
     qq,
@@ -140,11 +141,16 @@ class LinearMaps:
         object.__setattr__(self, name, value)
         return value
 
+    def _stepped(self) -> tuple[StepCoordinates, sp.Matrix]:
+        """(step, coordinates T) of a LinearMaps that has them (every caller checks first)."""
+        assert self.step is not None and self.coordinates is not None, "needs the step coordinates"
+        return self.step, self.coordinates
+
     def _from_step_map(self, name: str) -> sp.Matrix:
         """A dense map written in (x, u) from the step coordinates, exactly: z = S v with S = [[X_w, X_u],
         [0, I]], so S^{-1} = [[X_w^{-1}, -X_w^{-1} X_u], [0, I]], [A Bd] = Xn S^{-1}, [Cy Dy] = Y S^{-1},
         W = S^{-T} D S^{-1} and normal = (normal T) X_w^{-1} (exact solves with X_w = T = J_-)."""
-        C, T = self.step, self.coordinates
+        C, T = self._stepped()
         n = T.rows
         Xu, Xn_w, Xn_u, Y_w, Y_u = C.X[:, n:], C.Xn[:, :n], C.Xn[:, n:], C.Y[:, :n], C.Y[:, n:]
         if name == "A":
@@ -156,6 +162,7 @@ class LinearMaps:
         if name == "Dy":
             return Y_u - mul_qq(self.Cy, Xu) if Xu.cols else Y_u
         if name == "normal":
+            assert self.coordinate_normal is not None, "FROM_STEP normal needs coordinate_normal"
             return solve_qq(T.T, self.coordinate_normal.T).T
         inverse = solve_qq(T, sp.eye(n))
         S_inv = sp.Matrix.vstack(sp.Matrix.hstack(inverse, -self._solved_inputs),
@@ -165,14 +172,14 @@ class LinearMaps:
     @cached_property
     def _solved_inputs(self) -> sp.Matrix:
         """X_w^{-1} X_u (exact; m right-hand sides)."""
-        n = self.coordinates.rows
-        return solve_qq(self.coordinates, self.step.X[:, n:])
+        C, T = self._stepped()
+        return solve_qq(T, C.X[:, T.rows:])
 
     @cached_property
     def _input_columns(self) -> sp.Matrix:
         """S^{-1} [0; I] = [-X_w^{-1} X_u; I]: the step coordinates of a unit input at x = 0."""
-        m = self.step.X.cols - self.coordinates.rows
-        return sp.Matrix.vstack(-self._solved_inputs, sp.eye(m))
+        C, T = self._stepped()
+        return sp.Matrix.vstack(-self._solved_inputs, sp.eye(C.X.cols - T.rows))
 
     @property
     def dissipation_involves_input(self) -> bool:
@@ -181,7 +188,7 @@ class LinearMaps:
         if self.dense_is_cheap or self.made("W"):
             W, n = self.W, self.W.rows - self.Dy.rows
             return any(W[i, j] + W[j, i] != 0 for i in range(n, W.rows) for j in range(W.cols))
-        return not mul_qq(self.step.D, self._input_columns).is_zero_matrix
+        return not mul_qq(self._stepped()[0].D, self._input_columns).is_zero_matrix
 
     def dissipation_input_block(self) -> sp.Matrix:
         """W's u-block W_uu, the dissipation at x = 0 as a form in u (exact): from the step when the
@@ -190,7 +197,7 @@ class LinearMaps:
             n = self.W.rows - self.Dy.rows
             return self.W[n:, n:]
         P = self._input_columns
-        return mul_qq(P.T, self.step.D, P)
+        return mul_qq(P.T, self._stepped()[0].D, P)
 
     @property
     def dense_is_cheap(self) -> bool:
@@ -198,7 +205,7 @@ class LinearMaps:
         from the step up to EXACT_DENSE_MAX states. Otherwise they work in the step coordinates and
         the numerics in floats from a sparse LU of T (:func:`phverify.numeric.compile.float_maps`);
         a dense map asked for is still made exactly, only slowly."""
-        return not self.__dict__["_from_step"] or self.coordinates.rows <= EXACT_DENSE_MAX
+        return not self.__dict__["_from_step"] or self._stepped()[1].rows <= EXACT_DENSE_MAX
 
     def made(self, name: str) -> bool:
         """Whether the map ``name`` exists (given, or already made from the step or the matrices)."""
@@ -211,7 +218,7 @@ class LinearMaps:
         if self.dense_is_cheap:
             return (mul_qq(sp.Matrix.hstack(self.A, self.Bd), z), mul_qq(sp.Matrix.hstack(self.Cy, self.Dy), z),
                     quadratic_value_qq(self.W, z))
-        C, T = self.step, self.coordinates
+        C, T = self._stepped()
         n = T.rows
         w = solve_qq(T, x - mul_qq(C.X[:, n:], u)) if C.X.cols > n else solve_qq(T, x)
         v = sp.Matrix.vstack(w, u)
@@ -267,6 +274,7 @@ class LinearMaps:
     def normal_rows(self) -> int:
         """How many rows F has (those of ``normal``, or of Fx when there are none), without making them."""
         if "normal" in self.__dict__["_from_step"]:
+            assert self.coordinate_normal is not None, "FROM_STEP normal needs coordinate_normal"
             return self.coordinate_normal.rows
         return self.normal.rows if self.normal is not None else self.Fx.rows
 
@@ -403,8 +411,8 @@ def step_maps(system: PHSystem, step: StepCoordinates, J_minus: sp.Matrix, facto
     the midpoint rule): every dense map FROM_STEP (made exactly when first asked for), F T = G Q
     (F = R^{1/2} Q J_-^{-1} with R = G^T G), so T^T F^T F T = Q R Q and M's normal rows in the
     coordinates are the factor's rational rows times Q: sparse, with no J_-^{-1}."""
-    from phverify.core.qq import det_qq
     Q, R = system.Q, system.R
+    assert Q is not None, "a linear scheme's system has a quadratic H"
     gram = mul_qq(Q, R, Q)
     if factor is not None and factor.rational_rows is not None:
         return LinearMaps(FROM_STEP, FROM_STEP, FROM_STEP, FROM_STEP, FROM_STEP, FROM_MATRICES, FROM_STEP,

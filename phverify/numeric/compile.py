@@ -197,7 +197,7 @@ def float_maps(L) -> FloatMaps:
 
 def _float_maps(L) -> FloatMaps:
     if L.dense_is_cheap:
-        return FloatMaps(*(_np(M) for M in (L.A, L.Bd, L.Cy, L.Dy, L.W)), _float_factor(L),
+        return FloatMaps(_np(L.A), _np(L.Bd), _np(L.Cy), _np(L.Dy), _np(L.W), _float_factor(L),
                          "exact matrices, correctly rounded")
     return _maps_from_step(L)
 

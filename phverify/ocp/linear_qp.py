@@ -81,7 +81,8 @@ def quadratic_stage(model: DiscreteModel | ZOHModel) -> QuadraticStage:
     zero-order-hold model's float matrices as they are. W's exact rank is that of the step's sparse D
     when there is a step (W = S^{-T} D S^{-1}, S invertible)."""
     if isinstance(model, ZOHModel):
-        return QuadraticStage(*(np.asarray(M, dtype=float) for M in (model.Ad, model.Bd, model.S, model.W, model.Q)))
+        A, Bd, S, W, Q = (np.asarray(M, dtype=float) for M in (model.Ad, model.Bd, model.S, model.W, model.Q))
+        return QuadraticStage(A, Bd, S, W, Q)
     if model.linear is None:
         raise UnsupportedError("the structured QP solver needs a linear model (constant J, R)",
                                "use phverify.solve_ocp (IPOPT) for state-dependent J(x), R(x)")
@@ -96,6 +97,7 @@ def quadratic_stage(model: DiscreteModel | ZOHModel) -> QuadraticStage:
         E = np.zeros((n + model.m, n + model.m))
         E[n:, :] = h * np.hstack([f.Cy, f.Dy])
         S = (E + E.T) / 2
+        assert L.step is not None, "maps that are not cheap are made from the step"
         rank = rank_qq(L.step.D)
     return QuadraticStage(f.A, f.Bd, S, f.W, _np(model.system.Q), rank)
 

@@ -99,6 +99,7 @@ def _in_step_coordinates(ctx: SchemeContext) -> Finding:
     from phverify.core.qq import mul_qq, primitive, rank_qq
     model = ctx.model
     L, n, m = model.linear, model.n, model.m
+    assert L is not None and L.step is not None, "the step route needs a linear model with step coordinates"
     C = L.step
     basis_T = kernel_matrix_qq(C.Xn - C.X)
     T = range(basis_T.cols)
