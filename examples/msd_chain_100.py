@@ -22,8 +22,9 @@ Proposition 4 predicts). The turnpike at this size is the open part of the scale
   x_N = 0 reach 10^6 already at 20 masses): the structured QP then reports Inaccurate_Solution
   (its a posteriori cost-error estimate exceeds the turnpike's 1e-7 tolerance) instead of a cost
   that would be wrong in the third digit, so a turnpike over such horizons is inconclusive, not passed (measured on the 40-state chain);
-- Theorem 15's legs are solved at up to 16 n = 1600 steps, which at n = 100 takes more than ten
-  minutes.
+- Theorem 15's legs are tried at up to 8 n = 800 steps: a 1600-step leg's banded KKT matrix would
+  take 1.5 GiB, beyond the structured QP's 1 GiB budget (``phverify.ocp.linear_qp.BAND_BUDGET``).
+  Each is a large banded solve; with legs up to 1600 steps the turnpike took more than ten minutes.
 """
 from fractions import Fraction
 

@@ -92,7 +92,7 @@ def midpoint_coordinates(system, h, Jm, Jp) -> StepCoordinates:
                            block_diagonal(h * mul_qq(Q, R, Q), m), "w = (x_k + x_{k+1}) / 2")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class LinearMaps:
     """Exact matrices: x+ = A x + Bd u, y = Cy x + Dy u, dissipation = z^T W z with
     z = (x, u), F(x) = Fx x, and ``normal`` (rational rows) with ker normal = M. ``coordinates``
@@ -141,6 +141,13 @@ class LinearMaps:
         object.__setattr__(self, name, value)
         return value
 
+    def __repr__(self) -> str:
+        """Which maps exist and which are still to be made (printing one must not make them: at
+        n = 1000 each is an exact solve with ~900-digit entries)."""
+        made = [name for name in ("A", "Bd", "Cy", "Dy", "W", "Fx", "normal") if name in self.__dict__]
+        lazy = sorted(self.__dict__.get("_from_step", ())) + ([] if "Fx" in self.__dict__ else ["Fx"])
+        return f"LinearMaps(det_J_minus={self.det_J_minus}, made={made}, to_be_made={lazy})"
+
     def _stepped(self) -> tuple[StepCoordinates, sp.Matrix]:
         """(step, coordinates T) of a LinearMaps that has them (every caller checks first)."""
         assert self.step is not None and self.coordinates is not None, "needs the step coordinates"
@@ -186,7 +193,7 @@ class LinearMaps:
         """Whether z^T W z involves u, i.e. the symmetric W has a non-zero u column; from the step when
         the dense W is not cheap: W [0; I] = S^{-T} D S^{-1} [0; I] vanishes iff D S^{-1} [0; I] does."""
         if self.dense_is_cheap or self.made("W"):
-            W, n = self.W, self.W.rows - self.Dy.rows
+            W, n = self.W, self.W.rows - self.Dy.cols           # n + m rows, m inputs
             return any(W[i, j] + W[j, i] != 0 for i in range(n, W.rows) for j in range(W.cols))
         return not mul_qq(self._stepped()[0].D, self._input_columns).is_zero_matrix
 
@@ -194,10 +201,16 @@ class LinearMaps:
         """W's u-block W_uu, the dissipation at x = 0 as a form in u (exact): from the step when the
         dense W is not cheap, W_uu = P^T D P with P = S^{-1} [0; I]."""
         if self.dense_is_cheap or self.made("W"):
-            n = self.W.rows - self.Dy.rows
+            n = self.W.rows - self.Dy.cols
             return self.W[n:, n:]
         P = self._input_columns
         return mul_qq(P.T, self._stepped()[0].D, P)
+
+    @property
+    def dense_from_step(self) -> bool:
+        """Whether every dense map of the step (A, Bd, Cy, Dy, W) was given FROM_STEP, so that they are
+        the step's maps written in (x, u) by construction."""
+        return self.__dict__["_from_step"] >= {"A", "Bd", "Cy", "Dy", "W"}
 
     @property
     def dense_is_cheap(self) -> bool:
@@ -239,7 +252,7 @@ class LinearMaps:
         if C is None or T is None or self.det_J_minus == 0 or C.X[:, :T.rows] != T:
             return False
         n, m = T.rows, C.X.cols - T.rows
-        if self.__dict__["_from_step"] >= {"A", "Bd", "Cy", "Dy", "W"}:
+        if self.dense_from_step:
             return True        # the dense maps are (made from) the step's: equal by construction
         S = _sparse(sp.Matrix.vstack(C.X, sp.Matrix.hstack(sp.zeros(m, n), sp.eye(m))))
         return (_sparse(sp.Matrix.hstack(self.A, self.Bd)) * S == _sparse(C.Xn)

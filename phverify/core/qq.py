@@ -568,7 +568,8 @@ def sstr_fast(expr: sp.Expr) -> str:
     if not isinstance(expr, sp.Add):
         return sp.sstr(expr)
     pairs = [term.as_coeff_Mul() for term in expr.args]
-    if not all(c.is_Rational and isinstance(v, sp.Symbol) for c, v in pairs):
+    if not all(c.is_Rational and isinstance(v, sp.Symbol) for c, v in pairs) \
+            or len({v.name for _, v in pairs}) != len(pairs):      # equal names, other assumptions
         return sp.sstr(expr)
     pairs.sort(key=lambda pair: default_sort_key(pair[1]))
     out = []

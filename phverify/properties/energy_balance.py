@@ -180,9 +180,9 @@ def _linear(model, formula) -> Finding:
                        {"method": "exact quadratic form", "counterexample": where}, formula,
                        expected_by=model.known_failures.get(NAME))
     size = Wr.rows
+    how = ("made from these maps" if model.linear.dense_from_step else "shown to be these maps exactly")
     variables = (f"v = (w, u), {step.variable}, x = X v (the step's sparse coordinates, a bijection of (x, u); "
-                 "the model's dense matrices are shown to be these maps exactly)"
-                 if step is not None else "z = (x, u)")
+                 f"the model's dense matrices are {how})" if step is not None else "z = (x, u)")
     return Finding(NAME, Status.PROVED,
                    f"residual = z^T W z with W the {size}x{size} zero matrix (exact rational arithmetic on the "
                    f"coefficient matrices of the quadratic forms in {variables})",

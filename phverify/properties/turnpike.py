@@ -363,14 +363,15 @@ def planned_horizons(ctx: SchemeContext, needs_fit: bool) -> tuple[tuple[int, ..
     """The horizons to solve and the ones added: when the growth fit decides (no bound applies)
     and the given horizons cannot decide it — fewer than three, a span under MIN_SPAN, or fewer
     than three in the fit's window N >= N_max / FIT_WINDOW — doublings of the largest are added
-    up to EXTEND_UP_TO (not with ``--exact-horizons``)."""
+    up to EXTEND_UP_TO and within the structured QP's memory budget (not with ``--exact-horizons``)."""
     assert ctx.problem is not None
     given = tuple(ctx.problem.horizons)
     if not needs_fit or not ctx.extend_horizons:
         return given, []
     horizons = sorted(given)
     added: list[int] = []
-    while not _can_decide(horizons) and 2 * horizons[-1] <= EXTEND_UP_TO:
+    while not _can_decide(horizons) and 2 * horizons[-1] <= EXTEND_UP_TO \
+            and not beyond_budget(ctx.model, 2 * horizons[-1]):
         horizons.append(2 * horizons[-1])
         added.append(horizons[-1])
     return tuple(horizons), added

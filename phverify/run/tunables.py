@@ -13,7 +13,7 @@ MODULES = ("phverify.properties.invertibility", "phverify.properties.energy_bala
            "phverify.numeric.geometry",
            "phverify.certify.constant", "phverify.certify.positivity", "phverify.numeric.gradients",
            "phverify.numeric.implicit",
-           "phverify.run.validation", "phverify.ocp.linear_qp")
+           "phverify.run.validation", "phverify.ocp.linear_qp", "phverify.core.discrete")
 
 
 def tunables() -> dict:

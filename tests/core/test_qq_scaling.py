@@ -280,3 +280,17 @@ def test_pivoted_ldl_reassembles_r_with_positive_pivots_on_the_largest_diagonal(
         k = max(range(S.rows), key=lambda i: S[i, i])
         assert d == S[k, k] and l[k] == 1
         S = S - d * l * l.T
+
+
+def test_sstr_fast_defers_to_sympy_for_symbols_that_share_a_name():
+    from phverify.core.qq import sstr_fast
+    form = 2 * sp.Symbol("x") + 3 * sp.Symbol("x", positive=True)
+    assert sstr_fast(form) == sp.sstr(form)
+
+
+def test_a_lazy_linear_maps_prints_without_making_its_maps():
+    import phverify
+    from phverify.examples import mass_spring_damper_chain
+    L = phverify.discretize(mass_spring_damper_chain(30), "midpoint", 1).linear   # n = 59 > 8: nothing shown
+    text = repr(L)
+    assert "to_be_made" in text and not L.made("A") and not L.made("W")

@@ -225,3 +225,17 @@ def test_a_turnpike_beyond_the_qp_memory_budget_is_inconclusive_at_once(monkeypa
     assert finding.status.value == "inconclusive" and "banded KKT matrix" in finding.evidence
     assert "GiB" in finding.details["not_solved"] and not built
     assert linear_qp.band_bytes(1000, 50, 160) > 15 * 2**30
+
+
+def test_the_growth_fits_added_horizons_stay_within_the_qp_memory_budget(monkeypatch):
+    """The doublings the growth fit adds stop below BAND_BUDGET (review: they bypassed the check)."""
+    from types import SimpleNamespace
+
+    import phverify.ocp.linear_qp as linear_qp
+    from phverify.properties import turnpike
+    model = phverify.discretize(mass_spring_damper_chain(3), "ddr", 1)
+    ctx = SimpleNamespace(problem=SimpleNamespace(horizons=(10, 20)), extend_horizons=True, model=model)
+    assert turnpike.planned_horizons(ctx, True)[0][-1] > 40          # unbounded: doublings are added
+    monkeypatch.setattr(linear_qp, "BAND_BUDGET", linear_qp.band_bytes(model.n, model.m, 40))
+    horizons, added = turnpike.planned_horizons(ctx, True)
+    assert max(horizons) == 40 and added == [40]

@@ -52,7 +52,9 @@ def test_a_lossless_general_hamiltonian_is_vacuous(tmp_path):
 
 @pytest.mark.parametrize("given, added", [((2, 32), (64, 128)), ((10, 20), (40, 80, 160)), ((10, 20, 40, 80, 160), ())])
 def test_extension_stops_only_where_the_growth_fit_can_decide(given, added):
-    ctx = types.SimpleNamespace(problem=types.SimpleNamespace(horizons=given), extend_horizons=True)
+    from phverify.examples import mass_spring_damper_chain
+    model = phverify.discretize(mass_spring_damper_chain(2), "ddr", 1)      # far below the QP's memory budget
+    ctx = types.SimpleNamespace(problem=types.SimpleNamespace(horizons=given), extend_horizons=True, model=model)
     horizons, extra = planned_horizons(ctx, needs_fit=True)
     assert tuple(extra) == added and _can_decide(list(horizons))
 
