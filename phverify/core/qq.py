@@ -471,9 +471,23 @@ def rank_qq(M: sp.Matrix) -> int:
     over ZZ."""
     if not (M.rows and M.cols):
         return 0
-    if echelon_pivots(qq(M).to_sdm(), M.rows) is not None:
+    rows = qq(M).to_sdm()
+    if echelon_pivots(rows, M.rows) is not None or own_columns(rows, M.rows):
         return M.rows
     return zz(M)[1].rank()
+
+
+def own_columns(rows: dict, count: int) -> bool:
+    """Whether each of the ``count`` sparse rows has a column where it alone is non-zero: then those
+    columns carry an invertible diagonal block, so the rows are independent (a kernel basis from
+    :func:`kernel_matrix_qq`, read as rows, is the identity on its free columns)."""
+    if len(rows) != count:
+        return False
+    seen: dict = {}
+    for row in rows.values():
+        for j in row:
+            seen[j] = seen.get(j, 0) + 1
+    return all(any(seen[j] == 1 for j in rows[i]) for i in range(count))
 
 
 def echelon_pivots(rows: dict, count: int) -> list[int] | None:

@@ -40,6 +40,7 @@ class Manifold:
     dropped_factors: tuple = ()      # factors of F shown non-zero everywhere
     undecided_factors: tuple = ()    # factors whose sign sympy could not decide (kept in equations)
     notes: tuple = field(default_factory=tuple)
+    tangent: sp.Matrix | None = None     # a known basis of M (columns): else the kernel basis of ``normal``
 
     @property
     def is_subspace(self) -> bool:
@@ -53,7 +54,7 @@ class Manifold:
     def tangent_basis(self) -> list:
         if not self.is_subspace:
             return []
-        K = kernel_matrix_qq(self.normal)          # the columns of nullspace_qq, built at once
+        K = self.tangent if self.tangent is not None else kernel_matrix_qq(self.normal)   # nullspace_qq's columns
         return [K[:, j] for j in range(K.cols)]
 
     @cached_property
@@ -256,25 +257,32 @@ def derive_manifold(model: DiscreteModel) -> Manifold:
         return ImplicitManifold(states, tuple(model.manifold_map), None, model=model,
                                 notes=("a = x^aut(x) solves the implicit step; M is traced numerically",))
     if model.linear is not None:
-        normal = _linear_normal(model)
-        return Manifold(states, tuple(linear_forms(normal, states)), normal)
+        normal, tangent = _linear_normal(model)
+        return Manifold(states, tuple(linear_forms(normal, states)), normal, tangent=tangent)
     return _nonlinear_manifold(model)
 
 
-def _linear_normal(model) -> sp.Matrix:
-    """The canonical (RREF) basis of M's normal space. With the scheme's step coordinates x = T w
-    (T = J_-, T^T F^T F T = Q R Q), M = T ker(Q R Q): the normal space is the left kernel of that
-    basis, whose entries are small, instead of the row space of F = R^{1/2} Q J_-^{-1}, whose entries
-    carry det J_- (the same subspace, so the same RREF; n = 300: 3x faster)."""
+def _linear_normal(model) -> tuple[sp.Matrix, sp.Matrix | None]:
+    """A canonical basis of M's normal space (rows), and a basis of M (columns) when one is known.
+
+    With the scheme's step coordinates x = T w (T = J_-, T^T F^T F T = Q R Q), M = T ker(Q R Q): the
+    normal space is the left kernel of that basis, whose entries are small, instead of the row space
+    of F = R^{1/2} Q J_-^{-1}, whose entries carry det J_-. Up to EXACT_DENSE_MAX states the basis is
+    the RREF (the same subspace, so the same RREF as from F's rows); beyond it the RREF is in general
+    dense with long rationals (a 1000-state chain: 150 s), so the basis is the canonical kernel basis
+    of (T K)^T itself (identity on its free coordinates: determined by M alone), and T K is M's basis."""
     L = model.linear
     if L.gram_agrees:        # then coordinates and coordinate_gram exist
         kernel = kernel_matrix_qq(L.coordinate_gram)
         if not kernel.cols:                             # M = {0}: every row
-            return sp.eye(model.n)
-        left = kernel_matrix_qq(mul_qq(L.coordinates, kernel).T)
-        return row_basis_qq(left.T) if left.cols else sp.zeros(0, model.n)
+            return sp.eye(model.n), None
+        basis = mul_qq(L.coordinates, kernel)
+        left = kernel_matrix_qq(basis.T)
+        if not left.cols:
+            return sp.zeros(0, model.n), None
+        return (row_basis_qq(left.T), None) if L.dense_is_cheap else (left.T, basis)
     rows = L.normal if L.normal is not None else L.Fx.applyfunc(sp.nsimplify)
-    return row_basis_qq(rows)
+    return row_basis_qq(rows), None
 
 
 def _nonlinear_manifold(model) -> Manifold:

@@ -294,3 +294,16 @@ def test_a_lazy_linear_maps_prints_without_making_its_maps():
     L = phverify.discretize(mass_spring_damper_chain(30), "midpoint", 1).linear   # n = 59 > 8: nothing shown
     text = repr(L)
     assert "to_be_made" in text and not L.made("A") and not L.made("W")
+
+
+@settings(max_examples=40)
+@given(matrices(3, 6))
+def test_a_kernel_basis_read_as_rows_is_certified_independent(M):
+    """kernel_matrix_qq's columns, as rows, have a column each where they alone are non-zero (their
+    free column), so rank_qq takes their count, which is sympy's rank."""
+    from phverify.core.qq import kernel_matrix_qq, own_columns, qq
+    K = kernel_matrix_qq(M).T
+    if K.rows:
+        assert own_columns(qq(K).to_sdm(), K.rows)
+    assert rank_qq(K) == K.rank() == M.cols - M.rank()
+    assert not own_columns(qq(sp.Matrix([[1, 1], [1, 1]])).to_sdm(), 2)

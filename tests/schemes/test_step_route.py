@@ -101,7 +101,12 @@ def test_the_step_route_decides_as_the_dense_route(seed, sparse_route):
             a, b = dense.finding(scheme, prop), sparse.finding(scheme, prop)
             assert a.status == b.status, (scheme, prop, a.evidence, b.evidence)
         a, b = dense.finding(scheme, "manifold").details, sparse.finding(scheme, "manifold").details
-        assert a["equations"] == b["equations"] and a["jacobian_rank"] == b["jacobian_rank"]
+        assert a["jacobian_rank"] == b["jacobian_rank"] and a["dimension"] == b["dimension"]
+        x = sp.Matrix(sp.symbols(f"x1:{n + 1}"))       # the same M: each route's equations vanish on the other's basis
+        for equations, basis in ((a["equations"], b["tangent_basis"]), (b["equations"], a["tangent_basis"])):
+            for e in equations:
+                for v in basis:
+                    assert sp.sympify(e).subs(dict(zip(x, [sp.Rational(c) for c in v]))) == 0
         a, b = dense.finding(scheme, "assumption_8").details, sparse.finding(scheme, "assumption_8").details
         assert a.get("c") == b.get("c")
         a, b = dense.finding(scheme, "steady_state").details, sparse.finding(scheme, "steady_state").details
