@@ -10,7 +10,7 @@ B = [0; e_1 e_2]. All entries are integers or exact rationals, so every proof st
 
     phverify check examples/msd_chain_100.py --checks structure,energy,manifold,dissipativity
 
-takes about 16 s here (both schemes, every finding proved or, for the midpoint rule, failed as
+takes about 7 s here (both schemes, every finding proved or, for the midpoint rule, failed as
 Proposition 4 predicts). The turnpike at this size is the open part of the scale work:
 
 - N = 10, 20, 40 are unreachable whatever the input and are proved so by the rank certificate
