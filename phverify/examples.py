@@ -26,12 +26,15 @@ def mass_spring_damper_chain(masses: int, mass=1, spring=1, damper=sp.Rational(1
         J[i + 1, qi], J[i, qi] = -1, 1
         for a, b, s in ((i, i, 1), (i + 1, i + 1, 1), (i, i + 1, -1), (i + 1, i, -1)):
             R[a, b] += s * damper
-    Q = sp.diag(*([sp.Integer(1) / mass] * M + [spring] * (M - 1)))
+    Q = sp.zeros(n, n)
+    for i, value in enumerate([sp.Integer(1) / mass] * M + [spring] * (M - 1)):
+        Q[i, i] = value
     if wall:                          # q_0' = v_1, and the wall spring pushes back on mass 1
         J = J.row_insert(n, sp.zeros(1, n)).col_insert(n, sp.zeros(n + 1, 1))
         J[n, 0], J[0, n] = 1, -1
         R = R.row_insert(n, sp.zeros(1, n)).col_insert(n, sp.zeros(n + 1, 1))
-        Q = sp.diag(Q, spring)
+        Q = Q.row_join(sp.zeros(n, 1)).col_join(sp.zeros(1, n + 1))
+        Q[n, n] = spring
         states = states + (sp.Symbol("q0"),)
         n += 1
     B = sp.zeros(n, 1)

@@ -18,6 +18,8 @@ from typing import Any
 
 import numpy as np
 import sympy as sp
+from sympy.polys.domains import QQ
+from sympy.polys.matrices import DomainMatrix
 
 from phverify.core.errors import DeclarationError, DimensionError
 from phverify.core.qq import is_rational_matrix, to_exact
@@ -79,16 +81,20 @@ def _matrix(name: str, value: Any, rows: int, cols: int | None, allow_vector: bo
                              f"give {name} {cols} columns")
     if width == 0:
         raise DimensionError(f"{name} has no columns", f"give {name} at least one column")
-    converted: dict = {}      # plain numbers repeat (a sparse matrix is mostly 0): each is converted once
+    converted: dict = {}      # plain and rational numbers repeat (a sparse matrix is mostly 0): converted once
 
     def exact(i: int, j: int, e):
-        if type(e) not in (int, float, Fraction):
+        if type(e) not in (int, float, Fraction) and not isinstance(e, sp.Rational):
             return _exact_entry(name, f"[{i},{j}]", e)
         key = (type(e), e)
         if key not in converted:
             converted[key] = _exact_entry(name, f"[{i},{j}]", e)
         return converted[key]
-    return sp.Matrix([[exact(i, j, e) for j, e in enumerate(r)] for i, r in enumerate(entries)])
+    exact_rows = [[exact(i, j, e) for j, e in enumerate(r)] for i, r in enumerate(entries)]
+    if all(isinstance(v, sp.Rational) for row in exact_rows for v in row):     # built from its non-zeros over QQ
+        nonzero = {i: {j: QQ(int(v.p), int(v.q)) for j, v in enumerate(row) if v} for i, row in enumerate(exact_rows)}
+        return DomainMatrix({i: r for i, r in nonzero.items() if r}, (len(exact_rows), width), QQ).to_Matrix()
+    return sp.Matrix(exact_rows)           # (sp.Matrix sympifies each entry: seconds for 10^6 at n = 1000)
 
 
 def _count(k: int, noun: str) -> str:
