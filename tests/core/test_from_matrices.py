@@ -74,3 +74,24 @@ def test_a_numpy_float_scalar_is_read_as_the_decimal_it_prints_as():
 
     from phverify.core.qq import to_exact
     assert to_exact(np.float64(0.1)) == sp.Rational(1, 10) == to_exact(0.1)
+
+
+@pytest.mark.slow
+def test_the_1000_state_rcl_ladder_example_is_declared_exactly_from_sparse_float_matrices():
+    """examples/rcl_ladder_1000.py (issue scale: an RCL ladder with n ~ 1000 built from matrices): its
+    scipy.sparse float entries arrive as the rationals they print as, the interconnection is skew,
+    and the structure is proved (about 15 s)."""
+    from pathlib import Path
+
+    import sympy as sp
+
+    from phverify import check
+    from phverify.core.findings import Status
+    path = Path(__file__).resolve().parents[2] / "examples" / "rcl_ladder_1000.py"
+    result = check(path, checks=["structure"], schemes=["ddr"])
+    system = result.case.system
+    assert (system.n, system.m) == (1000, 1)
+    assert system.R[1, 1] == sp.Rational(1, 10) and system.R[998, 998] == sp.Rational(1, 2)
+    assert system.Q[0, 0] == 4 and system.Q[1, 1] == 2 and system.B[1, 0] == 1
+    assert system.J[0, 1] == 1 and system.J[3, 0] == 1 and system.J[0, 3] == -1
+    assert all(f.status is Status.PROVED for f in result.structure)
