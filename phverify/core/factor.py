@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 import sympy as sp
 from sympy.polys.domains import QQ
+from sympy.polys.matrices import DomainMatrix
 
 from phverify.core.errors import UnsupportedError
 from phverify.core.model import PHSystem
@@ -71,11 +72,8 @@ def pivoted_ldl(R: sp.Matrix) -> tuple[list, list]:
                     row[j] = value
                 else:
                     row.pop(j, None)
-        l = sp.zeros(n, 1)
-        for i, v in column.items():
-            l[i] = QQ.to_sympy(v)
         D.append(QQ.to_sympy(d))
-        L.append(l)
+        L.append(DomainMatrix({i: {0: v} for i, v in column.items()}, (n, 1), QQ).to_Matrix())
     return D, L
 
 

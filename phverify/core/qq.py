@@ -96,8 +96,18 @@ def content_key(M: sp.Matrix) -> tuple:
 
 def columns(vectors, rows: int) -> sp.Matrix:
     """The rows x k matrix whose columns are these k vectors, built at once (sympy's hstack joins them
-    one at a time, quadratic in k: 18 s for the 500 normal vectors of the n = 1000 chain)."""
-    return sp.Matrix([list(v) for v in vectors]).T if vectors else sp.zeros(rows, 0)
+    one at a time, quadratic in k: 18 s for the 500 normal vectors of the n = 1000 chain); from their
+    non-zeros over QQ when every vector is rational."""
+    if not vectors:
+        return sp.zeros(rows, 0)
+    if all(is_rational_matrix(v) for v in vectors):
+        out: dict = {}
+        for j, v in enumerate(vectors):
+            for i, row in qq(v).to_sdm().items():
+                for value in row.values():
+                    out.setdefault(i, {})[j] = value
+        return DomainMatrix(out, (rows, len(vectors)), QQ).to_Matrix()
+    return sp.Matrix([list(v) for v in vectors]).T
 
 
 def block_diagonal(A: sp.Matrix, m: int) -> sp.Matrix:
@@ -526,8 +536,17 @@ def mul_qq(*matrices: sp.Matrix) -> sp.Matrix:
 
 
 def scaled_rows(scales, M: sp.Matrix) -> sp.Matrix:
-    """diag(scales) * M, for factors like D^{1/2} whose entries are not rational."""
-    return sp.Matrix([[s * M[i, j] for j in range(M.cols)] for i, s in enumerate(scales)]) if M.rows else M
+    """diag(scales) * M, for factors like D^{1/2} whose entries are not rational (a rational M: only its
+    non-zeros are multiplied)."""
+    if not M.rows:
+        return M
+    if not is_rational_matrix(M):
+        return sp.Matrix([[s * M[i, j] for j in range(M.cols)] for i, s in enumerate(scales)])
+    out: list[list] = [[sp.S.Zero] * M.cols for _ in range(M.rows)]
+    for i, row in qq(M).to_sdm().items():
+        for j, v in row.items():
+            out[i][j] = scales[i] * QQ.to_sympy(v)
+    return sp.Matrix(out)
 
 
 def _term(c, *factors) -> sp.Expr:
