@@ -268,7 +268,7 @@ class LinearMaps:
         T, G = self.coordinates, self.coordinate_gram
         if T is None or G is None or self.row_scales is None or self.det_J_minus == 0:
             return False
-        if "normal" not in self.__dict__["_from_step"] and self.__dict__.get("normal") is None:
+        if not self.has_normal:
             return False
         squares = [sp.sympify(s) ** 2 for s in self.row_scales]
         if not all(v.is_Rational for v in squares):
@@ -440,15 +440,6 @@ def step_maps(system: PHSystem, step: StepCoordinates, J_minus: sp.Matrix, facto
 def _sparse(M: sp.Matrix) -> DomainMatrix:
     """M over QQ in sparse form (products cost what their non-zeros cost)."""
     return qq(M).to_sparse()
-
-
-def factor_rows(factor: DissipationFactor | None, M: sp.Matrix) -> tuple:
-    """(Fx, normal, row_scales) of F = G M for the dissipation factor G = diag(row_scales) N: the
-    rational rows N M exactly, and Fx FROM_MATRICES (made on first use) when the factor has rational
-    rows; else G M itself and no normal."""
-    if factor is None or factor.rational_rows is None:
-        return (factor.G * M if factor is not None else sp.zeros(0, M.cols)), None, None
-    return FROM_MATRICES, rational_rows_times(factor, M), factor.row_scales
 
 
 def input_symbols(m: int) -> tuple:

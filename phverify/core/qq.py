@@ -437,6 +437,9 @@ def rowspace_qq(M: sp.Matrix) -> list[sp.Matrix]:
     scaled to coprime integers, which leaves the RREF unchanged and keeps the integers small)."""
     if M.rows == 0 or M.cols == 0:
         return []
+    if is_rational_matrix(M):
+        basis = row_basis_qq(M)
+        return [basis[i, :].T for i in range(basis.rows)]
     return [v.copy() for v in RUN_CACHE.row_spaces.get(content_key(M), lambda: _rowspace(M))]
 
 
@@ -449,6 +452,8 @@ def row_basis_qq(M: sp.Matrix) -> sp.Matrix:
 
 
 def _row_basis(M: sp.Matrix) -> sp.Matrix:
+    """The non-zero rows of M's RREF over QQ (python-flint's, in C, when installed), each scaled to
+    coprime integers."""
     R, pivots = qq(M).to_dense().rref()
     rref = R.to_sdm()
     rows = {i: {j: ZZ(v) for j, v in _primitive_ints(dict(rref[i])).items()} for i in range(len(pivots))}
@@ -456,10 +461,6 @@ def _row_basis(M: sp.Matrix) -> sp.Matrix:
 
 
 def _rowspace(M: sp.Matrix) -> list[sp.Matrix]:
-    if is_rational_matrix(M):       # the RREF over QQ (python-flint's, in C, when installed)
-        R, pivots = qq(M).to_dense().rref()
-        rows = R.to_sdm()
-        return [_primitive_vector(dict(rows.get(i, {})), M.cols) for i in range(len(pivots))]
     R, pivots = _rref(zz(M)[1])
     return [primitive(R.row(i).T) for i in range(len(pivots))]
 
@@ -476,13 +477,12 @@ def primitive(v: sp.Matrix) -> sp.Matrix:
 
 
 def rank_qq(M: sp.Matrix) -> int:
-    """Exact rank of a rational matrix: its row count when it is already in scaled echelon form
-    (:func:`echelon_pivots`: a basis made by :func:`row_basis_qq`), else by fraction-free elimination
-    over ZZ."""
+    """Exact rank of a rational matrix: its row count when every row has a column of its own
+    (:func:`own_columns`: a basis made by :func:`row_basis_qq`, in scaled echelon form, or a kernel
+    basis read as rows), else by fraction-free elimination over ZZ."""
     if not (M.rows and M.cols):
         return 0
-    rows = qq(M).to_sdm()
-    if echelon_pivots(rows, M.rows) is not None or own_columns(rows, M.rows):
+    if own_columns(qq(M).to_sdm(), M.rows):
         return M.rows
     return zz(M)[1].rank()
 

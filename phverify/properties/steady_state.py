@@ -59,7 +59,7 @@ def _implicit(ctx: SchemeContext) -> Finding:
 
 
 def _linear(ctx: SchemeContext) -> Finding:
-    from phverify.core.qq import is_rational_matrix, mul_qq, primitive, rank_qq
+    from phverify.core.qq import is_rational_matrix, mul_qq, primitive
     model = ctx.model
     L, n = model.linear, model.n
     assert L is not None, "check() takes this path for a linear model"
@@ -77,18 +77,7 @@ def _linear(ctx: SchemeContext) -> Finding:
     identity = (not T) or all(v == 0 for v in mul_qq(basis_T.T, difference, basis_T))
     # S = ker [[A - I, Bd], [W]] = {T c : W T c = 0}, T a basis of the steady pairs
     S = [primitive(basis_T * c) for c in nullspace_qq(mul_qq(L.W, basis_T))] if T else []
-    basis = [{"x": [str(v) for v in z[:n]], "u": [str(v) for v in z[n:]]} for z in S]
-    m_opt = [z[:n, 0] for z in S]
-    details = {"steady_state_dim": len(T), "zero_cost_basis": basis, "zero_cost_dim": len(S),
-               "M_opt_nonempty": True, "M_opt_dim": rank_qq(columns(m_opt, n)) if m_opt else 0,
-               "cost_equals_dissipation": identity}
-    if not identity:
-        return Finding(NAME, Status.FAILED, "l(x, u) differs from the dissipation at a steady state (exact)", details)
-    text = (f"the steady pairs form a subspace of dimension {len(T)}; on an exact basis of it l(x, u) equals the "
-            f"dissipated energy (Proposition 11, exact); zero-cost steady states S: dimension {len(S)}"
-            + (f", basis (x; u) = {[b['x'] + b['u'] for b in basis]}" if basis else " (only the origin)")
-            + "; M_opt contains 0, so it is non-empty")
-    return Finding(NAME, Status.PROVED, text, details)
+    return _proposition_11(n, len(T), identity, S)
 
 
 def _in_step_coordinates(ctx: SchemeContext) -> Finding:
@@ -96,31 +85,42 @@ def _in_step_coordinates(ctx: SchemeContext) -> Finding:
     bijection of (x, u)), without the dense A, Bd, W: the steady pairs are ker(Xn - X), l(v) = h u^T Y v
     is compared with d on an exact basis of them, and the zero-cost steady states are those with
     D v = 0 (W = S^{-T} D S^{-1}, so W z = 0 iff D v = 0). The same three facts as the dense route."""
-    from phverify.core.qq import mul_qq, primitive, rank_qq
+    from phverify.core.qq import mul_qq, primitive
     model = ctx.model
     L, n, m = model.linear, model.n, model.m
     assert L is not None and L.step is not None, "the step route needs a linear model with step coordinates"
     C = L.step
     basis_T = kernel_matrix_qq(C.Xn - C.X)
-    T = range(basis_T.cols)
     supply = model.step * sp.Matrix.vstack(sp.zeros(n, n + m), C.Y)             # l(v) = v^T supply v
     difference = (supply + supply.T) / 2 - (C.D + C.D.T) / 2
-    identity = (not T) or all(v == 0 for v in mul_qq(basis_T.T, difference, basis_T))
-    kernel = kernel_matrix_qq(mul_qq(C.D, basis_T)) if T else sp.zeros(0, 0)
+    identity = not basis_T.cols or all(v == 0 for v in mul_qq(basis_T.T, difference, basis_T))
+    kernel = kernel_matrix_qq(mul_qq(C.D, basis_T)) if basis_T.cols else sp.zeros(0, 0)
     V = mul_qq(basis_T, kernel) if kernel.cols else sp.zeros(n + m, 0)
     Z = mul_qq(sp.Matrix.vstack(C.X, sp.zeros(m, n).row_join(sp.eye(m))), V)       # z = (X v, u)
     S = [primitive(Z[:, k]) for k in range(Z.cols)]
+    return _proposition_11(n, basis_T.cols, identity, S, C.variable)
+
+
+def _proposition_11(n: int, steady_dim: int, identity: bool, S: list, coordinates: str | None = None) -> Finding:
+    """The finding of Proposition 11 from its three exact facts: the steady pairs' dimension, whether
+    l = d on them, and the zero-cost steady states S (vectors (x; u)); ``coordinates`` names the step
+    coordinates the facts were decided in (None: the dense matrices)."""
+    from phverify.core.qq import rank_qq
     basis = [{"x": [str(v) for v in z[:n]], "u": [str(v) for v in z[n:]]} for z in S]
     m_opt = [z[:n, 0] for z in S]
-    details = {"steady_state_dim": len(T), "zero_cost_basis": basis, "zero_cost_dim": len(S),
+    details = {"steady_state_dim": steady_dim, "zero_cost_basis": basis, "zero_cost_dim": len(S),
                "M_opt_nonempty": True, "M_opt_dim": rank_qq(columns(m_opt, n)) if m_opt else 0,
-               "cost_equals_dissipation": identity, "coordinates": C.variable}
+               "cost_equals_dissipation": identity}
+    if coordinates is not None:
+        details["coordinates"] = coordinates
     if not identity:
-        return Finding(NAME, Status.FAILED, "l(x, u) differs from the dissipation at a steady state (exact, in the "
-                       "step coordinates)", details)
-    text = (f"the steady pairs form a subspace of dimension {len(T)} (ker(Xn - X) in the step coordinates v = "
-            f"(w, u), {C.variable}); on an exact basis of it l equals the dissipated energy (Proposition 11, "
-            f"exact); zero-cost steady states S: dimension {len(S)}"
+        where = "exact, in the step coordinates" if coordinates is not None else "exact"
+        return Finding(NAME, Status.FAILED, f"l(x, u) differs from the dissipation at a steady state ({where})",
+                       details)
+    pairs = f"the steady pairs form a subspace of dimension {steady_dim}" + (
+        f" (ker(Xn - X) in the step coordinates v = (w, u), {coordinates})" if coordinates is not None else "")
+    text = (f"{pairs}; on an exact basis of it l(x, u) equals the dissipated energy (Proposition 11, exact); "
+            f"zero-cost steady states S: dimension {len(S)}"
             + (f", basis (x; u) = {[b['x'] + b['u'] for b in basis]}" if basis else " (only the origin)")
             + "; M_opt contains 0, so it is non-empty")
     return Finding(NAME, Status.PROVED, text, details)
