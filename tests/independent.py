@@ -173,3 +173,50 @@ def opti_multistart(step, stage, x0, xN, u_max, N, starts=24, seed=0, margin=1.0
         solved += 1
         best = min(best, float(sol.value(opti.f)))
     return best, solved
+
+
+def sparse_qp_cost(system, scheme, h, x0, xN, N, tikhonov=1e-13):
+    """The equality-constrained DT-OCP's optimal supply, built with scipy.sparse from J, R, Q, B
+    alone (docs/design.md): variables (x_0..x_N, w_0..w_{N-1}, u_0..u_{N-1}), the energy balance's
+    cost H(x_N) - H(x_0) + sum_k h w_k^T Q R Q w_k, and the scheme's step
+    midpoint: J_- x_{k+1} = J_+ x_k + h B u_k with w_k = (x_k + x_{k+1}) / 2;
+    DDR (Proposition 7): J_- w_k = x_k and x_{k+1} = J_+ w_k + h B u_k.
+    The KKT matrix (a Tikhonov term `tikhonov` times the Hessian's scale on the variables, none on
+    the multipliers) is solved by scipy's spsolve with its own pivoting."""
+    import scipy.sparse as sps
+    from scipy.sparse.linalg import spsolve
+    J, R, Q, B = (sps.csr_matrix(np.array(getattr(system, k), dtype=float)) for k in "JRQB")
+    n, m = B.shape
+    I = sps.eye(n, format="csr")
+    Jm, Jp = I - h / 2 * (J - R) @ Q, I + h / 2 * (J - R) @ Q
+    nx, nw = (N + 1) * n, N * n
+    size = nx + nw + N * m
+    def x(k): return slice(k * n, (k + 1) * n)
+    def w(k): return slice(nx + k * n, nx + (k + 1) * n)
+    def u(k): return slice(nx + nw + k * m, nx + nw + (k + 1) * m)
+    rows, rhs = [], []
+    def row(pairs, value):
+        C = sps.lil_matrix((n, size))
+        for where, M in pairs:
+            C[:, where] = M
+        rows.append(C.tocsr())
+        rhs.append(value)
+    for k in range(N):
+        if scheme == "midpoint":
+            row([(x(k + 1), Jm), (x(k), -Jp), (u(k), -h * B)], np.zeros(n))
+            row([(w(k), 2 * I), (x(k), -I), (x(k + 1), -I)], np.zeros(n))
+        else:
+            row([(w(k), Jm), (x(k), -I)], np.zeros(n))
+            row([(x(k + 1), I), (w(k), -Jp), (u(k), -h * B)], np.zeros(n))
+    row([(x(0), I)], np.asarray(x0, float))
+    row([(x(N), I)], np.asarray(xN, float))
+    C = sps.vstack(rows).tocsr()
+    P = sps.csr_matrix((size, size))
+    P = P + sps.block_diag([sps.csr_matrix((nx, nx))] + [2 * h * Q @ R @ Q] * N + [sps.csr_matrix((N * m, N * m))])
+    eps = tikhonov * abs(P).max()
+    K = sps.bmat([[P + eps * sps.eye(size), C.T], [C, None]], format="csc")
+    z = spsolve(K, np.concatenate([np.zeros(size), *rhs]))[:size]
+    X, W = z[:nx].reshape(N + 1, n), z[nx:nx + nw].reshape(N, n)
+    Qd = Q.toarray() if n <= 2000 else Q
+    dH = 0.5 * X[-1] @ (Qd @ X[-1]) - 0.5 * X[0] @ (Qd @ X[0])
+    return float(dH + h * np.einsum("ki,ki->", W, (Q @ R @ Q @ W.T).T))

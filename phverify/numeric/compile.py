@@ -291,6 +291,22 @@ def _np(M: sp.Matrix) -> np.ndarray:
     return np.array(M.evalf(17), dtype=float).reshape(M.rows, M.cols)
 
 
+def sparse_floats(M: sp.Matrix):
+    """M as a scipy CSR matrix of floats, read off its non-zeros (rationals correctly rounded, as
+    :func:`_np`) without a dense array when M is stored over QQ or ZZ."""
+    import scipy.sparse as sps
+    rep = getattr(M, "_rep", None)
+    if not (isinstance(rep, DomainMatrix) and (rep.domain.is_QQ or rep.domain.is_ZZ)):
+        return sps.csr_matrix(_np(M))
+    rows, cols, values = [], [], []
+    for i, row in rep.to_sdm().items():
+        for j, v in row.items():
+            rows.append(i)
+            cols.append(j)
+            values.append(int(v.numerator) / int(v.denominator) if rep.domain.is_QQ else float(int(v)))
+    return sps.csr_matrix((values, (rows, cols)), shape=M.shape)
+
+
 class _ProductPowers(NumPyPrinter):
     """x**k for small integers k printed as a product (NumPy's power is fast only for k = 2 and
     k = -1: np.power takes ~20 ns per element for k = 3, 4, 5, a product ~1 ns per factor)."""

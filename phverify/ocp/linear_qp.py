@@ -35,21 +35,25 @@ from scipy.linalg import blas, lapack
 
 from phverify.core.discrete import DiscreteModel
 from phverify.core.errors import UnsupportedError
+from phverify.ocp.interior_point import (
+    COST_TOLERANCE,
+    FRACTION_TO_BOUNDARY,
+    INACCURATE,
+    MAX_ITERATIONS,
+    PROXIMAL,
+    PROXIMAL_STEPS,
+    REFINEMENT_STEPS,
+    STEP_TOLERANCE,
+    TOLERANCE,
+    cost_error,
+    max_step,
+    too_inaccurate,
+)
 from phverify.ocp.solution import OCPSolution
+from phverify.ocp.step_qp import FILL_TRIAL, StepQP, uses_step_coordinates
 from phverify.schemes.zoh import ZOHModel
 
-MAX_ITERATIONS = 80
-FRACTION_TO_BOUNDARY = 0.995
-PROXIMAL = 1e-11             # rho on the inputs, relative to the largest Hessian entry
-REFINEMENT_STEPS = 1         # iterative refinement of each banded solve against its own matrix
-PROXIMAL_STEPS = 40          # proximal Newton steps of the equality-constrained problem at most
-STEP_TOLERANCE = 1e-10       # relative size of the last proximal step that ends them
-COST_TOLERANCE = 1e-11       # or: two steps in a row changed the objective by less (relative to 1 + H(x0) + H(xN))
-TOLERANCE = 1e-10            # relative residuals and complementarity
-COST_ACCURACY = 1e-7         # relative: a solution whose estimated cost error (_cost_error) could exceed it,
-ERROR_SAFETY = 100.0         # the estimate times ERROR_SAFETY, is not a success
 SOLUTIONS_KEPT = 32           # solve_linear_ocp's solutions kept per model
-INACCURATE = "Inaccurate_Solution"   # its status (no fallback: an NLP engine in double precision is no more accurate)
 
 
 def _np(M) -> np.ndarray:
@@ -287,8 +291,8 @@ class LinearQP:
         success = status == "Solve_Succeeded" and violation <= 1e-8 * scale and bound_violation <= 1e-8 * scale
         if status == "Solve_Succeeded" and not success:
             status = "Residual_Too_Large"
-        error = _cost_error(Lam, defects)
-        if success and ERROR_SAFETY * error > COST_ACCURACY * (1.0 + abs(cost)):
+        error = cost_error(Lam, defects)
+        if success and too_inaccurate(error, cost):
             success, status = False, INACCURATE
         return OCPSolution(X, U, cost, status, success, iterations, max(violation, bound_violation),
                            time.perf_counter() - t0, start, cost_error=error)
@@ -453,10 +457,10 @@ class LinearQP:
                 return dX, dU, dL, dzlu, dzuu, dzlx, dzux
 
             def step_lengths(dX, dU, dzlu, dzuu, dzlx, dzux):
-                ap = min(_max_step(slu, dU, mask_u), _max_step(suu, -dU, mask_u),
-                         _max_step(slx, dX, mask_x), _max_step(sux, -dX, mask_x))
-                ad = min(_max_step(zlu, dzlu, mask_u), _max_step(zuu, dzuu, mask_u),
-                         _max_step(zlx, dzlx, mask_x), _max_step(zux, dzux, mask_x))
+                ap = min(max_step(slu, dU, mask_u), max_step(suu, -dU, mask_u),
+                         max_step(slx, dX, mask_x), max_step(sux, -dX, mask_x))
+                ad = min(max_step(zlu, dzlu, mask_u), max_step(zuu, dzuu, mask_u),
+                         max_step(zlx, dzlx, mask_x), max_step(zux, dzux, mask_x))
                 return ap, ad
 
             zero_u, zero_x = np.zeros_like(U), np.zeros_like(X)
@@ -477,15 +481,6 @@ class LinearQP:
             zlu, zuu, zlx, zux = zlu + ad * dzlu, zuu + ad * dzuu, zlx + ad * dzlx, zux + ad * dzux
             X[0], X[N] = x0, xN
         return X, U, Lam, iteration + 1, status
-
-
-def _cost_error(Lam: np.ndarray, defects: np.ndarray) -> float:
-    """An a posteriori estimate of |cost - optimum|: sum_k |lambda_k| . |x_{k+1} - A x_k - Bd u_k|, the
-    dynamics' residual (``defects``) weighted by its multipliers (the first-order change of the optimal
-    value when the constraints move by the residual). Not a bound: on mass-spring chains of 3-20 masses
-    it was 0.03-20x the error measured against a 400-bit solve (hence ERROR_SAFETY). It grows where
-    reaching x_N is ill-conditioned: the multipliers reach 10^6 on a chain of 20 masses driven at one end."""
-    return float(np.abs(Lam * defects).sum())
 
 
 def uniform_bounds(problem) -> bool:
@@ -510,11 +505,24 @@ def band_bytes(n: int, m: int, N: int) -> int:
     return 8 * (3 * (b - 1) + 1) * (N * b + n)
 
 
-def beyond_budget(model, N: int) -> str | None:
-    """Why the structured QP does not attempt horizon N of this linear model (its band exceeds
-    BAND_BUDGET, and a direct IPOPT transcription of the dense A is larger still), or None."""
+def beyond_budget(model, N: int, problem=None) -> str | None:
+    """Why the structured QP does not attempt horizon N of this linear model, or None: a large model's
+    sparse step-coordinate QP (phverify.ocp.step_qp) refuses the problem's bounds or its factorisation
+    would exceed BAND_BUDGET; another model's banded KKT matrix exceeds it (a direct IPOPT
+    transcription of the dense A is larger still)."""
     if model.linear is None:
         return None
+    if uses_step_coordinates(model):
+        why = StepQP.refusal(problem) if problem is not None else None
+        if why:
+            return why
+        solver = _cached_solver(model)
+        assert isinstance(solver, StepQP)
+        need = solver.factor_bytes(N)
+        if need <= BAND_BUDGET:
+            return None
+        return (f"the sparse step-coordinate QP's factorisation at N = {N} would take about {need / 2**30:.1f} GiB "
+                f"(budget {BAND_BUDGET / 2**30:.0f} GiB; extrapolated from its fill at N = {FILL_TRIAL})")
     need = band_bytes(model.n, model.m, N)
     if need <= BAND_BUDGET:
         return None
@@ -547,17 +555,12 @@ def _mul(Z: np.ndarray, M: np.ndarray) -> np.ndarray:
     return np.einsum("ij,jk->ik", Z, M)
 
 
-def _max_step(s, ds, mask) -> float:
-    """Largest a with s + a ds >= 0 on mask (inf if no component decreases)."""
-    neg = mask & (ds < 0)
-    if not np.any(neg):
-        return np.inf
-    return float(np.min(-s[neg] / ds[neg]))
-
-
-def _cached_solver(model) -> LinearQP:
+def _cached_solver(model) -> LinearQP | StepQP:
+    """The model's structured solver, built once: StepQP for a large model with sparse step
+    coordinates (phverify.ocp.step_qp.uses_step_coordinates), else LinearQP."""
     from phverify.core.cache import RUN_CACHE
-    return RUN_CACHE.qp_solvers.get(model, LinearQP)
+    return RUN_CACHE.qp_solvers.get(model, lambda model: StepQP(model) if uses_step_coordinates(model)
+                                    else LinearQP(model))
 
 
 def solve_linear_ocp(model, problem, horizon: int, x0=None, xN=None, timeout: float | None = None) -> OCPSolution:

@@ -39,7 +39,8 @@ class KrylovModP:
 
     def __init__(self, A: sp.Matrix, Bd: sp.Matrix, p: int = PRIME):
         self._start(reduce_mod_p(A, p), reduce_mod_p(Bd, p), np.array(A, dtype=float), np.array(Bd, dtype=float), p)
-        self.exact_A, self.exact_blocks, self.ranks = A, [Bd], [rank_qq(Bd)]
+        self.exact_A, self.exact_blocks = A, [Bd]
+        self.ranks: list[int] = []
         self.step_blocks: tuple | None = None
 
     def _start(self, A_p, Bd_p, float_A, float_Bd, p: int) -> None:
@@ -69,11 +70,14 @@ class KrylovModP:
         self = cls.__new__(cls)
         self._start(A_p, Bd_p, float_A, float_Bd, p)
         self.step_blocks = (T, Xn_w, mul_qq(T, Xn_u) - mul_qq(Xn_w, X_u) if X_u.cols else mul_qq(T, Xn_u))
-        self.ranks = [rank_qq(self.step_blocks[2])]
+        self.ranks = []
         return self
 
     def _exact_rank(self, j: int) -> int:
-        """rank_QQ K_j (j >= 2): of the dense exact blocks, or of T^j K_j in the step coordinates."""
+        """rank_QQ K_j: of the dense exact blocks, or of T^j K_j in the step coordinates (computed only
+        when a certificate needs them: at n = 1000 with m = 500 one rank takes minutes)."""
+        if j == 1:
+            return rank_qq(self.exact_blocks[0] if self.step_blocks is None else self.step_blocks[2])
         if self.step_blocks is None:
             self.exact_blocks.append(mul_qq(self.exact_A, self.exact_blocks[-1]))
             return rank_qq(sp.Matrix.hstack(*self.exact_blocks))
@@ -120,13 +124,20 @@ class KrylovModP:
         return min(self.n, N * self.m, last + (N - J) * step)
 
     def spans(self, N: int) -> bool:
-        """Whether span K_N = R^n is proved: rank_p K_N = n (then rank_QQ K_N = n, so every x_N is
-        reachable with unbounded inputs). The columns stop growing after n blocks."""
-        blocks = min(N, self.n)
-        if blocks * self.m < self.n:
-            return False
-        self._extend(blocks)
-        return rank_lower_bound(hstack(*self.blocks[:blocks])) == self.n
+        """Whether span K_N = R^n is proved: rank_p K_j = n for some j <= N (then rank_QQ K_N = n, so every
+        x_N is reachable with unbounded inputs). Tried at j = j_0, 2 j_0, 4 j_0, ... and min(N, n) with
+        j_0 m >= n, so a model driven at many inputs stops after a few blocks (the columns stop growing
+        after n blocks)."""
+        last, blocks = min(N, self.n), -(-self.n // self.m)
+        tried: list[int] = []
+        while blocks <= last and (not tried or tried[-1] < last):
+            tried.append(blocks)
+            blocks = min(2 * blocks, last)
+        for blocks in tried:
+            self._extend(blocks)
+            if rank_lower_bound(hstack(*self.blocks[:blocks])) == self.n:
+                return True
+        return False
 
     def near_span_in_floats(self, N: int, x0, xN) -> bool:
         """Whether r = x_N - A^N x_0 lies within NEAR_SPAN (relative) of span K_N in double precision
@@ -157,19 +168,28 @@ def krylov_mod_p(A: sp.Matrix, Bd: sp.Matrix) -> KrylovModP | None:
 
 def unreachable_certificate(krylov: KrylovModP, x0, xN, N: int) -> str | None:
     """Why x_N is unreachable from x_0 in N steps whatever the input (a proof, see the module
-    docstring), or None when this certificate does not decide."""
-    bound = krylov.rank_bound(N)
-    if bound >= krylov.n:
+    docstring), or None when this certificate does not decide. The cheap cases first: K_N spanning
+    R^n modulo p (nothing to certify), then the bound b_N = Nm of N steps of m inputs; the exact
+    ranks of the first blocks only when those do not decide."""
+    n, m = krylov.n, krylov.m
+    if N * m >= n and krylov.spans(N):
         return None
     try:
         columns = krylov.columns(N, x0, xN)
     except UnluckyPrime:
         return None
-    if rank_lower_bound(columns) < bound + 1 or krylov.near_span_in_floats(N, x0, xN):
+    rank_p = rank_lower_bound(columns)
+    if N * m < n and rank_p >= N * m + 1:
+        bound, why = N * m, f"N m = {N} x {m} columns"
+    else:
+        bound, why = krylov.rank_bound(N), f"exact ranks of the first {min(N, EXACT_BLOCKS)} blocks"
+        if bound >= n or rank_p < bound + 1:
+            return None
+    if krylov.near_span_in_floats(N, x0, xN):
         return None
     return (f"x_N - A^N x_0 lies outside the reachable subspace span[Bd, A Bd, ..., A^(N-1) Bd], of dimension "
-            f"at most {bound} < n = {krylov.n} (exact: rank {bound + 1} modulo the prime {krylov.p}, and the "
-            f"dimension bounded by exact ranks of the first {min(N, EXACT_BLOCKS)} blocks)")
+            f"at most {bound} < n = {n} (exact: rank {bound + 1} modulo the prime {krylov.p}, and the "
+            f"dimension bounded by {why})")
 
 
 def _krylov_of(model) -> KrylovModP | None:

@@ -26,6 +26,7 @@ from phverify.numeric.compile import CompiledModel, NumericModel, batch
 from phverify.ocp.linear_qp import settled, structured_attempt, uniform_bounds
 from phverify.ocp.reachability import certified_spanning, certified_unreachable
 from phverify.ocp.solution import OCPFailure, OCPSolution, advice
+from phverify.ocp.step_qp import uses_step_coordinates
 
 IPOPT_OPTIONS: dict[str, str | int | float] = {
     "ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-10, "ipopt.acceptable_tol": 1e-8,
@@ -360,10 +361,15 @@ class TransitionOCP:
     def _solve_structured(self, start: str) -> OCPSolution | None:
         """The structured QP's optimum (solved once), or None when it did not report success (the
         engine decides from then on); an optimum flagged inaccurate is kept, unsuccessful (IPOPT in
-        double precision is no more accurate)."""
+        double precision is no more accurate), and so is an unsuccessful solve of a large model's sparse
+        step-coordinate QP (the engine's transcription would be dense in n)."""
         if self._structured_solution is None:
-            sol = structured_attempt(self.compiled.model, self.problem, self.N, self.x0, self.xN, self.timeout)
-            if sol is None or not settled(sol):
+            model = self.compiled.model
+            sol = structured_attempt(model, self.problem, self.N, self.x0, self.xN, self.timeout)
+            if sol is not None and not settled(sol) and uses_step_coordinates(model):
+                sol = replace(sol, status=f"{sol.status} (no fallback: an NLP of {model.n} dense states is larger "
+                                          "still)")
+            elif sol is None or not settled(sol):
                 self.structured = False
                 return None
             status = "linear_qp: optimal" if sol.success else f"linear_qp: {sol.status}"

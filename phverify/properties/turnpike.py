@@ -39,6 +39,7 @@ from phverify.ocp import starts
 from phverify.ocp.linear_qp import INACCURATE, beyond_budget, settled, structured_attempt
 from phverify.ocp.reachability import certified_unreachable
 from phverify.ocp.solution import OCPSolution, solver_advice
+from phverify.ocp.step_qp import uses_step_coordinates
 from phverify.ocp.transcription import (
     MultiStart,
     TransitionOCP,
@@ -270,8 +271,8 @@ def _lp_unreachable(ctx: SchemeContext, N: int) -> bool:
     assert ctx.problem is not None
     if certified_unreachable(ctx.model, ctx.problem.x0, ctx.problem.xN, N) is not None:
         return True
-    if ctx.model.n < LP_FIRST_FROM or _structured_qp_reaches(ctx, N):
-        return False
+    if ctx.model.n < LP_FIRST_FROM or uses_step_coordinates(ctx.model) or _structured_qp_reaches(ctx, N):
+        return False                  # (a large model's LP would be dense in n: the certificate decides alone)
     try:
         check_reachable(ctx.model, ctx.problem, N)     # the LP; its verdict is kept for _unreachable
     except UnreachableError:
@@ -424,7 +425,7 @@ def second_stage(ctx: SchemeContext, result: HorizonResult) -> None:
 def check(ctx: SchemeContext) -> Finding:
     if ctx.problem is None:
         return Finding(NAME, Status.SKIPPED, "the case declares no TransitionProblem")
-    too_large = beyond_budget(ctx.model, max(ctx.problem.horizons))
+    too_large = beyond_budget(ctx.model, max(ctx.problem.horizons), ctx.problem)
     if too_large:
         return Finding(NAME, Status.INCONCLUSIVE, f"not solved: {too_large}; shorten the horizons "
                        "(--horizons) or reduce the model", {"not_solved": too_large})
@@ -472,8 +473,10 @@ def _unreachable(ctx: SchemeContext, results: list[HorizonResult]) -> dict[int, 
     """{N: why} for the horizons whose target an LP on the linear dynamics shows unreachable (a
     solved horizon is reachable; the LP decides only where no start succeeded and the structured
     QP did not end near-feasible but inaccurate)."""
-    out = {}
+    out: dict[int, str] = {}
     assert ctx.problem is not None
+    if uses_step_coordinates(ctx.model):      # the LP would be dense in n
+        return out
     for r in results:
         if not r.best.success and INACCURATE not in r.best.status:
             try:

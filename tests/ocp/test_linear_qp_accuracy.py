@@ -7,7 +7,8 @@ from independent import high_precision_qp_optimum
 
 import phverify
 from phverify.examples import mass_spring_damper_chain
-from phverify.ocp.linear_qp import COST_ACCURACY, INACCURATE, LinearQP
+from phverify.ocp.interior_point import COST_ACCURACY, INACCURATE
+from phverify.ocp.linear_qp import LinearQP
 
 
 def chain_transfer(masses, scheme, N):

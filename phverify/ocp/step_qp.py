@@ -1,0 +1,334 @@
+"""The DT-OCP of a large linear model solved in its sparse step coordinates (no dense map):
+
+    min  H(x_N) - H(x_0) + sum_{k<N} v_k^T D v_k,    v_k = (w_k, u_k),
+    s.t. X v_0 = x0,  Xn v_k = X v_{k+1} (k < N - 1),  Xn v_{N-1} = xN,  |u_k,i| <= u_max,
+
+with x_k = X v_k, x_{k+1} = Xn v_k and the dissipation v^T D v of the scheme's StepCoordinates
+(phverify.core.discrete; the DDR: w = J_-^{-1} x, the midpoint rule: w = (x_k + x_{k+1}) / 2). The
+energy balance turns the supplied energy sum_k l(x_k, u_k) into H(x_N) - H(x_0) + sum_k v_k^T D v_k,
+so this is the DT-OCP of phverify.ocp.linear_qp in other variables; there the dynamics
+x+ = A x + Bd u is dense in n (A = J_-^{-1} J_+), here every matrix is as sparse as J, R, Q, B.
+
+The same method as linear_qp's: proximal Newton steps (rho on the primal and -rho on the dual
+diagonal, the exact KKT residual on the right-hand side, so a fixed point is a KKT point of the
+unregularised QP) on one factorisation while no input bound is active, else a Mehrotra
+predictor-corrector loop with one factorisation per iteration. The KKT matrix is factored by
+scipy's SuperLU in a symmetric minimum-degree order without pivoting: the proximal terms make it
+quasi-definite, which every symmetric order factors (pivoting for size destroys the order: at
+n = 1000, N = 40 it had not finished after ten minutes, against 0.5 s without). State bounds are
+not taken (x_k = X v_k is not a box in v); :meth:`StepQP.refusal` says so.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import scipy.sparse as sps
+from scipy.sparse.linalg import LinearOperator, gmres, splu
+
+from phverify.core.errors import UnsupportedError
+from phverify.numeric.compile import sparse_floats
+from phverify.ocp.interior_point import (
+    COST_TOLERANCE,
+    FRACTION_TO_BOUNDARY,
+    INACCURATE,
+    MAX_ITERATIONS,
+    PROXIMAL,
+    PROXIMAL_STEPS,
+    STEP_TOLERANCE,
+    TOLERANCE,
+    cost_error,
+    max_step,
+    too_inaccurate,
+)
+from phverify.ocp.solution import OCPSolution
+
+FILL_TRIAL = 10              # the horizon whose factorisation measures the fill of longer ones
+FILL_GROWTH = 1.5            # fill(N) <= fill(FILL_TRIAL) (N / FILL_TRIAL)^FILL_GROWTH (chain, n = 1000: 1.29)
+SPARSE_PROXIMAL_STEPS = 40   # Newton steps of the second pass (without the multipliers' proximal term) at most
+GMRES_TOLERANCE = 1e-15      # backward error of each Newton solve
+GMRES_RESTART = 40
+GMRES_CYCLES = 3
+BYTES_PER_FACTOR_ENTRY = 24  # value and index of L and U, and the matrix and its copies beside them
+
+
+def uses_step_coordinates(model) -> bool:
+    """Whether a linear model's DT-OCP goes to :class:`StepQP`: its maps come from sparse step
+    coordinates and are not cheap to make dense (more than EXACT_DENSE_MAX states)."""
+    L = getattr(model, "linear", None)
+    return L is not None and getattr(L, "step", None) is not None and not L.dense_is_cheap
+
+
+class StepQP:
+    """Structured solver of a large linear model's DT-OCP in its step coordinates; build once, solve many."""
+
+    def __init__(self, model):
+        L = model.linear
+        if L is None or L.step is None:
+            raise UnsupportedError("the sparse step-coordinate QP needs a linear model with step coordinates "
+                                   "(the DDR or the midpoint rule)", "use phverify.solve_ocp (IPOPT)")
+        self.model = model
+        self.X, self.Xn = sparse_floats(L.step.X), sparse_floats(L.step.Xn)
+        D = sparse_floats(L.step.D)
+        self.D = ((D + D.T) / 2).tocsr()
+        self.Q = sparse_floats(model.system.Q)
+        self.n, nv = self.X.shape
+        self.m, self.nv = nv - self.n, nv
+        self.G, self.support = _factor_rows(self.D)           # v^T D v = ||G v[support]||^2, without cancellation
+        self.rho = PROXIMAL * max(1.0, 2 * float(np.abs(self.D).max()))
+        self._constraints: dict[int, sps.csr_matrix] = {}
+        self._hessians: dict[int, sps.csr_matrix] = {}
+        self._fill: int | None = None
+        self.dual_shift = self.rho
+        self.solutions: dict = {}
+
+    # ---- structure -------------------------------------------------------------------------------------------
+    def constraints(self, N: int) -> sps.csr_matrix:
+        """C of C v = (x0, 0, ..., 0, xN): X v_0, Xn v_k - X v_{k+1}, Xn v_{N-1}; (N + 1) n rows."""
+        if N not in self._constraints:
+            blocks: list[list] = [[None] * N for _ in range(N + 1)]
+            blocks[0][0] = self.X
+            for k in range(N - 1):
+                blocks[k + 1][k], blocks[k + 1][k + 1] = self.Xn, -self.X
+            blocks[N][N - 1] = self.Xn
+            if len(self._constraints) > 4:
+                self._constraints.clear()
+            self._constraints[N] = sps.bmat(blocks, format="csr")
+        return self._constraints[N]
+
+    def hessian(self, N: int) -> sps.csr_matrix:
+        """2 D on each of the N stages: the Hessian of sum_k v_k^T D v_k."""
+        if N not in self._hessians:
+            if len(self._hessians) > 4:
+                self._hessians.clear()
+            self._hessians[N] = sps.block_diag([2 * self.D] * N, format="csr")
+        return self._hessians[N]
+
+    def kkt(self, N: int, diagonal: np.ndarray, shift: float) -> sps.csc_matrix:
+        """[[2 D (per stage) + diag(diagonal), C^T], [C, -shift I]]."""
+        C = self.constraints(N)
+        H = self.hessian(N) + sps.diags(diagonal)
+        return sps.bmat([[H, C.T], [C, -shift * sps.eye(C.shape[0])]], format="csc")
+
+    def newton_system(self, N: int, diagonal: np.ndarray, dual_shift: float):
+        """(K, SuperLU factors of its preconditioner) for one Newton step: K has ``diagonal`` on the
+        primal and -dual_shift I on the dual diagonal, the preconditioner -rho I there (quasi-definite,
+        so it factors in any symmetric order without pivoting)."""
+        P = self.kkt(N, diagonal, self.rho)
+        K = P if dual_shift == self.rho else self.kkt(N, diagonal, dual_shift)
+        return K, self.factor(P)
+
+    def factor(self, K: sps.csc_matrix):
+        """SuperLU of the quasi-definite K in a symmetric minimum-degree order, no pivoting."""
+        return splu(K, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
+
+    def factor_bytes(self, N: int) -> int:
+        """Memory of horizon N's factorisation: measured at FILL_TRIAL (once per model), extrapolated
+        with the exponent FILL_GROWTH (the fill of a chain grew with N^1.29 from N = 20 to 160)."""
+        if self._fill is None:
+            trial = FILL_TRIAL
+            lu = self.factor(self.kkt(trial, np.full(trial * self.nv, self.rho), self.rho))
+            self._fill = int(lu.L.nnz + lu.U.nnz)
+        return int(BYTES_PER_FACTOR_ENTRY * self._fill * max(1.0, N / FILL_TRIAL) ** FILL_GROWTH)
+
+    @staticmethod
+    def refusal(problem) -> str | None:
+        """Why this solver cannot take the problem's bounds, or None."""
+        if getattr(problem, "x_max", None) is not None:
+            return ("the sparse step-coordinate QP takes input bounds only (a state bound |x_k| <= x_max is not "
+                    "a box in the step coordinates)")
+        if isinstance(problem.u_max, tuple):
+            return "the sparse step-coordinate QP takes one bound for all inputs"
+        return None
+
+    # ---- solve -----------------------------------------------------------------------------------------------
+    def solve(self, problem, N: int, x0=None, xN=None, start: str = "structured",
+              timeout: float | None = None) -> OCPSolution:
+        """The optimum for horizon N (x0, xN default to the problem's), as LinearQP.solve."""
+        why = self.refusal(problem)
+        if why:
+            raise UnsupportedError(why, "drop the state bound, or reduce the model to at most "
+                                   "core.discrete.EXACT_DENSE_MAX states")
+        t0 = time.perf_counter()
+        deadline = t0 + timeout if timeout else np.inf
+        x0 = np.asarray(problem.x0 if x0 is None else x0, dtype=float)
+        xN = np.asarray(problem.xN if xN is None else xN, dtype=float)
+        ub = float(problem.u_max) if problem.u_max is not None else np.inf
+        C = self.constraints(N)
+        c = np.zeros(C.shape[0])
+        c[:self.n], c[-self.n:] = x0, xN
+        bounded = np.zeros((N, self.nv), dtype=bool)
+        bounded[:, self.n:] = np.isfinite(ub)
+        bounded = bounded.ravel()
+        v, y = np.zeros(N * self.nv), np.zeros(C.shape[0])
+        v, y, iterations, converged = self._equality_phase(N, C, c, v, y, x0, xN, deadline)
+        if time.perf_counter() > deadline:
+            status = "Maximum_WallTime_Exceeded"
+        elif np.abs(v[bounded]).max(initial=0.0) > ub:
+            v, y, more, status = self._interior_point(N, C, c, v, y, bounded, ub, deadline)
+            iterations += more
+        else:
+            status = "Solve_Succeeded" if converged else "Maximum_Iterations_Exceeded"
+        return self._solution(N, C, c, v, y, ub, bounded, status, iterations, time.perf_counter() - t0, start, x0)
+
+    def _solution(self, N, C, c, v, y, ub, bounded, status, iterations, seconds, start, x0) -> OCPSolution:
+        V = v.reshape(N, self.nv)
+        X = np.vstack([(self.X @ V.T).T, (self.Xn @ V[-1])[None]])
+        U = np.ascontiguousarray(V[:, self.n:])
+        defects = C @ v - c
+        violation = float(np.abs(defects).max(initial=0.0))
+        bound_violation = max(float(np.abs(v[bounded]).max(initial=0.0) - ub), 0.0) if np.isfinite(ub) else 0.0
+        cost = self._cost(V, X[0], X[-1])
+        scale = 1.0 + np.abs(X).max() + np.abs(U).max(initial=0.0)
+        success = status == "Solve_Succeeded" and violation <= 1e-8 * scale and bound_violation <= 1e-8 * scale
+        if status == "Solve_Succeeded" and not success:
+            status = "Residual_Too_Large"
+        error = cost_error(y, defects)
+        if success and too_inaccurate(error, cost):
+            success, status = False, INACCURATE
+        return OCPSolution(X, U, cost, status, success, iterations, max(violation, bound_violation), seconds,
+                           start, engine="linear_qp", cost_error=error)
+
+    def _cost(self, V: np.ndarray, x_first: np.ndarray, x_last: np.ndarray) -> float:
+        """H(x_N) - H(x_0) + sum_k ||G v_k||^2: the supplied energy on the dynamics (the energy balance)."""
+        dH = 0.5 * float(x_last @ (self.Q @ x_last)) - 0.5 * float(x_first @ (self.Q @ x_first))
+        return dH + float(np.square(V[:, self.support] @ self.G.T).sum())
+
+    def _residuals(self, N, C, c, v, y, z=None):
+        """Gradient of the Lagrangian 2 D v + C^T y (+ z, the net bound multipliers) and C v - c."""
+        rd = self.hessian(N) @ v + C.T @ y
+        if z is not None:
+            rd = rd + z
+        return rd, C @ v - c
+
+    def _newton(self, K, lu, rd, rp):
+        """Solve K d = -(rd, rp): GMRES on K preconditioned by its factorisation ``lu`` (the factors of a
+        quasi-definite matrix without pivoting lose digits where rho is small; GMRES restores them in a
+        few solves, where plain iterative refinement can diverge), until the backward error
+        |r| / (|K| |d| + |rhs|) is below GMRES_TOLERANCE (a residual relative to |rhs| alone is
+        unattainable where d is large)."""
+        rhs = -np.concatenate([rd, rp])
+        d = lu.solve(rhs)
+        r = rhs - K @ d
+        target = GMRES_TOLERANCE * (self._norm(K) * np.linalg.norm(d) + np.linalg.norm(rhs))
+        if np.linalg.norm(r) > target:
+            size = len(rhs)
+            M = LinearOperator((size, size), matvec=lu.solve, dtype=float)
+            correction, _ = gmres(K, r, M=M, rtol=target / np.linalg.norm(r), atol=0.0,
+                                  restart=GMRES_RESTART, maxiter=GMRES_CYCLES)
+            d = d + correction
+        return d[:len(rd)], d[len(rd):]
+
+    @staticmethod
+    def _norm(K) -> float:
+        """|K|_1, the largest column sum (a cheap bound of the 2-norm's order)."""
+        return float(abs(K).sum(axis=0).max())
+
+    def _equality_phase(self, N, C, c, v, y, x0, xN, deadline):
+        """The equality-constrained QP: proximal Newton steps with the multipliers' proximal term -rho I
+        (as LinearQP's; each step one solve on the factorisation), and, when they stall (an
+        ill-conditioned transfer: the multipliers reach 10^4 on a chain driven at every tenth mass),
+        Newton steps without it, each solved by GMRES preconditioned by the same factors. The second
+        pass decides the interior-point loop's Newton matrix too (``self.dual_shift``)."""
+        start, total = (v, y), 0
+        for dual_shift, steps in ((self.rho, PROXIMAL_STEPS), (0.0, SPARSE_PROXIMAL_STEPS)):
+            self.dual_shift = dual_shift
+            K, lu = self.newton_system(N, np.full(N * self.nv, self.rho), dual_shift)
+            v, y, iterations, converged = self._proximal_steps(N, C, c, *start, x0, xN, K, lu, steps, deadline)
+            total += iterations
+            if converged or time.perf_counter() > deadline:
+                break
+        return v, y, total, converged
+
+    def _proximal_steps(self, N, C, c, v, y, x0, xN, K, lu, steps, deadline):
+        """Proximal Newton steps from (v, y) until the last is negligible or the objective settled
+        (as LinearQP's), at most ``steps``; after them converged only if the KKT residuals are small."""
+        cost_scale = 1.0 + 0.5 * abs(float(x0 @ (self.Q @ x0))) + 0.5 * abs(float(xN @ (self.Q @ xN)))
+        settled, previous = 0, np.inf
+        for iteration in range(1, steps + 1):
+            if time.perf_counter() > deadline:
+                return v, y, iteration - 1, False
+            dv, dy = self._newton(K, lu, *self._residuals(N, C, c, v, y))
+            v, y = v + dv, y + dy
+            if np.abs(dv).max() <= STEP_TOLERANCE * (1.0 + np.abs(v).max()):
+                return v, y, iteration, True
+            V = v.reshape(N, self.nv)
+            value = float(np.square(V[:, self.support] @ self.G.T).sum())
+            settled = settled + 1 if abs(previous - value) <= COST_TOLERANCE * cost_scale else 0
+            previous = value
+            if settled >= 2:
+                return v, y, iteration, True
+        rd, rp = self._residuals(N, C, c, v, y)
+        return v, y, steps, self._kkt_small(v, y, rd, rp)
+
+    def _kkt_small(self, v, y, rd, rp) -> bool:
+        """Both KKT residuals at the rounding level of the terms they sum (relative TOLERANCE)."""
+        size = max(1.0, float(np.abs(self.X).max()), float(np.abs(self.Xn).max()))
+        dual_scale = 1.0 + 2 * float(np.abs(self.D).max()) * np.abs(v).max() + np.abs(y).max(initial=0) * size
+        primal_scale = 1.0 + np.abs(v).max() * size
+        return bool(np.abs(rd).max() <= TOLERANCE * dual_scale and np.abs(rp).max() <= TOLERANCE * primal_scale)
+
+    def _interior_point(self, N, C, c, v, y, bounded, ub, deadline):
+        """Mehrotra predictor-corrector on the input bounds |u| <= ub (the components ``bounded`` of v)."""
+        margin = 1e-2 * 2 * ub
+        v = np.where(bounded, np.clip(v, -ub + margin, ub - margin), v)
+        scale = 1.0 + 2 * float(np.abs(self.D).max()) * (1.0 + np.abs(v).max())
+        zl = np.where(bounded, scale * 1e-2, 0.0)
+        zu = zl.copy()
+        sl = np.where(bounded, v + ub, 1.0)        # slacks are variables of their own (no cancellation at a bound)
+        su = np.where(bounded, ub - v, 1.0)
+        count = max(int(bounded.sum()), 1)
+        status, iteration = "Maximum_Iterations_Exceeded", 0
+        for iteration in range(1, MAX_ITERATIONS + 1):  # noqa: B007 (the count is read after the loop)
+            if time.perf_counter() > deadline:
+                status = "Maximum_WallTime_Exceeded"
+                break
+            rd, rp = self._residuals(N, C, c, v, y, zu - zl)
+            gap = float((sl * zl)[bounded].sum() + (su * zu)[bounded].sum())
+            V = v.reshape(N, self.nv)
+            cost_scale = 1.0 + float(np.square(V[:, self.support] @ self.G.T).sum())
+            if np.abs(rp).max() <= TOLERANCE * (1 + np.abs(v).max()) and np.abs(rd).max() <= TOLERANCE * scale \
+                    and gap <= TOLERANCE * 1e-2 * cost_scale:
+                status = "Solve_Succeeded"
+                break
+            sigma_diag = np.where(bounded, zl / sl + zu / su, 0.0)
+            K, lu = self.newton_system(N, sigma_diag + self.rho, self.dual_shift)
+
+            def direction(target, corr_l, corr_u):
+                b = np.where(bounded, (target - corr_l) / sl - zl - (target - corr_u) / su + zu, 0.0)
+                dv, dy = self._newton(K, lu, rd - b, rp)
+                dzl = np.where(bounded, (target - corr_l - sl * zl - zl * dv) / sl, 0.0)
+                dzu = np.where(bounded, (target - corr_u - su * zu + zu * dv) / su, 0.0)
+                return dv, dy, dzl, dzu
+
+            def lengths(dv, dzl, dzu):
+                return (min(max_step(sl, dv, bounded), max_step(su, -dv, bounded)),
+                        min(max_step(zl, dzl, bounded), max_step(zu, dzu, bounded)))
+
+            zero = np.zeros_like(v)
+            dv, dy, dzl, dzu = direction(0.0, zero, zero)
+            ap, ad = lengths(dv, dzl, dzu)
+            ap, ad = min(ap, 1.0), min(ad, 1.0)
+            gap_affine = float(((sl + ap * dv) * (zl + ad * dzl))[bounded].sum()
+                               + ((su - ap * dv) * (zu + ad * dzu))[bounded].sum())
+            sigma = (gap_affine / gap) ** 3 if gap > 0 else 0.0
+            dv, dy, dzl, dzu = direction(sigma * gap / count, dv * dzl, -dv * dzu)
+            ap, ad = lengths(dv, dzl, dzu)
+            ap, ad = min(1.0, FRACTION_TO_BOUNDARY * ap), min(1.0, FRACTION_TO_BOUNDARY * ad)
+            v, y = v + ap * dv, y + ad * dy
+            sl, su = np.where(bounded, sl + ap * dv, 1.0), np.where(bounded, su - ap * dv, 1.0)
+            zl, zu = zl + ad * dzl, zu + ad * dzu
+        return v, y, iteration + 1, status
+
+
+def _factor_rows(D: sps.csr_matrix) -> tuple[np.ndarray, np.ndarray]:
+    """(G, support) with D = G^T G restricted to the rows and columns where D is non-zero (its
+    eigen-decomposition there, eigenvalues below 1e-12 of the largest dropped): the dissipation
+    ||G v[support]||^2 is a sum of squares, which does not cancel where v is large and G v small."""
+    support = np.unique(D.nonzero()[0])
+    if not len(support):
+        return np.zeros((0, 0)), support
+    block = D[support][:, support].toarray()
+    lam, V = np.linalg.eigh((block + block.T) / 2)
+    keep = lam > 1e-12 * max(1.0, float(np.abs(lam).max()))
+    return np.sqrt(lam[keep])[:, None] * V[:, keep].T, support

@@ -1,0 +1,102 @@
+"""The sparse step-coordinate QP (phverify.ocp.step_qp) against independent truth:
+
+- the banded structured QP of the same DT-OCP in x-coordinates (phverify.ocp.linear_qp, dense A
+  and W: another formulation, another factorisation) on random pH systems, bounds inactive and
+  active;
+- an equality-constrained QP built here from the system's J, R, Q, B alone (the paper's formulas,
+  not the scheme's StepCoordinates), solved by scipy's spsolve on its KKT matrix with a Tikhonov
+  term far below the tolerance (tests/independent.py: sparse_qp_cost)."""
+from fractions import Fraction
+
+import numpy as np
+import pytest
+import scipy.sparse as sps
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+from independent import sparse_qp_cost
+
+import phverify
+from phverify import discretize
+from phverify.core.errors import UnsupportedError
+from phverify.core.model import TransitionProblem
+from phverify.ocp import linear_qp, step_qp
+from phverify.ocp.linear_qp import LinearQP
+from phverify.ocp.step_qp import StepQP
+from phverify.strategies import linear_ph_systems
+
+
+def driven_chain(masses: int, stride: int = 1) -> phverify.PHSystem:
+    """A damped chain of ``masses`` (spring 4, mass 1/4, damper 1 to ground) with a force on every
+    ``stride``-th mass, declared from sparse integer matrices."""
+    K = 4 * (2 * sps.eye(masses, dtype=int) - sps.eye(masses, k=1, dtype=int) - sps.eye(masses, k=-1, dtype=int))
+    Z, eye = sps.csr_matrix((masses, masses), dtype=int), sps.eye(masses, dtype=int)
+    forced = list(range(0, masses, stride))
+    B = sps.csr_matrix((np.ones(len(forced), dtype=int), ([masses + i for i in forced], range(len(forced)))),
+                       shape=(2 * masses, len(forced)))
+    return phverify.PHSystem.from_matrices(sps.bmat([[Z, eye], [-eye, Z]]), sps.bmat([[Z, None], [None, eye]]),
+                                           sps.bmat([[K, None], [None, 4 * eye]]), B)
+
+
+def _problem(n, seed, u_max=None, horizons=(8,)):
+    rng = np.random.default_rng(seed)
+    return TransitionProblem(x0=tuple(rng.uniform(-1, 1, n)), xN=tuple(rng.uniform(-1, 1, n)), u_max=u_max,
+                             horizons=horizons)
+
+
+@settings(deadline=None)
+@given(linear_ph_systems(n=st.integers(2, 4), m=st.integers(1, 2), dissipative=True),
+       st.sampled_from(["ddr", "midpoint"]), st.integers(0, 10**6), st.sampled_from([None, 0.5, 2.0]))
+def test_step_qp_matches_banded_qp(system, scheme, seed, u_max):
+    """Same optimal cost as the banded x-coordinate QP, for every bound pattern (inactive or active)."""
+    model = discretize(system, scheme=scheme, step=Fraction(1, 2))
+    N = 2 * system.n + 2
+    problem = _problem(system.n, seed, u_max, (N,))
+    banded = LinearQP(model).solve(problem, N)
+    assume(banded.success)
+    sparse = StepQP(model).solve(problem, N)
+    assert sparse.success, sparse.status
+    assert abs(sparse.cost - banded.cost) <= 1e-7 * (1 + abs(banded.cost)), (sparse.cost, banded.cost)
+    if u_max is not None:
+        assert np.abs(sparse.u).max() <= u_max * (1 + 1e-8)
+    A, Bd = (np.array(M, dtype=float) for M in (model.linear.A, model.linear.Bd))
+    assert np.abs(sparse.x[1:] - sparse.x[:-1] @ A.T - sparse.u @ Bd.T).max() <= 1e-8 * (1 + np.abs(sparse.x).max())
+
+
+@pytest.mark.parametrize("scheme", ["ddr", "midpoint"])
+@pytest.mark.parametrize("masses, stride, N", [(6, 1, 12), (20, 1, 30), (20, 5, 30)])
+def test_step_qp_against_the_paper_formulas(scheme, masses, stride, N):
+    """A damped chain driven at every (or every fifth) mass: the cost agrees to 1e-9 with the
+    reference built from J, R, Q, B and the scheme's formulas (tests/independent.py)."""
+    system = driven_chain(masses, stride)
+    model = discretize(system, scheme=scheme, step=Fraction(1, 2))
+    problem = _problem(system.n, 3, None, (N,))
+    sparse = StepQP(model).solve(problem, N)
+    assert sparse.success, sparse.status
+    reference = sparse_qp_cost(system, scheme, 0.5, problem.x0, problem.xN, N)
+    assert abs(sparse.cost - reference) <= 1e-9 * (1 + abs(reference)), (sparse.cost, reference)
+
+
+def test_state_bounds_are_refused_with_a_reason():
+    model = discretize(driven_chain(2), scheme="ddr")
+    problem = TransitionProblem(x0=(1, 0, 0, 0), xN=(0, 0, 0, 0), u_max=5, x_max=3, horizons=(10,))
+    with pytest.raises(UnsupportedError, match="input bounds only"):
+        StepQP(model).solve(problem, 10)
+
+
+def test_large_models_go_to_the_step_qp_and_its_budget(monkeypatch):
+    """Beyond EXACT_DENSE_MAX states the dispatch takes StepQP; its memory budget is the factorisation's,
+    measured at FILL_TRIAL and extrapolated (a budget below that refuses with the estimate in the reason)."""
+    from phverify.core import discrete
+    system = driven_chain(6, stride=5)
+    monkeypatch.setattr(discrete, "EXACT_DENSE_MAX", 4)
+    model = discretize(system, scheme="ddr")
+    assert step_qp.uses_step_coordinates(model)
+    assert isinstance(linear_qp._cached_solver(model), StepQP)
+    solver = linear_qp._cached_solver(model)
+    assert solver.factor_bytes(40) > solver.factor_bytes(20) > 0
+    monkeypatch.setattr(linear_qp, "BAND_BUDGET", solver.factor_bytes(20))
+    assert linear_qp.beyond_budget(model, 20) is None
+    why = linear_qp.beyond_budget(model, 40)
+    assert why is not None and "sparse step-coordinate QP" in why
+    problem = TransitionProblem(x0=(1,) + (0,) * 11, xN=(0,) * 12, u_max=5, x_max=3, horizons=(10,))
+    assert "input bounds only" in linear_qp.beyond_budget(model, 10, problem)
