@@ -16,7 +16,7 @@ from __future__ import annotations
 import flint
 import sympy as sp
 
-from phverify.core.qq import to_exact, zz
+from phverify.core.qq import rank_qq, to_exact, zz
 
 PRIME = (1 << 61) - 1     # a Mersenne prime: p divides a case's denominators only by a coincidence we check
 
@@ -45,6 +45,22 @@ def vector_mod_p(values, p: int = PRIME) -> flint.nmod_mat:
 def rank_lower_bound(M: flint.nmod_mat) -> int:
     """rank_p(M), a lower bound of the rank over QQ of the matrix M reduces."""
     return int(M.rank())
+
+
+def exact_rank(M: sp.Matrix) -> int:
+    """rank_QQ M of a rational matrix: min(rows, cols) at once when M reduced modulo p has that rank
+    (reduction cannot raise a rank, and the rank cannot exceed it), else by exact elimination
+    (:func:`phverify.core.qq.rank_qq`; a 500 x 500 block of long rationals takes minutes there,
+    milliseconds here)."""
+    full = min(M.rows, M.cols)
+    if not full:
+        return 0
+    try:
+        if rank_lower_bound(reduce_mod_p(M)) == full:
+            return full
+    except UnluckyPrime:
+        pass
+    return rank_qq(M)
 
 
 def hstack(*blocks: flint.nmod_mat) -> flint.nmod_mat:

@@ -35,22 +35,11 @@ from scipy.linalg import blas, lapack
 
 from phverify.core.discrete import DiscreteModel
 from phverify.core.errors import UnsupportedError
-from phverify.ocp.interior_point import (
-    COST_TOLERANCE,
-    FRACTION_TO_BOUNDARY,
-    INACCURATE,
-    MAX_ITERATIONS,
-    PROXIMAL,
-    PROXIMAL_STEPS,
-    REFINEMENT_STEPS,
-    STEP_TOLERANCE,
-    TOLERANCE,
-    cost_error,
-    max_step,
-    too_inaccurate,
-)
+from phverify.ocp import interior_point as ipm
+from phverify.ocp import step_qp
+from phverify.ocp.interior_point import INACCURATE, cost_error, max_step, too_inaccurate
 from phverify.ocp.solution import OCPSolution
-from phverify.ocp.step_qp import FILL_TRIAL, StepQP, uses_step_coordinates
+from phverify.ocp.step_qp import StepQP, uses_step_coordinates
 from phverify.schemes.zoh import ZOHModel
 
 SOLUTIONS_KEPT = 32           # solve_linear_ocp's solutions kept per model
@@ -148,7 +137,7 @@ class LinearQP:
         b = 2 * n + m
         self.block = b
         self.kl = self.ku = b - 1 + 0                         # coupling lambda_k <-> x_{k+1} stays inside b - 1
-        self.rho = PROXIMAL * max(1.0, np.abs(self.hessian).max())
+        self.rho = ipm.PROXIMAL * max(1.0, np.abs(self.hessian).max())
         # local template on [x_k, u_k, lambda_k, x_{k+1}] (stage k owns everything except x_{k+1}'s Hessian)
         T = np.zeros((b + n, b + n))
         T[:n + m, :n + m] = self.hessian
@@ -306,22 +295,22 @@ class LinearQP:
         level (:meth:`_kkt_small`)."""
         settled, previous = 0, np.inf
         cost_scale = 1.0 + 0.5 * abs(float(x0 @ self.Q @ x0)) + 0.5 * abs(float(xN @ self.Q @ xN))
-        for iteration in range(1, PROXIMAL_STEPS + 1):
+        for iteration in range(1, ipm.PROXIMAL_STEPS + 1):
             if time.perf_counter() > deadline:
                 return X, U, Lam, iteration - 1, False
             rX, rU, rL = self._residuals(X, U, Lam, x0, None, None)
             dX, dU, dL = self._newton(N, factor, rX, rU, rL, refine=0)   # the next step corrects it
             X, U, Lam = X + dX, U + dU, Lam + dL
             X[0], X[N] = x0, xN
-            if np.abs(dX).max() <= STEP_TOLERANCE * (1.0 + np.abs(X).max()) and \
-                    np.abs(dU).max(initial=0) <= STEP_TOLERANCE * (1.0 + np.abs(U).max(initial=0)):
+            if np.abs(dX).max() <= ipm.STEP_TOLERANCE * (1.0 + np.abs(X).max()) and \
+                    np.abs(dU).max(initial=0) <= ipm.STEP_TOLERANCE * (1.0 + np.abs(U).max(initial=0)):
                 return X, U, Lam, iteration, True
             value = self._reduced_cost(X, U)
-            settled = settled + 1 if abs(previous - value) <= COST_TOLERANCE * cost_scale else 0
+            settled = settled + 1 if abs(previous - value) <= ipm.COST_TOLERANCE * cost_scale else 0
             previous = value
             if settled >= 2:
                 return X, U, Lam, iteration, True
-        return X, U, Lam, PROXIMAL_STEPS, self._kkt_small(X, U, Lam, *self._residuals(X, U, Lam, x0, None, None))
+        return X, U, Lam, ipm.PROXIMAL_STEPS, self._kkt_small(X, U, Lam, *self._residuals(X, U, Lam, x0, None, None))
 
     def _primal_scale(self, X, U) -> float:
         """The size of the terms of the dynamics x_{k+1} - A x_k - Bd u_k (their residual's scale)."""
@@ -332,7 +321,7 @@ class LinearQP:
         dual_scale = 1.0 + np.abs(self.hessian).max() * (np.abs(X).max() + np.abs(U).max(initial=0)) + \
             np.abs(Lam).max(initial=0) * (1.0 + np.abs(self.A).max() + np.abs(self.Bd).max())
         dual = max(np.abs(rX).max(), np.abs(rU).max(initial=0))
-        return bool(dual <= TOLERANCE * dual_scale and np.abs(rL).max() <= TOLERANCE * self._primal_scale(X, U))
+        return bool(dual <= ipm.TOLERANCE * dual_scale and np.abs(rL).max() <= ipm.TOLERANCE * self._primal_scale(X, U))
 
     def _reduced_cost(self, X, U) -> float:
         """H(x_N) - H(x_0) + sum_k z_k^T W z_k: the objective sum_k z_k^T S z_k on the dynamics, evaluated
@@ -362,7 +351,7 @@ class LinearQP:
         X = np.vstack([D[:, :n], v[N * b:][None]])
         return X, np.ascontiguousarray(D[:, n:n + m]), np.ascontiguousarray(D[:, n + m:])
 
-    def _newton(self, N, factor, rX, rU, rL, refine: int = REFINEMENT_STEPS):
+    def _newton(self, N, factor, rX, rU, rL, refine: int = ipm.REFINEMENT_STEPS):
         """Solve K d = -(rX, rU, rL) for the factored (proximally regularised) K, refined against K."""
         lu, piv, band = factor
         rhs = -self._flat(rX, rU, rL)
@@ -426,7 +415,7 @@ class LinearQP:
         suu = np.where(mask_u, hi_u - U, 1.0)
         slx = np.where(mask_x, X - lo_x, 1.0)
         sux = np.where(mask_x, hi_x - X, 1.0)
-        for iteration in range(1, MAX_ITERATIONS + 1):  # noqa: B007 (the count is read after the loop)
+        for iteration in range(1, ipm.MAX_ITERATIONS + 1):  # noqa: B007 (the count is read after the loop)
             if time.perf_counter() > deadline:
                 status = "Maximum_WallTime_Exceeded"
                 break
@@ -437,8 +426,8 @@ class LinearQP:
             res_p = np.abs(rL).max()
             cost_scale = 1.0 + abs(float(np.einsum("ij,ij->", _mul(np.hstack([X[:-1], U]), self.W),
                                                    np.hstack([X[:-1], U]))))
-            if res_p <= TOLERANCE * (1 + np.abs(X).max()) and res_d <= TOLERANCE * scale and \
-                    gap <= TOLERANCE * 1e-2 * cost_scale:
+            if res_p <= ipm.TOLERANCE * (1 + np.abs(X).max()) and res_d <= ipm.TOLERANCE * scale and \
+                    gap <= ipm.TOLERANCE * 1e-2 * cost_scale:
                 status = "Solve_Succeeded"
                 break
             Sx = np.where(mask_x, zlx / slx + zux / sux, 0.0)
@@ -474,7 +463,7 @@ class LinearQP:
             cen = direction(sigma * mu, aff[1] * aff[3], -aff[1] * aff[4], aff[0] * aff[5], -aff[0] * aff[6])
             dX, dU, dL, dzlu, dzuu, dzlx, dzux = cen
             ap, ad = step_lengths(dX, dU, dzlu, dzuu, dzlx, dzux)
-            ap, ad = min(1.0, FRACTION_TO_BOUNDARY * ap), min(1.0, FRACTION_TO_BOUNDARY * ad)
+            ap, ad = min(1.0, ipm.FRACTION_TO_BOUNDARY * ap), min(1.0, ipm.FRACTION_TO_BOUNDARY * ad)
             X, U, Lam = X + ap * dX, U + ap * dU, Lam + ad * dL
             slu, suu = np.where(mask_u, slu + ap * dU, 1.0), np.where(mask_u, suu - ap * dU, 1.0)
             slx, sux = np.where(mask_x, slx + ap * dX, 1.0), np.where(mask_x, sux - ap * dX, 1.0)
@@ -522,7 +511,7 @@ def beyond_budget(model, N: int, problem=None) -> str | None:
         if need <= BAND_BUDGET:
             return None
         return (f"the sparse step-coordinate QP's factorisation at N = {N} would take about {need / 2**30:.1f} GiB "
-                f"(budget {BAND_BUDGET / 2**30:.0f} GiB; extrapolated from its fill at N = {FILL_TRIAL})")
+                f"(budget {BAND_BUDGET / 2**30:.0f} GiB; extrapolated from its fill at N = {step_qp.FILL_TRIAL})")
     need = band_bytes(model.n, model.m, N)
     if need <= BAND_BUDGET:
         return None

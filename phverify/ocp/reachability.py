@@ -25,8 +25,8 @@ import numpy as np
 import sympy as sp
 
 from phverify.core.cache import RUN_CACHE
-from phverify.core.modp import PRIME, UnluckyPrime, hstack, rank_lower_bound, reduce_mod_p, vector_mod_p
-from phverify.core.qq import is_rational_matrix, mul_qq, qq, rank_qq
+from phverify.core.modp import PRIME, UnluckyPrime, exact_rank, hstack, rank_lower_bound, reduce_mod_p, vector_mod_p
+from phverify.core.qq import is_rational_matrix, mul_qq, qq
 
 EXACT_BLOCKS = 4          # Krylov blocks whose ranks are computed over QQ for the bound b_N
 NEAR_SPAN = 1e-9          # relative float distance of r to span K_N below which no certificate is given
@@ -77,10 +77,10 @@ class KrylovModP:
         """rank_QQ K_j: of the dense exact blocks, or of T^j K_j in the step coordinates (computed only
         when a certificate needs them: at n = 1000 with m = 500 one rank takes minutes)."""
         if j == 1:
-            return rank_qq(self.exact_blocks[0] if self.step_blocks is None else self.step_blocks[2])
+            return exact_rank(self.exact_blocks[0] if self.step_blocks is None else self.step_blocks[2])
         if self.step_blocks is None:
             self.exact_blocks.append(mul_qq(self.exact_A, self.exact_blocks[-1]))
-            return rank_qq(sp.Matrix.hstack(*self.exact_blocks))
+            return exact_rank(sp.Matrix.hstack(*self.exact_blocks))
         T, Xn_w, C = self.step_blocks
         blocks = []
         for i in range(j):
@@ -90,7 +90,7 @@ class KrylovModP:
             for _ in range(i):
                 block = mul_qq(Xn_w, block)
             blocks.append(block)
-        return rank_qq(sp.Matrix.hstack(*blocks))
+        return exact_rank(sp.Matrix.hstack(*blocks))
 
     def _extend(self, blocks: int) -> None:
         """A^k Bd for k < blocks, modulo p."""

@@ -28,19 +28,8 @@ from scipy.sparse.linalg import LinearOperator, gmres, splu
 
 from phverify.core.errors import UnsupportedError
 from phverify.numeric.compile import sparse_floats
-from phverify.ocp.interior_point import (
-    COST_TOLERANCE,
-    FRACTION_TO_BOUNDARY,
-    INACCURATE,
-    MAX_ITERATIONS,
-    PROXIMAL,
-    PROXIMAL_STEPS,
-    STEP_TOLERANCE,
-    TOLERANCE,
-    cost_error,
-    max_step,
-    too_inaccurate,
-)
+from phverify.ocp import interior_point as ipm
+from phverify.ocp.interior_point import INACCURATE, cost_error, max_step, too_inaccurate
 from phverify.ocp.solution import OCPSolution
 
 FILL_TRIAL = 10              # the horizon whose factorisation measures the fill of longer ones
@@ -75,7 +64,7 @@ class StepQP:
         self.n, nv = self.X.shape
         self.m, self.nv = nv - self.n, nv
         self.G, self.support = _factor_rows(self.D)           # v^T D v = ||G v[support]||^2, without cancellation
-        self.rho = PROXIMAL * max(1.0, 2 * float(np.abs(self.D).max()))
+        self.rho = ipm.PROXIMAL * max(1.0, 2 * float(np.abs(self.D).max()))
         self._constraints: dict[int, sps.csr_matrix] = {}
         self._hessians: dict[int, sps.csr_matrix] = {}
         self._fill: int | None = None
@@ -231,7 +220,7 @@ class StepQP:
         Newton steps without it, each solved by GMRES preconditioned by the same factors. The second
         pass decides the interior-point loop's Newton matrix too (``self.dual_shift``)."""
         start, total = (v, y), 0
-        for dual_shift, steps in ((self.rho, PROXIMAL_STEPS), (0.0, SPARSE_PROXIMAL_STEPS)):
+        for dual_shift, steps in ((self.rho, ipm.PROXIMAL_STEPS), (0.0, SPARSE_PROXIMAL_STEPS)):
             self.dual_shift = dual_shift
             K, lu = self.newton_system(N, np.full(N * self.nv, self.rho), dual_shift)
             v, y, iterations, converged = self._proximal_steps(N, C, c, *start, x0, xN, K, lu, steps, deadline)
@@ -250,11 +239,11 @@ class StepQP:
                 return v, y, iteration - 1, False
             dv, dy = self._newton(K, lu, *self._residuals(N, C, c, v, y))
             v, y = v + dv, y + dy
-            if np.abs(dv).max() <= STEP_TOLERANCE * (1.0 + np.abs(v).max()):
+            if np.abs(dv).max() <= ipm.STEP_TOLERANCE * (1.0 + np.abs(v).max()):
                 return v, y, iteration, True
             V = v.reshape(N, self.nv)
             value = float(np.square(V[:, self.support] @ self.G.T).sum())
-            settled = settled + 1 if abs(previous - value) <= COST_TOLERANCE * cost_scale else 0
+            settled = settled + 1 if abs(previous - value) <= ipm.COST_TOLERANCE * cost_scale else 0
             previous = value
             if settled >= 2:
                 return v, y, iteration, True
@@ -266,7 +255,7 @@ class StepQP:
         size = max(1.0, float(np.abs(self.X).max()), float(np.abs(self.Xn).max()))
         dual_scale = 1.0 + 2 * float(np.abs(self.D).max()) * np.abs(v).max() + np.abs(y).max(initial=0) * size
         primal_scale = 1.0 + np.abs(v).max() * size
-        return bool(np.abs(rd).max() <= TOLERANCE * dual_scale and np.abs(rp).max() <= TOLERANCE * primal_scale)
+        return bool(np.abs(rd).max() <= ipm.TOLERANCE * dual_scale and np.abs(rp).max() <= ipm.TOLERANCE * primal_scale)
 
     def _interior_point(self, N, C, c, v, y, bounded, ub, deadline):
         """Mehrotra predictor-corrector on the input bounds |u| <= ub (the components ``bounded`` of v)."""
@@ -279,7 +268,7 @@ class StepQP:
         su = np.where(bounded, ub - v, 1.0)
         count = max(int(bounded.sum()), 1)
         status, iteration = "Maximum_Iterations_Exceeded", 0
-        for iteration in range(1, MAX_ITERATIONS + 1):  # noqa: B007 (the count is read after the loop)
+        for iteration in range(1, ipm.MAX_ITERATIONS + 1):  # noqa: B007 (the count is read after the loop)
             if time.perf_counter() > deadline:
                 status = "Maximum_WallTime_Exceeded"
                 break
@@ -287,8 +276,8 @@ class StepQP:
             gap = float((sl * zl)[bounded].sum() + (su * zu)[bounded].sum())
             V = v.reshape(N, self.nv)
             cost_scale = 1.0 + float(np.square(V[:, self.support] @ self.G.T).sum())
-            if np.abs(rp).max() <= TOLERANCE * (1 + np.abs(v).max()) and np.abs(rd).max() <= TOLERANCE * scale \
-                    and gap <= TOLERANCE * 1e-2 * cost_scale:
+            if np.abs(rp).max() <= ipm.TOLERANCE * (1 + np.abs(v).max()) and np.abs(rd).max() <= ipm.TOLERANCE * scale \
+                    and gap <= ipm.TOLERANCE * 1e-2 * cost_scale:
                 status = "Solve_Succeeded"
                 break
             sigma_diag = np.where(bounded, zl / sl + zu / su, 0.0)
@@ -314,7 +303,7 @@ class StepQP:
             sigma = (gap_affine / gap) ** 3 if gap > 0 else 0.0
             dv, dy, dzl, dzu = direction(sigma * gap / count, dv * dzl, -dv * dzu)
             ap, ad = lengths(dv, dzl, dzu)
-            ap, ad = min(1.0, FRACTION_TO_BOUNDARY * ap), min(1.0, FRACTION_TO_BOUNDARY * ad)
+            ap, ad = min(1.0, ipm.FRACTION_TO_BOUNDARY * ap), min(1.0, ipm.FRACTION_TO_BOUNDARY * ad)
             v, y = v + ap * dv, y + ad * dy
             sl, su = np.where(bounded, sl + ap * dv, 1.0), np.where(bounded, su - ap * dv, 1.0)
             zl, zu = zl + ad * dzl, zu + ad * dzu

@@ -22,7 +22,7 @@ import numpy as np
 from phverify.core.cache import RUN_CACHE
 from phverify.core.errors import DeclarationError
 from phverify.core.model import TransitionProblem
-from phverify.numeric.compile import CompiledModel, NumericModel, batch
+from phverify.numeric.compile import CompiledModel, NumericModel, batch, float_maps
 from phverify.ocp.linear_qp import settled, structured_attempt, uniform_bounds
 from phverify.ocp.reachability import certified_spanning, certified_unreachable
 from phverify.ocp.solution import OCPFailure, OCPSolution, advice
@@ -643,7 +643,7 @@ def energy_lower_bound(compiled: NumericModel, x0, xN) -> float:
     if not model.dissipation_depends_on_input:
         return dH + float(compiled.dissipation(x0, np.zeros(model.m)))
     if model.linear is not None:
-        W = np.array(model.linear.W, dtype=float)
+        W = float_maps(model.linear).W         # no exact dense W beyond EXACT_DENSE_MAX states
         n = model.n
         Wxu, Wuu = (W[:n, n:] + W[n:, :n].T) / 2, W[n:, n:]
         u, *_ = np.linalg.lstsq(Wuu, -Wxu.T @ x0, rcond=None)

@@ -239,3 +239,18 @@ def test_the_growth_fits_added_horizons_stay_within_the_qp_memory_budget(monkeyp
     monkeypatch.setattr(linear_qp, "BAND_BUDGET", linear_qp.band_bytes(model.n, model.m, 40))
     horizons, added = turnpike.planned_horizons(ctx, True)
     assert max(horizons) == 40 and added == [40]
+
+
+@settings(deadline=None)
+@given(st.integers(1, 5), st.integers(1, 5), st.integers(0, 5), st.data())
+def test_exact_rank_is_sympys_rank(rows, cols, rank, data):
+    """core.modp.exact_rank (full rank modulo p decides at once, else exact elimination) against sympy's
+    rank, on products of random rational factors of a chosen rank (full and deficient)."""
+    from phverify.core.modp import exact_rank
+    rank = min(rank, rows, cols)
+    entries = st.fractions(min_value=-3, max_value=3, max_denominator=7).map(lambda f: sp.Rational(f.numerator,
+                                                                                              f.denominator))
+    left = sp.Matrix(rows, rank, data.draw(st.lists(entries, min_size=rows * rank, max_size=rows * rank)))
+    right = sp.Matrix(rank, cols, data.draw(st.lists(entries, min_size=rank * cols, max_size=rank * cols)))
+    M = left * right if rank else sp.zeros(rows, cols)
+    assert exact_rank(M) == M.rank()
