@@ -13,7 +13,8 @@ MODULES = ("phverify.properties.invertibility", "phverify.properties.energy_bala
            "phverify.numeric.geometry",
            "phverify.certify.constant", "phverify.certify.positivity", "phverify.numeric.gradients",
            "phverify.numeric.implicit",
-           "phverify.run.validation", "phverify.ocp.linear_qp", "phverify.core.discrete")
+           "phverify.run.validation", "phverify.ocp.linear_qp", "phverify.ocp.interior_point",
+           "phverify.ocp.step_qp", "phverify.core.discrete")
 
 
 def tunables() -> dict:

@@ -100,3 +100,25 @@ def test_large_models_go_to_the_step_qp_and_its_budget(monkeypatch):
     assert why is not None and "sparse step-coordinate QP" in why
     problem = TransitionProblem(x0=(1,) + (0,) * 11, xN=(0,) * 12, u_max=5, x_max=3, horizons=(10,))
     assert "input bounds only" in linear_qp.beyond_budget(model, 10, problem)
+
+
+@pytest.mark.parametrize("scheme", ["ddr", "midpoint"])
+def test_the_turnpike_through_the_step_route_decides_like_the_dense_route(monkeypatch, scheme):
+    """msd_chain_5 (n = 9) with the step route forced (EXACT_DENSE_MAX = 4: StepQP, no LP, no IPOPT
+    fallback): the same turnpike status and rule, the same optimal costs and sums of dist^2."""
+    from phverify.core import discrete
+    from phverify.run.case import load_case
+    case = load_case("cases/msd_chain_5.py")
+    dense = phverify.check(case, schemes=[scheme], checks=["turnpike"]).finding(scheme, "turnpike")
+    monkeypatch.setattr(discrete, "EXACT_DENSE_MAX", 4)
+    solves = []
+    original = StepQP.solve
+    monkeypatch.setattr(StepQP, "solve", lambda self, *a, **k: solves.append(a[1]) or original(self, *a, **k))
+    stepped = phverify.check(load_case("cases/msd_chain_5.py"), schemes=[scheme],
+                             checks=["turnpike"]).finding(scheme, "turnpike")
+    assert solves and set(solves) >= {r.N for r in stepped.payload.results}
+    assert (stepped.status, stepped.details["rule"]) == (dense.status, dense.details["rule"])
+    for a, b in zip(dense.payload.results, stepped.payload.results, strict=True):
+        assert a.N == b.N and a.best.success == b.best.success
+        assert abs(a.best.cost - b.best.cost) <= 1e-7 * (1 + abs(a.best.cost)), (a.N, a.best.cost, b.best.cost)
+        assert abs(a.sum_dist2 - b.sum_dist2) <= 1e-6 * (1 + a.sum_dist2), (a.N, a.sum_dist2, b.sum_dist2)
