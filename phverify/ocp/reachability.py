@@ -49,6 +49,7 @@ class KrylovModP:
         self.n, self.m = A_p.nrows(), Bd_p.ncols()
         self.float_A, self.float_Bd = float_A, float_Bd
         self._powers: dict[tuple[float, ...], list] = {}   # x_0 -> [A^k x_0 mod p, k = 0, 1, ...]
+        self._spanning_from: int | None = None             # a block count at which K_j spans R^n (mod p)
 
     @classmethod
     def from_step(cls, L, float_A: np.ndarray, float_Bd: np.ndarray, p: int = PRIME) -> KrylovModP:
@@ -129,6 +130,8 @@ class KrylovModP:
         j_0 m >= n, so a model driven at many inputs stops after a few blocks (the columns stop growing
         after n blocks)."""
         last, blocks = min(N, self.n), -(-self.n // self.m)
+        if self._spanning_from is not None and self._spanning_from <= last:
+            return True
         tried: list[int] = []
         while blocks <= last and (not tried or tried[-1] < last):
             tried.append(blocks)
@@ -136,6 +139,7 @@ class KrylovModP:
         for blocks in tried:
             self._extend(blocks)
             if rank_lower_bound(hstack(*self.blocks[:blocks])) == self.n:
+                self._spanning_from = blocks        # K_j spans for every j >= blocks
                 return True
         return False
 
