@@ -33,6 +33,19 @@ def too_inaccurate(error: float, cost: float) -> bool:
     return ERROR_SAFETY * error > COST_ACCURACY * (1.0 + abs(cost))
 
 
+def judged(status: str, violation: float, bound_violation: float, scale: float, cost: float,
+           error: float) -> tuple[str, bool]:
+    """(status, success) of a finished solve: "Solve_Succeeded" stands only with the dynamics and
+    bound residuals below 1e-8 of the trajectory's ``scale`` (else "Residual_Too_Large") and an
+    estimated cost error within COST_ACCURACY (else INACCURATE)."""
+    success = status == "Solve_Succeeded" and violation <= 1e-8 * scale and bound_violation <= 1e-8 * scale
+    if status == "Solve_Succeeded" and not success:
+        status = "Residual_Too_Large"
+    if success and too_inaccurate(error, cost):
+        success, status = False, INACCURATE
+    return status, success
+
+
 def max_step(s, ds, mask) -> float:
     """Largest a with s + a ds >= 0 on mask (inf if no component decreases)."""
     neg = mask & (ds < 0)

@@ -37,7 +37,7 @@ from phverify.core.discrete import DiscreteModel
 from phverify.core.errors import UnsupportedError
 from phverify.ocp import interior_point as ipm
 from phverify.ocp import step_qp
-from phverify.ocp.interior_point import INACCURATE, cost_error, max_step, too_inaccurate
+from phverify.ocp.interior_point import INACCURATE, cost_error, judged, max_step
 from phverify.ocp.solution import OCPSolution
 from phverify.ocp.step_qp import StepQP, uses_step_coordinates
 from phverify.schemes.zoh import ZOHModel
@@ -277,12 +277,8 @@ class LinearQP:
                               float(np.abs(X[1:N]).max(initial=0) - xb) if bounded_x else 0.0, 0.0)
         cost = self._reduced_cost(X, U)
         scale = 1.0 + np.abs(X).max() + np.abs(U).max(initial=0)
-        success = status == "Solve_Succeeded" and violation <= 1e-8 * scale and bound_violation <= 1e-8 * scale
-        if status == "Solve_Succeeded" and not success:
-            status = "Residual_Too_Large"
         error = cost_error(Lam, defects)
-        if success and too_inaccurate(error, cost):
-            success, status = False, INACCURATE
+        status, success = judged(status, violation, bound_violation, scale, cost, error)
         return OCPSolution(X, U, cost, status, success, iterations, max(violation, bound_violation),
                            time.perf_counter() - t0, start, cost_error=error)
 

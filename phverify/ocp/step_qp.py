@@ -29,7 +29,7 @@ from scipy.sparse.linalg import LinearOperator, gmres, splu
 from phverify.core.errors import UnsupportedError
 from phverify.numeric.compile import sparse_floats
 from phverify.ocp import interior_point as ipm
-from phverify.ocp.interior_point import INACCURATE, cost_error, max_step, too_inaccurate
+from phverify.ocp.interior_point import cost_error, judged, max_step
 from phverify.ocp.solution import OCPSolution
 
 FILL_TRIAL = 10              # the horizon whose factorisation measures the fill of longer ones
@@ -169,12 +169,8 @@ class StepQP:
         bound_violation = max(float(np.abs(v[bounded]).max(initial=0.0) - ub), 0.0) if np.isfinite(ub) else 0.0
         cost = self._cost(V, X[0], X[-1])
         scale = 1.0 + np.abs(X).max() + np.abs(U).max(initial=0.0)
-        success = status == "Solve_Succeeded" and violation <= 1e-8 * scale and bound_violation <= 1e-8 * scale
-        if status == "Solve_Succeeded" and not success:
-            status = "Residual_Too_Large"
         error = cost_error(y, defects)
-        if success and too_inaccurate(error, cost):
-            success, status = False, INACCURATE
+        status, success = judged(status, violation, bound_violation, scale, cost, error)
         return OCPSolution(X, U, cost, status, success, iterations, max(violation, bound_violation), seconds,
                            start, engine="linear_qp", cost_error=error)
 
