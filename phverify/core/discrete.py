@@ -188,7 +188,7 @@ class LinearMaps:
         C, T = self._stepped()
         return sp.Matrix.vstack(-self._solved_inputs, sp.eye(C.X.cols - T.rows))
 
-    @property
+    @cached_property
     def dissipation_involves_input(self) -> bool:
         """Whether z^T W z involves u, i.e. the symmetric W has a non-zero u column; from the step when
         the dense W is not cheap: W [0; I] = S^{-T} D S^{-1} [0; I] vanishes iff D S^{-1} [0; I] does."""
@@ -203,6 +203,11 @@ class LinearMaps:
         if self.dense_is_cheap or self.made("W"):
             n = self.W.rows - self.Dy.cols
             return self.W[n:, n:]
+        return self._input_block
+
+    @cached_property
+    def _input_block(self) -> sp.Matrix:
+        """P^T D P with P = S^{-1} [0; I] (see dissipation_input_block)."""
         P = self._input_columns
         return mul_qq(P.T, self._stepped()[0].D, P)
 
