@@ -211,12 +211,10 @@ def sparse_qp_cost(system, scheme, h, x0, xN, N, tikhonov=1e-13):
     row([(x(0), I)], np.asarray(x0, float))
     row([(x(N), I)], np.asarray(xN, float))
     C = sps.vstack(rows).tocsr()
-    P = sps.csr_matrix((size, size))
-    P = P + sps.block_diag([sps.csr_matrix((nx, nx))] + [2 * h * Q @ R @ Q] * N + [sps.csr_matrix((N * m, N * m))])
+    P = sps.block_diag([sps.csr_matrix((nx, nx))] + [2 * h * Q @ R @ Q] * N + [sps.csr_matrix((N * m, N * m))])
     eps = tikhonov * abs(P).max()
     K = sps.bmat([[P + eps * sps.eye(size), C.T], [C, None]], format="csc")
     z = spsolve(K, np.concatenate([np.zeros(size), *rhs]))[:size]
     X, W = z[:nx].reshape(N + 1, n), z[nx:nx + nw].reshape(N, n)
-    Qd = Q.toarray() if n <= 2000 else Q
-    dH = 0.5 * X[-1] @ (Qd @ X[-1]) - 0.5 * X[0] @ (Qd @ X[0])
+    dH = 0.5 * X[-1] @ (Q @ X[-1]) - 0.5 * X[0] @ (Q @ X[0])
     return float(dH + h * np.einsum("ki,ki->", W, (Q @ R @ Q @ W.T).T))

@@ -178,22 +178,38 @@ def unreachable_certificate(krylov: KrylovModP, x0, xN, N: int) -> str | None:
     n, m = krylov.n, krylov.m
     if N * m >= n and krylov.spans(N):
         return None
-    try:
-        columns = krylov.columns(N, x0, xN)
-    except UnluckyPrime:
-        return None
-    rank_p = rank_lower_bound(columns)
-    if N * m < n and rank_p >= N * m + 1:
-        bound, why = N * m, f"N m = {N} x {m} columns"
-    else:
-        bound, why = krylov.rank_bound(N), f"exact ranks of the first {min(N, EXACT_BLOCKS)} blocks"
-        if bound >= n or rank_p < bound + 1:
+    rank_p: int | None = None
+    if N * m < n:
+        rank_p = _augmented_rank(krylov, x0, xN, N)
+        if rank_p is None:
             return None
+        if rank_p >= N * m + 1:
+            return _certificate(krylov, x0, xN, N, N * m, f"N m = {N} x {m} columns")
+    bound = krylov.rank_bound(N)
+    if bound >= n:
+        return None
+    rank_p = _augmented_rank(krylov, x0, xN, N) if rank_p is None else rank_p
+    if rank_p is None or rank_p < bound + 1:
+        return None
+    return _certificate(krylov, x0, xN, N, bound, f"exact ranks of the first {min(N, EXACT_BLOCKS)} blocks")
+
+
+def _certificate(krylov: KrylovModP, x0, xN, N: int, bound: int, why: str) -> str | None:
+    """The certificate's text for rank_p [K_N | r] = bound + 1 > bound >= rank_QQ K_N, unless r lies within
+    rounding of span K_N in floats (:meth:`KrylovModP.near_span_in_floats`: then it is withdrawn)."""
     if krylov.near_span_in_floats(N, x0, xN):
         return None
     return (f"x_N - A^N x_0 lies outside the reachable subspace span[Bd, A Bd, ..., A^(N-1) Bd], of dimension "
-            f"at most {bound} < n = {n} (exact: rank {bound + 1} modulo the prime {krylov.p}, and the "
+            f"at most {bound} < n = {krylov.n} (exact: rank {bound + 1} modulo the prime {krylov.p}, and the "
             f"dimension bounded by {why})")
+
+
+def _augmented_rank(krylov: KrylovModP, x0, xN, N: int) -> int | None:
+    """rank_p [K_N | x_N - A^N x_0], or None for the rare prime that divides a denominator of x_0, x_N."""
+    try:
+        return rank_lower_bound(krylov.columns(N, x0, xN))
+    except UnluckyPrime:
+        return None
 
 
 def _krylov_of(model) -> KrylovModP | None:

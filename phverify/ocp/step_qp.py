@@ -21,6 +21,7 @@ not taken (x_k = X v_k is not a box in v); :meth:`StepQP.refusal` says so.
 from __future__ import annotations
 
 import time
+from typing import Any, NamedTuple
 
 import numpy as np
 import scipy.sparse as sps
@@ -39,6 +40,15 @@ GMRES_TOLERANCE = 1e-15      # backward error of each Newton solve
 GMRES_RESTART = 40
 GMRES_CYCLES = 3
 BYTES_PER_FACTOR_ENTRY = 24  # value and index of L and U, and the matrix and its copies beside them
+
+
+class NewtonSystem(NamedTuple):
+    """One Newton step's matrix K, the SuperLU factors of its preconditioner and |K|_1 (the largest
+    column sum, the scale of the backward error)."""
+
+    K: sps.csc_matrix
+    lu: Any
+    norm: float
 
 
 def uses_step_coordinates(model) -> bool:
@@ -68,7 +78,6 @@ class StepQP:
         self._constraints: dict[int, sps.csr_matrix] = {}
         self._hessians: dict[int, sps.csr_matrix] = {}
         self._fill: int | None = None
-        self.dual_shift = self.rho
         self.solutions: dict = {}
 
     # ---- structure -------------------------------------------------------------------------------------------
@@ -99,13 +108,13 @@ class StepQP:
         H = self.hessian(N) + sps.diags(diagonal)
         return sps.bmat([[H, C.T], [C, -shift * sps.eye(C.shape[0])]], format="csc")
 
-    def newton_system(self, N: int, diagonal: np.ndarray, dual_shift: float):
-        """(K, SuperLU factors of its preconditioner) for one Newton step: K has ``diagonal`` on the
-        primal and -dual_shift I on the dual diagonal, the preconditioner -rho I there (quasi-definite,
-        so it factors in any symmetric order without pivoting)."""
+    def newton_system(self, N: int, diagonal: np.ndarray, dual_shift: float) -> NewtonSystem:
+        """One Newton step's matrix K, with ``diagonal`` on the primal and -dual_shift I on the dual
+        diagonal, and the SuperLU factors of its preconditioner, -rho I there (quasi-definite, so it
+        factors in any symmetric order without pivoting)."""
         P = self.kkt(N, diagonal, self.rho)
         K = P if dual_shift == self.rho else self.kkt(N, diagonal, dual_shift)
-        return K, self.factor(P)
+        return NewtonSystem(K, self.factor(P), float(abs(K).sum(axis=0).max()))
 
     def factor(self, K: sps.csc_matrix):
         """SuperLU of the quasi-definite K in a symmetric minimum-degree order, no pivoting."""
@@ -150,17 +159,17 @@ class StepQP:
         bounded[:, self.n:] = np.isfinite(ub)
         bounded = bounded.ravel()
         v, y = np.zeros(N * self.nv), np.zeros(C.shape[0])
-        v, y, iterations, converged = self._equality_phase(N, C, c, v, y, x0, xN, deadline)
+        v, y, iterations, converged, dual_shift = self._equality_phase(N, C, c, v, y, x0, xN, deadline)
         if time.perf_counter() > deadline:
             status = "Maximum_WallTime_Exceeded"
         elif np.abs(v[bounded]).max(initial=0.0) > ub:
-            v, y, more, status = self._interior_point(N, C, c, v, y, bounded, ub, deadline)
+            v, y, more, status = self._interior_point(N, C, c, v, y, bounded, ub, dual_shift, deadline)
             iterations += more
         else:
             status = "Solve_Succeeded" if converged else "Maximum_Iterations_Exceeded"
-        return self._solution(N, C, c, v, y, ub, bounded, status, iterations, time.perf_counter() - t0, start, x0)
+        return self._solution(N, C, c, v, y, ub, bounded, status, iterations, time.perf_counter() - t0, start)
 
-    def _solution(self, N, C, c, v, y, ub, bounded, status, iterations, seconds, start, x0) -> OCPSolution:
+    def _solution(self, N, C, c, v, y, ub, bounded, status, iterations, seconds, start) -> OCPSolution:
         V = v.reshape(N, self.nv)
         X = np.vstack([(self.X @ V.T).T, (self.Xn @ V[-1])[None]])
         U = np.ascontiguousarray(V[:, self.n:])
@@ -177,7 +186,11 @@ class StepQP:
     def _cost(self, V: np.ndarray, x_first: np.ndarray, x_last: np.ndarray) -> float:
         """H(x_N) - H(x_0) + sum_k ||G v_k||^2: the supplied energy on the dynamics (the energy balance)."""
         dH = 0.5 * float(x_last @ (self.Q @ x_last)) - 0.5 * float(x_first @ (self.Q @ x_first))
-        return dH + float(np.square(V[:, self.support] @ self.G.T).sum())
+        return dH + self._dissipation(V)
+
+    def _dissipation(self, V: np.ndarray) -> float:
+        """sum_k v_k^T D v_k as sum_k ||G v_k[support]||^2 (no cancellation) for the stages V (N, nv)."""
+        return float(np.square(V[:, self.support] @ self.G.T).sum())
 
     def _residuals(self, N, C, c, v, y, z=None):
         """Gradient of the Lagrangian 2 D v + C^T y (+ z, the net bound multipliers) and C v - c."""
@@ -186,16 +199,17 @@ class StepQP:
             rd = rd + z
         return rd, C @ v - c
 
-    def _newton(self, K, lu, rd, rp):
-        """Solve K d = -(rd, rp): GMRES on K preconditioned by its factorisation ``lu`` (the factors of a
+    def _newton(self, system: NewtonSystem, rd, rp):
+        """Solve K d = -(rd, rp): GMRES on K preconditioned by the factorisation (the factors of a
         quasi-definite matrix without pivoting lose digits where rho is small; GMRES restores them in a
         few solves, where plain iterative refinement can diverge), until the backward error
         |r| / (|K| |d| + |rhs|) is below GMRES_TOLERANCE (a residual relative to |rhs| alone is
         unattainable where d is large)."""
+        K, lu = system.K, system.lu
         rhs = -np.concatenate([rd, rp])
         d = lu.solve(rhs)
         r = rhs - K @ d
-        target = GMRES_TOLERANCE * (self._norm(K) * np.linalg.norm(d) + np.linalg.norm(rhs))
+        target = GMRES_TOLERANCE * (system.norm * np.linalg.norm(d) + np.linalg.norm(rhs))
         if np.linalg.norm(r) > target:
             size = len(rhs)
             M = LinearOperator((size, size), matvec=lu.solve, dtype=float)
@@ -204,28 +218,22 @@ class StepQP:
             d = d + correction
         return d[:len(rd)], d[len(rd):]
 
-    @staticmethod
-    def _norm(K) -> float:
-        """|K|_1, the largest column sum (a cheap bound of the 2-norm's order)."""
-        return float(abs(K).sum(axis=0).max())
-
     def _equality_phase(self, N, C, c, v, y, x0, xN, deadline):
         """The equality-constrained QP: proximal Newton steps with the multipliers' proximal term -rho I
         (as LinearQP's; each step one solve on the factorisation), and, when they stall (an
         ill-conditioned transfer: the multipliers reach 10^4 on a chain driven at every tenth mass),
-        Newton steps without it, each solved by GMRES preconditioned by the same factors. The second
-        pass decides the interior-point loop's Newton matrix too (``self.dual_shift``)."""
+        Newton steps without it, each solved by GMRES preconditioned by the same factors. Returns
+        (v, y, steps, converged, the dual shift of the last pass: the interior-point loop's too)."""
         start, total = (v, y), 0
         for dual_shift, steps in ((self.rho, ipm.PROXIMAL_STEPS), (0.0, SPARSE_PROXIMAL_STEPS)):
-            self.dual_shift = dual_shift
-            K, lu = self.newton_system(N, np.full(N * self.nv, self.rho), dual_shift)
-            v, y, iterations, converged = self._proximal_steps(N, C, c, *start, x0, xN, K, lu, steps, deadline)
+            system = self.newton_system(N, np.full(N * self.nv, self.rho), dual_shift)
+            v, y, iterations, converged = self._proximal_steps(N, C, c, *start, x0, xN, system, steps, deadline)
             total += iterations
             if converged or time.perf_counter() > deadline:
                 break
-        return v, y, total, converged
+        return v, y, total, converged, dual_shift
 
-    def _proximal_steps(self, N, C, c, v, y, x0, xN, K, lu, steps, deadline):
+    def _proximal_steps(self, N, C, c, v, y, x0, xN, system: NewtonSystem, steps, deadline):
         """Proximal Newton steps from (v, y) until the last is negligible or the objective settled
         (as LinearQP's), at most ``steps``; after them converged only if the KKT residuals are small."""
         cost_scale = 1.0 + 0.5 * abs(float(x0 @ (self.Q @ x0))) + 0.5 * abs(float(xN @ (self.Q @ xN)))
@@ -233,12 +241,11 @@ class StepQP:
         for iteration in range(1, steps + 1):
             if time.perf_counter() > deadline:
                 return v, y, iteration - 1, False
-            dv, dy = self._newton(K, lu, *self._residuals(N, C, c, v, y))
+            dv, dy = self._newton(system, *self._residuals(N, C, c, v, y))
             v, y = v + dv, y + dy
             if np.abs(dv).max() <= ipm.STEP_TOLERANCE * (1.0 + np.abs(v).max()):
                 return v, y, iteration, True
-            V = v.reshape(N, self.nv)
-            value = float(np.square(V[:, self.support] @ self.G.T).sum())
+            value = self._dissipation(v.reshape(N, self.nv))
             settled = settled + 1 if abs(previous - value) <= ipm.COST_TOLERANCE * cost_scale else 0
             previous = value
             if settled >= 2:
@@ -253,8 +260,9 @@ class StepQP:
         primal_scale = 1.0 + np.abs(v).max() * size
         return bool(np.abs(rd).max() <= ipm.TOLERANCE * dual_scale and np.abs(rp).max() <= ipm.TOLERANCE * primal_scale)
 
-    def _interior_point(self, N, C, c, v, y, bounded, ub, deadline):
-        """Mehrotra predictor-corrector on the input bounds |u| <= ub (the components ``bounded`` of v)."""
+    def _interior_point(self, N, C, c, v, y, bounded, ub, dual_shift, deadline):
+        """Mehrotra predictor-corrector on the input bounds |u| <= ub (the components ``bounded`` of v), its
+        Newton matrices with -dual_shift I on the dual diagonal (the equality phase's last pass)."""
         margin = 1e-2 * 2 * ub
         v = np.where(bounded, np.clip(v, -ub + margin, ub - margin), v)
         scale = 1.0 + 2 * float(np.abs(self.D).max()) * (1.0 + np.abs(v).max())
@@ -270,18 +278,17 @@ class StepQP:
                 break
             rd, rp = self._residuals(N, C, c, v, y, zu - zl)
             gap = float((sl * zl)[bounded].sum() + (su * zu)[bounded].sum())
-            V = v.reshape(N, self.nv)
-            cost_scale = 1.0 + float(np.square(V[:, self.support] @ self.G.T).sum())
+            cost_scale = 1.0 + self._dissipation(v.reshape(N, self.nv))
             if np.abs(rp).max() <= ipm.TOLERANCE * (1 + np.abs(v).max()) and np.abs(rd).max() <= ipm.TOLERANCE * scale \
                     and gap <= ipm.TOLERANCE * 1e-2 * cost_scale:
                 status = "Solve_Succeeded"
                 break
             sigma_diag = np.where(bounded, zl / sl + zu / su, 0.0)
-            K, lu = self.newton_system(N, sigma_diag + self.rho, self.dual_shift)
+            system = self.newton_system(N, sigma_diag + self.rho, dual_shift)
 
             def direction(target, corr_l, corr_u):
                 b = np.where(bounded, (target - corr_l) / sl - zl - (target - corr_u) / su + zu, 0.0)
-                dv, dy = self._newton(K, lu, rd - b, rp)
+                dv, dy = self._newton(system, rd - b, rp)
                 dzl = np.where(bounded, (target - corr_l - sl * zl - zl * dv) / sl, 0.0)
                 dzu = np.where(bounded, (target - corr_u - su * zu + zu * dv) / su, 0.0)
                 return dv, dy, dzl, dzu
