@@ -39,6 +39,8 @@ SPARSE_PROXIMAL_STEPS = 40   # Newton steps of the second pass (without the mult
 GMRES_TOLERANCE = 1e-15      # backward error of each Newton solve
 GMRES_RESTART = 40
 GMRES_CYCLES = 3
+PRECONDITIONER_SHIFTS = (0.0, 1e3, 1e6)   # extra diagonal of the preconditioner, times rho, tried in turn
+PRECONDITIONER_ACCURACY = 0.5             # relative residual on a probe above which its factors are useless
 BYTES_PER_FACTOR_ENTRY = 24  # value and index of L and U, and the matrix and its copies beside them
 
 
@@ -111,10 +113,28 @@ class StepQP:
     def newton_system(self, N: int, diagonal: np.ndarray, dual_shift: float) -> NewtonSystem:
         """One Newton step's matrix K, with ``diagonal`` on the primal and -dual_shift I on the dual
         diagonal, and the SuperLU factors of its preconditioner, -rho I there (quasi-definite, so it
-        factors in any symmetric order without pivoting)."""
-        P = self.kkt(N, diagonal, self.rho)
-        K = P if dual_shift == self.rho else self.kkt(N, diagonal, dual_shift)
-        return NewtonSystem(K, self.factor(P), float(abs(K).sum(axis=0).max()))
+        factors in any symmetric order without pivoting; see :meth:`_preconditioner`)."""
+        K = self.kkt(N, diagonal, dual_shift)
+        return NewtonSystem(K, self._preconditioner(N, diagonal), float(abs(K).sum(axis=0).max()))
+
+    def _preconditioner(self, N: int, diagonal: np.ndarray):
+        """SuperLU factors of the quasi-definite [[H + diag(diagonal) + delta, C^T], [C, -(rho + delta) I]]
+        with the smallest delta in PRECONDITIONER_SHIFTS (relative to rho) whose factors solve it to
+        PRECONDITIONER_ACCURACY on a probe: without pivoting a tiny rho can cancel to an exactly zero or
+        useless pivot (a 3-state system with rank-1 R did). K itself is not changed, so the Newton steps'
+        fixed points are not either; only GMRES's preconditioner is."""
+        probe = np.random.default_rng(0).standard_normal(N * self.nv + self.constraints(N).shape[0])
+        for shift in PRECONDITIONER_SHIFTS:
+            delta = shift * self.rho
+            P = self.kkt(N, diagonal + delta, self.rho + delta)
+            try:
+                lu = self.factor(P)
+            except RuntimeError:          # SuperLU: "Factor is exactly singular"
+                continue
+            error = np.linalg.norm(probe - P @ lu.solve(probe))
+            if np.isfinite(error) and error <= PRECONDITIONER_ACCURACY * np.linalg.norm(probe):
+                return lu
+        raise np.linalg.LinAlgError("no regularisation of the sparse KKT matrix factors accurately without pivoting")
 
     def factor(self, K: sps.csc_matrix):
         """SuperLU of the quasi-definite K in a symmetric minimum-degree order, no pivoting."""

@@ -122,3 +122,19 @@ def test_the_turnpike_through_the_step_route_decides_like_the_dense_route(monkey
         assert a.N == b.N and a.best.success == b.best.success
         assert abs(a.best.cost - b.best.cost) <= 1e-7 * (1 + abs(a.best.cost)), (a.N, a.best.cost, b.best.cost)
         assert abs(a.sum_dist2 - b.sum_dist2) <= 1e-6 * (1 + a.sum_dist2), (a.N, a.sum_dist2, b.sum_dist2)
+
+
+@pytest.mark.parametrize("J, R, B, Q, scheme", [
+    ([[0, 1, 0], [-1, 0, 0], [0, 0, 0]], [[4, 0, 4], [0, 0, 0], [4, 0, 4]], [[0, 1], [0, 0], [1, 1]],
+     [[Fraction(1, 2), 0, 0], [0, Fraction(1, 2), 0], [0, 0, 1]], "ddr"),
+    ([[0, 0, 0], [0, 0, 1], [0, -1, 0]], [[1, 0, 1], [0, 0, 0], [1, 0, 1]], [[0, 1], [0, 0], [1, 0]],
+     [[Fraction(1, 2), 0, 0], [0, Fraction(1, 2), 0], [0, 0, Fraction(1, 2)]], "midpoint")])
+def test_a_useless_preconditioner_is_regularised(J, R, B, Q, scheme):
+    """Two systems the thorough profile found (rank-1 R): without pivoting the tiny rho cancelled to an
+    exactly singular factor (DDR) or to factors that made GMRES diverge (midpoint); the preconditioner's
+    extra diagonal (StepQP._preconditioner) restores the banded QP's optimum."""
+    model = discretize(phverify.PHSystem.from_matrices(J, R, Q, B), scheme=scheme, step=Fraction(1, 2))
+    problem = _problem(3, 0, None, (8,))
+    banded, sparse = LinearQP(model).solve(problem, 8), StepQP(model).solve(problem, 8)
+    assert banded.success and sparse.success, (banded.status, sparse.status)
+    assert abs(sparse.cost - banded.cost) <= 1e-7 * (1 + abs(banded.cost)), (sparse.cost, banded.cost)
