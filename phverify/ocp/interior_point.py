@@ -16,6 +16,8 @@ COST_TOLERANCE = 1e-11       # or: two steps in a row changed the objective by l
 TOLERANCE = 1e-10            # relative residuals and complementarity
 COST_ACCURACY = 1e-7         # relative: a solution whose estimated cost error (cost_error) could exceed it,
 ERROR_SAFETY = 100.0         # the estimate times ERROR_SAFETY, is not a success
+DIVERGING = 1e20             # iterates beyond this (IPOPT's diverging_iterates_tol) end a solve as
+DIVERGED = "Diverging_Iterates"      # this status (an infeasible bound, typically, which no iteration certifies)
 INACCURATE = "Inaccurate_Solution"   # its status (no fallback: an NLP engine in double precision is no more accurate)
 
 

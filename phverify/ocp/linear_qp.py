@@ -492,9 +492,9 @@ def band_bytes(n: int, m: int, N: int) -> int:
 
 def beyond_budget(model, N: int, problem=None) -> str | None:
     """Why the structured QP does not attempt horizon N of this linear model, or None: a large model's
-    sparse step-coordinate QP (phverify.ocp.step_qp) refuses the problem's bounds or its factorisation
-    would exceed BAND_BUDGET; another model's banded KKT matrix exceeds it (a direct IPOPT
-    transcription of the dense A is larger still)."""
+    sparse step-coordinate QP (phverify.ocp.step_qp) refuses the problem's bounds or its factorisations
+    would exceed step_qp.FACTOR_BUDGET; another model's banded KKT matrix exceeds BAND_BUDGET (a direct
+    IPOPT transcription of the dense A is larger still)."""
     if model.linear is None:
         return None
     if uses_step_coordinates(model):
@@ -504,10 +504,11 @@ def beyond_budget(model, N: int, problem=None) -> str | None:
         solver = _cached_solver(model)
         assert isinstance(solver, StepQP)
         need = solver.factor_bytes(N)
-        if need <= BAND_BUDGET:
+        if need <= step_qp.FACTOR_BUDGET:
             return None
         return (f"the sparse step-coordinate QP's factorisation at N = {N} would take about {need / 2**30:.1f} GiB "
-                f"(budget {BAND_BUDGET / 2**30:.0f} GiB; extrapolated from its fill at N = {step_qp.FILL_TRIAL})")
+                f"(budget {step_qp.FACTOR_BUDGET / 2**30:.0f} GiB; extrapolated from its fill at N = "
+                f"{step_qp.FILL_TRIAL})")
     need = band_bytes(model.n, model.m, N)
     if need <= BAND_BUDGET:
         return None

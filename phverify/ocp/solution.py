@@ -61,6 +61,12 @@ ADVICE = {
         "the target may be unreachable under the bounds: raise u_max or x_max, lengthen the horizon, or move x_N",
         "IPOPT found no transition satisfying the constraints: x_N may be unreachable in N steps under the "
         "bounds; raise u_max (or x_max), drop the shortest horizons, or choose a reachable x_N"),
+    "diverging": Advice(
+        ("Diverging_Iterates", "linear_qp: Diverging_Iterates"),
+        "the iterates diverged: x_N may be unreachable in N steps under the bounds; raise u_max or lengthen the "
+        "horizon",
+        "the solver's iterates grew beyond 1e20: under the bounds x_N is likely unreachable in N steps (which "
+        "no iterate certifies); raise u_max (or x_max), drop the shortest horizons, or choose a reachable x_N"),
     "time": Advice(
         ("Maximum_WallTime_Exceeded", "Maximum_CpuTime_Exceeded"),
         "raise --timeout",
@@ -94,12 +100,14 @@ def advice(status: str) -> str:
 
 def failure_kind(statuses: list[str]) -> str:
     """The kind of failure (a key of ADVICE) that a list of IPOPT statuses shows, the most
-    actionable first: infeasible, inaccurate, then time, then iterations, else numerical."""
+    actionable first: infeasible, inaccurate, diverging, then time, then iterations, else numerical."""
     text = " ".join(statuses).lower()
     if "infeasible" in text:
         return "infeasible"
     if "inaccurate" in text:
         return "inaccurate"
+    if "diverging" in text:
+        return "diverging"
     if "walltime" in text or "cputime" in text or "time" in text:
         return "time"
     if "iteration" in text:

@@ -14,9 +14,13 @@ diagonal, the exact KKT residual on the right-hand side, so a fixed point is a K
 unregularised QP) on one factorisation while no input bound is active, else a Mehrotra
 predictor-corrector loop with one factorisation per iteration. The KKT matrix is factored by
 scipy's SuperLU in a symmetric minimum-degree order without pivoting: the proximal terms make it
-quasi-definite, which every symmetric order factors (pivoting for size destroys the order: at
-n = 1000, N = 40 it had not finished after ten minutes, against 0.5 s without). State bounds are
-not taken (x_k = X v_k is not a box in v); :meth:`StepQP.refusal` says so.
+quasi-definite, which every symmetric order factors (pivoting for size destroys that order: at
+n = 1000, N = 40 it had not finished after ten minutes, against 0.5 s without). Where those proximal
+steps stall or settle on an inaccurate point (an ill-conditioned transfer), a second pass takes
+Newton steps on the KKT matrix without the multipliers' proximal term, factored by SuperLU with
+partial pivoting in a COLAMD column order: backward stable, and about twice the fill (n = 1000,
+N = 160: 67 million entries against 28 million). State bounds are not taken (x_k = X v_k is not a
+box in v); :meth:`StepQP.refusal` says so.
 """
 from __future__ import annotations
 
@@ -36,17 +40,18 @@ from phverify.ocp.solution import OCPSolution
 FILL_TRIAL = 10              # the horizon whose factorisation measures the fill of longer ones
 FILL_GROWTH = 1.5            # fill(N) <= fill(FILL_TRIAL) (N / FILL_TRIAL)^FILL_GROWTH (chain, n = 1000: 1.29)
 SPARSE_PROXIMAL_STEPS = 40   # Newton steps of the second pass (without the multipliers' proximal term) at most
-GMRES_TOLERANCE = 1e-15      # backward error of each Newton solve
+GMRES_TOLERANCE = 1e-15      # backward error of each Newton solve (GMRES corrects a factorisation that misses it)
 GMRES_RESTART = 40
 GMRES_CYCLES = 3
 PRECONDITIONER_SHIFTS = (0.0, 1e3, 1e6)   # extra diagonal of the preconditioner, times rho, tried in turn
 PRECONDITIONER_ACCURACY = 0.5             # relative residual on a probe above which its factors are useless
 BYTES_PER_FACTOR_ENTRY = 24  # value and index of L and U, and the matrix and its copies beside them
+FACTOR_BUDGET = 2**31        # bytes a horizon's factorisation may take (n = 1000, N = 160: about 1.6 GiB)
 
 
 class NewtonSystem(NamedTuple):
-    """One Newton step's matrix K, the SuperLU factors of its preconditioner and |K|_1 (the largest
-    column sum, the scale of the backward error)."""
+    """One Newton step's matrix K, SuperLU factors of K or of its preconditioner and |K|_1 (the
+    largest column sum, the scale of the backward error)."""
 
     K: sps.csc_matrix
     lu: Any
@@ -112,10 +117,12 @@ class StepQP:
 
     def newton_system(self, N: int, diagonal: np.ndarray, dual_shift: float) -> NewtonSystem:
         """One Newton step's matrix K, with ``diagonal`` on the primal and -dual_shift I on the dual
-        diagonal, and the SuperLU factors of its preconditioner, -rho I there (quasi-definite, so it
-        factors in any symmetric order without pivoting; see :meth:`_preconditioner`)."""
+        diagonal, and SuperLU factors: with a dual shift, of the quasi-definite preconditioner with
+        -rho I there (it factors in any symmetric order without pivoting; see :meth:`_preconditioner`);
+        without one, of K itself with partial pivoting (:meth:`pivoted`)."""
         K = self.kkt(N, diagonal, dual_shift)
-        return NewtonSystem(K, self._preconditioner(N, diagonal), float(abs(K).sum(axis=0).max()))
+        lu = self._preconditioner(N, diagonal) if dual_shift > 0 else self.pivoted(K)
+        return NewtonSystem(K, lu, float(abs(K).sum(axis=0).max()))
 
     def _preconditioner(self, N: int, diagonal: np.ndarray):
         """SuperLU factors of the quasi-definite [[H + diag(diagonal) + delta, C^T], [C, -(rho + delta) I]]
@@ -140,13 +147,23 @@ class StepQP:
         """SuperLU of the quasi-definite K in a symmetric minimum-degree order, no pivoting."""
         return splu(K, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
 
+    @staticmethod
+    def pivoted(K: sps.csc_matrix):
+        """SuperLU of K with partial pivoting in a COLAMD column order: backward stable for any
+        non-singular K (the KKT matrix without the multipliers' proximal term is not quasi-definite)."""
+        try:
+            return splu(K, permc_spec="COLAMD")
+        except RuntimeError as error:       # SuperLU: "Factor is exactly singular"
+            raise np.linalg.LinAlgError(f"the sparse KKT matrix is singular ({error})") from error
+
     def factor_bytes(self, N: int) -> int:
-        """Memory of horizon N's factorisation: measured at FILL_TRIAL (once per model), extrapolated
-        with the exponent FILL_GROWTH (the fill of a chain grew with N^1.29 from N = 20 to 160)."""
+        """Memory of horizon N's factorisations (the larger: the quasi-definite factors of the first
+        pass or the pivoted LU of the second): measured at FILL_TRIAL (once per model), extrapolated
+        with the exponent FILL_GROWTH (n = 1000 chain, N = 40 to 160: N^1.25 and N^1.42)."""
         if self._fill is None:
-            trial = FILL_TRIAL
-            lu = self.factor(self.kkt(trial, np.full(trial * self.nv, self.rho), self.rho))
-            self._fill = int(lu.L.nnz + lu.U.nnz)
+            trial, diagonal = FILL_TRIAL, np.full(FILL_TRIAL * self.nv, self.rho)
+            self._fill = max(_entries(self.factor(self.kkt(trial, diagonal, self.rho))),
+                             _entries(self.pivoted(self.kkt(trial, diagonal, 0.0))))
         return int(BYTES_PER_FACTOR_ENTRY * self._fill * max(1.0, N / FILL_TRIAL) ** FILL_GROWTH)
 
     @staticmethod
@@ -240,18 +257,25 @@ class StepQP:
 
     def _equality_phase(self, N, C, c, v, y, x0, xN, deadline):
         """The equality-constrained QP: proximal Newton steps with the multipliers' proximal term -rho I
-        (as LinearQP's; each step one solve on the factorisation), and, when they stall (an
-        ill-conditioned transfer: the multipliers reach 10^4 on a chain driven at every tenth mass),
-        Newton steps without it, each solved by GMRES preconditioned by the same factors. Returns
-        (v, y, steps, converged, the dual shift of the last pass: the interior-point loop's too)."""
-        start, total = (v, y), 0
+        (as LinearQP's; each step one solve on the quasi-definite factorisation), and, when they stall
+        or settle where the cost-error estimate refuses the point (an ill-conditioned transfer: the
+        multipliers reach 10^4 on a chain driven at every tenth mass), Newton steps without it from
+        where they ended, on the pivoted LU. Returns (v, y, steps, converged, the dual shift of the
+        last pass: the interior-point loop's too)."""
+        total = 0
         for dual_shift, steps in ((self.rho, ipm.PROXIMAL_STEPS), (0.0, SPARSE_PROXIMAL_STEPS)):
             system = self.newton_system(N, np.full(N * self.nv, self.rho), dual_shift)
-            v, y, iterations, converged = self._proximal_steps(N, C, c, *start, x0, xN, system, steps, deadline)
+            v, y, iterations, converged = self._proximal_steps(N, C, c, v, y, x0, xN, system, steps, deadline)
             total += iterations
-            if converged or time.perf_counter() > deadline:
+            if (converged and self._accurate(N, C, c, v, y)) or time.perf_counter() > deadline:
                 break
         return v, y, total, converged, dual_shift
+
+    def _accurate(self, N, C, c, v, y) -> bool:
+        """Whether the cost-error estimate of the point (v, y) lets it stand (ocp.interior_point.judged)."""
+        V = v.reshape(N, self.nv)
+        cost = self._cost(V, self.X @ V[0], self.Xn @ V[-1])
+        return not ipm.too_inaccurate(cost_error(y, C @ v - c), cost)
 
     def _proximal_steps(self, N, C, c, v, y, x0, xN, system: NewtonSystem, steps, deadline):
         """Proximal Newton steps from (v, y) until the last is negligible or the objective settled
@@ -330,7 +354,15 @@ class StepQP:
             v, y = v + ap * dv, y + ad * dy
             sl, su = np.where(bounded, sl + ap * dv, 1.0), np.where(bounded, su - ap * dv, 1.0)
             zl, zu = zl + ad * dzl, zu + ad * dzu
+            if not np.abs(v).max() <= ipm.DIVERGING:
+                status = ipm.DIVERGED
+                break
         return v, y, iteration + 1, status
+
+
+def _entries(lu) -> int:
+    """Stored entries of SuperLU factors."""
+    return int(lu.L.nnz + lu.U.nnz)
 
 
 def _factor_rows(D: sps.csr_matrix) -> tuple[np.ndarray, np.ndarray]:

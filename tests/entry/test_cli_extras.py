@@ -134,6 +134,7 @@ def _turnpike(statuses):
     ("Maximum_CpuTime_Exceeded", "raise --timeout"),
     ("Maximum_Iterations_Exceeded", "iteration limit"),
     ("Restoration_Failed", "numerically"),
+    ("linear_qp: Diverging_Iterates", "beyond 1e20"),
 ])
 def test_solver_advice_matches_the_ipopt_status(status, words):
     advice = solver_advice(_turnpike(["Solve_Succeeded", status]))

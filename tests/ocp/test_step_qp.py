@@ -94,7 +94,7 @@ def test_large_models_go_to_the_step_qp_and_its_budget(monkeypatch):
     assert isinstance(linear_qp._cached_solver(model), StepQP)
     solver = linear_qp._cached_solver(model)
     assert solver.factor_bytes(40) > solver.factor_bytes(20) > 0
-    monkeypatch.setattr(linear_qp, "BAND_BUDGET", solver.factor_bytes(20))
+    monkeypatch.setattr(step_qp, "FACTOR_BUDGET", solver.factor_bytes(20))
     assert linear_qp.beyond_budget(model, 20) is None
     why = linear_qp.beyond_budget(model, 40)
     assert why is not None and "sparse step-coordinate QP" in why
@@ -138,3 +138,33 @@ def test_a_useless_preconditioner_is_regularised(J, R, B, Q, scheme):
     banded, sparse = LinearQP(model).solve(problem, 8), StepQP(model).solve(problem, 8)
     assert banded.success and sparse.success, (banded.status, sparse.status)
     assert abs(sparse.cost - banded.cost) <= 1e-7 * (1 + abs(banded.cost)), (sparse.cost, banded.cost)
+
+
+@pytest.mark.parametrize("scheme", ["ddr", "midpoint"])
+@pytest.mark.parametrize("N", [40, 80])
+def test_an_ill_conditioned_transfer_takes_the_pivoted_second_pass(monkeypatch, scheme, N):
+    """A chain of 20 masses driven at every tenth (n = 40, m = 2) moved from x_0 = e_1 / 2 to rest: the
+    proximal steps' point is refused by the cost-error estimate (multipliers near 10^4), the second
+    pass on the pivoted LU reaches the banded QP's optimum (its dense band LU pivots too)."""
+    system = driven_chain(20, stride=10)
+    model = discretize(system, scheme=scheme)
+    x0 = (0.5,) + (0.0,) * (system.n - 1)
+    problem = TransitionProblem(x0=x0, xN=(0.0,) * system.n, horizons=(N,))
+    pivoted = []
+    original = StepQP.pivoted
+    monkeypatch.setattr(StepQP, "pivoted", staticmethod(lambda K: pivoted.append(K.shape) or original(K)))
+    sparse, banded = StepQP(model).solve(problem, N), LinearQP(model).solve(problem, N)
+    assert pivoted, "the first pass alone settled: this system no longer tests the second"
+    assert sparse.success and banded.success, (sparse.status, banded.status)
+    assert abs(sparse.cost - banded.cost) <= 1e-9 * (1 + abs(banded.cost)), (sparse.cost, banded.cost)
+
+
+def test_a_diverging_interior_point_loop_is_not_a_success():
+    """A bound that x_N cannot be reached under (a chain driven at every tenth mass with N m = n: the
+    transfer's one input sequence is far outside |u| <= 10) ends the solve unsuccessful, not "optimal"."""
+    system = driven_chain(20, stride=10)
+    model = discretize(system, scheme="ddr")
+    problem = TransitionProblem(x0=(0.5,) + (0.0,) * (system.n - 1), xN=(0.0,) * system.n, u_max=10,
+                                horizons=(20,))
+    solution = StepQP(model).solve(problem, 20)
+    assert not solution.success and solution.status != "Solve_Succeeded"
