@@ -181,10 +181,12 @@ def sparse_qp_cost(system, scheme, h, x0, xN, N, tikhonov=1e-13):
     cost H(x_N) - H(x_0) + sum_k h w_k^T Q R Q w_k, and the scheme's step
     midpoint: J_- x_{k+1} = J_+ x_k + h B u_k with w_k = (x_k + x_{k+1}) / 2;
     DDR (Proposition 7): J_- w_k = x_k and x_{k+1} = J_+ w_k + h B u_k.
-    The KKT matrix (a Tikhonov term `tikhonov` times the Hessian's scale on the variables, none on
-    the multipliers) is solved by scipy's spsolve with its own pivoting."""
+    The KKT matrix with a Tikhonov term (`tikhonov` times the Hessian's scale on the variables, none
+    on the multipliers) is factored by scipy's splu with its own pivoting, and the proximal-point
+    iteration z <- z + K_t^{-1} (b - K z) on the unregularised K removes the term's bias (on an
+    ill-conditioned transfer it moved the cost by 0.4 %)."""
     import scipy.sparse as sps
-    from scipy.sparse.linalg import spsolve
+    from scipy.sparse.linalg import splu
     J, R, Q, B = (sps.csr_matrix(np.array(getattr(system, k), dtype=float)) for k in "JRQB")
     n, m = B.shape
     I = sps.eye(n, format="csr")
@@ -213,8 +215,16 @@ def sparse_qp_cost(system, scheme, h, x0, xN, N, tikhonov=1e-13):
     C = sps.vstack(rows).tocsr()
     P = sps.block_diag([sps.csr_matrix((nx, nx))] + [2 * h * Q @ R @ Q] * N + [sps.csr_matrix((N * m, N * m))])
     eps = tikhonov * abs(P).max()
-    K = sps.bmat([[P + eps * sps.eye(size), C.T], [C, None]], format="csc")
-    z = spsolve(K, np.concatenate([np.zeros(size), *rhs]))[:size]
+    K = sps.bmat([[P, C.T], [C, None]], format="csc")
+    lu = splu(sps.bmat([[P + eps * sps.eye(size), C.T], [C, None]], format="csc"))
+    b = np.concatenate([np.zeros(size), *rhs])
+    z = np.zeros(len(b))
+    for _ in range(100):
+        dz = lu.solve(b - K @ z)
+        z += dz
+        if np.abs(dz).max() <= 1e-14 * (1 + np.abs(z).max()):
+            break
+    z = z[:size]
     X, W = z[:nx].reshape(N + 1, n), z[nx:nx + nw].reshape(N, n)
     dH = 0.5 * X[-1] @ (Q @ X[-1]) - 0.5 * X[0] @ (Q @ X[0])
     return float(dH + h * np.einsum("ki,ki->", W, (Q @ R @ Q @ W.T).T))

@@ -501,7 +501,7 @@ def beyond_budget(model, N: int, problem=None) -> str | None:
         why = StepQP.refusal(problem) if problem is not None else None
         if why:
             return why
-        solver = _cached_solver(model)
+        solver = structured_solver(model)
         assert isinstance(solver, StepQP)
         need = solver.factor_bytes(N)
         if need <= step_qp.FACTOR_BUDGET:
@@ -541,7 +541,7 @@ def _mul(Z: np.ndarray, M: np.ndarray) -> np.ndarray:
     return np.einsum("ij,jk->ik", Z, M)
 
 
-def _cached_solver(model) -> LinearQP | StepQP:
+def structured_solver(model) -> LinearQP | StepQP:
     """The model's structured solver, built once: StepQP for a large model with sparse step
     coordinates (phverify.ocp.step_qp.uses_step_coordinates), else LinearQP."""
     from phverify.core.cache import RUN_CACHE
@@ -554,7 +554,7 @@ def solve_linear_ocp(model, problem, horizon: int, x0=None, xN=None, timeout: fl
     The solver (float matrices, reduced Hessian, KKT template) is built once per model, and each
     solve is kept for the run (the turnpike asks before its sweep whether a large model's QP ends
     near-feasible, and the sweep then takes that solve); callers copy before changing its arrays."""
-    solver = _cached_solver(model)
+    solver = structured_solver(model)
     start = problem.x0 if x0 is None else x0
     end = problem.xN if xN is None else xN
     key = (horizon, tuple(map(float, start)), tuple(map(float, end)), repr((problem.u_max, problem.x_max)), timeout)

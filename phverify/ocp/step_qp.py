@@ -176,6 +176,28 @@ class StepQP:
             return "the sparse step-coordinate QP takes one bound for all inputs"
         return None
 
+    def feasible(self, problem, N: int) -> bool | None:
+        """Whether x_N is reachable from x_0 in N steps under the input bound: the feasibility LP
+        C v = (x0, 0, ..., 0, xN), |u_k,i| <= u_max in the step coordinates (HiGHS; as sparse as
+        the QP, where transcription.reachable's LP on x_{k+1} = A x_k + Bd u_k is dense in n). True
+        when HiGHS finds a feasible v, False when it declares the LP infeasible, None when both its
+        simplex and its interior-point method stop in numerical trouble (undecided). State bounds
+        are refused (:meth:`refusal`)."""
+        import scipy.optimize as so
+        why = self.refusal(problem)
+        if why:
+            raise UnsupportedError(why, "drop the state bound")
+        C = self.constraints(N)
+        c = np.zeros(C.shape[0])
+        c[:self.n], c[-self.n:] = np.asarray(problem.x0, float), np.asarray(problem.xN, float)
+        ub = float(problem.u_max) if problem.u_max is not None else None
+        stage = [(None, None)] * self.n + [(-ub if ub is not None else None, ub)] * self.m
+        for method in ("highs", "highs-ipm"):    # the simplex can fail numerically where the IPM decides
+            res = so.linprog(np.zeros(C.shape[1]), A_eq=C, b_eq=c, bounds=stage * N, method=method)
+            if res.status in (0, 2):
+                return res.status == 0
+        return None
+
     # ---- solve -----------------------------------------------------------------------------------------------
     def solve(self, problem, N: int, x0=None, xN=None, start: str = "structured",
               timeout: float | None = None) -> OCPSolution:

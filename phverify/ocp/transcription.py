@@ -23,10 +23,10 @@ from phverify.core.cache import RUN_CACHE
 from phverify.core.errors import DeclarationError
 from phverify.core.model import TransitionProblem
 from phverify.numeric.compile import CompiledModel, NumericModel, batch, float_maps
-from phverify.ocp.linear_qp import settled, structured_attempt, uniform_bounds
+from phverify.ocp.linear_qp import settled, structured_attempt, structured_solver, uniform_bounds
 from phverify.ocp.reachability import certified_spanning, certified_unreachable
 from phverify.ocp.solution import OCPFailure, OCPSolution, advice
-from phverify.ocp.step_qp import uses_step_coordinates
+from phverify.ocp.step_qp import StepQP, uses_step_coordinates
 
 IPOPT_OPTIONS: dict[str, str | int | float] = {
     "ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-10, "ipopt.acceptable_tol": 1e-8,
@@ -481,6 +481,14 @@ def _unreachable_why(model, problem: TransitionProblem, N: int) -> tuple[str, st
     L = model.linear
     where = f"from x_0 = {list(problem.x0)} in {N} steps of the {model.scheme} model"
     structural = certified_unreachable(model, problem.x0, problem.xN, N)
+    if structural is None and uses_step_coordinates(model):       # A is dense in n: the LP in step coordinates
+        solver = structured_solver(model)
+        assert isinstance(solver, StepQP)
+        if solver.feasible(problem, N) is False:
+            return (f"x_N = {list(problem.xN)} cannot be reached {where} with {problem.describe_bounds()} "
+                    "(feasibility LP in the step coordinates)", "raise u_max, lengthen the horizons or choose a "
+                    "reachable x_N")
+        return None
     if structural is None and reachable(np.array(L.A, dtype=float), np.array(L.Bd, dtype=float), problem, N) is False:
         if not certified_spanning(model, N):
             structural = outside_reachable_subspace(L.A, L.Bd, problem, N)

@@ -39,7 +39,6 @@ from phverify.ocp import starts
 from phverify.ocp.linear_qp import INACCURATE, beyond_budget, settled, structured_attempt
 from phverify.ocp.reachability import certified_unreachable
 from phverify.ocp.solution import OCPSolution, solver_advice
-from phverify.ocp.step_qp import uses_step_coordinates
 from phverify.ocp.transcription import (
     MultiStart,
     TransitionOCP,
@@ -260,7 +259,8 @@ def _lp_unreachable(ctx: SchemeContext, N: int) -> bool:
     certificate modulo a prime (any size: milliseconds), or, with at least LP_FIRST_FROM states,
     by the feasibility LP when the structured QP does not end near-feasible (on such a model an
     infeasible QP would cost IPOPT minutes before it says so; the QP's solve is kept for the
-    sweep, and the LP, tens of seconds at n = 40-100, runs only where it has something to decide).
+    sweep, and the LP, tens of seconds at n = 40-100, runs only where it has something to decide;
+    beyond EXACT_DENSE_MAX states it is the sparse LP in the step coordinates, StepQP.feasible).
     Smaller models solve first and ask the LP only when no start succeeded (_unreachable), so the
     LP never overrides a solve there (the certificate is exact about the stored x_N, and withdrawn
     where a rounded x_N lies within rounding of the reachable set). No NLP solver is built for such
@@ -271,8 +271,8 @@ def _lp_unreachable(ctx: SchemeContext, N: int) -> bool:
     assert ctx.problem is not None
     if certified_unreachable(ctx.model, ctx.problem.x0, ctx.problem.xN, N) is not None:
         return True
-    if ctx.model.n < LP_FIRST_FROM or uses_step_coordinates(ctx.model) or _structured_qp_reaches(ctx, N):
-        return False                  # (a large model's LP would be dense in n: the certificate decides alone)
+    if ctx.model.n < LP_FIRST_FROM or _structured_qp_reaches(ctx, N):
+        return False
     try:
         check_reachable(ctx.model, ctx.problem, N)     # the LP; its verdict is kept for _unreachable
     except UnreachableError:
@@ -475,8 +475,6 @@ def _unreachable(ctx: SchemeContext, results: list[HorizonResult]) -> dict[int, 
     QP did not end near-feasible but inaccurate)."""
     out: dict[int, str] = {}
     assert ctx.problem is not None
-    if uses_step_coordinates(ctx.model):      # the LP would be dense in n
-        return out
     for r in results:
         if not r.best.success and INACCURATE not in r.best.status:
             try:

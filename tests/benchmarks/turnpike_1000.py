@@ -8,11 +8,11 @@ x_0 = (1/2, 0, ..., 0), x_N = 0, |u| <= --u-max, horizons N = 10, 20, 40, 80, 16
 One line per step:
   check     `phverify.check` with every check, both schemes: seconds, the ratio to the calibration
             loop sum(i*i for i in range(10**7)) timed before and after (the machine is shared), peak
-            memory (max RSS), and each finding's status;
+            memory (max RSS), each finding's status and the turnpike's evidence;
   N = ...   per scheme and horizon, the turnpike's optimal cost, the independent cost of
             tests/independent.py (sparse_qp_cost: the equality-constrained QP built from J, R, Q, B
-            with scipy.sparse, solved by spsolve; only where no input bound is active, which the
-            line says) and their relative difference (target: <= 1e-8).
+            with scipy.sparse, solved by splu with proximal-point refinement; only where no input
+            bound is active, which the line says) and their relative difference (target: <= 1e-8).
 
     python tests/benchmarks/turnpike_1000.py [--masses 500] [--stride 1] [--u-max 10]
 """
@@ -73,7 +73,9 @@ def main() -> None:
           f"calibration loop ({before:.2f} s before, {after:.2f} s after); peak memory {peak:.2f} GiB")
     for scheme, findings in result.schemes.items():
         print(f"  {scheme}: " + ", ".join(f"{f.name} {f.status.value}" for f in findings.findings))
-        sweep = getattr(result.finding(scheme, "turnpike"), "payload", None)
+        turnpike = result.finding(scheme, "turnpike")
+        print(f"    turnpike {turnpike.status.value}: {turnpike.evidence[:400]}")
+        sweep = getattr(turnpike, "payload", None)
         for r in getattr(sweep, "results", []):
             sol = r.best
             active = np.abs(sol.u).max(initial=0.0) >= args.u_max * (1 - 1e-6)

@@ -4,8 +4,8 @@
   and W: another formulation, another factorisation) on random pH systems, bounds inactive and
   active;
 - an equality-constrained QP built here from the system's J, R, Q, B alone (the paper's formulas,
-  not the scheme's StepCoordinates), solved by scipy's spsolve on its KKT matrix with a Tikhonov
-  term far below the tolerance (tests/independent.py: sparse_qp_cost)."""
+  not the scheme's StepCoordinates), solved by scipy's splu on its KKT matrix with a Tikhonov
+  term and proximal-point refinement that removes it (tests/independent.py: sparse_qp_cost)."""
 from fractions import Fraction
 
 import numpy as np
@@ -91,8 +91,8 @@ def test_large_models_go_to_the_step_qp_and_its_budget(monkeypatch):
     monkeypatch.setattr(discrete, "EXACT_DENSE_MAX", 4)
     model = discretize(system, scheme="ddr")
     assert step_qp.uses_step_coordinates(model)
-    assert isinstance(linear_qp._cached_solver(model), StepQP)
-    solver = linear_qp._cached_solver(model)
+    assert isinstance(linear_qp.structured_solver(model), StepQP)
+    solver = linear_qp.structured_solver(model)
     assert solver.factor_bytes(40) > solver.factor_bytes(20) > 0
     monkeypatch.setattr(step_qp, "FACTOR_BUDGET", solver.factor_bytes(20))
     assert linear_qp.beyond_budget(model, 20) is None
@@ -145,7 +145,8 @@ def test_a_useless_preconditioner_is_regularised(J, R, B, Q, scheme):
 def test_an_ill_conditioned_transfer_takes_the_pivoted_second_pass(monkeypatch, scheme, N):
     """A chain of 20 masses driven at every tenth (n = 40, m = 2) moved from x_0 = e_1 / 2 to rest: the
     proximal steps' point is refused by the cost-error estimate (multipliers near 10^4), the second
-    pass on the pivoted LU reaches the banded QP's optimum (its dense band LU pivots too)."""
+    pass on the pivoted LU reaches the banded QP's optimum (its dense band LU pivots too) and the
+    independent reference's."""
     system = driven_chain(20, stride=10)
     model = discretize(system, scheme=scheme)
     x0 = (0.5,) + (0.0,) * (system.n - 1)
@@ -157,6 +158,8 @@ def test_an_ill_conditioned_transfer_takes_the_pivoted_second_pass(monkeypatch, 
     assert pivoted, "the first pass alone settled: this system no longer tests the second"
     assert sparse.success and banded.success, (sparse.status, banded.status)
     assert abs(sparse.cost - banded.cost) <= 1e-9 * (1 + abs(banded.cost)), (sparse.cost, banded.cost)
+    reference = sparse_qp_cost(system, scheme, 1, problem.x0, problem.xN, N)
+    assert abs(sparse.cost - reference) <= 1e-9 * (1 + abs(reference)), (sparse.cost, reference)
 
 
 def test_a_diverging_interior_point_loop_is_not_a_success():
@@ -168,3 +171,20 @@ def test_a_diverging_interior_point_loop_is_not_a_success():
                                 horizons=(20,))
     solution = StepQP(model).solve(problem, 20)
     assert not solution.success and solution.status != "Solve_Succeeded"
+
+
+@pytest.mark.parametrize("scheme", ["ddr", "midpoint"])
+@pytest.mark.parametrize("N, u_max", [(20, 10), (20, 1e6), (40, 10), (40, 0.01)])
+def test_the_step_feasibility_lp_agrees_with_the_lp_on_the_dense_dynamics(scheme, N, u_max):
+    """StepQP.feasible (the LP in the sparse step coordinates) against transcription.reachable (the LP
+    on x_{k+1} = A x_k + Bd u_k with the exact dense A, Bd: another formulation) on the chain of the
+    ill-conditioned transfer: at N m = n = 40 the one transfer needs inputs beyond 10^6, at N = 40
+    |u| <= 10 reaches x_N and |u| <= 0.01 does not (both outcomes occur: checked when written)."""
+    from phverify.ocp.transcription import reachable
+    system = driven_chain(20, stride=10)
+    model = discretize(system, scheme=scheme)
+    problem = TransitionProblem(x0=(0.5,) + (0.0,) * (system.n - 1), xN=(0.0,) * system.n, u_max=u_max,
+                                horizons=(N,))
+    dense = reachable(np.array(model.linear.A, dtype=float), np.array(model.linear.Bd, dtype=float), problem, N)
+    assert dense is not None
+    assert StepQP(model).feasible(problem, N) is dense
