@@ -129,8 +129,9 @@ def entry_strings(v: sp.Matrix) -> list[str]:
 
 def solve_qq(A: sp.Matrix, B: sp.Matrix) -> sp.Matrix:
     """A^{-1} B exactly for a square invertible rational A (python-flint's Dixon p-adic solver when
-    installed: the chain's J_- at n = 1000 with 50 right-hand sides in about 5 s; else sympy's LU)."""
-    if B.cols == 0 or A.rows == 0:
+    installed: the chain's J_- at n = 1000 with 50 right-hand sides in about 5 s; else sympy's LU).
+    A zero B gives zero at once (the DDR's x = J_- w has no input part: X_u = 0)."""
+    if B.cols == 0 or A.rows == 0 or B.is_zero_matrix:
         return sp.zeros(A.cols, B.cols)
     return qq(A).to_dense().lu_solve(qq(B).to_dense()).to_sparse().to_Matrix()
 

@@ -39,6 +39,7 @@ from phverify.ocp.solution import OCPSolution
 
 FILL_TRIAL = 10              # the horizon whose factorisation measures the fill of longer ones
 FILL_GROWTH = 1.5            # fill(N) <= fill(FILL_TRIAL) (N / FILL_TRIAL)^FILL_GROWTH (chain, n = 1000: 1.29)
+FIRST_PASS_STEPS = 6         # proximal steps on the quasi-definite factors before the second pass takes over
 SPARSE_PROXIMAL_STEPS = 40   # Newton steps of the second pass (without the multipliers' proximal term) at most
 GMRES_TOLERANCE = 1e-15      # backward error of each Newton solve (GMRES corrects a factorisation that misses it)
 GMRES_RESTART = 40
@@ -282,10 +283,12 @@ class StepQP:
         (as LinearQP's; each step one solve on the quasi-definite factorisation), and, when they stall
         or settle where the cost-error estimate refuses the point (an ill-conditioned transfer: the
         multipliers reach 10^4 on a chain driven at every tenth mass), Newton steps without it from
-        where they ended, on the pivoted LU. Returns (v, y, steps, converged, the dual shift of the
-        last pass: the interior-point loop's too)."""
+        where they ended, on the pivoted LU. A well-conditioned transfer settles in 3-4 proximal steps
+        (n = 1000, m = 500); an ill-conditioned one had not in 40 (m = 50: 21 s at N = 160, against
+        6 s from the pivoted LU), so the first pass gets FIRST_PASS_STEPS. Returns (v, y, steps,
+        converged, the dual shift of the last pass: the interior-point loop's too)."""
         total = 0
-        for dual_shift, steps in ((self.rho, ipm.PROXIMAL_STEPS), (0.0, SPARSE_PROXIMAL_STEPS)):
+        for dual_shift, steps in ((self.rho, FIRST_PASS_STEPS), (0.0, SPARSE_PROXIMAL_STEPS)):
             system = self.newton_system(N, np.full(N * self.nv, self.rho), dual_shift)
             v, y, iterations, converged = self._proximal_steps(N, C, c, v, y, x0, xN, system, steps, deadline)
             total += iterations
