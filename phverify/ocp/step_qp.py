@@ -47,7 +47,8 @@ GMRES_CYCLES = 3
 PRECONDITIONER_SHIFTS = (0.0, 1e3, 1e6)   # extra diagonal of the preconditioner, times rho, tried in turn
 PRECONDITIONER_ACCURACY = 0.5             # relative residual on a probe above which its factors are useless
 BYTES_PER_FACTOR_ENTRY = 24  # value and index of L and U, and the matrix and its copies beside them
-LP_SECONDS = 60.0            # time limit of each HiGHS method in the feasibility LP
+LP_SECONDS = 10.0            # time limit of each HiGHS method in the feasibility LP (n = 1000, N = 20: undecided
+                             # after 60 s, so a longer limit buys nothing there)
 FACTOR_BUDGET = 2**31        # bytes a horizon's factorisation may take (n = 1000, N = 160: about 1.6 GiB)
 
 
@@ -181,10 +182,12 @@ class StepQP:
     def feasible(self, problem, N: int) -> bool | None:
         """Whether x_N is reachable from x_0 in N steps under the input bound: the feasibility LP
         C v = (x0, 0, ..., 0, xN), |u_k,i| <= u_max in the step coordinates (HiGHS; as sparse as
-        the QP, where transcription.reachable's LP on x_{k+1} = A x_k + Bd u_k is dense in n). True
-        when HiGHS finds a feasible v, False when it declares the LP infeasible, None when both its
-        interior-point method and its dual simplex stop in numerical trouble or after LP_SECONDS
-        each (undecided). State bounds are refused (:meth:`refusal`)."""
+        the QP, where transcription.reachable's LP on x_{k+1} = A x_k + Bd u_k is dense in n).
+        HiGHS's dual simplex decides (True: a feasible v, False: the LP is infeasible) within
+        LP_SECONDS; after that its interior-point method may still find a feasible v (True), but its
+        "infeasible" is not taken: on the ill-conditioned midpoint chain of the tests it called a
+        target infeasible that the simplex and the QP reach. None: undecided. State bounds are
+        refused (:meth:`refusal`)."""
         import scipy.optimize as so
         why = self.refusal(problem)
         if why:
@@ -194,12 +197,14 @@ class StepQP:
         c[:self.n], c[-self.n:] = np.asarray(problem.x0, float), np.asarray(problem.xN, float)
         ub = float(problem.u_max) if problem.u_max is not None else None
         stage = [(None, None)] * self.n + [(-ub if ub is not None else None, ub)] * self.m
-        for method in ("highs-ipm", "highs-ds"):   # the IPM first (n = 400, N = 20: 0.4 s, simplex 2.8 s)
-            res = so.linprog(np.zeros(C.shape[1]), A_eq=C, b_eq=c, bounds=stage * N, method=method,
-                             options={"time_limit": LP_SECONDS})
-            if res.status in (0, 2):
-                return res.status == 0
-        return None
+
+        def status(method: str) -> int:
+            return so.linprog(np.zeros(C.shape[1]), A_eq=C, b_eq=c, bounds=stage * N, method=method,
+                              options={"time_limit": LP_SECONDS}).status
+        simplex = status("highs-ds")
+        if simplex in (0, 2):
+            return simplex == 0
+        return True if status("highs-ipm") == 0 else None
 
     # ---- solve -----------------------------------------------------------------------------------------------
     def solve(self, problem, N: int, x0=None, xN=None, start: str = "structured",
