@@ -47,8 +47,8 @@ GMRES_CYCLES = 3
 PRECONDITIONER_SHIFTS = (0.0, 1e3, 1e6)   # extra diagonal of the preconditioner, times rho, tried in turn
 PRECONDITIONER_ACCURACY = 0.5             # relative residual on a probe above which its factors are useless
 BYTES_PER_FACTOR_ENTRY = 24  # value and index of L and U, and the matrix and its copies beside them
-LP_SECONDS = 10.0            # time limit of each HiGHS method in the feasibility LP (n = 1000, N = 20: undecided
-                             # after 60 s, so a longer limit buys nothing there)
+LP_SECONDS = 5.0             # time limit of each HiGHS method in the feasibility LP (n = 40: milliseconds;
+                             # n = 1000, N = 20: undecided after 60 s, so a longer limit buys nothing there)
 FACTOR_BUDGET = 2**31        # bytes a horizon's factorisation may take (n = 1000, N = 160: about 1.6 GiB)
 
 
