@@ -122,10 +122,17 @@ class StepQP:
         """One Newton step's matrix K, with ``diagonal`` on the primal and -dual_shift I on the dual
         diagonal, and SuperLU factors: with a dual shift, of the quasi-definite preconditioner with
         -rho I there (it factors in any symmetric order without pivoting; see :meth:`_preconditioner`);
-        without one, of K itself with partial pivoting (:meth:`pivoted`)."""
+        without one, of K itself with partial pivoting (:meth:`pivoted`), or, where SuperLU finds K
+        exactly singular, of the quasi-definite preconditioner again (GMRES then does what it can, and
+        the end of the solve is judged as always)."""
         K = self.kkt(N, diagonal, dual_shift)
-        lu = self._preconditioner(N, diagonal) if dual_shift > 0 else self.pivoted(K)
-        return NewtonSystem(K, lu, float(abs(K).sum(axis=0).max()))
+        norm = float(abs(K).sum(axis=0).max())
+        if dual_shift > 0:
+            return NewtonSystem(K, self._preconditioner(N, diagonal), norm)
+        try:
+            return NewtonSystem(K, self.pivoted(K), norm)
+        except np.linalg.LinAlgError:
+            return NewtonSystem(K, self._preconditioner(N, diagonal), norm)
 
     def _preconditioner(self, N: int, diagonal: np.ndarray):
         """SuperLU factors of the quasi-definite [[H + diag(diagonal) + delta, C^T], [C, -(rho + delta) I]]

@@ -162,6 +162,21 @@ def test_an_ill_conditioned_transfer_takes_the_pivoted_second_pass(monkeypatch, 
     assert abs(sparse.cost - reference) <= 1e-9 * (1 + abs(reference)), (sparse.cost, reference)
 
 
+def test_an_exactly_singular_pivoted_lu_falls_back_to_the_quasi_definite_factors(monkeypatch):
+    """Where SuperLU finds the second pass's matrix exactly singular, the Newton steps keep the
+    quasi-definite preconditioner (no exception: it would have sent a large model to a dense NLP)."""
+    system = driven_chain(20, stride=10)
+    model = discretize(system, scheme="ddr")
+    problem = TransitionProblem(x0=(0.5,) + (0.0,) * (system.n - 1), xN=(0.0,) * system.n, horizons=(40,))
+
+    def singular(K):
+        raise np.linalg.LinAlgError("the sparse KKT matrix is singular (test)")
+    monkeypatch.setattr(StepQP, "pivoted", staticmethod(singular))
+    solution = StepQP(model).solve(problem, 40)
+    banded = LinearQP(model).solve(problem, 40)
+    assert not solution.success or abs(solution.cost - banded.cost) <= 1e-7 * (1 + abs(banded.cost))
+
+
 def test_a_diverging_interior_point_loop_is_not_a_success():
     """A bound that x_N cannot be reached under (a chain driven at every tenth mass with N m = n: the
     transfer's one input sequence is far outside |u| <= 10) ends the solve unsuccessful, not "optimal"."""
