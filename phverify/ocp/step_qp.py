@@ -46,6 +46,7 @@ GMRES_RESTART = 40
 GMRES_CYCLES = 3
 PRECONDITIONER_SHIFTS = (0.0, 1e3, 1e6)   # extra diagonal of the preconditioner, times rho, tried in turn
 PRECONDITIONER_ACCURACY = 0.5             # relative residual on a probe above which its factors are useless
+PIVOTED_FILL_RATIO = 2.5     # the pivoted LU's fill over the quasi-definite factors' (n = 1000: 1.9 to 2.4)
 BYTES_PER_FACTOR_ENTRY = 24  # value and index of L and U, and the matrix and its copies beside them
 LP_SECONDS = 5.0             # time limit of each HiGHS method in the feasibility LP (n = 40: milliseconds;
                              # n = 1000, N = 20: undecided after 60 s, so a longer limit buys nothing there)
@@ -172,8 +173,12 @@ class StepQP:
         with the exponent FILL_GROWTH (n = 1000 chain, N = 40 to 160: N^1.25 and N^1.42)."""
         if self._fill is None:
             trial, diagonal = FILL_TRIAL, np.full(FILL_TRIAL * self.nv, self.rho)
-            self._fill = max(_entries(self.factor(self.kkt(trial, diagonal, self.rho))),
-                             _entries(self.pivoted(self.kkt(trial, diagonal, 0.0))))
+            quasi_definite = _entries(self.factor(self.kkt(trial, diagonal, self.rho)))
+            try:
+                pivoted = _entries(self.pivoted(self.kkt(trial, diagonal, 0.0)))
+            except np.linalg.LinAlgError:    # singular at the trial horizon (N m < n leaves C rank-deficient)
+                pivoted = int(PIVOTED_FILL_RATIO * quasi_definite)
+            self._fill = max(quasi_definite, pivoted)
         return int(BYTES_PER_FACTOR_ENTRY * self._fill * max(1.0, N / FILL_TRIAL) ** FILL_GROWTH)
 
     @staticmethod

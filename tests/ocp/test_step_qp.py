@@ -209,3 +209,15 @@ def test_the_step_feasibility_lp_agrees_with_the_lp_on_the_dense_dynamics(scheme
     assert step is None or step is dense, (step, dense)
     if decided is not None:
         assert step is decided is dense
+
+
+def test_the_fill_estimate_survives_a_singular_trial_horizon(monkeypatch):
+    """A pivoted LU that SuperLU finds exactly singular at FILL_TRIAL (N m < n) does not break the
+    memory budget: the estimate takes PIVOTED_FILL_RATIO times the quasi-definite fill."""
+    def singular(K):
+        raise np.linalg.LinAlgError("the sparse KKT matrix is singular (test)")
+    model = discretize(driven_chain(6, stride=5), scheme="ddr")
+    measured = StepQP(model).factor_bytes(40)
+    monkeypatch.setattr(StepQP, "pivoted", staticmethod(singular))
+    estimated = StepQP(model).factor_bytes(40)
+    assert estimated > 0 and estimated >= 0.5 * measured
