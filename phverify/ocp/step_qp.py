@@ -191,6 +191,19 @@ class StepQP:
             return "the sparse step-coordinate QP takes one bound for all inputs"
         return None
 
+    def _take(self, problem) -> None:
+        """Raise UnsupportedError with the :meth:`refusal` of the problem's bounds, if any."""
+        why = self.refusal(problem)
+        if why:
+            raise UnsupportedError(why, "drop the state bound, or reduce the model to at most "
+                                   "core.discrete.EXACT_DENSE_MAX states")
+
+    def _right_hand_side(self, N: int, x0, xN) -> np.ndarray:
+        """c of C v = c: (x0, 0, ..., 0, xN)."""
+        c = np.zeros((N + 1) * self.n)
+        c[:self.n], c[-self.n:] = x0, xN
+        return c
+
     def feasible(self, problem, N: int) -> bool | None:
         """Whether x_N is reachable from x_0 in N steps under the input bound: the feasibility LP
         C v = (x0, 0, ..., 0, xN), |u_k,i| <= u_max in the step coordinates (HiGHS; as sparse as
@@ -201,12 +214,8 @@ class StepQP:
         target infeasible that the simplex and the QP reach. None: undecided. State bounds are
         refused (:meth:`refusal`)."""
         import scipy.optimize as so
-        why = self.refusal(problem)
-        if why:
-            raise UnsupportedError(why, "drop the state bound")
-        C = self.constraints(N)
-        c = np.zeros(C.shape[0])
-        c[:self.n], c[-self.n:] = np.asarray(problem.x0, float), np.asarray(problem.xN, float)
+        self._take(problem)
+        C, c = self.constraints(N), self._right_hand_side(N, problem.x0, problem.xN)
         ub = float(problem.u_max) if problem.u_max is not None else None
         stage = [(None, None)] * self.n + [(-ub if ub is not None else None, ub)] * self.m
 
@@ -222,18 +231,13 @@ class StepQP:
     def solve(self, problem, N: int, x0=None, xN=None, start: str = "structured",
               timeout: float | None = None) -> OCPSolution:
         """The optimum for horizon N (x0, xN default to the problem's), as LinearQP.solve."""
-        why = self.refusal(problem)
-        if why:
-            raise UnsupportedError(why, "drop the state bound, or reduce the model to at most "
-                                   "core.discrete.EXACT_DENSE_MAX states")
+        self._take(problem)
         t0 = time.perf_counter()
         deadline = t0 + timeout if timeout else np.inf
         x0 = np.asarray(problem.x0 if x0 is None else x0, dtype=float)
         xN = np.asarray(problem.xN if xN is None else xN, dtype=float)
         ub = float(problem.u_max) if problem.u_max is not None else np.inf
-        C = self.constraints(N)
-        c = np.zeros(C.shape[0])
-        c[:self.n], c[-self.n:] = x0, xN
+        C, c = self.constraints(N), self._right_hand_side(N, x0, xN)
         bounded = np.zeros((N, self.nv), dtype=bool)
         bounded[:, self.n:] = np.isfinite(ub)
         bounded = bounded.ravel()

@@ -481,25 +481,30 @@ def _unreachable_why(model, problem: TransitionProblem, N: int) -> tuple[str, st
     L = model.linear
     where = f"from x_0 = {list(problem.x0)} in {N} steps of the {model.scheme} model"
     structural = certified_unreachable(model, problem.x0, problem.xN, N)
-    if structural is None and uses_step_coordinates(model):       # A is dense in n: the LP in step coordinates
-        solver = structured_solver(model)
-        assert isinstance(solver, StepQP)
-        if solver.feasible(problem, N) is False:
-            return (f"x_N = {list(problem.xN)} cannot be reached {where} with {problem.describe_bounds()} "
-                    "(feasibility LP in the step coordinates)", "raise u_max, lengthen the horizons or choose a "
-                    "reachable x_N")
-        return None
-    if structural is None and reachable(np.array(L.A, dtype=float), np.array(L.Bd, dtype=float), problem, N) is False:
-        if not certified_spanning(model, N):
+    large = uses_step_coordinates(model)         # A is dense in n: no exact span check on it
+    if structural is None and _lp_infeasible(model, problem, N):
+        if not large and not certified_spanning(model, N):
             structural = outside_reachable_subspace(L.A, L.Bd, problem, N)
         if not structural:
-            return (f"x_N = {list(problem.xN)} cannot be reached {where} with {problem.describe_bounds()}",
+            how = " (feasibility LP in the step coordinates)" if large else ""
+            return (f"x_N = {list(problem.xN)} cannot be reached {where} with {problem.describe_bounds()}{how}",
                     "raise u_max, lengthen the horizons or choose a reachable x_N")
     if structural:
         return (f"x_N = {list(problem.xN)} cannot be reached {where} with any input: {structural}",
                 "choose x_N in A^N x_0 + the reachable subspace, add an input, or lengthen the horizons (no input "
                 "bound helps)")
     return None
+
+
+def _lp_infeasible(model, problem: TransitionProblem, N: int) -> bool:
+    """Whether the feasibility LP declares x_N out of reach under the bounds: in the sparse step
+    coordinates beyond EXACT_DENSE_MAX states (StepQP.feasible), else on the dense A, Bd (reachable)."""
+    if uses_step_coordinates(model):
+        solver = structured_solver(model)
+        assert isinstance(solver, StepQP)
+        return solver.feasible(problem, N) is False
+    L = model.linear
+    return reachable(np.array(L.A, dtype=float), np.array(L.Bd, dtype=float), problem, N) is False
 
 
 def outside_reachable_subspace(A, Bd, problem: TransitionProblem, N: int) -> str | None:
