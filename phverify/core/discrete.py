@@ -12,12 +12,15 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from functools import cached_property
 
+import flint
 import sympy as sp
 from sympy.polys.domains import QQ
 from sympy.polys.matrices import DomainMatrix
+from sympy.polys.polyerrors import CoercionFailed
 
 from phverify.core.factor import DissipationFactor, rational_rows_times
 from phverify.core.model import PHSystem
+from phverify.core.modp import UnluckyPrime, exact_rank, is_zero, rank_lower_bound, reduce_mod_p, solve_mod_p
 from phverify.core.qq import (
     block_diagonal,
     det_qq,
@@ -90,6 +93,15 @@ def midpoint_coordinates(system, h, Jm, Jp) -> StepCoordinates:
     return StepCoordinates(sp.Matrix.hstack(Jm, -h / 2 * B), sp.Matrix.hstack(Jp, h / 2 * B),
                            sp.Matrix.hstack(mul_qq(B.T, Q), sp.zeros(m, m)),
                            block_diagonal(h * mul_qq(Q, R, Q), m), "w = (x_k + x_{k+1}) / 2")
+
+
+@dataclass(frozen=True)
+class InputsModP:
+    """D P = [top; bottom] and block = P^T D P = W_uu, reduced modulo p (P = S^{-1} [0; I])."""
+
+    top: flint.nmod_mat
+    bottom: flint.nmod_mat
+    block: flint.nmod_mat
 
 
 @dataclass(frozen=True, repr=False)
@@ -195,6 +207,9 @@ class LinearMaps:
         if self.dense_is_cheap or self.made("W"):
             W, n = self.W, self.W.rows - self.Dy.cols           # n + m rows, m inputs
             return any(W[i, j] + W[j, i] != 0 for i in range(n, W.rows) for j in range(W.cols))
+        reduced = self._inputs_mod_p
+        if reduced is not None and not (is_zero(reduced.top) and is_zero(reduced.bottom)):
+            return True             # an entry non-zero modulo p is non-zero over QQ
         return not mul_qq(self._stepped()[0].D, self._input_columns).is_zero_matrix
 
     def dissipation_input_block(self) -> sp.Matrix:
@@ -204,6 +219,32 @@ class LinearMaps:
             n = self.W.rows - self.Dy.cols
             return self.W[n:, n:]
         return self._input_block
+
+    def input_block_is_definite(self) -> bool:
+        """Whether W_uu (positive semidefinite, a principal block of W) is definite, i.e. has full rank
+        m, decided exactly. Without the dense W, first modulo p: rank_p(W_uu) = m proves it (a reduction
+        cannot raise a rank), at word-size cost where the exact block has ~900-digit entries at n = 1000;
+        otherwise from the exact block (:func:`phverify.core.modp.exact_rank`)."""
+        if not (self.dense_is_cheap or self.made("W")):
+            reduced = self._inputs_mod_p
+            if reduced is not None and rank_lower_bound(reduced.block) == reduced.block.nrows():
+                return True
+        W_uu = self.dissipation_input_block()
+        return all(v.is_Rational for v in W_uu) and exact_rank(W_uu) == W_uu.rows
+
+    @cached_property
+    def _inputs_mod_p(self) -> InputsModP | None:
+        """D P and P^T D P modulo p, P = S^{-1} [0; I] = [-S_u; I] with S_u = X_w^{-1} X_u (one solve with
+        T modulo p); None when p divides a denominator or det T, or a map is not rational."""
+        C, T = self._stepped()
+        n = T.rows
+        try:
+            S_u = solve_mod_p(T, C.X[:, n:])
+            top = reduce_mod_p(C.D[:n, n:]) - reduce_mod_p(C.D[:n, :n]) * S_u       # (D P) by blocks
+            bottom = reduce_mod_p(C.D[n:, n:]) - reduce_mod_p(C.D[n:, :n]) * S_u
+        except (UnluckyPrime, CoercionFailed):
+            return None
+        return InputsModP(top, bottom, bottom - S_u.transpose() * top)
 
     @cached_property
     def _input_block(self) -> sp.Matrix:

@@ -63,6 +63,21 @@ def exact_rank(M: sp.Matrix) -> int:
     return rank_qq(M)
 
 
+def solve_mod_p(A: sp.Matrix, B: sp.Matrix, p: int = PRIME) -> flint.nmod_mat:
+    """A^{-1} B reduced modulo p, for a square rational A invertible over QQ: (A^{-1} B) mod p =
+    (A mod p)^{-1} (B mod p) when p divides no denominator and not det A (else UnluckyPrime)."""
+    try:
+        return reduce_mod_p(A, p).solve(reduce_mod_p(B, p))
+    except ZeroDivisionError:
+        raise UnluckyPrime(f"the prime {p} divides the determinant of the matrix") from None
+
+
+def is_zero(M: flint.nmod_mat) -> bool:
+    """Whether every entry of M is 0 modulo its prime (a non-zero entry proves the rational matrix
+    it reduces non-zero)."""
+    return all(int(v) == 0 for v in M.entries())
+
+
 def hstack(*blocks: flint.nmod_mat) -> flint.nmod_mat:
     """The blocks side by side (same rows, same modulus)."""
     rows, p = blocks[0].nrows(), blocks[0].modulus()

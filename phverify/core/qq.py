@@ -466,6 +466,22 @@ def _rowspace(M: sp.Matrix) -> list[sp.Matrix]:
     return [primitive(R.row(i).T) for i in range(len(pivots))]
 
 
+def primitive_columns(M: sp.Matrix) -> sp.Matrix:
+    """M (rational) with every non-zero column scaled as by :func:`primitive`, as one integer matrix
+    built at once (no sympy arithmetic per entry: the n = 1000 chain's 500 zero-cost steady states)."""
+    if not M.cols:
+        return sp.zeros(M.rows, 0)
+    by_column: dict = {}
+    for i, row in qq(M).to_sdm().items():
+        for j, v in row.items():
+            by_column.setdefault(j, {})[i] = v
+    rows: dict = {}
+    for j, entries in by_column.items():
+        for i, v in _primitive_ints(entries).items():
+            rows.setdefault(i, {})[j] = ZZ(v)
+    return DomainMatrix(rows, M.shape, ZZ).to_Matrix()
+
+
 def primitive(v: sp.Matrix) -> sp.Matrix:
     """v (rational entries) scaled to coprime integers with a positive first non-zero entry."""
     denominators = [sp.Rational(c).q for c in v]   # exact: no float identification

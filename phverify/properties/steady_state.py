@@ -59,7 +59,7 @@ def _implicit(ctx: SchemeContext) -> Finding:
 
 
 def _linear(ctx: SchemeContext) -> Finding:
-    from phverify.core.qq import is_rational_matrix, mul_qq, primitive
+    from phverify.core.qq import is_rational_matrix, mul_qq, primitive_columns
     model = ctx.model
     L, n = model.linear, model.n
     assert L is not None, "check() takes this path for a linear model"
@@ -76,8 +76,9 @@ def _linear(ctx: SchemeContext) -> Finding:
     basis_T = columns(T, n + model.m)
     identity = (not T) or all(v == 0 for v in mul_qq(basis_T.T, difference, basis_T))
     # S = ker [[A - I, Bd], [W]] = {T c : W T c = 0}, T a basis of the steady pairs
-    S = [primitive(basis_T * c) for c in nullspace_qq(mul_qq(L.W, basis_T))] if T else []
-    return _proposition_11(n, len(T), identity, S)
+    S = columns([basis_T * c for c in nullspace_qq(mul_qq(L.W, basis_T))], n + model.m) if T \
+        else sp.zeros(n + model.m, 0)
+    return _proposition_11(n, len(T), identity, primitive_columns(S))
 
 
 def _in_step_coordinates(ctx: SchemeContext) -> Finding:
@@ -85,7 +86,7 @@ def _in_step_coordinates(ctx: SchemeContext) -> Finding:
     bijection of (x, u)), without the dense A, Bd, W: the steady pairs are ker(Xn - X), l(v) = h u^T Y v
     is compared with d on an exact basis of them, and the zero-cost steady states are those with
     D v = 0 (W = S^{-T} D S^{-1}, so W z = 0 iff D v = 0). The same three facts as the dense route."""
-    from phverify.core.qq import mul_qq, primitive
+    from phverify.core.qq import mul_qq, primitive_columns
     model = ctx.model
     L, n, m = model.linear, model.n, model.m
     assert L is not None and L.step is not None, "the step route needs a linear model with step coordinates"
@@ -97,19 +98,23 @@ def _in_step_coordinates(ctx: SchemeContext) -> Finding:
     kernel = kernel_matrix_qq(mul_qq(C.D, basis_T)) if basis_T.cols else sp.zeros(0, 0)
     V = mul_qq(basis_T, kernel) if kernel.cols else sp.zeros(n + m, 0)
     Z = mul_qq(sp.Matrix.vstack(C.X, sp.zeros(m, n).row_join(sp.eye(m))), V)       # z = (X v, u)
-    S = [primitive(Z[:, k]) for k in range(Z.cols)]
-    return _proposition_11(n, basis_T.cols, identity, S, C.variable)
+    return _proposition_11(n, basis_T.cols, identity, primitive_columns(Z), C.variable)
 
 
-def _proposition_11(n: int, steady_dim: int, identity: bool, S: list, coordinates: str | None = None) -> Finding:
+BASIS_SHOWN = 8     # the evidence lists the zero-cost basis up to this dimension; the JSON always has it
+
+
+def _proposition_11(n: int, steady_dim: int, identity: bool, S: sp.Matrix, coordinates: str | None = None) \
+        -> Finding:
     """The finding of Proposition 11 from its three exact facts: the steady pairs' dimension, whether
-    l = d on them, and the zero-cost steady states S (vectors (x; u)); ``coordinates`` names the step
-    coordinates the facts were decided in (None: the dense matrices)."""
-    from phverify.core.qq import rank_qq
-    basis = [{"x": [str(v) for v in z[:n]], "u": [str(v) for v in z[n:]]} for z in S]
-    m_opt = [z[:n, 0] for z in S]
-    details = {"steady_state_dim": steady_dim, "zero_cost_basis": basis, "zero_cost_dim": len(S),
-               "M_opt_nonempty": True, "M_opt_dim": rank_qq(columns(m_opt, n)) if m_opt else 0,
+    l = d on them, and the zero-cost steady states S (integer columns (x; u)); ``coordinates`` names
+    the step coordinates the facts were decided in (None: the dense matrices)."""
+    from phverify.core.modp import exact_rank
+    from phverify.core.qq import entry_strings
+    flat, rows = entry_strings(S.T), S.rows          # column k of S is flat[k * rows:(k + 1) * rows]
+    basis = [{"x": flat[k * rows:k * rows + n], "u": flat[k * rows + n:(k + 1) * rows]} for k in range(S.cols)]
+    details = {"steady_state_dim": steady_dim, "zero_cost_basis": basis, "zero_cost_dim": S.cols,
+               "M_opt_nonempty": True, "M_opt_dim": exact_rank(S[:n, :]) if S.cols else 0,
                "cost_equals_dissipation": identity}
     if coordinates is not None:
         details["coordinates"] = coordinates
@@ -120,8 +125,9 @@ def _proposition_11(n: int, steady_dim: int, identity: bool, S: list, coordinate
     pairs = f"the steady pairs form a subspace of dimension {steady_dim}" + (
         f" (ker(Xn - X) in the step coordinates v = (w, u), {coordinates})" if coordinates is not None else "")
     text = (f"{pairs}; on an exact basis of it l(x, u) equals the dissipated energy (Proposition 11, exact); "
-            f"zero-cost steady states S: dimension {len(S)}"
-            + (f", basis (x; u) = {[b['x'] + b['u'] for b in basis]}" if basis else " (only the origin)")
+            f"zero-cost steady states S: dimension {S.cols}"
+            + (f", basis (x; u) = {[b['x'] + b['u'] for b in basis]}" if 0 < S.cols <= BASIS_SHOWN else
+               " (only the origin)" if not S.cols else " (its basis is in the JSON: zero_cost_basis)")
             + "; M_opt contains 0, so it is non-empty")
     return Finding(NAME, Status.PROVED, text, details)
 

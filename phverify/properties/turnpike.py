@@ -398,11 +398,9 @@ def optimum_is_unique(model) -> str | None:
     F dx_k, so dx_k lies in M and dist(x_k, M) is unchanged. Midpoint: the step-k term
     is ||G Q J_-^{-1}(2 dx_k + h B du_k)||^2; when G Q J_-^{-1} B has full column rank,
     dx_0 = 0 forces du_0 = 0, then dx_1 = 0, and so on: the optimum is a single point."""
-    from phverify.core.modp import exact_rank
     if not model.dissipation_depends_on_input:
         return "the sum is constant on the optimal set (optima differ only by directions in M)"
-    W_uu = model.linear.dissipation_input_block()
-    if all(v.is_Rational for v in W_uu) and exact_rank(W_uu) == model.m:
+    if model.linear.input_block_is_definite():
         return "the optimum is unique (G Q J_-^{-1} B has full column rank, exact)"
     return None
 

@@ -131,3 +131,30 @@ def _random_system(seed):
     B = sp.Matrix(n, m, lambda i, j: 1 if i == j else (int(rng.integers(-1, 2)) if i >= m else 0))
     R = G.T * G if G.rows else sp.zeros(n, n)
     return phverify.PHSystem.from_matrices(U - U.T, R, Q, B)
+
+
+def _unlucky(*_):
+    raise discrete.UnluckyPrime("forced")
+
+
+@settings(max_examples=20)
+@given(linear_ph_systems(n=st.integers(8, 9), m=st.integers(1, 3)), steps(), st.sampled_from(["ddr", "midpoint"]),
+       st.booleans())
+def test_the_input_facts_decided_modulo_p_are_the_exact_ones(system, h, scheme, unlucky):
+    """Whether the dissipation involves u and whether its u-block W_uu is definite, decided on the step
+    route (modulo p first; with ``unlucky`` the prime is refused and the exact route decides), against
+    W of the paper's formulas (sympy's own inverse) and sympy's rank."""
+    discrete.EXACT_DENSE_MAX, saved = -1, discrete.EXACT_DENSE_MAX
+    solve, discrete.solve_mod_p = discrete.solve_mod_p, (_unlucky if unlucky else discrete.solve_mod_p)
+    try:
+        L = discretize(system, scheme, sp.Rational(h)).linear
+        involves, definite = L.dissipation_involves_input, L.input_block_is_definite()
+        assert not L.made("W")          # n + m > 8: no dense W was shown, so the step route decided
+    finally:
+        discrete.EXACT_DENSE_MAX, discrete.solve_mod_p = saved, solve
+    W = paper_maps(system, sp.Rational(h), scheme)[4]          # rational: sympy inverts a rational J_-
+    n, m = system.n, system.m
+    assert involves == (not W[:, n:].is_zero_matrix)
+    assert definite == (W[n:, n:].rank() == m)
+    if scheme == "ddr":
+        assert not involves and not definite
