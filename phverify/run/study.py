@@ -206,10 +206,19 @@ def run_unit(case_path: str, scheme: str, step_label: str, times: tuple, params:
     system = _system_at(case, params)
     (label, h), = parse_steps(step_label)
     unit = _Unit(scheme, label, h, times, system, _m0(system))
-    from phverify.schemes import zoh
-    if zoh.supports(system) is None:
+    if _dense_linear(system):
         return _linear_rows(unit, case.problem)
-    return _nonlinear_rows(unit, case)
+    return _pipeline_rows(unit, case)
+
+
+def _dense_linear(system) -> bool:
+    """Whether the study's dense linear route applies: constant J, R, quadratic H, and at most
+    EXACT_DENSE_MAX states (beyond, the dense exact A, W and Schur complement carry J_-^{-1}'s
+    ~900-digit entries at n = 1000, so DDR and midpoint rows come from the check pipeline's sparse
+    step route, and the dense zero-order-hold scheme is left out)."""
+    from phverify.core.discrete import EXACT_DENSE_MAX
+    from phverify.schemes import zoh
+    return zoh.supports(system) is None and system.n <= EXACT_DENSE_MAX
 
 
 class _Absent(Enum):
@@ -227,8 +236,9 @@ class StudyRow:
     """One row of the study: one (scheme, step h, physical time T, params) with N = round(T / h).
 
     Every row carries the fields up to ``counterexample_fits_up_to``; a linear scheme's rows add
-    ``counterexample_admissible_at_x0`` and ``other_storage``, a nonlinear row ``turnpike``, and a
-    row whose solve failed ``unreachable`` or ``reachability``. ``to_json`` writes the fields a
+    ``counterexample_admissible_at_x0`` and (dense route) ``other_storage``, a row from the check
+    pipeline (nonlinear, or linear beyond EXACT_DENSE_MAX states) ``turnpike``, and a row whose solve
+    failed ``unreachable`` or ``reachability``. ``to_json`` writes the fields a
     row carries, in this order."""
 
     scheme: str
@@ -335,8 +345,8 @@ def _linear_rows(unit: _Unit, problem) -> list[StudyRow]:
     shared = dict(c=decision.c, c_rate=None if decision.c is None else decision.c / math.sqrt(float(unit.h)),
                   strict_dissipativity=decision.status, strict_dissipativity_detail=decision.to_json(),
                   manifold=scheme.equations, angle_to_M0_deg=_angle_deg(Nh, unit.N0) if unit.N0 is not None else None,
-                  counterexample_fits_up_to=_counterexample_fit(decision, problem),
-                  counterexample_admissible_at_x0=_admissible_at_x0(decision, problem),
+                  counterexample_fits_up_to=_counterexample_fit(decision.counterexample, problem),
+                  counterexample_admissible_at_x0=_admissible_at_x0(decision.counterexample, problem),
                   other_storage=search(scheme.model, scheme.normal).to_json())
     rows = []
     for T in unit.times:
@@ -360,19 +370,24 @@ def _linear_rows(unit: _Unit, problem) -> list[StudyRow]:
     return rows
 
 
-def _nonlinear_rows(unit: _Unit, case) -> list[StudyRow]:
-    """DDR rows of a nonlinear case from the check pipeline at step h, horizons N = round(T / h)."""
+def _pipeline_rows(unit: _Unit, case) -> list[StudyRow]:
+    """Rows from the check pipeline at step h, horizons N = round(T / h): the DDR of a nonlinear case
+    (each cost the best of K starts), or the DDR and midpoint rule of a linear case beyond
+    EXACT_DENSE_MAX states (each cost the global optimum of the convex QP, the structured solver's)."""
     import dataclasses
 
     from phverify.properties.turnpike import sweep_of
     from phverify.run.options import Options
     from phverify.run.pipeline import analyse_scheme, default_region
-    if unit.scheme != "ddr":
-        return unit.skipped(f"the {unit.scheme} scheme needs a linear system (constant J, R, quadratic H)")
+    from phverify.schemes import zoh
+    linear = zoh.supports(unit.system) is None
+    if unit.scheme not in (("ddr", "midpoint") if linear else ("ddr",)):
+        return unit.skipped(f"the {unit.scheme} scheme " + (_TOO_LARGE if linear else _NEEDS_LINEAR))
     Ns = [horizon(T, unit.h) for T in unit.times]
     problem = dataclasses.replace(case.problem, horizons=tuple(sorted(set(Ns))))
     case = dataclasses.replace(case, system=unit.system, problem=problem)
-    result = analyse_scheme(case, "ddr", unit.h, default_region(case), Options.build(schemes=("ddr",), step=unit.h))
+    result = analyse_scheme(case, unit.scheme, unit.h, default_region(case),
+                            Options.build(schemes=(unit.scheme,), step=unit.h))
     if result.unsupported:
         return unit.skipped(result.unsupported)
     found = {f.name: f for f in result.findings}
@@ -384,30 +399,58 @@ def _nonlinear_rows(unit: _Unit, case) -> list[StudyRow]:
     by_N = {r.N: r for r in sweep.results} if sweep else {}
     if not by_N:                      # the sweep did not run (e.g. no factor G of R(x)): its reason, no numbers
         return unit.skipped(f"turnpike {turnpike.status.value}: {' '.join(turnpike.evidence.split())}")
+    c_rate, counterexample = _pipeline_constant(diss)
     # the pipeline's c is per unit time (slack h (||F||^2 - c^2 dist^2)); the study's c has d >= c^2 dist^2
-    c_rate = diss.details.get("c")
     c = None if c_rate is None else c_rate * math.sqrt(float(unit.h))
+    shared = dict(c=c, c_rate=c_rate, strict_dissipativity=diss.status.value,
+                  strict_dissipativity_detail={"status": diss.status.value,
+                                               "evidence": "the check pipeline's evidence, its c per unit time (the "
+                                                           "table's c/√h): " + " ".join(diss.evidence.split()),
+                                               "method": f"the check pipeline's strict-dissipativity finding, "
+                                                         f"{diss.status.value}, with its evidence under the manifolds"},
+                  manifold=[f"{e} = 0" for e in manifold_f.details.get("equations", [])], angle_to_M0_deg=angle,
+                  counterexample_fits_up_to=_counterexample_fit(counterexample, case.problem),
+                  turnpike=turnpike.status.value,
+                  **({"counterexample_admissible_at_x0": _admissible_at_x0(counterexample, case.problem)} if linear
+                     else {}))
+    unsolved = dict(cost=None, optimum=None, gap=None, success=False, weighted_sum=None, weighted_sum_M0=None)
+    unreachable = turnpike.details.get("unreachable", {})
     rows = []
     for T, N in zip(unit.times, Ns):
+        if N not in by_N:           # left out of the sweep: its target certified unreachable before any solve
+            rows.append(unit.row(T, N, **unsolved, **shared, solver_status="unreachable",
+                                 unreachable=unreachable.get(str(N), "left out of the check pipeline's sweep")))
+            continue
         r = by_N[N]
         assert r.dist is not None, "sweep() measures dist(x_k, M) along every horizon's optimum"
-        solved = bool(r.best.success)
-        weighted, weighted_0 = (unit.sums(np.asarray(r.best.x, dtype=float)[:N], Nh, dist_h=r.dist[:N]) if solved
-                                else (None, None))
-        rows.append(unit.row(
-            T, N, cost=float(r.best.cost) if solved else None,
-            optimum=f"best of {len(r.solve.attempts)} starts" if solved else None,
-            gap=r.solve.gap if solved else None, solver_status=r.best.status, success=solved,
-            weighted_sum=weighted, weighted_sum_M0=weighted_0, c=c, c_rate=c_rate,
-            strict_dissipativity=diss.status.value,
-            strict_dissipativity_detail={"status": diss.status.value,
-                                         "evidence": "the check pipeline's evidence, its c per unit time (the table's "
-                                                     "c/√h): " + " ".join(diss.evidence.split()),
-                                         "method": f"the check pipeline's strict-dissipativity finding, "
-                                                   f"{diss.status.value}, with its evidence under the manifolds"},
-            manifold=[f"{e} = 0" for e in manifold_f.details.get("equations", [])], angle_to_M0_deg=angle,
-            counterexample_fits_up_to=None, turnpike=turnpike.status.value))
+        if not r.best.success:
+            rows.append(unit.row(T, N, **unsolved, **shared, solver_status=r.best.status))
+            continue
+        weighted, weighted_0 = unit.sums(np.asarray(r.best.x, dtype=float)[:N], Nh, dist_h=r.dist[:N])
+        rows.append(unit.row(T, N, cost=float(r.best.cost), gap=r.solve.gap, solver_status=r.best.status,
+                             optimum="global (convex QP)" if linear else f"best of {len(r.solve.attempts)} starts",
+                             success=True, weighted_sum=weighted, weighted_sum_M0=weighted_0, **shared))
     return rows
+
+
+def _pipeline_constant(diss) -> tuple[float | None, tuple | None]:
+    """(c per unit time, exact counterexample (x, u)) of the pipeline's strict-dissipativity finding in
+    the study's sense, the best c with d >= c^2 dist^2: its c when it holds; 0 when it failed with an
+    exact zero-dissipation point off M (Proposition 4's (x_0, u)), which that point shows best; else
+    None (a sampled violation of one c says nothing of the best one)."""
+    if diss.status.value in ("proved", "passed", "certified"):
+        return diss.details.get("c"), None
+    found = diss.details.get("counterexample") or {}
+    exact = found.get("exact")
+    if diss.status.value == "failed" and exact and found.get("dissipation") == "0" \
+            and (found.get("dist_x0_M") or 0) > 0:
+        return 0.0, (exact["x0"], exact["u"])
+    return None, None
+
+
+_NEEDS_LINEAR = "needs a linear system (constant J, R, quadratic H)"
+_TOO_LARGE = "is dense (block matrix exponentials of order 2n); beyond EXACT_DENSE_MAX states the study runs the DDR " \
+    "and the midpoint rule only"
 
 
 def _m0(system) -> tuple[np.ndarray | None, str]:
@@ -431,23 +474,23 @@ def _m0_normal_at(system, point) -> sp.Matrix:
     return row_basis_qq(system.R.xreplace(point) * system.Q)
 
 
-def _admissible_at_x0(decision, problem) -> bool | None:
-    """Whether the counterexample, scaled to the size of the case's x_0 (max|x_0,i|), needs an input
+def _admissible_at_x0(counterexample, problem) -> bool | None:
+    """Whether the counterexample (x, u), scaled to the size of the case's x_0 (max|x_0,i|), needs an input
     within u_max (None without a counterexample; True without an input bound)."""
-    if decision.counterexample is None:
+    if counterexample is None:
         return None
-    fit = _counterexample_fit(decision, problem)
+    fit = _counterexample_fit(counterexample, problem)
     scale = float(np.abs(np.asarray(problem.x0, dtype=float)).max())
     return True if fit is None else bool(scale <= fit)
 
 
-def _counterexample_fit(decision, problem) -> float | None:
+def _counterexample_fit(counterexample, problem) -> float | None:
     """For a failed decision with counterexample direction (x, u): the largest scale t of the state,
     max|t x_i| (u_max bound: |t u_i| <= u_max), up to which the zero-dissipation input fits the input
     bound; None when there is no counterexample or no input bound (then it fits at every scale)."""
-    if decision.counterexample is None:
+    if counterexample is None:
         return None
-    x, u = (np.array([float(sp.sympify(v)) for v in part]) for part in decision.counterexample)
+    x, u = (np.array([float(sp.sympify(v)) for v in part]) for part in counterexample)
     if problem.u_max is None or not np.any(u):
         return None
     bound = np.broadcast_to(np.asarray(problem.u_max, dtype=float), u.shape)
@@ -461,13 +504,15 @@ def applicable_schemes(case, schemes: tuple | None) -> tuple[tuple, dict]:
     from phverify.core.errors import UnsupportedError
     from phverify.schemes import zoh
     reason = zoh.supports(case.system)
-    if reason is None:
+    if _dense_linear(case.system):
         return schemes or STUDY_SCHEMES, {}
-    why = f"needs a linear system (constant J, R, quadratic H): {reason}"
-    others = [s for s in (schemes or ()) if s != "ddr"]
+    runs, why = (("ddr", "midpoint"), _TOO_LARGE + f" (n = {case.system.n})") if reason is None else \
+        (("ddr",), f"{_NEEDS_LINEAR}: {reason}")
+    others = [s for s in (schemes or ()) if s not in runs]
     if others:
-        raise UnsupportedError(f"{case.name}: the {others[0]} scheme {why}", "use --schemes ddr for this case")
-    return ("ddr",), {s: why for s in STUDY_SCHEMES if s != "ddr"}
+        raise UnsupportedError(f"{case.name}: the {others[0]} scheme {why}",
+                               f"use --schemes {','.join(runs)} for this case")
+    return tuple(schemes or runs), {s: why for s in STUDY_SCHEMES if s not in runs}
 
 
 def run_study(case_path, steps: str, times: str = "10,20,40", schemes=None, params=(),

@@ -276,3 +276,32 @@ def test_dask_scheduler_without_workers_is_refused():
     with distributed.LocalCluster(n_workers=0, processes=False, dashboard_address=None) as cluster:
         with pytest.raises(UnsupportedError, match="no workers"):
             run_study(CASE, "1", "10", executor=ExecutorSpec(dask=cluster.scheduler_address, connect_timeout=1))
+
+
+@pytest.mark.slow
+def test_a_linear_case_beyond_the_dense_size_takes_the_pipeline_route(monkeypatch, capsys):
+    """Beyond EXACT_DENSE_MAX states (forced here: 4 < n = 10 of msd_chain_5) the DDR and midpoint rows come
+    from the check pipeline's sparse step route and the dense zero-order-hold scheme is left out (naming it
+    is refused). Against the dense route's rows (the exact Schur-complement decision, the dense QP): the
+    same costs and sums, the same strict-dissipativity decision, the same c."""
+    import phverify.core.discrete as discrete
+    case, schemes = "cases/msd_chain_5.py", ("ddr", "midpoint")
+    dense = run_study(case, "1", "10,20", schemes=schemes)["study"]
+    monkeypatch.setattr(discrete, "EXACT_DENSE_MAX", 4)
+    large = run_study(case, "1", "10,20")["study"]
+    assert large["schemes"] == list(schemes) and set(large["schemes_left_out"]) == {"exact"}
+    assert len(large["rows"]) == len(dense["rows"]) == 4 and sum(r["success"] for r in large["rows"]) == 2
+    for a, b in zip(dense["rows"], large["rows"]):
+        assert (a["scheme"], a["N"], a["success"]) == (b["scheme"], b["N"], b["success"])
+        if not a["success"]:            # N = 10: N m < n, certified unreachable on both routes
+            assert a["solver_status"] == b["solver_status"] == "unreachable" and b["cost"] is None
+            continue
+        assert b["optimum"] == "global (convex QP)"
+        assert b["cost"] == pytest.approx(a["cost"], rel=1e-8, abs=1e-10)
+        assert b["weighted_sum"] == pytest.approx(a["weighted_sum"], rel=1e-6, abs=1e-9)
+        assert b["strict_dissipativity"] == a["strict_dissipativity"]
+        assert (a["c"] is None) == (b["c"] is None)
+        if a["c"] is not None:
+            assert b["c"] == pytest.approx(a["c"], rel=1e-6)
+    assert main(["study", case, "--steps", "1", "--schemes", "exact"]) == 2
+    assert "use --schemes ddr,midpoint" in capsys.readouterr().err
