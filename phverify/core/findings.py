@@ -13,6 +13,18 @@ from dataclasses import dataclass, field
 from enum import Enum
 from typing import Any
 
+VECTOR_SHOWN = 12       # evidence prints a vector's entries up to this length, else its first few
+
+
+def vector_text(values) -> str:
+    """A vector for a one-line message: all of it up to VECTOR_SHOWN entries, else its first
+    VECTOR_SHOWN - 2 entries, '...', the last one and the length (a 1000-state x_N is not a message)."""
+    items = list(values)
+    if len(items) <= VECTOR_SHOWN:
+        return str(items)
+    head = ", ".join(str(v) for v in items[:VECTOR_SHOWN - 2])
+    return f"[{head}, ..., {items[-1]}] ({len(items)} entries)"
+
 
 class Status(str, Enum):
     PROVED = "proved"

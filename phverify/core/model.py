@@ -22,6 +22,7 @@ from sympy.polys.domains import QQ
 from sympy.polys.matrices import DomainMatrix
 
 from phverify.core.errors import DeclarationError, DimensionError
+from phverify.core.modp import exact_rank
 from phverify.core.qq import is_rational_matrix, to_exact
 
 
@@ -218,18 +219,20 @@ class PHSystem:
         object.__setattr__(self, "_declaration", declaration)
 
     @classmethod
-    def from_matrices(cls, J, R, Q, B, *, states=None, R_sqrt=None, name=None, state_names=None,
+    def from_matrices(cls, J, R, Q, B, *, states=None, params=None, R_sqrt=None, name=None, state_names=None,
                       input_names=None) -> PHSystem:
         """A linear pH system x' = (J - R) Q x + B u from numeric matrices: numpy arrays,
         scipy.sparse matrices, sympy matrices or nested lists. Integers, Fractions and sympy
         rationals stay exact; floats become the rational they print as (0.1 -> 1/10), as in a case
-        file. ``states`` default to sympy symbols x1, ..., xn (n = the order of J). The structure
-        is validated as for any declaration (``phverify.run.validation``)."""
+        file. ``states`` default to sympy symbols x1, ..., xn (n = the order of J). Entries may be
+        sympy expressions in the symbols of ``params`` ({symbol: value}, substituted exactly; what
+        ``phverify study --param`` varies). The structure is validated as for any declaration
+        (``phverify.run.validation``)."""
         dense = [_dense(name_, value) for name_, value in (("J", J), ("R", R), ("Q", Q), ("B", B))]
         if states is None:
             n = len(dense[0]) if not isinstance(dense[0], sp.MatrixBase) else dense[0].rows
             states = sp.symbols(f"x1:{n + 1}") if n > 1 else (sp.Symbol("x1"),)
-        return cls(states=tuple(states), J=dense[0], R=dense[1], Q=dense[2], B=dense[3],
+        return cls(states=tuple(states), J=dense[0], R=dense[1], Q=dense[2], B=dense[3], params=params,
                    R_sqrt=None if R_sqrt is None else _dense("R_sqrt", R_sqrt), name=name,
                    state_names=state_names, input_names=input_names)
 
@@ -337,7 +340,7 @@ def _check_input_rank(B: sp.Matrix) -> None:
     redundant (the steady input and the reachability argument need B^T B invertible)."""
     if B.free_symbols:
         return   # a state-dependent B is refused by validation with its own message
-    rank = B.rank()
+    rank = exact_rank(B) if is_rational_matrix(B) else B.rank()     # modulo p first: B = [0; I] at m = 500
     if rank < B.cols:
         raise DimensionError(f"B has {B.cols} columns but rank {rank}: its columns are linearly dependent, so some "
                              "inputs are redundant", f"drop the dependent columns of B (keep {rank} independent ones)")

@@ -332,6 +332,9 @@ def zz(M: sp.Matrix) -> tuple[int, DomainMatrix]:
     """(d, Z) with M = Z / d, Z an integer DomainMatrix over ZZ (d the lcm of M's denominators).
     Integer arithmetic skips the gcd of every rational operation: products and eliminations
     over ZZ are 10-30x faster than over QQ for the matrices of the chain benchmark."""
+    rep = getattr(M, "_rep", None)
+    if isinstance(rep, DomainMatrix) and rep.domain.is_ZZ and rep.shape == M.shape:
+        return 1, rep.copy()             # already integer: no entry converted to QQ and back
     den, Z = qq(M).clear_denoms()
     den = den.element if hasattr(den, "element") else den
     return int(den), Z.convert_to(ZZ)
@@ -550,6 +553,18 @@ def mul_qq(*matrices: sp.Matrix) -> sp.Matrix:
         den *= d
         out = out * Z
     return (out.convert_to(QQ) * (QQ.one / QQ(den))).to_Matrix() if den != 1 else out.convert_to(QQ).to_Matrix()
+
+
+def scaled_product_zz(*matrices: sp.Matrix) -> sp.Matrix:
+    """c times the product of rational matrices for some rational c > 0 (each factor's denominators
+    cleared), an integer matrix, multiplied in sparse form: what the non-zeros cost, with no integer
+    factor converted to QQ. For what a positive scale does not change (whether it is zero, its kernel,
+    its columns made primitive): the step coordinates' sparse maps D, X and their kernels' bases at
+    n = 1000, where :func:`mul_qq` pays for every zero and every conversion."""
+    product = zz(matrices[0])[1].to_sparse()
+    for M in matrices[1:]:
+        product = product * zz(M)[1].to_sparse()
+    return product.to_Matrix()
 
 
 def scaled_rows(scales, M: sp.Matrix) -> sp.Matrix:

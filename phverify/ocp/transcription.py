@@ -21,6 +21,7 @@ import numpy as np
 
 from phverify.core.cache import RUN_CACHE
 from phverify.core.errors import DeclarationError
+from phverify.core.findings import vector_text
 from phverify.core.model import TransitionProblem
 from phverify.numeric.compile import CompiledModel, NumericModel, batch, float_maps
 from phverify.ocp.linear_qp import settled, structured_attempt, structured_solver, uniform_bounds
@@ -479,7 +480,7 @@ def _unreachable_why(model, problem: TransitionProblem, N: int) -> tuple[str, st
     """(problem, fix) of an unreachable x_N: the rank certificate modulo a prime, else the feasibility
     LP and then why no input helps (none when the Krylov columns provably span R^n), or None."""
     L = model.linear
-    where = f"from x_0 = {list(problem.x0)} in {N} steps of the {model.scheme} model"
+    where = f"from x_0 = {vector_text(problem.x0)} in {N} steps of the {model.scheme} model"
     structural = certified_unreachable(model, problem.x0, problem.xN, N)
     large = uses_step_coordinates(model)         # A is dense in n: no exact span check on it
     if structural is None and _lp_infeasible(model, problem, N):
@@ -487,10 +488,10 @@ def _unreachable_why(model, problem: TransitionProblem, N: int) -> tuple[str, st
             structural = outside_reachable_subspace(L.A, L.Bd, problem, N)
         if not structural:
             how = " (feasibility LP in the step coordinates)" if large else ""
-            return (f"x_N = {list(problem.xN)} cannot be reached {where} with {problem.describe_bounds()}{how}",
+            return (f"x_N = {vector_text(problem.xN)} cannot be reached {where} with {problem.describe_bounds()}{how}",
                     "raise u_max, lengthen the horizons or choose a reachable x_N")
     if structural:
-        return (f"x_N = {list(problem.xN)} cannot be reached {where} with any input: {structural}",
+        return (f"x_N = {vector_text(problem.xN)} cannot be reached {where} with any input: {structural}",
                 "choose x_N in A^N x_0 + the reachable subspace, add an input, or lengthen the horizons (no input "
                 "bound helps)")
     return None

@@ -86,7 +86,7 @@ def _in_step_coordinates(ctx: SchemeContext) -> Finding:
     bijection of (x, u)), without the dense A, Bd, W: the steady pairs are ker(Xn - X), l(v) = h u^T Y v
     is compared with d on an exact basis of them, and the zero-cost steady states are those with
     D v = 0 (W = S^{-T} D S^{-1}, so W z = 0 iff D v = 0). The same three facts as the dense route."""
-    from phverify.core.qq import mul_qq, primitive_columns
+    from phverify.core.qq import primitive_columns, scaled_product_zz
     model = ctx.model
     L, n, m = model.linear, model.n, model.m
     assert L is not None and L.step is not None, "the step route needs a linear model with step coordinates"
@@ -94,10 +94,12 @@ def _in_step_coordinates(ctx: SchemeContext) -> Finding:
     basis_T = kernel_matrix_qq(C.Xn - C.X)
     supply = model.step * sp.Matrix.vstack(sp.zeros(n, n + m), C.Y)             # l(v) = v^T supply v
     difference = (supply + supply.T) / 2 - (C.D + C.D.T) / 2
-    identity = not basis_T.cols or all(v == 0 for v in mul_qq(basis_T.T, difference, basis_T))
-    kernel = kernel_matrix_qq(mul_qq(C.D, basis_T)) if basis_T.cols else sp.zeros(0, 0)
-    V = mul_qq(basis_T, kernel) if kernel.cols else sp.zeros(n + m, 0)
-    Z = mul_qq(sp.Matrix.vstack(C.X, sp.zeros(m, n).row_join(sp.eye(m))), V)       # z = (X v, u)
+    # the products below are known up to a positive scale, which neither a zero test, a kernel nor
+    # primitive columns see
+    identity = not basis_T.cols or scaled_product_zz(basis_T.T, difference, basis_T).is_zero_matrix
+    kernel = kernel_matrix_qq(scaled_product_zz(C.D, basis_T)) if basis_T.cols else sp.zeros(0, 0)
+    V = scaled_product_zz(basis_T, kernel) if kernel.cols else sp.zeros(n + m, 0)
+    Z = scaled_product_zz(sp.Matrix.vstack(C.X, sp.zeros(m, n).row_join(sp.eye(m))), V)       # z = (X v, u)
     return _proposition_11(n, basis_T.cols, identity, primitive_columns(Z), C.variable)
 
 

@@ -27,7 +27,7 @@ import sympy as sp
 from hypothesis import HealthCheck, Phase, given, seed, settings
 from hypothesis import strategies as st
 
-from phverify.core.findings import Finding, Status
+from phverify.core.findings import Finding, Status, vector_text
 from phverify.numeric.compile import batch
 from phverify.properties.assumption_8 import ManifoldConstant, manifold_constant
 from phverify.properties.spec import PropertySpec, SchemeContext, manifold_of, theorem_9_hypotheses
@@ -439,13 +439,15 @@ def _midpoint(ctx: SchemeContext) -> Finding:
         note = ("Proposition 4: with N = 1, x0 in ran B but not in M and xN = -x0, the only admissible control "
                 "h B u0 = -2 x0 has cost 0 and dissipates 0, while dist(x0, M) > 0; the dissipation inequality "
                 "would need alpha(dist(x0, M)) <= 0, which no K_inf function satisfies. Replay: apply u0 "
-                f"= {ce['exact']['u']} at x0 = {ce['exact']['x0']}; the midpoint step gives x1 = {ce['exact']['xN']}.")
+                f"= {vector_text(ce['exact']['u'])} at x0 = {vector_text(ce['exact']['x0'])}; the midpoint step gives "
+                f"x1 = {vector_text(ce['exact']['xN'])}.")
         hyp = search["counterexample"]
         exact = ce["exact"]
-        evidence = (f"Proposition 4 counterexample (exact arithmetic): x0 = {exact['x0']}, u = {exact['u']}, "
-                    f"xN = {exact['xN']}, cost {ce['cost']}, dissipation {ce['dissipation']}, dist(x0, M) = "
-                    f"{ce['dist_x0_M']:.4g}" + (f"; Hypothesis also found a violation of the alpha = h c^2 s^2 "
-                                                 f"inequality at x = {hyp['x0']}, u = {hyp['u']}" if hyp else ""))
+        evidence = (f"Proposition 4 counterexample (exact arithmetic): x0 = {vector_text(exact['x0'])}, u = "
+                    f"{vector_text(exact['u'])}, xN = {vector_text(exact['xN'])}, cost {ce['cost']}, dissipation "
+                    f"{ce['dissipation']}, dist(x0, M) = {ce['dist_x0_M']:.4g}"
+                    + (f"; Hypothesis also found a violation of the alpha = h c^2 s^2 inequality at x = "
+                       f"{vector_text(hyp['x0'])}, u = {vector_text(hyp['u'])}" if hyp else ""))
         status = Status.FAILED if verified else Status.INCONCLUSIVE
         return Finding(NAME, status, evidence, {**_details(estimate, search, ce), "hypothesis_counterexample": hyp},
                        notes=[note], expected_by="Proposition 4 (midpoint rule)" if verified else None)

@@ -21,7 +21,7 @@ from fractions import Fraction
 
 import sympy as sp
 
-from phverify.core.findings import Finding
+from phverify.core.findings import Finding, vector_text
 from phverify.properties.turnpike import advice_for, sweep_of
 from phverify.run.pipeline import CaseResult
 
@@ -206,7 +206,7 @@ def _mpc_comparison(result: CaseResult, figures, timings: bool) -> list[str]:
                "OCP solves"] + (["seconds"] if timings else [])
     first = next(iter(found.values())).payload
     lines = [MPC_HEADING, "", MPC_LOOP, "",
-             f"K = {first.mpc.steps} steps from x_0 = {list(first.mpc.x0)}, terminal `{first.mpc.terminal}`; "
+             f"K = {first.mpc.steps} steps from x_0 = {vector_text(first.mpc.x0)}, terminal `{first.mpc.terminal}`; "
              "settled dist = max dist(x_k, M) over k >= K/2; the error at x_K is measured against "
              f"{'x_s' if first.against == 'target' else 'the origin'}.", "",
              "| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
@@ -254,7 +254,7 @@ def _model(result: CaseResult) -> list[str]:
     if result.case.problem:
         p = result.case.problem
         bounds = p.describe_bounds().replace("<=", "\\le")
-        lines += [f"Transition problem: $x_0 = {list(p.x0)}$, $x_N = {list(p.xN)}$, bounds: ${bounds}$"
+        lines += [f"Transition problem: $x_0 = {vector_text(p.x0)}$, $x_N = {vector_text(p.xN)}$, bounds: ${bounds}$"
                   f", horizons {list(p.horizons)}.", ""]
     assert result.region is not None, "analyse_case always sets the region"
     lines += [f"Sampled checks use the box V = {result.region.describe()}.", ""]

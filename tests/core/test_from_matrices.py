@@ -37,6 +37,18 @@ def test_floats_and_fractions_stay_exact():
     assert system.state_labels == ("q", "p") and system.B.shape == (2, 1)
 
 
+def test_params_in_matrix_entries_are_substituted_and_varied_by_with_params():
+    """Example 1 with its damping as a param r (R = r [[1, -1, 0], [-1, 1, 0], [0, 0, 0]]): at r = 1 the
+    case file's system; with_params(r=2) doubles R, exactly, and leaves the rest alone."""
+    r = sp.Symbol("r")
+    system = phverify.PHSystem.from_matrices(J, [[r * v for v in row] for row in R], np.eye(3, dtype=int), B,
+                                             params={r: 1})
+    for key in ("J", "R", "Q", "B"):
+        assert getattr(system, key) == getattr(CASE.system, key)
+    doubled = system.with_params({"r": 2})
+    assert doubled.R == 2 * CASE.system.R and doubled.J == CASE.system.J and doubled.params == {r: 2}
+
+
 def test_a_wrong_shape_is_refused_in_one_line():
     with pytest.raises(phverify.DimensionError) as info:
         phverify.PHSystem.from_matrices(np.zeros((3, 3)), np.zeros((2, 2)), np.eye(3), np.ones((3, 1)))
