@@ -213,19 +213,26 @@ class StepQP:
         "infeasible" is not taken: on the ill-conditioned midpoint chain of the tests it called a
         target infeasible that the simplex and the QP reach. None: undecided. State bounds are
         refused (:meth:`refusal`)."""
+        simplex = self._lp_status(problem, N, "highs-ds")
+        if simplex in (0, 2):
+            return simplex == 0
+        return True if self._lp_status(problem, N, "highs-ipm") == 0 else None
+
+    def infeasible(self, problem, N: int) -> bool:
+        """Whether the feasibility LP of :meth:`feasible` is decided infeasible: the dual simplex alone
+        (the interior-point stage can only find a feasible v, which does not answer this)."""
+        return self._lp_status(problem, N, "highs-ds") == 2
+
+    def _lp_status(self, problem, N: int, method: str) -> int:
+        """scipy's linprog status of the feasibility LP by ``method`` within LP_SECONDS (0: a feasible
+        v, 2: infeasible, else undecided)."""
         import scipy.optimize as so
         self._take(problem)
         C, c = self.constraints(N), self._right_hand_side(N, problem.x0, problem.xN)
         ub = float(problem.u_max) if problem.u_max is not None else None
         stage = [(None, None)] * self.n + [(-ub if ub is not None else None, ub)] * self.m
-
-        def status(method: str) -> int:
-            return so.linprog(np.zeros(C.shape[1]), A_eq=C, b_eq=c, bounds=stage * N, method=method,
-                              options={"time_limit": LP_SECONDS}).status
-        simplex = status("highs-ds")
-        if simplex in (0, 2):
-            return simplex == 0
-        return True if status("highs-ipm") == 0 else None
+        return so.linprog(np.zeros(C.shape[1]), A_eq=C, b_eq=c, bounds=stage * N, method=method,
+                          options={"time_limit": LP_SECONDS}).status
 
     # ---- solve -----------------------------------------------------------------------------------------------
     def solve(self, problem, N: int, x0=None, xN=None, start: str = "structured",

@@ -499,11 +499,11 @@ def _unreachable_why(model, problem: TransitionProblem, N: int) -> tuple[str, st
 
 def _lp_infeasible(model, problem: TransitionProblem, N: int) -> bool:
     """Whether the feasibility LP declares x_N out of reach under the bounds: in the sparse step
-    coordinates beyond EXACT_DENSE_MAX states (StepQP.feasible), else on the dense A, Bd (reachable)."""
+    coordinates beyond EXACT_DENSE_MAX states (StepQP.infeasible), else on the dense A, Bd (reachable)."""
     if uses_step_coordinates(model):
         solver = structured_solver(model)
         assert isinstance(solver, StepQP)
-        return solver.feasible(problem, N) is False
+        return solver.infeasible(problem, N)
     L = model.linear
     return reachable(np.array(L.A, dtype=float), np.array(L.Bd, dtype=float), problem, N) is False
 

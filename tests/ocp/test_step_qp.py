@@ -204,11 +204,13 @@ def test_the_step_feasibility_lp_agrees_with_the_lp_on_the_dense_dynamics(scheme
     problem = TransitionProblem(x0=(0.5,) + (0.0,) * (system.n - 1), xN=(0.0,) * system.n, u_max=u_max,
                                 horizons=(N,))
     dense = reachable(np.array(model.linear.A, dtype=float), np.array(model.linear.Bd, dtype=float), problem, N)
-    step = StepQP(model).feasible(problem, N)
+    solver = StepQP(model)
+    step = solver.feasible(problem, N)
     assert dense is not None
     assert step is None or step is dense, (step, dense)
     if decided is not None:
         assert step is decided is dense
+    assert solver.infeasible(problem, N) is (step is False)     # the turnpike's question: the simplex alone
 
 
 def test_the_fill_estimate_survives_a_singular_trial_horizon(monkeypatch):
