@@ -18,8 +18,12 @@ The resistors leave the charges of nodes 1..499 undamped, so M is a proper subsp
 
 Beyond 120 states the DDR and the midpoint rule work in their sparse step coordinates, so every
 finding stays exact (the midpoint rule's strict dissipativity fails as Proposition 4 predicts).
-The turnpike of this size is beyond the structured QP (its banded KKT matrix is dense in n) and is
-reported inconclusive with the memory it would need.
+The turnpike (all checks: about 4.5 minutes here) is inconclusive for both schemes. One input
+reaches at most N dimensions in N steps, and the rank certificate modulo a prime proves the
+DDR's x_N unreachable at every horizon (N = 10 ... 160 after the sweep extends them). For the
+midpoint rule it does so up to N = 40 but does not decide N = 80 and 160, where the sparse
+step-coordinate QP (|u| <= 10) ends at its iteration limit after about 100 s each (a transfer of
+1000 states through one input is that ill-conditioned), so those horizons stay unsolved.
 """
 import scipy.sparse as sps
 

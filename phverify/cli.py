@@ -309,14 +309,14 @@ def run_check(args) -> int:
                              progress_lines=interactive and spec.jobs == 1 and not spec.dask, debug=args.debug)
     from phverify.report import json_report, markdown
     from phverify.report.io import write_atomic
-    from phverify.run.executor import run_units
+    from phverify.run.executor import run_unit_alone, run_units
     report_dir = Path(args.report_dir)
     for path in skipped:
         print(f"{path.name}: skipped (defines no `system`, so it is not a case)")
     if spec.jobs == 1 and not spec.dask:      # print each case's lines as soon as it is done
         outcomes = []
         for path in paths:
-            outcomes.append(check_case_file(path, settings))
+            outcomes.append(run_unit_alone(check_case_file, path, settings))
             _print_outcome(outcomes[-1])
     else:                                     # in parallel: print in case order once all are done
         outcomes = run_units(check_case_file, [(p, settings) for p in paths], spec, label="cases",

@@ -7,7 +7,10 @@ come back in the order the units were given, so whatever runs them (``--jobs 1``
 
 Bitwise identity across processes needs the same process state: floating-point results of
 LAPACK/MUMPS can differ in the last bit with memory layout, which module imports change, so a
-unit's first step is :func:`warm_imports` (every phverify module imported).
+unit's first step is :func:`warm_imports` (every phverify module imported); and the same number of
+BLAS threads, since a threaded product of large matrices sums in another order (a Dask worker runs
+one, a local process as many as the cores: the 1000-state study's angles to M_0 differed in the
+14th digit), so every unit runs with one BLAS thread (:func:`run_unit_alone`, threadpoolctl).
 
 A progress bar goes to stderr when stderr is a terminal (units finished / units, elapsed time).
 """
@@ -65,6 +68,13 @@ class Progress:
         self.stream.flush()
 
 
+def run_unit_alone(function: Callable, *unit):
+    """function(*unit) with one BLAS thread, whatever runs it (see the module docstring)."""
+    from threadpoolctl import threadpool_limits
+    with threadpool_limits(limits=1, user_api="blas"):
+        return function(*unit)
+
+
 def run_units(function: Callable, units: Sequence[tuple], spec: ExecutorSpec = ExecutorSpec(),
               label: str = "units", progress: bool | None = None) -> list:
     """[function(*u) for u in units], run where ``spec`` says, results in the order of ``units``."""
@@ -74,14 +84,14 @@ def run_units(function: Callable, units: Sequence[tuple], spec: ExecutorSpec = E
     if spec.jobs == 1 or len(units) <= 1:
         results = []
         for unit in units:
-            results.append(function(*unit))
+            results.append(run_unit_alone(function, *unit))
             bar.step()
         return results
     from concurrent.futures import ProcessPoolExecutor, as_completed
     warm_imports()                    # once here: forked workers inherit the imports (0.75 s each otherwise)
     pool = ProcessPoolExecutor(max_workers=min(spec.jobs, len(units)))
     try:
-        futures = {pool.submit(function, *unit): i for i, unit in enumerate(units)}
+        futures = {pool.submit(run_unit_alone, function, *unit): i for i, unit in enumerate(units)}
         results = [None] * len(units)
         for future in as_completed(futures):
             results[futures[future]] = future.result()
@@ -123,7 +133,7 @@ def _run_dask(function: Callable, units: Sequence[tuple], spec: ExecutorSpec, ba
         except TimeoutError:
             raise UnsupportedError(f"the Dask scheduler at {address} has no workers",
                                    "start workers with `dask worker ADDRESS`, or run with --jobs N") from None
-        futures = [client.submit(function, *unit, pure=False) for unit in units]
+        futures = [client.submit(run_unit_alone, function, *unit, pure=False) for unit in units]
         index = {f.key: i for i, f in enumerate(futures)}
         results = [None] * len(units)
         for future in as_completed(futures):

@@ -305,3 +305,20 @@ def test_a_linear_case_beyond_the_dense_size_takes_the_pipeline_route(monkeypatc
             assert b["c"] == pytest.approx(a["c"], rel=1e-6)
     assert main(["study", case, "--steps", "1", "--schemes", "exact"]) == 2
     assert "use --schemes ddr,midpoint" in capsys.readouterr().err
+
+
+def _blas_threads() -> list:
+    from threadpoolctl import threadpool_info
+    return sorted({pool["num_threads"] for pool in threadpool_info() if pool["user_api"] == "blas"})
+
+
+def test_every_unit_runs_with_one_blas_thread_whatever_runs_it():
+    """A threaded BLAS sums large products in another order, so units (a 1000-state study's angles)
+    would differ in the last digits between executors: each runs with one BLAS thread, sequentially and
+    in local processes alike, and the caller's own setting is restored afterwards."""
+    from phverify.run.executor import ExecutorSpec, run_units
+    before = _blas_threads()
+    assert before, "numpy's BLAS is loaded (np is imported above), so threadpoolctl must see it"
+    for spec in (ExecutorSpec(), ExecutorSpec(jobs=2)):
+        assert run_units(_blas_threads, [(), ()], spec) == [[1], [1]]
+    assert _blas_threads() == before
