@@ -89,6 +89,7 @@ class StepQP:
         self._constraints: dict[int, sps.csr_matrix] = {}
         self._hessians: dict[int, sps.csr_matrix] = {}
         self._fill: int | None = None
+        self._proximal_pass_failed = False      # once it has, later solves go to the pivoted pass at once
         self.solutions: dict = {}
 
     # ---- structure -------------------------------------------------------------------------------------------
@@ -315,15 +316,20 @@ class StepQP:
         multipliers reach 10^4 on a chain driven at every tenth mass), Newton steps without it from
         where they ended, on the pivoted LU. A well-conditioned transfer settles in 3-4 proximal steps
         (n = 1000, m = 500); an ill-conditioned one had not in 40 (m = 50: 21 s at N = 160, against
-        6 s from the pivoted LU), so the first pass gets FIRST_PASS_STEPS. Returns (v, y, steps,
-        converged, the dual shift of the last pass: the interior-point loop's too)."""
+        6 s from the pivoted LU), so the first pass gets FIRST_PASS_STEPS, and once it has failed on a
+        model the later solves (longer horizons, Theorem 15's legs) start with the second: without the
+        proximal term a step is an exact Newton step of the equality-constrained QP, which converges from
+        any start. Returns (v, y, steps, converged, the dual shift of the last pass: the interior-point
+        loop's too)."""
         total = 0
-        for dual_shift, steps in ((self.rho, FIRST_PASS_STEPS), (0.0, SPARSE_PROXIMAL_STEPS)):
+        passes = ((self.rho, FIRST_PASS_STEPS), (0.0, SPARSE_PROXIMAL_STEPS))
+        for dual_shift, steps in passes[1:] if self._proximal_pass_failed else passes:
             system = self.newton_system(N, np.full(N * self.nv, self.rho), dual_shift)
             v, y, iterations, converged = self._proximal_steps(N, C, c, v, y, x0, xN, system, steps, deadline)
             total += iterations
             if (converged and self._accurate(N, C, c, v, y)) or time.perf_counter() > deadline:
                 break
+            self._proximal_pass_failed = True
         return v, y, total, converged, dual_shift
 
     def _accurate(self, N, C, c, v, y) -> bool:
