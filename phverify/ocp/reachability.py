@@ -63,10 +63,11 @@ class KrylovModP:
         C, T = L.step, L.coordinates
         n = T.rows
         Xn_w, Xn_u, X_u = C.Xn[:, :n], C.Xn[:, n:], C.X[:, n:]
-        T_p = reduce_mod_p(T, p)
-        if int(T_p.det()) == 0:
-            raise UnluckyPrime(f"T is singular modulo the prime {p}")
-        A_p = reduce_mod_p(Xn_w, p) * T_p.inv()
+        try:
+            T_inverse = reduce_mod_p(T, p).inv()       # singular modulo p: ZeroDivisionError (no det first)
+        except ZeroDivisionError:
+            raise UnluckyPrime(f"T is singular modulo the prime {p}") from None
+        A_p = reduce_mod_p(Xn_w, p) * T_inverse
         Bd_p = reduce_mod_p(Xn_u, p) - A_p * reduce_mod_p(X_u, p) if X_u.cols else reduce_mod_p(Xn_u, p)
         self = cls.__new__(cls)
         self._start(A_p, Bd_p, float_A, float_Bd, p)
