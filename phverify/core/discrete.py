@@ -20,7 +20,15 @@ from sympy.polys.polyerrors import CoercionFailed
 
 from phverify.core.factor import DissipationFactor, rational_rows_times
 from phverify.core.model import PHSystem
-from phverify.core.modp import UnluckyPrime, exact_rank, is_zero, rank_lower_bound, reduce_mod_p, solve_mod_p
+from phverify.core.modp import (
+    PRIME,
+    UnluckyPrime,
+    exact_rank,
+    is_zero,
+    rank_lower_bound,
+    reduce_mod_p,
+    solve_mod_p,
+)
 from phverify.core.qq import (
     block_diagonal,
     det_qq,
@@ -238,8 +246,9 @@ class LinearMaps:
         T modulo p); None when p divides a denominator or det T, or a map is not rational."""
         C, T = self._stepped()
         n = T.rows
+        X_u = C.X[:, n:]
         try:
-            S_u = solve_mod_p(T, C.X[:, n:])
+            S_u = flint.nmod_mat(n, X_u.cols, PRIME) if X_u.is_zero_matrix else solve_mod_p(T, X_u)   # DDR: X_u = 0
             top = reduce_mod_p(C.D[:n, n:]) - reduce_mod_p(C.D[:n, :n]) * S_u       # (D P) by blocks
             bottom = reduce_mod_p(C.D[n:, n:]) - reduce_mod_p(C.D[n:, :n]) * S_u
         except (UnluckyPrime, CoercionFailed):

@@ -199,9 +199,11 @@ def validated_system(case, params: tuple):
 def run_unit(case_path: str, scheme: str, step_label: str, times: tuple, params: tuple = ()) -> list[StudyRow]:
     """All rows of one (scheme, step, params): a pure function of its arguments (picklable, so it runs
     in a process pool or on a Dask worker unchanged)."""
+    from phverify.core.cache import RUN_CACHE
     from phverify.run.case import load_case
     from phverify.run.executor import warm_imports
     warm_imports()                  # the same process state in any executor
+    RUN_CACHE.clear()               # no unit keeps another's models alive (a 1000-state unit holds ~2 GiB)
     case = load_case(case_path)
     system = _system_at(case, params)
     (label, h), = parse_steps(step_label)
