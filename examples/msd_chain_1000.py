@@ -14,7 +14,7 @@ measures it). A study over the damping runs each (d, scheme, step) as one unit o
     phverify study examples/msd_chain_1000.py --steps 1 --times 10,20,40,80,160 --param d=1/2,1,2
 
 and, to scale out, the same units on a dask.distributed cluster (``pip install -e ".[dask]"``; each
-unit needs about 2.5 GiB of memory, so one thread per worker process):
+worker peaked at 3.4 GiB here, so one thread per worker process):
 
     dask scheduler --port 8786 &
     dask worker tcp://127.0.0.1:8786 --nworkers 2 --nthreads 1 --memory-limit 6GiB &
