@@ -212,7 +212,7 @@ class LinearMaps:
     def dissipation_involves_input(self) -> bool:
         """Whether z^T W z involves u, i.e. the symmetric W has a non-zero u column; from the step when
         the dense W is not cheap: W [0; I] = S^{-T} D S^{-1} [0; I] vanishes iff D S^{-1} [0; I] does."""
-        if self.dense_is_cheap or self.made("W"):
+        if self._dense_W:
             W, n = self.W, self.W.rows - self.Dy.cols           # n + m rows, m inputs
             return any(W[i, j] + W[j, i] != 0 for i in range(n, W.rows) for j in range(W.cols))
         reduced = self._inputs_mod_p
@@ -223,17 +223,22 @@ class LinearMaps:
     def dissipation_input_block(self) -> sp.Matrix:
         """W's u-block W_uu, the dissipation at x = 0 as a form in u (exact): from the step when the
         dense W is not cheap, W_uu = P^T D P with P = S^{-1} [0; I]."""
-        if self.dense_is_cheap or self.made("W"):
+        if self._dense_W:
             n = self.W.rows - self.Dy.cols
             return self.W[n:, n:]
         return self._input_block
+
+    @property
+    def _dense_W(self) -> bool:
+        """Whether the dissipation's facts are read off the dense W (cheap, or already made)."""
+        return self.dense_is_cheap or self.made("W")
 
     def input_block_is_definite(self) -> bool:
         """Whether W_uu (positive semidefinite, a principal block of W) is definite, i.e. has full rank
         m, decided exactly. Without the dense W, first modulo p: rank_p(W_uu) = m proves it (a reduction
         cannot raise a rank), at word-size cost where the exact block has ~900-digit entries at n = 1000;
         otherwise from the exact block (:func:`phverify.core.modp.exact_rank`)."""
-        if not (self.dense_is_cheap or self.made("W")):
+        if not self._dense_W:
             reduced = self._inputs_mod_p
             if reduced is not None and rank_lower_bound(reduced.block) == reduced.block.nrows():
                 return True

@@ -387,11 +387,17 @@ def kernel_matrix_qq(M: sp.Matrix) -> sp.Matrix:
     if not is_rational_matrix(M):
         raise ValueError("kernel_matrix_qq needs a rational matrix")
     basis = kernel_columns(M)[1] if M.cols else []
+    return _primitive_matrix(enumerate(basis), (M.cols, len(basis)))
+
+
+def _primitive_matrix(columns, shape: tuple[int, int]) -> sp.Matrix:
+    """The integer matrix of the given shape whose column j is the sparse column {row: QQ value} of
+    each (j, column) in ``columns``, scaled by :func:`_primitive_ints` (absent or empty columns: zero)."""
     rows: dict = {}
-    for j, entries in enumerate(basis):
+    for j, entries in columns:
         for i, v in (_primitive_ints(entries).items() if entries else ()):
             rows.setdefault(i, {})[j] = ZZ(v)
-    return DomainMatrix(rows, (M.cols, len(basis)), ZZ).to_Matrix()
+    return DomainMatrix(rows, shape, ZZ).to_Matrix()
 
 
 def kernel_columns(M: sp.Matrix) -> tuple[list[int], list[dict]]:
@@ -478,11 +484,7 @@ def primitive_columns(M: sp.Matrix) -> sp.Matrix:
     for i, row in qq(M).to_sdm().items():
         for j, v in row.items():
             by_column.setdefault(j, {})[i] = v
-    rows: dict = {}
-    for j, entries in by_column.items():
-        for i, v in _primitive_ints(entries).items():
-            rows.setdefault(i, {})[j] = ZZ(v)
-    return DomainMatrix(rows, M.shape, ZZ).to_Matrix()
+    return _primitive_matrix(by_column.items(), M.shape)
 
 
 def primitive(v: sp.Matrix) -> sp.Matrix:

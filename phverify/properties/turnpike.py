@@ -260,7 +260,7 @@ def _lp_unreachable(ctx: SchemeContext, N: int) -> bool:
     by the feasibility LP when the structured QP does not end near-feasible (on such a model an
     infeasible QP would cost IPOPT minutes before it says so; the QP's solve is kept for the
     sweep, and the LP, tens of seconds at n = 40-100, runs only where it has something to decide;
-    beyond EXACT_DENSE_MAX states it is the sparse LP in the step coordinates, StepQP.feasible).
+    beyond EXACT_DENSE_MAX states it is the sparse LP in the step coordinates, StepQP.infeasible).
     Smaller models solve first and ask the LP only when no start succeeded (_unreachable), so the
     LP never overrides a solve there (the certificate is exact about the stored x_N, and withdrawn
     where a rounded x_N lies within rounding of the reachable set). No NLP solver is built for such

@@ -440,7 +440,7 @@ def _pipeline_constant(diss) -> tuple[float | None, tuple | None]:
     the study's sense, the best c with d >= c^2 dist^2: its c when it holds; 0 when it failed with an
     exact zero-dissipation point off M (Proposition 4's (x_0, u)), which that point shows best; else
     None (a sampled violation of one c says nothing of the best one)."""
-    if diss.status.value in ("proved", "passed", "certified"):
+    if diss.status.holds:
         return diss.details.get("c"), None
     found = diss.details.get("counterexample") or {}
     exact = found.get("exact")
