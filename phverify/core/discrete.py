@@ -21,13 +21,12 @@ from sympy.polys.polyerrors import CoercionFailed
 from phverify.core.factor import DissipationFactor, rational_rows_times
 from phverify.core.model import PHSystem
 from phverify.core.modp import (
-    PRIME,
     UnluckyPrime,
     exact_rank,
+    inverse_mod_p,
     is_zero,
     rank_lower_bound,
     reduce_mod_p,
-    solve_mod_p,
 )
 from phverify.core.qq import (
     block_diagonal,
@@ -246,16 +245,25 @@ class LinearMaps:
         return all(v.is_Rational for v in W_uu) and exact_rank(W_uu) == W_uu.rows
 
     @cached_property
+    def coordinates_inverse_mod_p(self) -> flint.nmod_mat:
+        """T^{-1} modulo p (T = X_w = J_-), once per LinearMaps: the input facts and the Krylov data of
+        the step route share it. UnluckyPrime when p divides a denominator of T or det T."""
+        return inverse_mod_p(self._stepped()[1])
+
+    @cached_property
     def _inputs_mod_p(self) -> InputsModP | None:
-        """D P and P^T D P modulo p, P = S^{-1} [0; I] = [-S_u; I] with S_u = X_w^{-1} X_u (one solve with
-        T modulo p); None when p divides a denominator or det T, or a map is not rational."""
+        """D P and P^T D P modulo p, P = S^{-1} [0; I] = [-S_u; I] with S_u = X_w^{-1} X_u (T^{-1} modulo
+        p applied to X_u); None when p divides a denominator or det T, or a map is not rational."""
         C, T = self._stepped()
         n = T.rows
         X_u = C.X[:, n:]
         try:
-            S_u = flint.nmod_mat(n, X_u.cols, PRIME) if X_u.is_zero_matrix else solve_mod_p(T, X_u)   # DDR: X_u = 0
-            top = reduce_mod_p(C.D[:n, n:]) - reduce_mod_p(C.D[:n, :n]) * S_u       # (D P) by blocks
-            bottom = reduce_mod_p(C.D[n:, n:]) - reduce_mod_p(C.D[n:, :n]) * S_u
+            top, bottom = reduce_mod_p(C.D[:n, n:]), reduce_mod_p(C.D[n:, n:])
+            if X_u.is_zero_matrix:                              # the DDR: P = [0; I]
+                return InputsModP(top, bottom, bottom)
+            S_u = self.coordinates_inverse_mod_p * reduce_mod_p(X_u)
+            top -= reduce_mod_p(C.D[:n, :n]) * S_u                  # (D P) by blocks
+            bottom -= reduce_mod_p(C.D[n:, :n]) * S_u
         except (UnluckyPrime, CoercionFailed):
             return None
         return InputsModP(top, bottom, bottom - S_u.transpose() * top)

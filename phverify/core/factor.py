@@ -6,6 +6,7 @@ ker G = ker R, so any factor gives the same manifold M and the same costs
 """
 from __future__ import annotations
 
+import heapq
 from dataclasses import dataclass
 
 import sympy as sp
@@ -57,10 +58,15 @@ def pivoted_ldl(R: sp.Matrix) -> tuple[list, list]:
     from phverify.core.qq import qq
     n = R.rows
     S = {i: dict(row) for i, row in qq(R).to_sdm().items()}
+    # the pivot is the top of a heap of (-diagonal, index), entries made stale by an update skipped
+    pivots = [(-row[i], i) for i, row in S.items() if row.get(i, QQ.zero) > 0]
+    heapq.heapify(pivots)
     D, L = [], []
-    for _ in range(n):
-        k = max(range(n), key=lambda i: S.get(i, {}).get(i, QQ.zero))
+    while pivots:
+        negative, k = heapq.heappop(pivots)
         d = S.get(k, {}).get(k, QQ.zero)
+        if d != -negative:
+            continue
         if d <= 0:
             break
         column = {i: row[k] / d for i, row in S.items() if row.get(k)}
@@ -72,6 +78,8 @@ def pivoted_ldl(R: sp.Matrix) -> tuple[list, list]:
                     row[j] = value
                 else:
                     row.pop(j, None)
+            if row.get(i, QQ.zero) > 0:
+                heapq.heappush(pivots, (-row[i], i))
         D.append(QQ.to_sympy(d))
         L.append(DomainMatrix({i: {0: v} for i, v in column.items()}, (n, 1), QQ).to_Matrix())
     return D, L

@@ -14,7 +14,7 @@ from typing import Any, SupportsComplex, cast
 import numpy as np
 import sympy as sp
 from sympy import default_sort_key
-from sympy.polys.domains import QQ, ZZ
+from sympy.polys.domains import EXRAW, QQ, ZZ
 from sympy.polys.matrices import DomainMatrix
 
 from phverify.core.cache import RUN_CACHE
@@ -540,14 +540,40 @@ def echelon_pivots(rows: dict, count: int) -> list[int] | None:
     return pivots
 
 
+SPARSE_SECONDS_PER_PRODUCT = 5e-7     # measured: one scalar product of a sparse (SDM) product over QQ
+DENSE_SECONDS_PER_PRODUCT = 3e-10     # one of flint's dense product over QQ (a 1000^3 product: 0.3 s)
+DENSE_SECONDS_PER_ENTRY = 1e-7        # converting one entry between the sparse and the dense form
+
+
+def _sparse_is_cheaper(left: DomainMatrix, right: DomainMatrix) -> bool:
+    """Whether the sparse product left * right costs less than the dense one, from the scalar products
+    it takes (sum over k of the non-zeros of column k of left times those of row k of right) against
+    the dense product and its conversions: the banded step matrices at n = 1000 multiply in
+    milliseconds in sparse form, where the dense product and its conversions take a second."""
+    (r, k), c = left.shape, right.shape[1]
+    column_counts: dict[int, int] = {}
+    for row in left.to_sdm().values():
+        for j in row:
+            column_counts[j] = column_counts.get(j, 0) + 1
+    rows = right.to_sdm()
+    products = sum(count * len(rows.get(j, ())) for j, count in column_counts.items())
+    dense = DENSE_SECONDS_PER_PRODUCT * r * k * c + DENSE_SECONDS_PER_ENTRY * (r * k + k * c + r * c)
+    return SPARSE_SECONDS_PER_PRODUCT * products < dense
+
+
 def mul_qq(*matrices: sp.Matrix) -> sp.Matrix:
-    """Exact product of rational matrices: with python-flint, dense over QQ in C (DFM); without it,
+    """Exact product of rational matrices: each product in sparse form when that takes fewer operations
+    (:func:`_sparse_is_cheaper`), else with python-flint dense over QQ in C (DFM); without it,
     denominators cleared, the product taken over ZZ, one exact division at the end (much faster
     than sympy's Matrix or QQ products)."""
     if FLINT_DENSE:
-        product = qq(matrices[0]).to_dense()
+        product = qq(matrices[0])
         for M in matrices[1:]:
-            product = product * qq(M).to_dense()
+            factor = qq(M)
+            if _sparse_is_cheaper(product, factor):
+                product = product.to_sparse() * factor.to_sparse()
+            else:
+                product = product.to_dense() * factor.to_dense()
         return product.to_sparse().to_Matrix()
     den, out = zz(matrices[0])
     for M in matrices[1:]:
@@ -576,11 +602,9 @@ def scaled_rows(scales, M: sp.Matrix) -> sp.Matrix:
         return M
     if not is_rational_matrix(M):
         return sp.Matrix([[s * M[i, j] for j in range(M.cols)] for i, s in enumerate(scales)])
-    out: list[list] = [[sp.S.Zero] * M.cols for _ in range(M.rows)]
-    for i, row in qq(M).to_sdm().items():
-        for j, v in row.items():
-            out[i][j] = scales[i] * QQ.to_sympy(v)
-    return sp.Matrix(out)
+    rows = {i: {j: scales[i] * QQ.to_sympy(v) for j, v in row.items()}
+            for i, row in qq(M).to_sdm().items() if scales[i] != 0}
+    return DomainMatrix(rows, M.shape, EXRAW).to_Matrix()      # sparse: no dense list of zeros built
 
 
 def _term(c, *factors) -> sp.Expr:

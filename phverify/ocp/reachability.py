@@ -25,7 +25,16 @@ import numpy as np
 import sympy as sp
 
 from phverify.core.cache import RUN_CACHE
-from phverify.core.modp import PRIME, UnluckyPrime, exact_rank, hstack, rank_lower_bound, reduce_mod_p, vector_mod_p
+from phverify.core.modp import (
+    PRIME,
+    UnluckyPrime,
+    exact_rank,
+    hstack,
+    inverse_mod_p,
+    rank_lower_bound,
+    reduce_mod_p,
+    vector_mod_p,
+)
 from phverify.core.qq import is_rational_matrix, mul_qq, qq
 
 EXACT_BLOCKS = 4          # Krylov blocks whose ranks are computed over QQ for the bound b_N
@@ -63,10 +72,7 @@ class KrylovModP:
         C, T = L.step, L.coordinates
         n = T.rows
         Xn_w, Xn_u, X_u = C.Xn[:, :n], C.Xn[:, n:], C.X[:, n:]
-        try:
-            T_inverse = reduce_mod_p(T, p).inv()       # singular modulo p: ZeroDivisionError (no det first)
-        except ZeroDivisionError:
-            raise UnluckyPrime(f"T is singular modulo the prime {p}") from None
+        T_inverse = L.coordinates_inverse_mod_p if p == PRIME else inverse_mod_p(T, p)   # shared with L's input facts
         A_p = reduce_mod_p(Xn_w, p) * T_inverse
         Bd_p = reduce_mod_p(Xn_u, p) - A_p * reduce_mod_p(X_u, p) if X_u.cols else reduce_mod_p(Xn_u, p)
         self = cls.__new__(cls)

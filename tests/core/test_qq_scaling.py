@@ -307,3 +307,54 @@ def test_a_kernel_basis_read_as_rows_is_certified_independent(M):
         assert own_columns(qq(K).to_sdm(), K.rows)
     assert rank_qq(K) == K.rank() == M.cols - M.rank()
     assert not own_columns(qq(sp.Matrix([[1, 1], [1, 1]])).to_sdm(), 2)
+
+
+def sparse_matrices(rows, cols):
+    """Rational matrices with few non-zeros (a band plus a few scattered entries), as from a
+    discretised PDE."""
+    entries = st.dictionaries(st.tuples(st.integers(0, rows - 1), st.integers(0, cols - 1)),
+                              rationals.filter(lambda v: v != 0), max_size=rows + cols)
+    return entries.map(lambda d: sp.Matrix(rows, cols, lambda i, j: d.get((i, j), 0)))
+
+
+@settings(max_examples=40)
+@given(st.integers(1, 40).flatmap(lambda n: st.tuples(sparse_matrices(n, n), sparse_matrices(n, 3),
+                                                       matrices(3, 2))))
+def test_the_sparse_and_the_dense_product_are_sympys(factors):
+    """mul_qq takes each product in sparse form where that is cheaper (the banded step matrices) and
+    densely otherwise; either way the exact product is sympy's, for two and three factors."""
+    A, B, C = factors
+    assert mul_qq(A, B) == A * B
+    assert mul_qq(A, B, C) == A * B * C
+    assert mul_qq(C.T, B.T, A) == C.T * B.T * A
+
+
+def test_a_banded_product_is_taken_sparsely_and_a_dense_one_densely():
+    """The cost rule of mul_qq: a tridiagonal 200 x 200 times itself is sparse, two full 30 x 30 dense
+    (so the rule does decide, both ways; the product itself is checked above)."""
+    from phverify.core.qq import _sparse_is_cheaper, qq
+    band = sp.Matrix(200, 200, lambda i, j: 2 if i == j else (-1 if abs(i - j) == 1 else 0))
+    full = sp.Matrix(30, 30, lambda i, j: sp.Rational(i + 1, j + 2))
+    assert _sparse_is_cheaper(qq(band), qq(band))
+    assert not _sparse_is_cheaper(qq(full), qq(full))
+
+
+@settings(max_examples=40)
+@given(st.integers(1, 12).flatmap(lambda n: sparse_matrices(n, n + 2)))
+def test_a_sparse_matrix_reduces_modulo_p_entry_by_entry(M):
+    """reduce_mod_p reads only the non-zeros: every entry a/b is a b^{-1} mod p, every zero 0."""
+    from phverify.core.modp import PRIME, reduce_mod_p
+    reduced = reduce_mod_p(M)
+    for i in range(M.rows):
+        for j in range(M.cols):
+            v = sp.Rational(M[i, j])
+            assert int(reduced[i, j]) == v.p * pow(v.q, -1, PRIME) % PRIME
+
+
+@settings(max_examples=30)
+@given(st.integers(1, 8).flatmap(lambda n: sparse_matrices(n, n + 1)), st.data())
+def test_scaled_rows_is_the_diagonal_times_the_matrix(M, data):
+    """diag(scales) M for irrational scales (D^{1/2}), built from the non-zeros only."""
+    from phverify.core.qq import scaled_rows
+    scales = [sp.sqrt(data.draw(st.integers(0, 5))) for _ in range(M.rows)]
+    assert scaled_rows(scales, M) == sp.diag(*scales) * M

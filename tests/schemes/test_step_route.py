@@ -145,13 +145,13 @@ def test_the_input_facts_decided_modulo_p_are_the_exact_ones(system, h, scheme, 
     route (modulo p first; with ``unlucky`` the prime is refused and the exact route decides), against
     W of the paper's formulas (sympy's own inverse) and sympy's rank."""
     discrete.EXACT_DENSE_MAX, saved = -1, discrete.EXACT_DENSE_MAX
-    solve, discrete.solve_mod_p = discrete.solve_mod_p, (_unlucky if unlucky else discrete.solve_mod_p)
+    inverse, discrete.inverse_mod_p = discrete.inverse_mod_p, (_unlucky if unlucky else discrete.inverse_mod_p)
     try:
         L = discretize(system, scheme, sp.Rational(h)).linear
         involves, definite = L.dissipation_involves_input, L.input_block_is_definite()
         assert not L.made("W")          # n + m > 8: no dense W was shown, so the step route decided
     finally:
-        discrete.EXACT_DENSE_MAX, discrete.solve_mod_p = saved, solve
+        discrete.EXACT_DENSE_MAX, discrete.inverse_mod_p = saved, inverse
     W = paper_maps(system, sp.Rational(h), scheme)[4]          # rational: sympy inverts a rational J_-
     n, m = system.n, system.m
     assert involves == (not W[:, n:].is_zero_matrix)
