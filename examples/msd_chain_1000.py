@@ -8,7 +8,7 @@ a force on every mass (B = [0; I], m = 500). x_0 = (1/2, 0, ..., 0) (the first m
 
     phverify check examples/msd_chain_1000.py
 
-runs every check of both schemes, turnpike included, in about 90 s here (tests/benchmarks/turnpike_1000.py
+runs every check of both schemes, turnpike included, in about 65 s here (tests/benchmarks/turnpike_1000.py
 measures it). A study over the damping runs each (d, scheme, step) as one unit of the executor:
 
     phverify study examples/msd_chain_1000.py --steps 1 --times 10,20,40,80,160 --param d=1/2,1,2

@@ -66,7 +66,8 @@ def build_parser() -> argparse.ArgumentParser:
     bench = sub.add_parser("bench", help="run the benchmarks and print their timings")
     bench.add_argument("--sizes", default="10,20,40", help="state dimensions of the chain benchmark")
     bench.add_argument("--only", metavar="ROW1,ROW2",
-                       help="only these rows: linear_qp, chain, sampling, example_2, cases, ocp, mpc, trust, interrupt")
+                       help="only these rows: linear_qp, chain, scale, reachability, constant, sampling, example_2, "
+                            "cases, ocp, mpc, trust, interrupt")
     bench.add_argument("--quick", action="store_true",
                        help="only the issue-12 rows at their smaller sizes (under a minute)")
     mpc = sub.add_parser("mpc", help="closed-loop energy-optimal MPC of one case (its `mpc = MPCProblem(...)`)")

@@ -4,7 +4,8 @@ IPOPT finds local minima; which one depends on the start. Each function here ret
 a guess (X of shape (N + 1, n), U of shape (N, m)) built from what is known about the
 problem's geometry: the manifold M, a zero-cost steady state, the previous horizon's
 optimum, the next longer horizon's optimum cut short (the sweep's downward pass), the
-control construction of Theorem 15 (sum turnpike), or seeded random data.
+control construction of Theorem 15 (sum turnpike), or seeded random data (random states and
+inputs on short horizons, a rest at a random point of M on long ones).
 A linear model's QP is convex, so one start suffices there (see :func:`portfolio`).
 """
 from __future__ import annotations
@@ -17,7 +18,7 @@ from phverify.numeric.compile import NumericModel
 
 Guess = tuple[np.ndarray, np.ndarray]
 RANDOM_STARTS = 6          # seeded random starts per horizon N <= RANDOM_STARTS_UP_TO (nonlinear models)
-RANDOM_STARTS_UP_TO = 40   # beyond it, 1: continuation from the previous horizon carries what they found
+RANDOM_STARTS_UP_TO = 40   # beyond it one random rest start (random_rest_point): continuation carries the rest
 EXTRA_RANDOM_STARTS = 6    # more seeded random starts (a stream of their own) on the sweep's shortest horizon
 
 
@@ -112,6 +113,15 @@ def construction(legs, N: int, x_bar: np.ndarray, u_bar: np.ndarray) -> Guess | 
     X = np.vstack([first.x, np.repeat(x_bar[None], rest, axis=0), second.x[1:]])
     U = np.vstack([first.u, np.repeat(u_bar[None], rest, axis=0), second.u])
     return X, U
+
+
+def random_rest_point(lower, upper, project: Callable, rng: np.random.Generator) -> np.ndarray:
+    """A seeded random point of the box [lower, upper] moved to its nearest point of M (the origin when
+    that solve failed): where a random rest start (:func:`rest_on_manifold`) rests. On a long horizon a
+    random start explores where on M the optimum rests, which is what tells the local optima of a long
+    transfer apart; white-noise states over hundreds of steps cost IPOPT thousands of iterations there
+    and, on the cases of cases/, never gave the best optimum beyond RANDOM_STARTS_UP_TO."""
+    return rest_point(rng.uniform(lower, upper), project)
 
 
 def random_start(N: int, x0, xN, m: int, lower, upper, u_bound: float | np.ndarray, rng: np.random.Generator) -> Guess:
