@@ -447,7 +447,10 @@ def trust_systems():
     damping R(x) = r(x) b b^T, r = (1 + x1^2)^(3/2), n = 4 with a non-polynomial damping
     R(x) = diag(1/(1 + x1^2), exp(-x2^2)/2, 0, 0), and n = 3 with the rank-1 damping
     diag(0, 0, 1/4 + 3 tanh(x1 x2)^2), whose local minima oscillate with period 2 and are found
-    by few starts (issue 20: an independent 24-start solve beat phverify at N = 20 there)."""
+    by few starts (issue 20: an independent 24-start solve beat phverify at N = 20 there, until the
+    portfolio drew starts in the box of the ends as that solve does, so that row no longer tests it
+    blind); and two written later, before any result was seen: n = 3 with the saturating drag
+    R = diag(1/10 + x2^2 / (1 + x2^2), 0, 0), n = 4 with R = diag(0, 0, 0, 1/5 + sin(x1)^2)."""
     from phverify.core.model import PHSystem, TransitionProblem
     a, b, c = sp.symbols("a b c")
     r = (1 + a**2) ** sp.Rational(3, 2)
@@ -463,9 +466,19 @@ def trust_systems():
     rugged = PHSystem(states=(x1, x2, x3), J=[[0, 1, 1], [-1, 0, 0], [-1, 0, 0]],
                       R=sp.diag(0, 0, sp.Rational(1, 4) + 3 * sp.tanh(x1 * x2) ** 2), Q=sp.diag(1, 2, 1),
                       B=[[1], [0], [0]], name="trust: n = 3, rank-1 tanh damping (rugged)")
+    s1, s2, s3 = sp.symbols("s1 s2 s3")
+    drag = PHSystem(states=(s1, s2, s3), J=[[0, 1, 0], [-1, 0, 2], [0, -2, 0]],
+                    R=sp.diag(sp.Rational(1, 10) + s2**2 / (1 + s2**2), 0, 0), Q=sp.diag(2, 1, 1), B=[[0], [1], [0]],
+                    name="trust: n = 3, saturating drag")
+    w1, w2, w3, w4 = sp.symbols("w1 w2 w3 w4")
+    far = PHSystem(states=(w1, w2, w3, w4), J=[[0, 1, 0, 0], [-1, 0, 1, 0], [0, -1, 0, 1], [0, 0, -1, 0]],
+                   R=sp.diag(0, 0, 0, sp.Rational(1, 5) + sp.sin(w1) ** 2), Q=sp.diag(1, 3, 1, 2),
+                   B=[[1], [0], [0], [0]], name="trust: n = 4, sin^2 damping at the far end")
     return [(three, TransitionProblem(x0=(1, 0, 1), xN=(0, 1, -1), u_max=5, horizons=(10, 20, 40, 80))),
             (four, TransitionProblem(x0=(1, 0, 1, 0), xN=(0, 0.5, 0, 1), u_max=5, horizons=(10, 20, 40, 80))),
-            (rugged, TransitionProblem(x0=(2, -1, 1), xN=(-1, 1, 0), u_max=10, horizons=(5, 10, 20, 40)))]
+            (rugged, TransitionProblem(x0=(2, -1, 1), xN=(-1, 1, 0), u_max=10, horizons=(5, 10, 20, 40))),
+            (drag, TransitionProblem(x0=(1, -1, 0), xN=(0, 1, 1), u_max=3, horizons=(10, 20, 40))),
+            (far, TransitionProblem(x0=(0, 1, -1, 0), xN=(1, 0, 0, -1), u_max=6, horizons=(10, 20, 40)))]
 
 
 def independent_multistart(model, problem, N: int, starts: int = 24, seed: int = 1) -> float:

@@ -20,6 +20,8 @@ Guess = tuple[np.ndarray, np.ndarray]
 RANDOM_STARTS = 6          # seeded random starts per horizon N <= RANDOM_STARTS_UP_TO (nonlinear models)
 RANDOM_STARTS_UP_TO = 40   # beyond it one random rest start (random_rest_point): continuation carries the rest
 EXTRA_RANDOM_STARTS = 6    # more seeded random starts (a stream of their own) on the sweep's shortest horizon
+NEAR_RANDOM_STARTS = 6     # seeded random starts in the box of the ends (endpoint_box), N <= RANDOM_STARTS_UP_TO
+ENDPOINT_MARGIN = 1.0      # the margin of that box around x_0 and x_N
 
 
 def affine_input(compiled: NumericModel, x: np.ndarray, target: np.ndarray) -> np.ndarray:
@@ -122,6 +124,13 @@ def random_rest_point(lower, upper, project: Callable, rng: np.random.Generator)
     transfer apart; white-noise states over hundreds of steps cost IPOPT thousands of iterations there
     and, on the cases of cases/, never gave the best optimum beyond RANDOM_STARTS_UP_TO."""
     return rest_point(rng.uniform(lower, upper), project)
+
+
+def endpoint_box(x0, xN) -> tuple[np.ndarray, np.ndarray]:
+    """The box spanned by x_0 and x_N with ENDPOINT_MARGIN around it: random states at the scale of the
+    transfer itself (the region V of the sampled checks is larger: its corners scale the ends by 1.5)."""
+    x0, xN = np.asarray(x0, dtype=float), np.asarray(xN, dtype=float)
+    return np.minimum(x0, xN) - ENDPOINT_MARGIN, np.maximum(x0, xN) + ENDPOINT_MARGIN
 
 
 def random_start(N: int, x0, xN, m: int, lower, upper, u_bound: float | np.ndarray, rng: np.random.Generator) -> Guess:

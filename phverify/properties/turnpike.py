@@ -158,13 +158,15 @@ def _sum_tolerance(ctx: SchemeContext, c: float, dH: float, costs) -> float:
     return COST_TOLERANCE * scale / (h * c**2) if c > 0 else COST_TOLERANCE * scale
 
 
-def horizon_starts(ctx, ocp, previous, bound, rng, rest_rng, rest, extra_rng=None) -> list:
+def horizon_starts(ctx, ocp, previous, bound, rng, rest_rng, near_rng, rest, extra_rng=None) -> list:
     """The start portfolio of one horizon (one start for a linear model's convex QP);
     ``rest`` is x0's nearest point of M, ``previous`` the previous horizon's result;
     ``extra_rng`` (given on the sweep's shortest horizon: a stream of its own, so the other random
     starts stay what they were) draws starts.EXTRA_RANDOM_STARTS more random starts in V
-    (random-7, ...). Beyond starts.RANDOM_STARTS_UP_TO the random start is ``random-rest-1``, a rest
-    at a random point of M drawn from ``rest_rng`` (:func:`starts.random_rest_point`)."""
+    (random-7, ...); ``near_rng`` draws starts.NEAR_RANDOM_STARTS random starts in the box of the ends
+    (random-near-1, ...: :func:`starts.endpoint_box`). Beyond starts.RANDOM_STARTS_UP_TO the random
+    start is ``random-rest-1``, a rest at a random point of M drawn from ``rest_rng``
+    (:func:`starts.random_rest_point`)."""
     compiled, N, m = ctx.compiled, ocp.N, ctx.model.m
     line = ("straight-line", starts.straight_line(N, ocp.x0, ocp.xN, m))
     if ctx.model.linear is not None:
@@ -188,6 +190,11 @@ def horizon_starts(ctx, ocp, previous, bound, rng, rest_rng, rest, extra_rng=Non
     for i in range(count):
         guesses.append((f"random-{i + 1}", starts.random_start(N, ocp.x0, ocp.xN, m, ctx.region.lower,
                                                                 ctx.region.upper, u_bound, rng)))
+    if count:
+        lower, upper = starts.endpoint_box(ocp.x0, ocp.xN)
+        for i in range(starts.NEAR_RANDOM_STARTS):
+            guesses.append((f"random-near-{i + 1}", starts.random_start(N, ocp.x0, ocp.xN, m, lower, upper, u_bound,
+                                                                         near_rng)))
     if extra_rng is not None:
         for i in range(count, count + starts.EXTRA_RANDOM_STARTS):
             guesses.append((f"random-{i + 1}", starts.random_start(N, ocp.x0, ocp.xN, m, ctx.region.lower,
@@ -203,7 +210,7 @@ def sweep(ctx: SchemeContext, bound: TurnpikeBound | None, progress=None) -> lis
     compiled, problem, M = ctx.compiled, ctx.problem, manifold_of(ctx)
     assert problem is not None, "check() returns early when the case declares no TransitionProblem"
     rng, extra_rng = ctx.rng(NAME, "random starts"), ctx.rng(NAME, "extra random starts")
-    rest_rng = ctx.rng(NAME, "random rest points")
+    rest_rng, near_rng = ctx.rng(NAME, "random rest points"), ctx.rng(NAME, "random starts near the ends")
     lower = energy_lower_bound(compiled, problem.x0, problem.xN)
     rest = starts.rest_point(problem.x0, M.project) if ctx.model.linear is None else None
     results, previous, shortest = [], None, min(problem.horizons)
@@ -215,7 +222,7 @@ def sweep(ctx: SchemeContext, bound: TurnpikeBound | None, progress=None) -> lis
             continue
         ocp = TransitionOCP(compiled, problem, N, ctx.timeout, engine=ctx.engine)
         extra = extra_rng if N == shortest else None
-        solve = best_of(ocp, horizon_starts(ctx, ocp, previous, bound, rng, rest_rng, rest, extra), lower,
+        solve = best_of(ocp, horizon_starts(ctx, ocp, previous, bound, rng, rest_rng, near_rng, rest, extra), lower,
                         ctx.cross_check)
         result = HorizonResult(N, solve, dist=M.distance(solve.best.x))   # once: continuation and sums share it
         results.append(result)

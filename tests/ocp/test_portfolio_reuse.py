@@ -35,7 +35,7 @@ def test_equal_models_share_one_solver_per_horizon():
 def test_a_long_horizon_gets_a_random_rest_on_m_instead_of_white_noise():
     """Beyond starts.RANDOM_STARTS_UP_TO the portfolio's random start rests at a seeded random point of
     M (on M to the nearest-point solve's tolerance), reproducibly; shorter horizons keep their
-    RANDOM_STARTS white-noise starts."""
+    RANDOM_STARTS white-noise starts in V and NEAR_RANDOM_STARTS more in the box of the ends."""
     from phverify.numeric.geometry import derive_manifold
     from phverify.properties.turnpike import horizon_starts
     from phverify.run.pipeline import default_region
@@ -51,8 +51,8 @@ def test_a_long_horizon_gets_a_random_rest_on_m_instead_of_white_noise():
     def names_and_rest(N, seed):
         ctx.manifold = derive_manifold(model)    # fresh: its nearest-point anchors grow with every solve
         ocp = TransitionOCP(compiled, case.problem, N)
-        guesses = dict(horizon_starts(ctx, ocp, None, None, np.random.default_rng(0),
-                                      np.random.default_rng(seed), np.zeros(2)))
+        guesses = dict(horizon_starts(ctx, ocp, None, None, np.random.default_rng(0), np.random.default_rng(seed),
+                                      np.random.default_rng(1), np.zeros(2)))
         return guesses, ocp
     long, ocp = names_and_rest(starts.RANDOM_STARTS_UP_TO + 1, 3)
     assert "random-rest-1" in long and not any(k.startswith("random-") and k != "random-rest-1" for k in long)
@@ -63,6 +63,13 @@ def test_a_long_horizon_gets_a_random_rest_on_m_instead_of_white_noise():
     np.testing.assert_array_equal(X[-1], ocp.xN)
     again, _ = names_and_rest(starts.RANDOM_STARTS_UP_TO + 1, 3)
     np.testing.assert_array_equal(again["random-rest-1"][0], X)
-    short, _ = names_and_rest(starts.RANDOM_STARTS_UP_TO, 3)
+    short, ocp = names_and_rest(starts.RANDOM_STARTS_UP_TO, 3)
     assert "random-rest-1" not in short
-    assert [k for k in short if k.startswith("random-")] == [f"random-{i + 1}" for i in range(starts.RANDOM_STARTS)]
+    assert [k for k in short if k.startswith("random-")] == (
+        [f"random-{i + 1}" for i in range(starts.RANDOM_STARTS)]
+        + [f"random-near-{i + 1}" for i in range(starts.NEAR_RANDOM_STARTS)])
+    lower, upper = starts.endpoint_box(ocp.x0, ocp.xN)           # the near starts' states lie in the ends' box
+    for i in range(starts.NEAR_RANDOM_STARTS):
+        X = short[f"random-near-{i + 1}"][0]
+        assert np.all(X >= lower) and np.all(X <= upper)
+    np.testing.assert_array_equal(lower, np.minimum(ocp.x0, ocp.xN) - starts.ENDPOINT_MARGIN)

@@ -286,3 +286,20 @@ def test_solve_ocp_reports_or_raises_when_ipopt_fails():
     with pytest.raises(phverify.ocp.solution.OCPFailure) as info:
         phverify.solve_ocp(model, problem, horizon=10, timeout=1e-9, check=True)
     assert not info.value.solution.success and "timeout" in str(info.value)
+
+
+@pytest.mark.slow
+def test_best_of_k_finds_the_period_two_optimum_of_a_rugged_system():
+    """The rank-1 tanh damping of `phverify bench --only trust` (local minima that oscillate with period
+    2, found by few starts; the bench's independent 24-start solve beat phverify at N = 20 until the
+    portfolio drew random starts in the box of the transfer's ends too; 3 of its 24 starts reach that
+    optimum, so finding it stays a matter of enough starts in the right box): no worse than that
+    independent solve (plain IPOPT on its own transcription, 24 seeded starts) at every horizon."""
+    from phverify.bench import independent_multistart as bench_multistart
+    from phverify.bench import trust_systems
+    system, problem = trust_systems()[2]          # the bench row's own horizons, 5 ... 40
+    model = phverify.discretize(system, "ddr", 1)
+    finding = turnpike.check(analysed(model, problem))
+    for N, cost in zip(problem.horizons, finding.details["costs"]):
+        reference = bench_multistart(model, problem, N)
+        assert cost <= reference + 1e-7 * (1 + abs(reference)), (N, cost, reference)
