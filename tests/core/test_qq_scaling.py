@@ -213,7 +213,7 @@ def test_a_row_basis_is_recognised_as_echelon_and_gives_sympys_rank_and_kernel(M
     if basis.rows:
         assert echelon_pivots(qq(basis).to_sdm(), basis.rows) is not None
     r = basis.rows
-    P = sp.Matrix(r, r, mix[: r * r]) + 5 * sp.eye(r) if r else sp.zeros(0, 0)   # diagonally dominant
+    P = sp.Matrix(r, r, mix[: r * r]) + 10 * sp.eye(r) if r else sp.zeros(0, 0)   # strictly diagonally dominant
     mixed = P * basis if r else basis
     assert nullspace_qq(basis) == nullspace_qq(mixed)
     for v in nullspace_qq(basis):
