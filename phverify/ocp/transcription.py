@@ -29,9 +29,11 @@ from phverify.ocp.reachability import certified_spanning, certified_unreachable
 from phverify.ocp.solution import OCPFailure, OCPSolution, advice
 from phverify.ocp.step_qp import StepQP, uses_step_coordinates
 
+# max_iter: a start not converged in 1000 iterations is reported unconverged. On cases/ and the five trust
+# systems no best needed more than 539; with 3000 one start of the pendulum at N = 320 spent 7.7 s failing.
 IPOPT_OPTIONS: dict[str, str | int | float] = {
     "ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-10, "ipopt.acceptable_tol": 1e-8,
-    "ipopt.max_iter": 3000}
+    "ipopt.max_iter": 1000}
 LINEAR_QP_OPTIONS = {"ipopt.hessian_constant": "yes", "ipopt.jac_c_constant": "yes", "ipopt.jac_d_constant": "yes"}
 
 
