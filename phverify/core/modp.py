@@ -75,15 +75,6 @@ def inverse_mod_p(A: sp.Matrix, p: int = PRIME) -> flint.nmod_mat:
         raise UnluckyPrime(f"the prime {p} divides the determinant of the matrix") from None
 
 
-def solve_mod_p(A: sp.Matrix, B: sp.Matrix, p: int = PRIME) -> flint.nmod_mat:
-    """A^{-1} B reduced modulo p, for a square rational A invertible over QQ: (A^{-1} B) mod p =
-    (A mod p)^{-1} (B mod p) when p divides no denominator and not det A (else UnluckyPrime)."""
-    try:
-        return reduce_mod_p(A, p).solve(reduce_mod_p(B, p))
-    except ZeroDivisionError:
-        raise UnluckyPrime(f"the prime {p} divides the determinant of the matrix") from None
-
-
 def is_zero(M: flint.nmod_mat) -> bool:
     """Whether every entry of M is 0 modulo its prime (a non-zero entry proves the rational matrix
     it reduces non-zero)."""

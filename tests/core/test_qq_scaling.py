@@ -358,3 +358,18 @@ def test_scaled_rows_is_the_diagonal_times_the_matrix(M, data):
     from phverify.core.qq import scaled_rows
     scales = [sp.sqrt(data.draw(st.integers(0, 5))) for _ in range(M.rows)]
     assert scaled_rows(scales, M) == sp.diag(*scales) * M
+
+
+@settings(max_examples=30)
+@given(st.integers(1, 6).flatmap(lambda n: matrices(n, n)))
+def test_the_inverse_modulo_p_is_the_reduced_rational_inverse(M):
+    """inverse_mod_p(M) is sympy's M^{-1} reduced modulo p; a singular M is refused (UnluckyPrime: over
+    QQ, det M = 0 makes every prime divide it)."""
+    import pytest
+
+    from phverify.core.modp import UnluckyPrime, inverse_mod_p, reduce_mod_p
+    if M.det() == 0:
+        with pytest.raises(UnluckyPrime):
+            inverse_mod_p(M)
+        return
+    assert inverse_mod_p(M) == reduce_mod_p(M.inv())
