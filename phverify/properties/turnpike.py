@@ -184,9 +184,6 @@ def horizon_starts(ctx, ocp, previous, bound, rng, rest_rng, near_rng, rest, ext
     bounds = ctx.problem.input_bounds(m)
     u_bound = np.where(np.isfinite(bounds), bounds, 1.0)
     count = starts.RANDOM_STARTS if N <= starts.RANDOM_STARTS_UP_TO else 0
-    if not count:
-        point = starts.random_rest_point(ctx.region.lower, ctx.region.upper, manifold_of(ctx).project, rest_rng)
-        guesses.append(("random-rest-1", starts.rest_on_manifold(compiled, N, ocp.x0, ocp.xN, point)))
     for i in range(count):
         guesses.append((f"random-{i + 1}", starts.random_start(N, ocp.x0, ocp.xN, m, ctx.region.lower,
                                                                 ctx.region.upper, u_bound, rng)))
@@ -195,6 +192,9 @@ def horizon_starts(ctx, ocp, previous, bound, rng, rest_rng, near_rng, rest, ext
         for i in range(starts.NEAR_RANDOM_STARTS):
             guesses.append((f"random-near-{i + 1}", starts.random_start(N, ocp.x0, ocp.xN, m, lower, upper, u_bound,
                                                                          near_rng)))
+    else:
+        point = starts.random_rest_point(ctx.region.lower, ctx.region.upper, manifold_of(ctx).project, rest_rng)
+        guesses.append(("random-rest-1", starts.rest_on_manifold(compiled, N, ocp.x0, ocp.xN, point)))
     if extra_rng is not None:
         for i in range(count, count + starts.EXTRA_RANDOM_STARTS):
             guesses.append((f"random-{i + 1}", starts.random_start(N, ocp.x0, ocp.xN, m, ctx.region.lower,
