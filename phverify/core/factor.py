@@ -65,10 +65,8 @@ def pivoted_ldl(R: sp.Matrix) -> tuple[list, list]:
     while pivots:
         negative, k = heapq.heappop(pivots)
         d = S.get(k, {}).get(k, QQ.zero)
-        if d != -negative:
+        if d != -negative:       # stale: only positive diagonals are pushed, so a current entry has d > 0
             continue
-        if d <= 0:
-            break
         column = {i: row[k] / d for i, row in S.items() if row.get(k)}
         for i, li in column.items():
             row = S[i]

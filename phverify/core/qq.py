@@ -569,8 +569,8 @@ def mul_qq(*matrices: sp.Matrix) -> sp.Matrix:
     if FLINT_DENSE:
         product = qq(matrices[0])
         for M in matrices[1:]:
-            factor = qq(M)
-            if _sparse_is_cheaper(product, factor):
+            factor = qq(M)       # a dense intermediate stays dense: counting its non-zeros costs a conversion
+            if product.rep.fmt == "sparse" and _sparse_is_cheaper(product, factor):
                 product = product.to_sparse() * factor.to_sparse()
             else:
                 product = product.to_dense() * factor.to_dense()
