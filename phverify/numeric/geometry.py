@@ -7,8 +7,10 @@ distance dist(x, M).
 * State-dependent: each component of F is factored; factors shown non-zero for every
   real x (positive or negative by sympy) are dropped, the remaining factors give the
   equations. When all equations are linear forms, M is again a subspace.
-dist(x, M) is an orthogonal projection for subspaces, and a CasADi/IPOPT
-nearest-point solve otherwise.
+dist(x, M) is an orthogonal projection for subspaces, and otherwise the closest of the
+local nearest points found from a few starts: Newton's method on the KKT system of
+min ||y - x|| s.t. y in M (CasADi's C++ rootfinder, all points at once; a point is kept
+only at a strict local minimum), and IPOPT for the points where Newton did not get one.
 """
 from __future__ import annotations
 
@@ -28,6 +30,8 @@ ANCHOR_RADIUS = 5.0
 NEAREST_ANCHORS = 3
 STACK_FROM = 8          # from this many points on, nearest-point problems are solved stacked
 STACK_MAX = 128         # at most this many per stacked solve
+NEWTON_ITERATIONS = 30  # Newton steps on a nearest-point KKT system before IPOPT takes over the point
+NEWTON_TOL = 1e-12      # |g| at a converged nearest point (IPOPT's tol on the same problem)
 
 
 @dataclass(frozen=True)
@@ -107,8 +111,69 @@ class Manifold:
             cache[K] = ca.nlpsol("nearest", "ipopt", nlp, opts), int(g.numel())
         return cache[K]
 
+    @cached_property
+    def _kkt(self) -> tuple[ca.Function, ca.Function]:
+        """The nearest-point problem's KKT residual r(w, x) and (r, dr/dw), for w = (y, a, lam), the
+        Lagrangian L = ||y - x||^2 / 2 + lam^T g(y, a) and r = (grad_(y, a) L, g)."""
+        n, k = len(self.states), self.aux
+        y, a, x = ca.SX.sym("y", n), ca.SX.sym("a", k), ca.SX.sym("x", n)
+        g = self._constraints(y, a)
+        lam = ca.SX.sym("lam", g.numel())
+        lagrangian = ca.sumsqr(y - x) / 2 + ca.dot(lam, g)
+        w = ca.vertcat(y, a, lam)
+        r = ca.vertcat(ca.gradient(lagrangian, ca.vertcat(y, a)), g)
+        return ca.Function("r", [w, x], [r]), ca.Function("kkt", [w, x], [r, ca.jacobian(r, w)])
+
+    def _mapped(self, K: int) -> tuple[ca.Function, ca.Function]:
+        """(Newton's method on r(w, x) = 0, the KKT residual and Jacobian), each mapped over K rows, built
+        once per K: CasADi's ``newton`` rootfinder runs every iteration in C++."""
+        cache = self.__dict__.setdefault("_kkt_maps", {})
+        if K not in cache:
+            residual, kkt = self._kkt
+            newton = ca.rootfinder("nearest_newton", "newton", residual, {
+                "error_on_fail": False, "max_iter": NEWTON_ITERATIONS, "abstol": NEWTON_TOL / 100,
+                "abstolStep": 1e-16, "show_eval_warnings": False})
+            cache[K] = newton.map(K), kkt.map(K)
+        return cache[K]
+
+    def _newton(self, starts: np.ndarray, X: np.ndarray) -> np.ndarray:
+        """Local nearest points of the rows of X by Newton's method on the KKT system of
+        min ||y - x||^2 s.t. g(y, a) = 0 from the rows of ``starts`` (a = y, lam = 0 at the start), all rows
+        at once. A row is kept only where Newton converged (|g| <= NEWTON_TOL, |grad L| <= 100 NEWTON_TOL)
+        to a strict local minimum (the Hessian of L positive definite on the kernel of g's Jacobian), the
+        kind of point IPOPT returns; the other rows are NaN."""
+        K, n = X.shape
+        nz = n + self.aux
+        d = int(self._kkt[0].sparsity_in(0).numel())
+        newton, kkt = self._mapped(K)
+        w0 = np.concatenate([starts, starts[:, : self.aux], np.zeros((K, d - nz))], axis=1)
+        W = np.array(newton(w0.T, X.T)).T
+        r, J = kkt(W.T, X.T)
+        r, J = np.array(r).T, np.array(J).reshape(d, K, d).transpose(1, 0, 2)
+        ok = (np.all(np.isfinite(r), axis=1) & np.all(np.isfinite(J), axis=(1, 2))
+              & (np.max(np.abs(r[:, :nz]), axis=1) <= 100 * NEWTON_TOL)
+              & (np.max(np.abs(r[:, nz:]), axis=1, initial=0.0) <= NEWTON_TOL))
+        rows = np.flatnonzero(ok)
+        rows = rows[_reduced_hessian_positive(J[rows], nz)]
+        Y = np.full((K, n), np.nan)
+        Y[rows] = W[rows, :n]
+        return Y
+
     def _solve(self, starts: np.ndarray, X: np.ndarray) -> np.ndarray | None:
-        """Nearest points of the rows of X from the rows of ``starts`` (a = y at the start); None on failure."""
+        """Nearest points of the rows of X from the rows of ``starts`` (a = y at the start): Newton's method
+        (:meth:`_newton`) for every row, IPOPT for the rows where it did not reach a local minimum; None
+        when IPOPT fails too."""
+        Y = self._newton(starts, X)
+        missing = np.flatnonzero(~np.all(np.isfinite(Y), axis=1))
+        if missing.size:
+            rest = self._solve_ipopt(starts[missing], X[missing])
+            if rest is None:
+                return None
+            Y[missing] = rest
+        return Y
+
+    def _solve_ipopt(self, starts: np.ndarray, X: np.ndarray) -> np.ndarray | None:
+        """Nearest points of the rows of X from the rows of ``starts`` by IPOPT (a = y at start); None on failure."""
         K, n = X.shape
         solver, ng = self._solver(K)
         z0 = np.concatenate([starts.ravel(), starts[:, : self.aux].ravel()])
@@ -348,3 +413,22 @@ def _linear_rows(equations, states):
     if not rows:
         return sp.zeros(0, len(states))
     return row_basis_qq(sp.Matrix(rows))
+
+
+def _reduced_hessian_positive(J: np.ndarray, nz: int) -> np.ndarray:
+    """For KKT matrices [[H, A^T], [A, 0]] (H of size nz), one per row: is Z^T H Z positive definite, Z a
+    basis of ker A (the second-order condition of a strict local minimum)."""
+    H, A = J[:, :nz, :nz], J[:, nz:, :nz]
+    out = np.zeros(len(J), dtype=bool)
+    if not len(J):
+        return out
+    _, s, Vh = np.linalg.svd(A)                      # A: (rows, ng, nz); s: (rows, min(ng, nz))
+    rank = np.sum(s > 1e-10 * np.maximum(1.0, s[:, :1]), axis=1)
+    for r in np.unique(rank):
+        rows = np.flatnonzero(rank == r)
+        if r == nz:
+            out[rows] = True
+            continue
+        Z = Vh[rows, r:, :].transpose(0, 2, 1)       # (rows, nz, nz - r)
+        out[rows] = np.linalg.eigvalsh(Z.transpose(0, 2, 1) @ H[rows] @ Z)[:, 0] > 1e-10
+    return out

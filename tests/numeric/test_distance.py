@@ -1,11 +1,13 @@
-"""dist(x, M) against closed forms: projection for subspaces, IPOPT nearest point for curves."""
+"""dist(x, M) against closed forms: projection for subspaces, Newton / IPOPT nearest points for curves."""
 from pathlib import Path
 
 import numpy as np
+import sympy as sp
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import phverify
+import phverify.numeric.geometry
 from phverify.numeric.geometry import derive_manifold
 
 CASES = Path(__file__).resolve().parents[2] / "cases"
@@ -52,3 +54,47 @@ def test_anchors_lie_on_the_curve_and_stacked_distances_match_the_closed_form():
     d = CURVE.distance(X)
     brute = np.array([np.min(np.linalg.norm(CURVE_POINTS - x, axis=1)) for x in X])
     assert np.all(d <= brute + 1e-9) and np.all(d >= brute - 1e-3)
+
+
+CIRCLE = phverify.numeric.geometry.Manifold(tuple(sp.symbols("x1 x2")), (sp.Symbol("x1")**2 + sp.Symbol("x2")**2 - 1,),
+                                            None)
+
+
+def test_newton_keeps_the_near_point_of_a_circle_and_rejects_the_far_one():
+    """Newton's method on the KKT system of min ||y - x|| over the unit circle, for x = (1/2, 0): from
+    (1, 0) it converges to the nearest point; from (-1, 0) to the farthest point, a KKT point that
+    is a maximum of the distance (the Lagrangian's Hessian on the tangent is 1 + 2 lam = -1/2 there, lam = -3/4), which
+    must not be returned as a nearest point. The public distance is the closed form 1/2."""
+    x = np.array([[0.5, 0.0], [0.5, 0.0]])
+    Y = CIRCLE._newton(np.array([[1.0, 0.0], [-1.0, 0.0]]), x)
+    assert np.allclose(Y[0], [1.0, 0.0], atol=1e-14)
+    assert np.all(np.isnan(Y[1]))
+    assert np.isclose(CIRCLE.distance(x[:1])[0], 0.5, atol=1e-12)
+
+
+@settings(max_examples=25)
+@given(st.tuples(st.floats(-3, 3), st.floats(-3, 3)).filter(lambda p: np.hypot(*p) > 1e-3))
+def test_circle_distance_is_the_closed_form(p):
+    """dist(x, unit circle) = | ||x|| - 1 | (the nearest point x / ||x||), from the Newton solves and
+    the IPOPT fallback together."""
+    x = np.array(p)
+    assert np.isclose(CIRCLE.distance(x[None])[0], abs(np.linalg.norm(x) - 1), atol=1e-10)
+
+
+@settings(max_examples=10)
+@given(st.integers(0, 2**31 - 1))
+def test_newtons_nearest_points_are_local_minima_on_the_curve(seed):
+    """Every point Newton keeps lies on M (x2 = -2 x1 / (1 + x1^2)) and is a local minimum of the
+    distance along it: moving along the curve by +-1e-4 in x1 is never closer. (From the same start,
+    IPOPT may reach another local minimum; both are upper bounds of dist(x, M).)"""
+    X = np.random.default_rng(seed).uniform(-3, 3, size=(20, 2))
+    Y = CURVE._newton(X, X)
+    kept = np.all(np.isfinite(Y), axis=1)
+    assert kept.sum() >= 10
+    x1, x2 = Y[kept, 0], Y[kept, 1]
+    assert np.max(np.abs(x1**2 * x2 + 2 * x1 + x2)) < 1e-10
+    d = np.linalg.norm(Y[kept] - X[kept], axis=1)
+    for delta in (-1e-4, 1e-4):
+        t = x1 + delta
+        moved = np.column_stack([t, -2 * t / (1 + t**2)])
+        assert np.all(np.linalg.norm(moved - X[kept], axis=1) >= d - 1e-12)
