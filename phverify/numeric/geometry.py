@@ -124,16 +124,24 @@ class Manifold:
         r = ca.vertcat(ca.gradient(lagrangian, ca.vertcat(y, a)), g)
         return ca.Function("r", [w, x], [r]), ca.Function("kkt", [w, x], [r, ca.jacobian(r, w)])
 
-    def _mapped(self, K: int) -> tuple[ca.Function, ca.Function]:
-        """(Newton's method on r(w, x) = 0, the KKT residual and Jacobian), each mapped over K rows, built
-        once per K: CasADi's ``newton`` rootfinder runs every iteration in C++."""
-        cache = self.__dict__.setdefault("_kkt_maps", {})
-        if K not in cache:
-            residual, kkt = self._kkt
-            newton = ca.rootfinder("nearest_newton", "newton", residual, {
+    @cached_property
+    def _newton_rootfinder(self) -> ca.Function | None:
+        """CasADi's ``newton`` rootfinder on r(w, x) = 0 (every iteration in C++); None when the KKT
+        Jacobian is structurally singular (e.g. M given by a constant equation), so IPOPT decides alone."""
+        residual, _ = self._kkt
+        try:
+            return ca.rootfinder("nearest_newton", "newton", residual, {
                 "error_on_fail": False, "max_iter": NEWTON_ITERATIONS, "abstol": NEWTON_TOL / 100,
                 "abstolStep": 1e-16, "show_eval_warnings": False})
-            cache[K] = newton.map(K), kkt.map(K)
+        except RuntimeError:
+            return None
+
+    def _mapped(self, K: int) -> tuple[ca.Function, ca.Function]:
+        """(the Newton rootfinder, the KKT residual and Jacobian), each mapped over K rows, built once per K."""
+        cache = self.__dict__.setdefault("_kkt_maps", {})
+        if K not in cache:
+            assert self._newton_rootfinder is not None, "only called when Newton's method is available"
+            cache[K] = self._newton_rootfinder.map(K), self._kkt[1].map(K)
         return cache[K]
 
     def _newton(self, starts: np.ndarray, X: np.ndarray) -> np.ndarray:
@@ -143,6 +151,9 @@ class Manifold:
         to a strict local minimum (the Hessian of L positive definite on the kernel of g's Jacobian), the
         kind of point IPOPT returns; the other rows are NaN."""
         K, n = X.shape
+        Y = np.full((K, n), np.nan)
+        if self._newton_rootfinder is None:
+            return Y
         nz = n + self.aux
         d = int(self._kkt[0].sparsity_in(0).numel())
         newton, kkt = self._mapped(K)
@@ -155,7 +166,6 @@ class Manifold:
               & (np.max(np.abs(r[:, nz:]), axis=1, initial=0.0) <= NEWTON_TOL))
         rows = np.flatnonzero(ok)
         rows = rows[_reduced_hessian_positive(J[rows], nz)]
-        Y = np.full((K, n), np.nan)
         Y[rows] = W[rows, :n]
         return Y
 

@@ -98,3 +98,12 @@ def test_newtons_nearest_points_are_local_minima_on_the_curve(seed):
         t = x1 + delta
         moved = np.column_stack([t, -2 * t / (1 + t**2)])
         assert np.all(np.linalg.norm(moved - X[kept], axis=1) >= d - 1e-12)
+
+
+def test_a_structurally_singular_kkt_system_leaves_the_points_to_ipopt():
+    """M given by a constant equation (1 = 0: M is empty) has a structurally singular KKT Jacobian, so
+    Newton's method is not built; the distance is then what IPOPT gives: NaN, no point of M exists."""
+    x1, x2 = sp.symbols("x1 x2")
+    empty = phverify.numeric.geometry.Manifold((x1, x2), (sp.Integer(1),), None)
+    assert empty._newton_rootfinder is None
+    assert np.all(np.isnan(empty.distance(np.array([[0.0, 0.0], [1.0, 2.0]]))))
