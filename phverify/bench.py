@@ -286,9 +286,21 @@ def bench_cases() -> None:
     for flags in ([], ["--engine", "fatrop"], ["--jobs", "2"]):
         with tempfile.TemporaryDirectory() as tmp:
             _, t, ratio = against_calibration(lambda: subprocess.run(
-                [sys.executable, "-m", "phverify", "check", str(CASES), "--quiet", "--report-dir", tmp, *flags],
-                capture_output=True))
-        print(f"check cases/ {' '.join(flags) or '(sequential)'}: {t:.1f} s {ratio}")
+                [sys.executable, "-m", "phverify", "check", str(CASES), "--quiet", "--report-dir", tmp,
+                 "--json", str(Path(tmp) / "results.json"), *flags], capture_output=True))
+            solves, drawing = time_split(Path(tmp) / "results.json")
+        print(f"check cases/ {' '.join(flags) or '(sequential)'}: {t:.1f} s {ratio}; summed over the cases: "
+              f"turnpike DT-OCP solves (their builds included) {solves:.1f} s, figures {drawing:.1f} s")
+
+
+def time_split(results: Path) -> tuple[float, float]:
+    """(seconds in the turnpike sweeps' DT-OCP solves, seconds drawing figures), summed over the cases of
+    a results JSON (its run entries)."""
+    import json
+    cases = json.loads(results.read_text())["cases"]
+    solves = sum(s for case in cases for rows in case.get("run", {}).get("solve_seconds", {}).values()
+                 for row in rows for s in row)
+    return solves, sum(case.get("run", {}).get("figure_seconds", 0.0) for case in cases)
 
 
 def plain_ipopt(compiled, problem, N: int):

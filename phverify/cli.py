@@ -251,10 +251,13 @@ def check_case_file(path: Path, settings: CheckSettings) -> CaseOutcome:
         options = dataclasses.replace(settings.options, figure_dir=str(report_dir / path.stem), progress=progress)
         result = analyse_case(case, options)
         name = result.name + settings.report_suffix
+        drawing = time.perf_counter()
         drawn = figures.draw(result, report_dir / name, report_dir)
         drawn["mpc"] = mpc_figures.draw(result, report_dir / name, report_dir)
+        figure_seconds = time.perf_counter() - drawing
         text = markdown.render(result, options.seed, figures=drawn)
         document = json_report.case_json(result)
+        document["run"]["figure_seconds"] = round(figure_seconds, 3)
         write_atomic(report_dir / f"{name}.md", text)   # last: a failure above writes nothing
     except Exception as err:   # refusals (PHVerifyError) and phverify bugs alike: one line, exit 2
         if settings.debug:

@@ -52,6 +52,16 @@ def test_linear_cases_have_midpoint_and_nonlinear_do_not(folder_run):
     assert cases["paper_example_2"]["models"]["midpoint"]["supported"] is False
 
 
+def test_the_run_section_times_the_schemes_and_the_figures(folder_run):
+    """The run entries (the only part that varies between identical runs) carry the seconds per scheme
+    and, from ``check``, the seconds spent drawing the case's figures."""
+    _, out = folder_run
+    for case in json.loads((out / "result.json").read_text())["cases"]:
+        run = case["run"]
+        assert set(run["scheme_seconds"]) == set(case["schemes"])
+        assert isinstance(run["figure_seconds"], float) and run["figure_seconds"] >= 0
+
+
 def test_reports_are_written_per_case(folder_run):
     _, out = folder_run
     for p in CASES.glob("*.py"):
