@@ -10,6 +10,7 @@ import sympy as sp
 from independent import ddr_maps_casadi, opti_multistart
 
 import phverify
+from phverify.ocp.transcription import ENGINES
 from phverify.properties import turnpike
 from phverify.run.case import Case
 from phverify.run.options import Options
@@ -39,11 +40,14 @@ def independent_maps():
     return ddr_maps_casadi(lambda x: ca.DM(J), R, Q, B, 1.0)
 
 
+@pytest.mark.parametrize("engine", ENGINES)
 @pytest.mark.slow
-def test_best_of_k_matches_an_independent_24_start_solve():
-    result = analyse_case(untuned_case(), Options.build(schemes=("ddr",), checks=("turnpike",), exact_horizons=True))
+def test_best_of_k_matches_an_independent_24_start_solve(engine):
+    result = analyse_case(untuned_case(), Options.build(schemes=("ddr",), checks=("turnpike",), exact_horizons=True,
+                                                        engine=engine))
     sweep = turnpike.sweep_of(result.finding("ddr", turnpike.NAME))
     assert sweep is not None and sweep.horizons == list(HORIZONS)
+    assert {r.best.engine for r in sweep.results} == {engine}
     step, stage = independent_maps()
     for r in sweep.results:
         assert r.best.success, (r.N, r.best.status)

@@ -19,7 +19,7 @@ from independent import numeric_maps, qp_optimum
 import phverify
 from phverify.core.findings import Status
 from phverify.core.region import Box
-from phverify.ocp.transcription import UnreachableError
+from phverify.ocp.transcription import ENGINES, UnreachableError
 from phverify.properties import assumption_8, energy_balance, manifold, strict_dissipativity, turnpike
 from phverify.properties.spec import SchemeContext
 from phverify.strategies import linear_ph_systems
@@ -28,10 +28,12 @@ THOROUGH = os.environ.get("PHVERIFY_PROFILE") == "thorough"
 HORIZONS = (10, 20, 40, 80, 160)
 
 
-def analysed(model, problem, region=None):
-    """A scheme context with the checks the turnpike rule depends on already run."""
+def analysed(model, problem, region=None, engine=None):
+    """A scheme context with the checks the turnpike rule depends on already run (``engine``: the
+    DT-OCP's NLP engine, None for the default)."""
     region = region or Box.around([problem.x0, problem.xN], model.n)
     ctx = SchemeContext(model, problem, region, 0)
+    ctx.engine = engine
     for prop in (manifold, assumption_8):
         ctx.findings[prop.NAME] = prop.check(ctx)
     return ctx
@@ -242,15 +244,17 @@ NONLINEAR = {
 }
 
 
+@pytest.mark.parametrize("engine", ENGINES)
 @pytest.mark.parametrize("name", sorted(NONLINEAR))
 @pytest.mark.slow
-def test_best_of_k_is_no_worse_than_an_independent_multistart(name):
+def test_best_of_k_is_no_worse_than_an_independent_multistart(name, engine):
     data, x0, xN, u_max = NONLINEAR[name]
     system = phverify.PHSystem(states=(x1, x2), name=name, **data)
     horizons = (10, 20)
     problem = phverify.TransitionProblem(x0=x0, xN=xN, u_max=u_max, horizons=horizons)
-    ctx = analysed(phverify.discretize(system, "ddr", 1), problem)
+    ctx = analysed(phverify.discretize(system, "ddr", 1), problem, engine=engine)
     finding = turnpike.check(ctx)
+    assert {s["engine"] for s in finding.details["starts"]} == {engine}
     for N, cost, lower, gap, starts in zip(horizons, finding.details["costs"], finding.details["lower_bounds"],
                                            finding.details["gaps"], finding.details["starts"]):
         reference = independent_multistart(system, 1.0, x0, xN, u_max, N)
@@ -288,8 +292,9 @@ def test_solve_ocp_reports_or_raises_when_ipopt_fails():
     assert not info.value.solution.success and "timeout" in str(info.value)
 
 
+@pytest.mark.parametrize("engine", ENGINES)
 @pytest.mark.slow
-def test_best_of_k_finds_the_period_two_optimum_of_a_rugged_system():
+def test_best_of_k_finds_the_period_two_optimum_of_a_rugged_system(engine):
     """The rank-1 tanh damping of `phverify bench --only trust` (local minima that oscillate with period
     2, found by few starts; the bench's independent 24-start solve beat phverify at N = 20 until the
     portfolio drew random starts in the box of the transfer's ends too; 3 of its 24 starts reach that
@@ -299,7 +304,8 @@ def test_best_of_k_finds_the_period_two_optimum_of_a_rugged_system():
     from phverify.bench import trust_systems
     system, problem = trust_systems()[2]          # the bench row's own horizons, 5 ... 40
     model = phverify.discretize(system, "ddr", 1)
-    finding = turnpike.check(analysed(model, problem))
+    finding = turnpike.check(analysed(model, problem, engine=engine))
+    assert {s["engine"] for s in finding.details["starts"]} == {engine}
     for N, cost in zip(problem.horizons, finding.details["costs"]):
         reference = bench_multistart(model, problem, N)
         assert cost <= reference + 1e-7 * (1 + abs(reference)), (N, cost, reference)
