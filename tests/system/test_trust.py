@@ -90,8 +90,18 @@ def test_turnpike_verdict_agrees_with_an_independent_long_horizon_qp(system, h, 
         assume(False)
     ctx = analysed(model, problem)
     finding = turnpike.check(ctx)
-    # the sums phverify reports are the independent ones (IPOPT vs KKT, both global for the convex QP)
-    np.testing.assert_allclose(finding.details["sum_dist2"], independent[:-1], rtol=1e-5, atol=1e-7)
+    # The sums phverify reports against the independent KKT optimum's (both optima of the convex QP). When
+    # the optimum is unique they agree; when the optimal set is not a point (a rank-deficient R can leave
+    # the cost flat along it), the KKT optimum is another point of that set, so its sum lies in the set's
+    # range: above the reported minimum (a convex problem, solved globally), while the reported maximum is
+    # only the largest local maximum found, which the KKT sum may exceed.
+    for ours, bounds, theirs in zip(finding.details["sum_dist2"], finding.details["sum_dist2_range"],
+                                    independent[:-1]):
+        low, high = bounds if bounds is not None else (ours, ours)
+        tol = 1e-5 * abs(theirs) + 1e-7
+        assert low - tol <= ours <= high + tol and theirs >= low - tol, (ours, low, high, theirs)
+        if high - low <= tol:
+            assert ours == pytest.approx(theirs, rel=1e-5, abs=1e-7)
     assert not any("local minim" in note for note in finding.notes)   # a QP is solved globally
     a8 = ctx.findings["assumption_8"]
     if scheme == "ddr" and a8.status.holds:
