@@ -32,6 +32,7 @@ STACK_FROM = 8          # from this many points on, nearest-point problems are s
 STACK_MAX = 128         # at most this many per stacked solve
 NEWTON_ITERATIONS = 30  # Newton steps on a nearest-point KKT system before IPOPT takes over the point
 NEWTON_TOL = 1e-12      # |g| at a converged nearest point (IPOPT's tol on the same problem)
+IPOPT_FEASIBILITY = 1e-8  # an IPOPT nearest point's first-order distance to M, relative to max(1, |y - x|)
 
 
 @dataclass(frozen=True)
@@ -136,61 +137,79 @@ class Manifold:
         except RuntimeError:
             return None
 
-    def _mapped(self, K: int) -> tuple[ca.Function, ca.Function]:
-        """(the Newton rootfinder, the KKT residual and Jacobian), each mapped over K rows, built once per K."""
+    def _mapped(self, name: str, K: int) -> ca.Function:
+        """The Newton rootfinder (``"newton"``) or the KKT residual and Jacobian (``"kkt"``) mapped over K
+        rows, built once per K."""
         cache = self.__dict__.setdefault("_kkt_maps", {})
-        if K not in cache:
-            assert self._newton_rootfinder is not None, "only called when Newton's method is available"
-            cache[K] = self._newton_rootfinder.map(K), self._kkt[1].map(K)
-        return cache[K]
+        if (name, K) not in cache:
+            f = self._newton_rootfinder if name == "newton" else self._kkt[1]
+            assert f is not None, "Newton's method is only called when it is available"
+            cache[name, K] = f.map(K)
+        return cache[name, K]
+
+    def _kkt_rows(self, W: np.ndarray, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The KKT residual (K, d) and its Jacobian (K, d, d) at the rows of W = (y, a, lam) for the rows of X."""
+        K, d = W.shape
+        r, J = self._mapped("kkt", K)(W.T, X.T)
+        return np.array(r).T, np.array(J).reshape(d, K, d).transpose(1, 0, 2)
 
     def _newton(self, starts: np.ndarray, X: np.ndarray) -> np.ndarray:
         """Local nearest points of the rows of X by Newton's method on the KKT system of
         min ||y - x||^2 s.t. g(y, a) = 0 from the rows of ``starts`` (a = y, lam = 0 at the start), all rows
-        at once. A row is kept only where Newton converged (|g| <= NEWTON_TOL, |grad L| <= 100 NEWTON_TOL)
-        to a strict local minimum (the Hessian of L positive definite on the kernel of g's Jacobian), the
-        kind of point IPOPT returns; the other rows are NaN."""
+        at once. A row is kept only where Newton converged (|grad L| <= 100 NEWTON_TOL) to a regular point
+        of M (g's Jacobian of full row rank, and |g| / its smallest singular value, the first-order distance
+        to M, at most NEWTON_TOL: a tiny |g| where g is flat is not on M) that is a strict local minimum (the
+        Hessian of L positive definite on the kernel of g's Jacobian), the kind of point IPOPT returns; the
+        other rows are NaN."""
         K, n = X.shape
         Y = np.full((K, n), np.nan)
         if self._newton_rootfinder is None:
             return Y
         nz = n + self.aux
         d = int(self._kkt[0].sparsity_in(0).numel())
-        newton, kkt = self._mapped(K)
         w0 = np.concatenate([starts, starts[:, : self.aux], np.zeros((K, d - nz))], axis=1)
-        W = np.array(newton(w0.T, X.T)).T
-        r, J = kkt(W.T, X.T)
-        r, J = np.array(r).T, np.array(J).reshape(d, K, d).transpose(1, 0, 2)
+        W = np.array(self._mapped("newton", K)(w0.T, X.T)).T
+        r, J = self._kkt_rows(W, X)
         ok = (np.all(np.isfinite(r), axis=1) & np.all(np.isfinite(J), axis=(1, 2))
-              & (np.max(np.abs(r[:, :nz]), axis=1) <= 100 * NEWTON_TOL)
-              & (np.max(np.abs(r[:, nz:]), axis=1, initial=0.0) <= NEWTON_TOL))
+              & (np.max(np.abs(r[:, :nz]), axis=1) <= 100 * NEWTON_TOL))
         rows = np.flatnonzero(ok)
-        rows = rows[_reduced_hessian_positive(J[rows], nz)]
+        rows = rows[_on_regular_point(J[rows], r[rows, nz:], nz) & _reduced_hessian_positive(J[rows], nz)]
         Y[rows] = W[rows, :n]
         return Y
 
-    def _solve(self, starts: np.ndarray, X: np.ndarray) -> np.ndarray | None:
+    def _solve(self, starts: np.ndarray, X: np.ndarray) -> np.ndarray:
         """Nearest points of the rows of X from the rows of ``starts`` (a = y at the start): Newton's method
-        (:meth:`_newton`) for every row, IPOPT for the rows where it did not reach a local minimum; None
-        when IPOPT fails too."""
+        (:meth:`_newton`) for every row, one stacked IPOPT solve for the rows where it did not reach a local
+        minimum; NaN rows where that solve fails (it fails as a whole)."""
         Y = self._newton(starts, X)
         missing = np.flatnonzero(~np.all(np.isfinite(Y), axis=1))
         if missing.size:
             rest = self._solve_ipopt(starts[missing], X[missing])
-            if rest is None:
-                return None
-            Y[missing] = rest
+            if rest is not None:
+                Y[missing] = rest
         return Y
 
     def _solve_ipopt(self, starts: np.ndarray, X: np.ndarray) -> np.ndarray | None:
-        """Nearest points of the rows of X from the rows of ``starts`` by IPOPT (a = y at start); None on failure."""
+        """Nearest points of the rows of X from the rows of ``starts`` by IPOPT (a = y at start); None on
+        failure. IPOPT's feasibility test is on |g|, which a point far from M passes where g is flat (a
+        product of factors near their crossing): a row whose first-order distance to M, the least-squares
+        step |dg^+ g|, exceeds IPOPT_FEASIBILITY max(1, |y - x|) is NaN."""
         K, n = X.shape
         solver, ng = self._solver(K)
         z0 = np.concatenate([starts.ravel(), starts[:, : self.aux].ravel()])
         sol = solver(x0=z0, p=X.ravel(), lbg=np.zeros(ng), ubg=np.zeros(ng))
         if not solver.stats()["success"]:
             return None
-        return np.array(sol["x"]).ravel()[: K * n].reshape(K, n)
+        z = np.array(sol["x"]).ravel()
+        Y, aux = z[: K * n].reshape(K, n), z[K * n:].reshape(K, self.aux)
+        W = np.concatenate([Y, aux, np.zeros((K, ng // K))], axis=1)
+        r, J = self._kkt_rows(W, X)
+        nz = n + self.aux
+        with np.errstate(all="ignore"):
+            step = np.linalg.norm((np.linalg.pinv(J[:, nz:, :nz], rcond=1e-12) @ r[:, nz:, None])[..., 0], axis=1)
+        far = ~(step <= IPOPT_FEASIBILITY * np.maximum(1.0, np.linalg.norm(Y - X, axis=1)))
+        Y[far] = np.nan
+        return Y
 
     @cached_property
     def _anchors(self) -> list:
@@ -207,17 +226,17 @@ class Manifold:
         return [a for a in anchors if np.all(np.isfinite(a))]
 
     def _stacked_or_single(self, starts: np.ndarray, X: np.ndarray) -> np.ndarray:
-        """Local nearest points of the rows of X from the rows of ``starts``: one stacked solve, or, when
-        that fails as a whole, one solve per row (NaN rows where those fail too)."""
+        """Local nearest points of the rows of X from the rows of ``starts``: one stacked solve, and for the
+        rows it left unsolved (its IPOPT part failed as a whole) one solve per row (NaN where those fail too)."""
         Y = self._solve(starts, X)
-        if Y is not None:
-            return Y
-        rows = [self._solve(s[None], x[None]) for s, x in zip(starts, X)] if len(X) > 1 else [None]
-        return np.array([y[0] if y is not None else np.full(X.shape[1], np.nan) for y in rows])
+        unsolved = np.flatnonzero(~np.all(np.isfinite(Y), axis=1))
+        for i in unsolved if len(X) > 1 else ():
+            Y[i] = self._solve(starts[i:i + 1], X[i:i + 1])[0]
+        return Y
 
     def _on_manifold(self, x: np.ndarray) -> bool | np.bool_:
         y = self._solve(x[None], x[None])
-        return y is not None and np.linalg.norm(y[0] - x) < 1e-9
+        return bool(np.linalg.norm(y[0] - x) < 1e-9)      # False where the solve failed (NaN)
 
     def _local_nearest(self, x: np.ndarray, starts) -> np.ndarray:
         """The closest of the local nearest points of x from the given starts (NaN when every solve
@@ -244,9 +263,9 @@ class Manifold:
 
     def nearest_points(self, X: np.ndarray) -> np.ndarray:
         """The nearest point of M for every row of X. The K separable problems are stacked
-        into one IPOPT solve per start (the NEAREST_ANCHORS nearest anchors, then x itself); the
-        closest converged result per point wins. A start whose stacked solve fails is dropped;
-        when all fail, the points are halved, down to :meth:`nearest_point` for single points."""
+        into one solve per start (the NEAREST_ANCHORS nearest anchors, then x itself: :meth:`_solve`);
+        the closest converged result per point wins. A start counts for the points it solved; when
+        some point is solved by no start, the points are halved, down to :meth:`nearest_point`."""
         K, n = X.shape
         if K <= STACK_FROM or not self._anchors:
             return np.array([self.nearest_point(x) for x in X])
@@ -256,9 +275,7 @@ class Manifold:
         nearest = np.argsort(np.linalg.norm(A[None] - X[:, None], axis=2), axis=1)[:, :NEAREST_ANCHORS]
         best, best_d = np.full_like(X, np.nan), np.full(K, np.inf)
         for start in [A[nearest[:, j]] for j in range(nearest.shape[1])] + [X]:
-            Y = self._solve(start, X)
-            if Y is None:      # this start failed for some point: the other starts still count
-                continue
+            Y = self._solve(start, X)      # NaN rows where this start failed: the other starts still count
             d = np.linalg.norm(Y - X, axis=1)
             better = d < best_d
             best[better], best_d[better] = Y[better], d[better]
@@ -423,6 +440,21 @@ def _linear_rows(equations, states):
     if not rows:
         return sp.zeros(0, len(states))
     return row_basis_qq(sp.Matrix(rows))
+
+
+def _on_regular_point(J: np.ndarray, g: np.ndarray, nz: int) -> np.ndarray:
+    """For KKT matrices [[H, A^T], [A, 0]] (H of size nz) and the constraint values g, one per row: does A
+    have full row rank and is |g| / sigma_min(A), the first-order distance to {g = 0}, at most NEWTON_TOL."""
+    A = J[:, nz:, :nz]
+    if A.shape[1] == 0:
+        return np.ones(len(J), dtype=bool)
+    s = np.linalg.svd(A, compute_uv=False)          # (rows, min(ng, nz)), descending
+    if A.shape[1] > nz:                              # more equations than unknowns: never of full row rank
+        return np.zeros(len(J), dtype=bool)
+    smallest = s[:, -1]
+    regular = smallest > 1e-10 * np.maximum(1.0, s[:, 0])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return regular & (np.linalg.norm(g, axis=1) <= NEWTON_TOL * smallest)
 
 
 def _reduced_hessian_positive(J: np.ndarray, nz: int) -> np.ndarray:

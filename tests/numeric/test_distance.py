@@ -2,6 +2,7 @@
 from pathlib import Path
 
 import numpy as np
+import pytest
 import sympy as sp
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -107,3 +108,30 @@ def test_a_structurally_singular_kkt_system_leaves_the_points_to_ipopt():
     empty = phverify.numeric.geometry.Manifold((x1, x2), (sp.Integer(1),), None)
     assert empty._newton_rootfinder is None
     assert np.all(np.isnan(empty.distance(np.array([[0.0, 0.0], [1.0, 2.0]]))))
+
+
+PLANES = phverify.numeric.geometry.Manifold(tuple(sp.symbols("x1 x2 x3")),
+                                            (sp.Symbol("x1") * sp.Symbol("x2") * sp.Symbol("x3"),), None)
+
+
+def test_a_tiny_residual_where_g_is_flat_is_not_taken_for_a_point_of_M():
+    """M = {x1 x2 x3 = 0}: at x = (2e-5, 2e-5, 2e-5), g(x) = 8e-15 passes any absolute feasibility test,
+    yet x is 2e-5 from M. Newton from x must not keep x (its first-order distance |g| / |grad g| is
+    1.2e-5), and the distance is the closed form min |x_i|."""
+    x = np.full((1, 3), 2e-5)
+    assert np.all(np.isnan(PLANES._newton(x, x)))
+    assert PLANES.distance(x)[0] == pytest.approx(2e-5, rel=1e-6)
+
+
+@settings(max_examples=25)
+@given(st.tuples(*[st.floats(-1, 1).filter(lambda v: abs(v) > 1e-3)] * 3), st.sampled_from([1.0, 1e-2, 1e-4]))
+def test_distance_to_three_coordinate_planes_is_a_distance_to_one_of_them(p, scale):
+    """dist(x, {x1 x2 x3 = 0}) near the planes' crossing (scale 1e-4: |g| ~ 1e-12) and away: never below
+    the true distance min |x_i| (every point returned lies on M), and the distance to a point of M where
+    the distance is locally least: the foot on one plane (|x_i|), on a crossing line or the origin."""
+    x = scale * np.array(p)
+    d = PLANES.distance(x[None])[0]
+    a = np.abs(x)
+    feet = [*a, np.hypot(a[0], a[1]), np.hypot(a[0], a[2]), np.hypot(a[1], a[2]), np.linalg.norm(a)]
+    assert d >= a.min() * (1 - 1e-6) - 1e-9
+    assert min(abs(d - f) for f in feet) <= 1e-6 * d + 1e-9, (d, feet)
