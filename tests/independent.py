@@ -16,9 +16,10 @@ def numeric_maps(system, scheme, h):
     return A, h * np.linalg.solve(Jm, B), B.T @ QJi, h / 2 * B.T @ QJi @ B, Q
 
 
-def qp_optimum(system, scheme, h, x0, xN, N):
+def qp_optimum(system, scheme, h, x0, xN, N, with_uniqueness=False):
     """min sum_k h u_k^T (Cy x_k + Dy u_k) s.t. x_{k+1} = A x_k + Bd u_k, x_0, x_N fixed,
-    as a QP in U = (u_0, ..., u_{N-1}) solved through its KKT system."""
+    as a QP in U = (u_0, ..., u_{N-1}) solved through its KKT system: (cost, U), and with
+    ``with_uniqueness`` whether U is the only optimum (the Hessian P positive definite on ker G)."""
     A, Bd, Cy, Dy, _ = numeric_maps(system, scheme, h)
     n, m = Bd.shape
     x0, xN = np.asarray(x0, float), np.asarray(xN, float)
@@ -42,7 +43,13 @@ def qp_optimum(system, scheme, h, x0, xN, N):
     sol, *_ = np.linalg.lstsq(kkt, np.concatenate([-q, g]), rcond=None)
     U = sol[:m * N]
     assert np.allclose(G @ U, g, atol=1e-9), "x_N not reachable in N steps"
-    return 0.5 * U @ P @ U + q @ U, U
+    cost = 0.5 * U @ P @ U + q @ U
+    if not with_uniqueness:
+        return cost, U
+    _, s, Vt = np.linalg.svd(G)
+    Z = Vt[int(np.sum(s > 1e-10 * max(1.0, s.max(initial=0.0)))):].T       # ker G
+    curvature = np.linalg.eigvalsh(Z.T @ P @ Z) if Z.shape[1] else np.ones(1)
+    return cost, U, bool(curvature.min() > 1e-9 * max(1.0, np.abs(P).max()))
 
 
 def exact_maps(system, scheme, h):

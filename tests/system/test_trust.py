@@ -22,6 +22,7 @@ from phverify.core.region import Box
 from phverify.ocp.transcription import ENGINES, UnreachableError
 from phverify.properties import assumption_8, energy_balance, manifold, strict_dissipativity, turnpike
 from phverify.properties.spec import SchemeContext
+from phverify.properties.turnpike import optimum_is_unique
 from phverify.strategies import linear_ph_systems
 
 THOROUGH = os.environ.get("PHVERIFY_PROFILE") == "thorough"
@@ -41,7 +42,14 @@ def analysed(model, problem, region=None, engine=None):
 
 def kkt_sums(system, scheme, h, x0, xN, horizons):
     """sum_{k<N} dist^2(x_k, M) along the independent KKT optimum, M = ker(R Q J_-^{-1})
-    (ker R^{1/2} = ker R), computed with numpy only."""
+    (ker R^{1/2} = ker R), computed with numpy only (see :func:`kkt_optima` for the costs)."""
+    return [total for total, _, _ in kkt_optima(system, scheme, h, x0, xN, horizons)]
+
+
+def kkt_optima(system, scheme, h, x0, xN, horizons):
+    """Per horizon (sum_{k<N} dist^2(x_k, M) along the independent KKT optimum, its cost, whether that
+    optimum is unique: the QP's Hessian positive definite on the kernel of the terminal constraint),
+    numpy only."""
     A, Bd, *_ = numeric_maps(system, scheme, h)
     J, R, Q = (np.array(getattr(system, k), dtype=float) for k in "JRQ")
     n = len(x0)
@@ -51,12 +59,12 @@ def kkt_sums(system, scheme, h, x0, xN, horizons):
     normal = Vt[: int(np.sum(s > 1e-10 * max(1, s.max())))]       # orthonormal rows spanning ran F^T
     out = []
     for N in horizons:
-        _, U = qp_optimum(system, scheme, h, x0, xN, N)
+        cost, U, unique = qp_optimum(system, scheme, h, x0, xN, N, with_uniqueness=True)
         x, total = np.array(x0, float), 0.0
         for k in range(N):
             total += float(np.sum((normal @ x) ** 2))
             x = A @ x + Bd @ U[k * Bd.shape[1]:(k + 1) * Bd.shape[1]]
-        out.append(total)
+        out.append((total, cost, unique))
     return out
 
 
@@ -85,23 +93,25 @@ def test_turnpike_verdict_agrees_with_an_independent_long_horizon_qp(system, h, 
     try:
         for N in HORIZONS:
             phverify.ocp.transcription.check_reachable(model, problem, N)
-        independent = kkt_sums(system, scheme, float(h), x0, xN, HORIZONS + (320,))
+        optima = kkt_optima(system, scheme, float(h), x0, xN, HORIZONS + (320,))
     except (UnreachableError, AssertionError, np.linalg.LinAlgError):
         assume(False)
+    independent = [total for total, _, _ in optima]
     ctx = analysed(model, problem)
     finding = turnpike.check(ctx)
-    # The sums phverify reports against the independent KKT optimum's (both optima of the convex QP). When
-    # the optimum is unique they agree; when the optimal set is not a point (a rank-deficient R can leave
-    # the cost flat along it), the KKT optimum is another point of that set, so its sum lies in the set's
-    # range: above the reported minimum (a convex problem, solved globally), while the reported maximum is
-    # only the largest local maximum found, which the KKT sum may exceed.
-    for ours, bounds, theirs in zip(finding.details["sum_dist2"], finding.details["sum_dist2_range"],
-                                    independent[:-1]):
-        low, high = bounds if bounds is not None else (ours, ours)
-        tol = 1e-5 * abs(theirs) + 1e-7
-        assert low - tol <= ours <= high + tol and theirs >= low - tol, (ours, low, high, theirs)
-        if high - low <= tol:
-            assert ours == pytest.approx(theirs, rel=1e-5, abs=1e-7)
+    # The optimal cost of the convex QP is unique: phverify's equals the independent KKT optimum's. The sum
+    # of squared distances is the same at every optimum when that optimum is unique (the independent test)
+    # or when phverify says the sum is constant on the optimal set (its claim, checked here); otherwise
+    # (a rank-deficient R can leave the cost flat along the optimal set) the KKT optimum may be another
+    # point of that set with another sum, and then phverify must not claim a single value.
+    claimed = optimum_is_unique(model)
+    for ours, bounds, cost, (theirs, their_cost, unique) in zip(
+            finding.details["sum_dist2"], finding.details["sum_dist2_range"], finding.details["costs"], optima):
+        assert cost == pytest.approx(their_cost, rel=1e-6, abs=1e-8)
+        if unique or claimed:
+            assert ours == pytest.approx(theirs, rel=1e-5, abs=1e-7), (unique, claimed)
+        else:
+            assert bounds is not None and bounds[0] < bounds[1], bounds
     assert not any("local minim" in note for note in finding.notes)   # a QP is solved globally
     a8 = ctx.findings["assumption_8"]
     if scheme == "ddr" and a8.status.holds:
