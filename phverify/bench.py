@@ -288,9 +288,11 @@ def bench_cases() -> None:
             _, t, ratio = against_calibration(lambda: subprocess.run(
                 [sys.executable, "-m", "phverify", "check", str(CASES), "--quiet", "--report-dir", tmp,
                  "--json", str(Path(tmp) / "results.json"), *flags], capture_output=True))
-            solves, drawing = time_split(Path(tmp) / "results.json")
-        print(f"check cases/ {' '.join(flags) or '(sequential)'}: {t:.1f} s {ratio}; summed over the cases: "
-              f"turnpike DT-OCP solves (their builds included) {solves:.1f} s, figures {drawing:.1f} s")
+            written = Path(tmp) / "results.json"
+            split = time_split(written) if written.is_file() else None
+        print(f"check cases/ {' '.join(flags) or '(sequential)'}: {t:.1f} s {ratio}; " + (
+            f"summed over the cases: turnpike DT-OCP starts {split[0]:.1f} s (the first start of a horizon "
+            f"includes building its solver), figures {split[1]:.1f} s" if split else "no results JSON was written"))
 
 
 def time_split(results: Path) -> tuple[float, float]:

@@ -16,14 +16,12 @@ def numeric_maps(system, scheme, h):
     return A, h * np.linalg.solve(Jm, B), B.T @ QJi, h / 2 * B.T @ QJi @ B, Q
 
 
-def qp_optimum(system, scheme, h, x0, xN, N, with_uniqueness=False):
-    """min sum_k h u_k^T (Cy x_k + Dy u_k) s.t. x_{k+1} = A x_k + Bd u_k, x_0, x_N fixed,
-    as a QP in U = (u_0, ..., u_{N-1}) solved through its KKT system: (cost, U), and with
-    ``with_uniqueness`` whether U is the only optimum (the Hessian P positive definite on ker G)."""
+def qp_matrices(system, scheme, h, x0, xN, N):
+    """The DT-OCP as a QP in U = (u_0, ..., u_{N-1}): cost 1/2 U^T P U + q^T U subject to G U = g
+    (x_N = A^N x_0 + G U), from x_k = S_k x0 + T_k U."""
     A, Bd, Cy, Dy, _ = numeric_maps(system, scheme, h)
     n, m = Bd.shape
     x0, xN = np.asarray(x0, float), np.asarray(xN, float)
-    # x_k = S_k x0 + T_k U
     S = [np.linalg.matrix_power(A, k) for k in range(N + 1)]
     T = [np.zeros((n, m * N)) for _ in range(N + 1)]
     for k in range(1, N + 1):
@@ -36,20 +34,36 @@ def qp_optimum(system, scheme, h, x0, xN, N, with_uniqueness=False):
         E[:, k * m:(k + 1) * m] = np.eye(m)
         # h u_k^T Cy (S_k x0 + T_k U) + h u_k^T Dy u_k
         quad = h * (E.T @ Cy @ T[k] + E.T @ Dy @ E)
-        P += quad + quad.T                      # cost = 1/2 U^T P U + q^T U
+        P += quad + quad.T
         q += h * E.T @ Cy @ S[k] @ x0
-    G, g = T[N], xN - S[N] @ x0
+    return P, q, T[N], xN - S[N] @ x0
+
+
+def qp_optimum(system, scheme, h, x0, xN, N, with_uniqueness=False):
+    """min sum_k h u_k^T (Cy x_k + Dy u_k) s.t. x_{k+1} = A x_k + Bd u_k, x_0, x_N fixed,
+    as a QP in U = (u_0, ..., u_{N-1}) solved through its KKT system: (cost, U), and with
+    ``with_uniqueness`` whether U is the only optimum (the Hessian P positive definite on ker G)."""
+    P, q, G, g = qp_matrices(system, scheme, h, x0, xN, N)
+    n = G.shape[0]
     kkt = np.block([[P, G.T], [G, np.zeros((n, n))]])
     sol, *_ = np.linalg.lstsq(kkt, np.concatenate([-q, g]), rcond=None)
-    U = sol[:m * N]
+    U = sol[:P.shape[0]]
     assert np.allclose(G @ U, g, atol=1e-9), "x_N not reachable in N steps"
     cost = 0.5 * U @ P @ U + q @ U
     if not with_uniqueness:
         return cost, U
+    return cost, U, not flat_directions(P, G)
+
+
+def flat_directions(P, G):
+    """A basis of the directions d with G d = 0 along which the cost is flat (d^T P d = 0): the
+    optimal set of the QP is U* + span of them."""
     _, s, Vt = np.linalg.svd(G)
     Z = Vt[int(np.sum(s > 1e-10 * max(1.0, s.max(initial=0.0)))):].T       # ker G
-    curvature = np.linalg.eigvalsh(Z.T @ P @ Z) if Z.shape[1] else np.ones(1)
-    return cost, U, bool(curvature.min() > 1e-9 * max(1.0, np.abs(P).max()))
+    if not Z.shape[1]:
+        return []
+    values, vectors = np.linalg.eigh(Z.T @ P @ Z)
+    return [Z @ w for w, value in zip(vectors.T, values) if value <= 1e-9 * max(1.0, np.abs(P).max())]
 
 
 def exact_maps(system, scheme, h):

@@ -15,6 +15,7 @@ import threading
 import time
 from contextlib import contextmanager
 from dataclasses import dataclass, replace
+from typing import NamedTuple
 
 import casadi as ca
 import numpy as np
@@ -423,8 +424,18 @@ SECOND_STAGE_EPSILON = 1e-7     # relative: the eps-optimal set {cost <= J* + ep
 SECOND_STAGE_ITERATIONS = 300   # per second-stage solve; an unfinished one leaves the bound at the optimum's sum
 
 
+class SumRange(NamedTuple):
+    """sum_{k<N} dist^2(x_k, M) over the eps-optimal set: its least value, the largest found, and how
+    many of the maximisations converged (none: the set may be unbounded in directions where the sum
+    grows, as when no input bound holds and the cost is flat along the optimal set)."""
+    low: float
+    high: float
+    maxima_converged: int
+    maxima_tried: int
+
+
 def sum_dist2_extremes(compiled: NumericModel, problem: TransitionProblem, best: OCPSolution, manifold,
-                       timeout: float | None = None) -> tuple[float, float]:
+                       timeout: float | None = None) -> SumRange:
     """(min, max) of sum_{k<N} dist^2(x_k, M) over the eps-optimal set of a linear DT-OCP
     (M a subspace). The min is a convex problem; the max is not, so it is the best of
     IPOPT's local maxima from the optimum itself and from two perturbed starts — a lower
@@ -444,7 +455,7 @@ def sum_dist2_extremes(compiled: NumericModel, problem: TransitionProblem, best:
     opts["ipopt.max_iter"] = SECOND_STAGE_ITERATIONS
     w0 = np.concatenate([best.x.ravel(), best.u.ravel()])
     at_optimum = float(np.sum(manifold.distance(best.x[:-1]) ** 2))    # the optimum itself lies in the set
-    values = {}
+    values, converged = {}, {}
     for sense in (1, -1):
         solver = ca.nlpsol("second_stage", "ipopt", {"x": w, "f": sense * s, "g": g}, opts)
         found = []
@@ -456,9 +467,10 @@ def sum_dist2_extremes(compiled: NumericModel, problem: TransitionProblem, best:
                 sol = solver(x0=guess, lbx=ocp.lbw, ubx=ocp.ubw, lbg=lbg, ubg=ubg)
             if solver.stats()["success"]:
                 found.append(sense * float(sol["f"]))
+        converged[sense] = len(found), len(guesses)
         found.append(at_optimum)
         values[sense] = min(found) if sense > 0 else max(found)
-    return values[1], values[-1]
+    return SumRange(values[1], values[-1], *converged[-1])
 
 
 class UnreachableError(DeclarationError):

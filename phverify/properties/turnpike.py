@@ -71,6 +71,7 @@ class HorizonResult:
     solve: MultiStart
     sum_dist2: float = float("nan")
     sum_dist2_range: tuple | None = None     # (min, max) over the (eps-)optimal set, linear models
+    sum_dist2_maxima: tuple | None = None    # (converged, tried) maximisations behind the max; None: not searched
     dist: np.ndarray | None = None           # dist(x*_k, M), k = 0..N
     balance_residual: float = float("nan")
     inequality_violations: int = 0
@@ -429,8 +430,9 @@ def second_stage(ctx: SchemeContext, result: HorizonResult) -> None:
         return
     from phverify.ocp.transcription import sum_dist2_extremes
     assert ctx.problem is not None, "check() returns early when the case declares no TransitionProblem"
-    result.sum_dist2_range = sum_dist2_extremes(ctx.compiled, ctx.problem, result.best, manifold_of(ctx),
-                                                ctx.timeout)
+    found = sum_dist2_extremes(ctx.compiled, ctx.problem, result.best, manifold_of(ctx), ctx.timeout)
+    result.sum_dist2_range = (found.low, found.high)
+    result.sum_dist2_maxima = (found.maxima_converged, found.maxima_tried)
 
 
 def check(ctx: SchemeContext) -> Finding:
@@ -543,6 +545,7 @@ class TurnpikeSweep:
             "lower_bounds": [r.solve.lower_bound for r in results], "gaps": [r.solve.gap for r in results],
             "starts": [r.solve.starts_summary() for r in results],
             "sum_dist2_range": [list(r.sum_dist2_range) if r.sum_dist2_range else None for r in results],
+            "sum_dist2_maxima_converged": [list(r.sum_dist2_maxima) if r.sum_dist2_maxima else None for r in results],
             "c": estimate.c, "c_exact": estimate.exact,
             "c_certified": estimate.c if estimate.exact else estimate.certified,
             "c_region": estimate.region.to_json() if estimate.region else "R^n",
@@ -658,14 +661,24 @@ def _roundoff(value: float, floor: float = ROUNDOFF) -> str:
     return f"< {floor:g}" if abs(value) < floor else f"{value:.2g}"
 
 
+def _range_text(r: HorizonResult) -> str:
+    """The sum's range over the optimal set as the table shows it (nothing when it is a point)."""
+    if not r.sum_dist2_range or r.sum_dist2_range[0] == r.sum_dist2_range[1]:
+        return ""
+    low, high = r.sum_dist2_range
+    if r.sum_dist2_maxima is not None and r.sum_dist2_maxima[0] == 0:
+        return (f" (optimal set: min {low:.6g}; none of the {r.sum_dist2_maxima[1]} maximisations converged, so "
+                "the sum may grow without bound on it)")
+    return f" (optimal set: min {low:.6g}, largest found {high:.6g})"
+
+
 def _table(results) -> str:
     """Markdown table of the sweep: the best start, how the starts agreed, the gap, the sums."""
     rows = ["| N | best cost | lower bound | gap | sum dist^2 | starts (converged / reached best / tried) | "
             "winning start | solver status | energy-balance residual |", "|---|---|---|---|---|---|---|---|---|"]
     for r in results:
         b, s = r.best, r.solve
-        rng = (f" (optimal set: min {r.sum_dist2_range[0]:.6g}, largest found {r.sum_dist2_range[1]:.6g})"
-               if r.sum_dist2_range and r.sum_dist2_range[0] != r.sum_dist2_range[1] else "")
+        rng = _range_text(r)
         if not b.success:      # an infeasible iterate has no cost, gap or sum worth printing
             rows.append(f"| {r.N} | — (no start succeeded) | {s.lower_bound:.8g} | — | — | {len(s.converged)} / 0 / "
                         f"{len(s.attempts)} | {b.start} | {b.status} | — |")

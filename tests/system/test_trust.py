@@ -14,7 +14,7 @@ import pytest
 import sympy as sp
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
-from independent import numeric_maps, qp_optimum
+from independent import flat_directions, numeric_maps, qp_matrices, qp_optimum
 
 import phverify
 from phverify.core.findings import Status
@@ -122,6 +122,45 @@ def test_turnpike_verdict_agrees_with_an_independent_long_horizon_qp(system, h, 
     if finding.status is Status.FAILED:
         assert verdict != "bounded", (finding.evidence, independent)
         assert finding.details["counterexample"] is not None
+
+
+def test_an_optimal_set_on_which_the_sum_is_unbounded_is_reported_so():
+    """A linear system with rank-1 R under the midpoint rule and no input bound (the thorough profile's
+    example): the cost is flat along a direction d of the optimal set (independently: P d = 0, G d = 0
+    for the QP in U), and along U* + t d the sum of squared distances grows like t^2, so it has no
+    maximum there. phverify's maximisations cannot converge, and the report must say that instead of
+    calling the optimum's own sum the largest."""
+    x1, x2, x3, x4 = sp.symbols("x1 x2 x3 x4")
+    v = sp.Matrix([1, -2, 1, 2])
+    system = phverify.PHSystem(states=(x1, x2, x3, x4), J=[[0, 0, 0, 1], [0, 0, -2, 0], [0, 2, 0, -2], [-1, 0, 2, 0]],
+                               R=v * v.T, B=[[-2, 0], [2, 2], [0, -2], [0, 0]],
+                               Q=sp.diag(sp.Rational(1, 2), sp.Rational(1, 2), sp.Rational(1, 2), 2))
+    x0, xN, N = (0.27, -0.46, -0.92, -0.97), (0.63, 0.83, 0.21, 0.46), 10
+    cost, U, unique = qp_optimum(system, "midpoint", 1.0, x0, xN, N, with_uniqueness=True)
+    assert not unique
+    A, Bd, *_ = numeric_maps(system, "midpoint", 1.0)
+
+    def trajectory_sum(U):    # sum_k dist^2(x_k, M), M = ker(R Q J_-^{-1}), numpy only
+        J, R, Q = (np.array(getattr(system, k), dtype=float) for k in "JRQ")
+        F = R @ Q @ np.linalg.inv(np.eye(4) - (J - R) @ Q / 2)
+        _, s, Vt = np.linalg.svd(F)
+        normal, x, total = Vt[: int(np.sum(s > 1e-10 * s.max()))], np.array(x0, float), 0.0
+        for k in range(N):
+            total += float(np.sum((normal @ x) ** 2))
+            x = A @ x + Bd @ U[2 * k:2 * k + 2]
+        return total
+
+    P, q, G, g = qp_matrices(system, "midpoint", 1.0, x0, xN, N)
+    moved = [U + 1e3 * d / np.linalg.norm(d) for d in flat_directions(P, G)]
+    for V in moved:                                           # still optimal: same cost, same x_N
+        assert 0.5 * V @ P @ V + q @ V == pytest.approx(cost, abs=1e-6) and np.allclose(G @ V, g, atol=1e-6)
+    assert max(map(trajectory_sum, moved)) > 1e3 * trajectory_sum(U)   # the sum is unbounded on the optimal set
+    problem = phverify.TransitionProblem(x0=x0, xN=xN, u_max=None, horizons=(N, 2 * N))
+    finding = turnpike.check(analysed(phverify.discretize(system, "midpoint", 1), problem))
+    assert finding.details["costs"][0] == pytest.approx(cost, rel=1e-6, abs=1e-8)
+    assert finding.details["sum_dist2_maxima_converged"][0] == [0, 3]
+    table = turnpike._table(finding.payload.results)
+    assert "none of the 3 maximisations converged" in table and "largest found" not in table, table
 
 
 def test_growth_rule_on_the_measured_sums():
