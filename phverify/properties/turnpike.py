@@ -663,13 +663,13 @@ def _roundoff(value: float, floor: float = ROUNDOFF) -> str:
 
 def _range_text(r: HorizonResult) -> str:
     """The sum's range over the optimal set as the table shows it (nothing when it is a point)."""
-    if not r.sum_dist2_range or r.sum_dist2_range[0] == r.sum_dist2_range[1]:
+    if not r.sum_dist2_range:
         return ""
     low, high = r.sum_dist2_range
     if r.sum_dist2_maxima is not None and r.sum_dist2_maxima[0] == 0:
         return (f" (optimal set: min {low:.6g}; none of the {r.sum_dist2_maxima[1]} maximisations converged, so "
                 "the sum may grow without bound on it)")
-    return f" (optimal set: min {low:.6g}, largest found {high:.6g})"
+    return "" if low == high else f" (optimal set: min {low:.6g}, largest found {high:.6g})"
 
 
 def _table(results) -> str:
