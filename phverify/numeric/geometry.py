@@ -173,7 +173,7 @@ class Manifold:
         ok = (np.all(np.isfinite(r), axis=1) & np.all(np.isfinite(J), axis=(1, 2))
               & (np.max(np.abs(r[:, :nz]), axis=1) <= 100 * NEWTON_TOL))
         rows = np.flatnonzero(ok)
-        rows = rows[_on_regular_point(J[rows], r[rows, nz:], nz) & _reduced_hessian_positive(J[rows], nz)]
+        rows = rows[_regular_strict_minima(J[rows], r[rows, nz:], nz)]
         Y[rows] = W[rows, :n]
         return Y
 
@@ -442,35 +442,22 @@ def _linear_rows(equations, states):
     return row_basis_qq(sp.Matrix(rows))
 
 
-def _on_regular_point(J: np.ndarray, g: np.ndarray, nz: int) -> np.ndarray:
-    """For KKT matrices [[H, A^T], [A, 0]] (H of size nz) and the constraint values g, one per row: does A
-    have full row rank and is |g| / sigma_min(A), the first-order distance to {g = 0}, at most NEWTON_TOL."""
-    A = J[:, nz:, :nz]
-    if A.shape[1] == 0:
-        return np.ones(len(J), dtype=bool)
-    s = np.linalg.svd(A, compute_uv=False)          # (rows, min(ng, nz)), descending
-    if A.shape[1] > nz:                              # more equations than unknowns: never of full row rank
-        return np.zeros(len(J), dtype=bool)
-    smallest = s[:, -1]
-    regular = smallest > 1e-10 * np.maximum(1.0, s[:, 0])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return regular & (np.linalg.norm(g, axis=1) <= NEWTON_TOL * smallest)
-
-
-def _reduced_hessian_positive(J: np.ndarray, nz: int) -> np.ndarray:
-    """For KKT matrices [[H, A^T], [A, 0]] (H of size nz), one per row: is Z^T H Z positive definite, Z a
-    basis of ker A (the second-order condition of a strict local minimum)."""
+def _regular_strict_minima(J: np.ndarray, g: np.ndarray, nz: int) -> np.ndarray:
+    """For KKT matrices [[H, A^T], [A, 0]] (H of size nz) and the constraint values g, one per row: is the
+    point regular (A of full row rank, and |g| / sigma_min(A), the first-order distance to {g = 0}, at most
+    NEWTON_TOL) and a strict local minimum (Z^T H Z positive definite, Z a basis of ker A)? One SVD of A
+    per row serves both."""
     H, A = J[:, :nz, :nz], J[:, nz:, :nz]
-    out = np.zeros(len(J), dtype=bool)
-    if not len(J):
-        return out
-    _, s, Vh = np.linalg.svd(A)                      # A: (rows, ng, nz); s: (rows, min(ng, nz))
-    rank = np.sum(s > 1e-10 * np.maximum(1.0, s[:, :1]), axis=1)
-    for r in np.unique(rank):
-        rows = np.flatnonzero(rank == r)
-        if r == nz:
-            out[rows] = True
-            continue
-        Z = Vh[rows, r:, :].transpose(0, 2, 1)       # (rows, nz, nz - r)
-        out[rows] = np.linalg.eigvalsh(Z.transpose(0, 2, 1) @ H[rows] @ Z)[:, 0] > 1e-10
-    return out
+    ng = A.shape[1]
+    if not len(J) or ng > nz:                        # more equations than unknowns: never of full row rank
+        return np.zeros(len(J), dtype=bool)
+    if ng == 0:
+        return np.linalg.eigvalsh(H)[:, 0] > 1e-10
+    _, s, Vh = np.linalg.svd(A)                      # s: (rows, ng), descending; Vh: (rows, nz, nz)
+    smallest = s[:, -1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        regular = (smallest > 1e-10 * np.maximum(1.0, s[:, 0])) & (np.linalg.norm(g, axis=1) <= NEWTON_TOL * smallest)
+    if ng == nz:
+        return regular
+    Z = Vh[:, ng:, :].transpose(0, 2, 1)             # (rows, nz, nz - ng): ker A where A has full row rank
+    return regular & (np.linalg.eigvalsh(Z.transpose(0, 2, 1) @ H @ Z)[:, 0] > 1e-10)

@@ -41,6 +41,7 @@ from phverify.ocp.reachability import certified_unreachable
 from phverify.ocp.solution import OCPSolution, solver_advice
 from phverify.ocp.transcription import (
     MultiStart,
+    SumRange,
     TransitionOCP,
     UnreachableError,
     advice,
@@ -49,6 +50,7 @@ from phverify.ocp.transcription import (
     cross_checked,
     energy_lower_bound,
     solver_label,
+    sum_dist2_extremes,
 )
 from phverify.properties.assumption_8 import ManifoldConstant, manifold_constant
 from phverify.properties.spec import PropertySpec, SchemeContext, manifold_of, theorem_9_hypotheses
@@ -70,8 +72,7 @@ class HorizonResult:
     N: int
     solve: MultiStart
     sum_dist2: float = float("nan")
-    sum_dist2_range: tuple | None = None     # (min, max) over the (eps-)optimal set, linear models
-    sum_dist2_maxima: tuple | None = None    # (converged, tried) maximisations behind the max; None: not searched
+    sum_dist2_range: SumRange | None = None  # over the (eps-)optimal set, linear models
     dist: np.ndarray | None = None           # dist(x*_k, M), k = 0..N
     balance_residual: float = float("nan")
     inequality_violations: int = 0
@@ -426,13 +427,11 @@ def second_stage(ctx: SchemeContext, result: HorizonResult) -> None:
     if ctx.model.linear is None or not result.best.success:
         return
     if optimum_is_unique(ctx.model):
-        result.sum_dist2_range = (result.sum_dist2, result.sum_dist2)
+        result.sum_dist2_range = SumRange(result.sum_dist2, result.sum_dist2, 0, 0)   # a point: nothing searched
         return
-    from phverify.ocp.transcription import sum_dist2_extremes
     assert ctx.problem is not None, "check() returns early when the case declares no TransitionProblem"
-    found = sum_dist2_extremes(ctx.compiled, ctx.problem, result.best, manifold_of(ctx), ctx.timeout)
-    result.sum_dist2_range = (found.low, found.high)
-    result.sum_dist2_maxima = (found.maxima_converged, found.maxima_tried)
+    result.sum_dist2_range = sum_dist2_extremes(ctx.compiled, ctx.problem, result.best, manifold_of(ctx),
+                                                ctx.timeout)
 
 
 def check(ctx: SchemeContext) -> Finding:
@@ -544,8 +543,11 @@ class TurnpikeSweep:
             "trend": vars(verdict.trend) if verdict.trend else None, "counterexample": verdict.counterexample,
             "lower_bounds": [r.solve.lower_bound for r in results], "gaps": [r.solve.gap for r in results],
             "starts": [r.solve.starts_summary() for r in results],
-            "sum_dist2_range": [list(r.sum_dist2_range) if r.sum_dist2_range else None for r in results],
-            "sum_dist2_maxima_converged": [list(r.sum_dist2_maxima) if r.sum_dist2_maxima else None for r in results],
+            "sum_dist2_range": [[r.sum_dist2_range.low, r.sum_dist2_range.high] if r.sum_dist2_range else None
+                                for r in results],
+            "sum_dist2_maxima_converged": [[r.sum_dist2_range.maxima_converged, r.sum_dist2_range.maxima_tried]
+                                           if r.sum_dist2_range and r.sum_dist2_range.maxima_tried else None
+                                           for r in results],
             "c": estimate.c, "c_exact": estimate.exact,
             "c_certified": estimate.c if estimate.exact else estimate.certified,
             "c_region": estimate.region.to_json() if estimate.region else "R^n",
@@ -663,13 +665,13 @@ def _roundoff(value: float, floor: float = ROUNDOFF) -> str:
 
 def _range_text(r: HorizonResult) -> str:
     """The sum's range over the optimal set as the table shows it (nothing when it is a point)."""
-    if not r.sum_dist2_range:
+    found = r.sum_dist2_range
+    if not found:
         return ""
-    low, high = r.sum_dist2_range
-    if r.sum_dist2_maxima is not None and r.sum_dist2_maxima[0] == 0:
-        return (f" (optimal set: min {low:.6g}; none of the {r.sum_dist2_maxima[1]} maximisations converged, so "
+    if found.maxima_tried and not found.maxima_converged:
+        return (f" (optimal set: min {found.low:.6g}; none of the {found.maxima_tried} maximisations converged, so "
                 "the sum may grow without bound on it)")
-    return "" if low == high else f" (optimal set: min {low:.6g}, largest found {high:.6g})"
+    return "" if found.low == found.high else f" (optimal set: min {found.low:.6g}, largest found {found.high:.6g})"
 
 
 def _table(results) -> str:
